@@ -20,45 +20,34 @@ CYCLE_CLASSES = ("safe", "throttled", "separation_violation", "collision")
 HUMAN_STATES = ("idle", "walking", "working")
 TIMING_PARTS = ("fmu", "cell", "bidding", "allocator", "oracle", "allocator_crosscheck", "logging")
 
+# The per-cycle columns and their types, in the order cycle() records them (the first, "cycle", is implied).
+CYCLE_COLUMNS: dict[str, object] = {
+    "t": float, "fatigue": float, "semaphore": np.int8, "robot_active": bool, "robots_active": np.int16,
+    "humans_working": np.int16, "human_state": np.int8, "speed_scale": float, "min_distance": float,
+    "protective_distance": float, "cycle_class": np.int8, "closest_region": object, "human_station": object,
+    "robot_energy_j": float, "pending": np.int16, "tasks_done": np.int32, "products_done": np.int32,
+    "auction": bool, "n_bids": np.int32,
+}
+_CLASS_CODE = {name: code for code, name in enumerate(CYCLE_CLASSES)}
+
 
 class CycleTimer:
     """Accumulates wall-clock laps of one cycle into the timings columns."""
 
     def __init__(self, log: "EpisodeLog", cycle: int) -> None:
-        self._log, self._cycle, self._t = log, cycle, time.perf_counter()
+        self._laps, self._cycle, self._t = log._laps, cycle, time.perf_counter()
 
     def lap(self, part: str) -> None:
         now = time.perf_counter()
-        self._log.timings[part][self._cycle] += (now - self._t) * 1e6
+        self._laps[part][self._cycle] += (now - self._t) * 1e6  # a list, not an array: cheaper per lap
         self._t = now
 
 
 class EpisodeLog:
     def __init__(self, cycles: int) -> None:
-        n = cycles
-        self.columns: dict[str, np.ndarray] = {
-            "cycle": np.arange(n, dtype=np.int32),
-            "t": np.zeros(n),
-            "fatigue": np.zeros(n),
-            "semaphore": np.zeros(n, np.int8),
-            "robot_active": np.zeros(n, bool),
-            "robots_active": np.zeros(n, np.int16),
-            "humans_working": np.zeros(n, np.int16),
-            "human_state": np.zeros(n, np.int8),
-            "speed_scale": np.zeros(n),
-            "min_distance": np.zeros(n),
-            "protective_distance": np.zeros(n),
-            "cycle_class": np.zeros(n, np.int8),
-            "closest_region": np.empty(n, object),
-            "human_station": np.empty(n, object),
-            "robot_energy_j": np.zeros(n),
-            "pending": np.zeros(n, np.int16),
-            "tasks_done": np.zeros(n, np.int32),
-            "products_done": np.zeros(n, np.int32),
-            "auction": np.zeros(n, bool),
-            "n_bids": np.zeros(n, np.int32),
-        }
-        self.timings = {part: np.zeros(n) for part in TIMING_PARTS}
+        self._n = n = cycles
+        self._rows: list[tuple] = []  # one tuple per logged cycle, in CYCLE_COLUMNS order
+        self._laps = {part: [0.0] * n for part in TIMING_PARTS}
         self.rounds: dict[str, list] = {k: [] for k in (
             "cycle", "n_tasks", "n_bids", "allocator", "welfare", "value_paper", "value_los", "value_local_search",
             "optimum", "ratio", "lp_bound", "dual_bound", "status", "certificate", "task_ids", "bid_agent", "bid_ptr", "bid_tasks",
@@ -72,6 +61,11 @@ class EpisodeLog:
         self.region_fatigue: dict[str, np.ndarray] = {}
 
     @property
+    def timings(self) -> dict[str, np.ndarray]:
+        """Wall-clock microseconds per cycle, by part of the loop."""
+        return {part: np.asarray(laps) for part, laps in self._laps.items()}
+
+    @property
     def n_rounds(self) -> int:
         return len(self.rounds["cycle"])
 
@@ -82,28 +76,29 @@ class EpisodeLog:
               regions: dict[str, float] | None = None) -> None:
         """Log the state after cycle ``i``. With several agents: ``robot_active`` is any robot,
         ``human_state`` and ``human_station`` are operator 0's, and the counts say how many."""
-        c = self.columns
-        c["t"][i] = t
-        c["fatigue"][i] = fatigue
-        c["semaphore"][i] = colour
-        c["robot_active"][i] = any(r.active for r in obs.robots)
-        c["robots_active"][i] = sum(r.active for r in obs.robots)
-        c["humans_working"][i] = sum(h.working for h in obs.humans)
-        c["human_state"][i] = 1 if obs.human_walking else (2 if obs.human_working else 0)
-        c["speed_scale"][i] = obs.speed_scale
-        c["min_distance"][i] = obs.min_distance
-        c["protective_distance"][i] = obs.protective_distance
-        c["cycle_class"][i] = CYCLE_CLASSES.index(obs.cycle_class)
-        c["closest_region"][i] = obs.closest_region or ""
-        c["human_station"][i] = obs.human_station or ""
-        c["robot_energy_j"][i] = obs.robot_energy_j
-        c["pending"][i] = len(workflow.pending())
-        c["tasks_done"][i] = len(self.task_rows["task"])
-        c["products_done"][i] = workflow.products_done
-        c["auction"][i] = auction
-        c["n_bids"][i] = n_bids
+        if i != len(self._rows):
+            raise ValueError(f"cycle {i} logged out of order (expected cycle {len(self._rows)})")
+        robots, humans = obs.robots, obs.humans
+        self._rows.append((
+            t, fatigue, colour, any(r.active for r in robots), sum(r.active for r in robots),
+            sum(h.working for h in humans), 1 if obs.human_walking else (2 if obs.human_working else 0),
+            obs.speed_scale, obs.min_distance, obs.protective_distance, _CLASS_CODE[obs.cycle_class],
+            obs.closest_region or "", obs.human_station or "", obs.robot_energy_j, len(workflow.pending()),
+            len(self.task_rows["task"]), workflow.products_done, auction, n_bids,
+        ))
         for region, value in (regions or {}).items():
-            self.region_fatigue.setdefault(region, np.full(len(c["t"]), math.nan))[i] = value
+            self.region_fatigue.setdefault(region, np.full(self._n, math.nan))[i] = value
+
+    @property
+    def columns(self) -> dict[str, np.ndarray]:
+        """The per-cycle table: one array per column, a row per cycle of the episode (zero before logging)."""
+        n, rows = self._n, self._rows
+        out: dict[str, np.ndarray] = {"cycle": np.arange(n, dtype=np.int32)}
+        for k, (name, dtype) in enumerate(CYCLE_COLUMNS.items()):
+            column = np.zeros(n, dtype) if dtype is not object else np.empty(n, object)
+            column[: len(rows)] = [row[k] for row in rows]
+            out[name] = column
+        return out
 
     def round(self, cycle, inst, task_ids, method, chosen, alloc_s, others, result, lp) -> None:
         """One auction round; the instance's task positions are ``task_ids`` (workflow task ids)."""
@@ -142,6 +137,7 @@ class EpisodeLog:
 
     def decisions(self, cycle, rnd, chosen, agent_ids, terms) -> None:
         d = self.decision_rows
+        singles = None
         for j in sorted(int(x) for x in chosen.winners):
             bid = rnd.bids[j]
             d["cycle"].append(cycle)
@@ -150,7 +146,9 @@ class EpisodeLog:
             d["bid"].append(bid.bid)
             for name, value in zip(terms, bid.terms):
                 d["term_" + name].append(value)
-            d["synergy"].append(_synergy(rnd, j))
+            if len(rnd.bid_tasks[j]) > 1 and singles is None:
+                singles = _singletons(rnd)
+            d["synergy"].append(_synergy(rnd, j, singles))
 
     def task_done(self, task, agent_id: str) -> None:
         t = self.task_rows
@@ -162,17 +160,25 @@ class EpisodeLog:
             t[key].append(value)
 
 
-def _synergy(rnd, j: int) -> float:
+def _singletons(rnd) -> dict[tuple[int, int], float]:
+    """(agent, task) -> that agent's first bid on the task alone."""
+    out: dict[tuple[int, int], float] = {}
+    for a, ts, b in zip(rnd.bid_agent, rnd.bid_tasks, rnd.bids):
+        if len(ts) == 1:
+            out.setdefault((a, ts[0]), b.bid)
+    return out
+
+
+def _synergy(rnd, j: int, singles: dict[tuple[int, int], float] | None) -> float:
     """Bundle bid minus the sum of the same agent's singleton bids on its tasks (0 for a singleton; NaN when a
     singleton was not offered, e.g. not positive)."""
     tasks = rnd.bid_tasks[j]
     if len(tasks) == 1:
         return 0.0
-    total = 0.0
+    agent, total = rnd.bid_agent[j], 0.0
     for task in tasks:
-        single = [b.bid for a, ts, b in zip(rnd.bid_agent, rnd.bid_tasks, rnd.bids)
-                  if a == rnd.bid_agent[j] and ts == (task,)]
-        if not single:
+        single = singles.get((agent, task))
+        if single is None:
             return math.nan
-        total += single[0]
+        total += single
     return rnd.bids[j].bid - total

@@ -127,6 +127,8 @@ class Workflow:
     products_done: int = 0
     _next_release_t: float = 0.0
     _open_tasks: dict[int, list[int]] = field(default_factory=dict)  # product -> its unfinished task ids
+    _closed_tasks: int = 0  # tasks of finished products (all done): counts() need not look at them again
+    _pending: list[int] | None = None  # pending() until the next state change (asked several times a cycle)
 
     def release_due(self, t: float) -> list[int]:
         """Release the products whose arrival time has come (and that fit the WIP cap); their ready tasks."""
@@ -174,17 +176,22 @@ class Workflow:
                 task.state = State.READY
                 task.ready_t = t
                 newly.append(i)
+        if newly:
+            self._pending = None
         return newly
 
     def pending(self) -> list[int]:
         """Ready tasks not yet started: what an auction allocates."""
-        return [i for ids in self._open_tasks.values() for i in ids if self.tasks[i].state == State.READY]
+        if self._pending is None:
+            self._pending = [i for ids in self._open_tasks.values() for i in ids if self.tasks[i].state == State.READY]
+        return list(self._pending)
 
     def start(self, task_id: int, agent: str, t: float) -> Task:
         task = self.tasks[task_id]
         if task.state != State.READY:
             raise RuntimeError(f"task {task_id} started by {agent} while {task.state.name}")
         task.state, task.agent, task.start_t = State.RUNNING, agent, t
+        self._pending = None
         return task
 
     def finish(self, task_id: int, t: float) -> list[int]:
@@ -195,12 +202,16 @@ class Workflow:
         task.state, task.done_t = State.DONE, t
         newly = self._promote(task.product, t)
         if all(self.tasks[i].state == State.DONE for i in self._open_tasks[task.product]):
-            del self._open_tasks[task.product]
+            self._closed_tasks += len(self._open_tasks.pop(task.product))
             self.products_done += 1
         return newly
 
     def counts(self) -> dict[State, int]:
-        out = {s: 0 for s in State}
-        for task in self.tasks:
-            out[task.state] += 1
-        return out
+        """Tasks per state, counted afresh (the conservation check's independent tally)."""
+        out = [0] * len(State)
+        out[State.DONE] = self._closed_tasks
+        tasks = self.tasks
+        for ids in self._open_tasks.values():
+            for i in ids:
+                out[tasks[i].state] += 1
+        return dict(zip(State, out))
