@@ -234,3 +234,172 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, ca
                 release(picked[c], ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
             take(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
     return gained
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Whole allocators in one call. On the co-simulation's rounds (a handful of bids) the numpy set-up around the
+# kernels above (scores, sort, state arrays, incidence lists: a dozen small array operations) cost more than
+# the kernels themselves; these run the same steps in compiled code. greedy.py / local_search.py keep the
+# step-by-step path (the pure-numpy backend, and local search with a time budget); tests check both agree.
+
+@njit(cache=True)
+def _block_sum(a, lo, n):
+    # numpy's pairwise summation on one block of at most 128: 8 accumulators, then the remainder.
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _split(n):
+    half = n // 2
+    return half - half % 8
+
+
+@njit(cache=True)
+def numpy_sum(a):
+    """``float(a.sum())`` bit for bit (numpy's pairwise order), so welfare ties resolve as in numpy code.
+
+    numpy halves blocks longer than 128 recursively (left sum + right sum); that recursion is unrolled onto
+    a stack here, because numba's on-disk cache of a recursive function crashed when loaded.
+    """
+    lo_s = np.empty(64, np.int64)
+    n_s = np.empty(64, np.int64)
+    left = np.empty(64)
+    stage = np.zeros(64, np.int64)  # 0: not split yet, 1: left half running, 2: right half running
+    top = 0
+    lo_s[0], n_s[0] = 0, a.size
+    while True:
+        n = n_s[top]
+        if n > 128 and stage[top] == 0:
+            stage[top] = 1
+            top += 1
+            lo_s[top], n_s[top], stage[top] = lo_s[top - 1], _split(n), 0
+            continue
+        r = _block_sum(a, lo_s[top], n)
+        top -= 1
+        while top >= 0:  # hand r to the parent frames
+            if stage[top] == 1:
+                left[top] = r
+                stage[top] = 2
+                half = _split(n_s[top])
+                top += 1
+                lo_s[top], n_s[top], stage[top] = lo_s[top - 1] + half, n_s[top - 1] - half, 0
+                break
+            r = left[top] + r
+            top -= 1
+        if top < 0:
+            return 0.0 + r
+
+
+@njit(cache=True)
+def greedy_state(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """The greedy allocation by b/|S| (``los`` false) or b/sqrt(|S|), as ``greedy.greedy`` computes it:
+    returns ``(order, task_owner, used, group_owner, chosen)``."""
+    m = values.size
+    scores = np.empty(m)
+    for j in range(m):
+        size = ptr[j + 1] - ptr[j]
+        scores[j] = values[j] / np.sqrt(np.float64(size)) if los else values[j] / size
+    order = np.argsort(-scores, kind="mergesort")  # stable: ties by ascending index, like order_by
+    task_owner = np.full(n_tasks, -1, np.int64)
+    used = np.zeros(cap.size)
+    group_owner = np.full(n_groups, -1, np.int64)
+    chosen = np.zeros(m, np.bool_)
+    scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, np.empty(m, np.int64))
+    return order, task_owner, used, group_owner, chosen
+
+
+@njit(cache=True)
+def winners_and_welfare(chosen, values):
+    winners = np.flatnonzero(chosen)
+    return winners, numpy_sum(values[winners])
+
+
+@njit(cache=True)
+def greedy_allocation(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``(winners, welfare)`` of the greedy by b/|S| (``los`` false) or b/sqrt(|S|)."""
+    chosen = greedy_state(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)[4]
+    return winners_and_welfare(chosen, values)
+
+
+@njit(cache=True)
+def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``(winners, welfare)`` of ``local_search.local_search`` without a time budget: the better greedy
+    (paper on ties), then sweeps of ``local_search_pass`` until one gains nothing."""
+    m = values.size
+    best = greedy_state(False, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
+    other = greedy_state(True, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
+    if numpy_sum(values[other[4]]) > numpy_sum(values[best[4]]):
+        best = other
+    order, task_owner, used, group_owner, chosen = best
+    rank = np.empty(m, np.int64)
+    for i in range(m):
+        rank[order[i]] = i
+    # Bids containing each task, in ascending bid order (CSR by task).
+    inc_ptr = np.zeros(n_tasks + 1, np.int64)
+    for p in range(tasks.size):
+        inc_ptr[tasks[p] + 1] += 1
+    for t in range(n_tasks):
+        inc_ptr[t + 1] += inc_ptr[t]
+    fill_at = inc_ptr[:-1].copy()
+    inc_bids = np.empty(tasks.size, np.int64)
+    for j in range(m):
+        for p in range(ptr[j], ptr[j + 1]):
+            inc_bids[fill_at[tasks[p]]] = j
+            fill_at[tasks[p]] += 1
+    eps = 1e-12 * max(1.0, numpy_sum(values))
+    while local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, cap, group, values,
+                            task_owner, used, group_owner, chosen, eps) > 0.0:
+        pass
+    return winners_and_welfare(chosen, values)
+
+
+@njit(cache=True)
+def is_feasible(winners, ptr, tasks, agent, dur, cap, group, n_tasks, n_groups, tol):
+    """Whether ``WDPInstance.violations(winners)`` is empty (same checks, same capacity slack ``tol``)."""
+    m = agent.size
+    seen = np.zeros(m, np.bool_)
+    covered = np.zeros(n_tasks, np.bool_)
+    used = np.zeros(cap.size)
+    closed = np.zeros(n_groups, np.bool_)
+    for i in range(winners.size):
+        j = winners[i]
+        if j < 0 or j >= m or seen[j]:
+            return False
+        seen[j] = True
+        for p in range(ptr[j], ptr[j + 1]):
+            if covered[tasks[p]]:
+                return False
+            covered[tasks[p]] = True
+        used[agent[j]] += dur[j]
+        g = group[j]
+        if g >= 0:
+            if closed[g]:
+                return False
+            closed[g] = True
+    for a in range(cap.size):
+        c = cap[a]
+        if used[a] > c + tol * max(1.0, c if np.isfinite(c) else 0.0):
+            return False
+    return True

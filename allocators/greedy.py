@@ -74,11 +74,23 @@ def greedy(inst: WDPInstance, scores: np.ndarray, backend: str = DEFAULT_BACKEND
     return state.allocation(inst)
 
 
+def compiled_greedy(inst: WDPInstance, los: bool) -> Allocation:
+    """The same allocation as ``greedy`` with the paper's or LOS's scores, in one compiled call."""
+    winners, welfare = _kernels.greedy_allocation(los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
+                                                  inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
+                                                  inst.n_groups)
+    return Allocation(winners, welfare)
+
+
 def paper(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     """Algorithm 1 of the study: greedy by value per task, b/|S|. Worst case 1/k of the optimum."""
+    if backend == "numba":
+        return compiled_greedy(inst, los=False)
     return greedy(inst, paper_scores(inst), backend)
 
 
 def los(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     """Lehmann-O'Callaghan-Shoham greedy by b/sqrt(|S|)."""
+    if backend == "numba":
+        return compiled_greedy(inst, los=True)
     return greedy(inst, los_scores(inst), backend)

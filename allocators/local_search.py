@@ -18,6 +18,12 @@ from allocators.instance import WDPInstance
 
 def local_search(inst: WDPInstance, time_budget: float | None = None, backend: str = DEFAULT_BACKEND) -> Allocation:
     """Improve the better greedy allocation until a local optimum or ``time_budget`` seconds have passed."""
+    if backend == "numba" and time_budget is None:
+        # The same steps as below in one compiled call (tests check the two paths agree).
+        winners, welfare = _kernels.local_search_allocation(
+            inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
+            inst.values, inst.n_tasks, inst.n_groups)
+        return Allocation(winners, welfare)
     deadline = None if time_budget is None else time.perf_counter() + time_budget
     best: tuple[float, State, np.ndarray] | None = None
     for scores in (paper_scores(inst), los_scores(inst)):
