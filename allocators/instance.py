@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
+
+from allocators import _kernels
 
 # Relative slack when *checking* a capacity (an exact MIP returns durations summed to within its feasibility
 # tolerance). Allocators themselves test ``used + duration <= capacity`` exactly.
@@ -172,7 +175,7 @@ class WDPInstance:
     def bundle_sizes(self) -> np.ndarray:
         return np.diff(self.bid_ptr)
 
-    @property
+    @cached_property  # the arrays are frozen; allocators and the oracle ask for it on every call
     def n_groups(self) -> int:
         return int(self.xor_group.max(initial=-1)) + 1
 
@@ -189,6 +192,12 @@ class WDPInstance:
 
     def welfare(self, winners: np.ndarray) -> float:
         return float(self.values[np.asarray(winners, dtype=np.int64)].sum())
+
+    def is_feasible(self, winners: np.ndarray) -> bool:
+        """Whether ``violations(winners)`` is empty, in one compiled call (no messages built)."""
+        return bool(_kernels.is_feasible(np.asarray(winners, dtype=np.int64), self.bid_ptr, self.bid_tasks,
+                                         self.bid_agent, self.durations, self.capacities, self.xor_group,
+                                         self.n_tasks, self.n_groups, CAPACITY_TOL))
 
     def violations(self, winners: np.ndarray) -> list[str]:
         """Why ``winners`` is not a feasible allocation (an empty list when it is)."""

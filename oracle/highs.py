@@ -13,6 +13,7 @@ import numpy as np
 
 from allocators.instance import WDPInstance
 from allocators.local_search import local_search
+from oracle.branch_bound import EnumerationLimits, branch_and_bound
 from oracle.model import IPArrays, ip_arrays
 from oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
@@ -36,6 +37,10 @@ LP_OPTIONS: dict[str, object] = {"threads": 1, "presolve": "off", "solver": "sim
 # (relative, with an absolute floor of the same size): far below any welfare difference that matters and
 # above the LP objective's rounding on these small 0/1 models.
 CERTIFY_TOL = 1e-9
+
+# How far (relative, absolute floor of the same size) HiGHS's LP value may fall below an optimum proven by
+# branch and bound before the two are called inconsistent: HiGHS's primal/dual feasibility tolerances (1e-7).
+CROSS_CHECK_TOL = 1e-6
 
 _banner_shown = False
 
@@ -103,10 +108,13 @@ class HighsOracle:
     ``warm_start``: unless a start is passed to :meth:`solve`, hand HiGHS the local-search allocation as its
     first incumbent (its time is included in ``ms``). It only prunes the search: optimality is still proven
     by HiGHS. Measured on co-simulation-shaped rounds: median 2.8 ms without, 1.6 ms with (bench/wdp.py).
+
+    ``enumeration``: which instances :meth:`check` proves by the compiled branch and bound
+    (:mod:`oracle.branch_bound`) rather than HiGHS's MIP; ``EnumerationLimits(max_bids=0)`` turns it off.
     """
 
     def __init__(self, time_limit: float | None = None, options: Mapping[str, object] | None = None,
-                 warm_start: bool = True):
+                 warm_start: bool = True, enumeration: EnumerationLimits = EnumerationLimits()):
         if time_limit is not None and not time_limit > 0:
             raise ValueError(f"time_limit must be > 0 seconds, got {time_limit!r}")
         self.time_limit = time_limit
@@ -115,8 +123,9 @@ class HighsOracle:
             opts["time_limit"] = float(time_limit)
         self.options = {**BASE_OPTIONS, **opts}
         self.warm_start = warm_start
+        self.enumeration = enumeration
         self._mip = configured_highs(opts)
-        self._lp: highspy.Highs | None = None
+        self._lp: ReusedLP | None = None
 
     def solve(self, inst: WDPInstance, start: np.ndarray | None = None,
               arrays: IPArrays | None = None) -> OracleResult:
@@ -152,17 +161,17 @@ class HighsOracle:
         """The optimum of ``inst`` and its LP bound, given a feasible allocation ``incumbent`` (bid indices,
         e.g. the best greedy's winners).
 
-        When every bid wins, that is optimal (all values are positive) and no solver runs. Otherwise the LP
-        relaxation is solved first. When it is no better than the incumbent's welfare (within
-        :data:`CERTIFY_TOL`), the incumbent is optimal, since optimum <= LP <= welfare <= optimum, and the MIP
-        is not run (``certificate`` "lp"). Otherwise the MIP runs, warm-started from the incumbent. On the
-        co-simulation's rounds the LP certifies about 98 % of them, which makes checking every round cheap.
+        When every bid wins, that is optimal (all values are positive) and no solver runs (``certificate``
+        "all bids"). Otherwise HiGHS solves the LP relaxation. When it is no better than the incumbent's
+        welfare (within :data:`CERTIFY_TOL`), the incumbent is optimal, since optimum <= LP <= welfare <=
+        optimum (``certificate`` "lp"). Otherwise the compiled branch and bound proves the optimum of a small
+        instance (``certificate`` "enumeration"; the LP value must not be below it: a cross-check between two
+        independent solvers), and HiGHS's MIP, warm-started from the incumbent, solves a larger one ("mip").
         """
         t0 = time.perf_counter()
         incumbent = np.asarray(incumbent, dtype=np.int64)
-        problems = inst.violations(incumbent)
-        if problems:
-            raise OracleError(f"incumbent is infeasible: {'; '.join(problems)}")
+        if not inst.is_feasible(incumbent):
+            raise OracleError(f"incumbent is infeasible: {'; '.join(inst.violations(incumbent))}")
         if inst.n_bids == 0:
             return OracleResult(incumbent, 0.0, OPTIMAL, 0.0, 0.0, "lp"), 0.0
         welfare = inst.welfare(incumbent)
@@ -170,11 +179,16 @@ class HighsOracle:
             # Every bid wins: nothing can be added, so this is optimal, and its welfare is the LP's value too.
             return OracleResult(incumbent, welfare, OPTIMAL, welfare, (time.perf_counter() - t0) * 1e3,
                                 "all bids"), welfare
-        arrays = ip_arrays(inst)
-        lp = self._lp_value(inst, arrays)
+        lp = self.lp_bound(inst)
         if lp <= welfare + CERTIFY_TOL * max(1.0, abs(welfare)):
             return OracleResult(incumbent, welfare, OPTIMAL, lp, (time.perf_counter() - t0) * 1e3, "lp"), lp
-        result = self.solve(inst, start=incumbent, arrays=arrays)
+        if inst.n_bids <= self.enumeration.max_bids:
+            found = branch_and_bound(inst, incumbent, self.enumeration.max_nodes)
+            if found.complete:
+                objective = _cross_checked(inst, found.winners, welfare, lp)
+                return OracleResult(found.winners, objective, OPTIMAL, objective, (time.perf_counter() - t0) * 1e3,
+                                    "enumeration"), lp
+        result = self.solve(inst, start=incumbent)
         return OracleResult(result.winners, result.objective, result.status, min(result.dual_bound, lp),
                             (time.perf_counter() - t0) * 1e3), lp
 
@@ -182,16 +196,73 @@ class HighsOracle:
         """Optimal value of the LP relaxation: an upper bound on the optimum."""
         if inst.n_bids == 0:
             return 0.0
-        return self._lp_value(inst, ip_arrays(inst))
-
-    def _lp_value(self, inst: WDPInstance, arrays: IPArrays) -> float:
         if self._lp is None:
-            self._lp = configured_highs(LP_OPTIONS)
-        h = self._lp
+            self._lp = ReusedLP()
+        return self._lp.value(inst)
+
+
+def _cross_checked(inst: WDPInstance, winners: np.ndarray, incumbent_welfare: float, lp: float) -> float:
+    """Welfare of the branch and bound's winners, after checking them against the incumbent and HiGHS's LP."""
+    if not inst.is_feasible(winners):
+        raise OracleError(f"branch and bound returned an infeasible allocation: {'; '.join(inst.violations(winners))}")
+    objective = inst.welfare(winners)
+    if objective < incumbent_welfare:
+        raise OracleError(f"branch and bound's optimum {objective} is below the incumbent's welfare {incumbent_welfare}")
+    if lp < objective - CROSS_CHECK_TOL * max(1.0, abs(objective)):
+        raise OracleError(f"HiGHS's LP relaxation {lp} is below the optimum {objective} proven by branch and bound")
+    return objective
+
+
+class ReusedLP:
+    """The LP relaxation in one Highs object kept across calls.
+
+    While consecutive instances share their structure (bids' agents and bundles, xor groups, which durations
+    are positive: 95 % of the co-simulation's rounds), the model stays loaded and only its costs, capacity
+    bounds and duration coefficients change; HiGHS then starts from the previous optimal basis. That halves
+    the LP's cost per round against building and passing a new model. The kept model has a capacity row for
+    every agent with a positive duration (see :func:`oracle.model.ip_arrays`), which leaves the LP's value
+    unchanged (tests/test_oracle.py compares it with a fresh model's on sequences of rounds).
+    """
+
+    def __init__(self) -> None:
+        self.h = configured_highs(LP_OPTIONS)
+        self._structure: tuple | None = None
+
+    def value(self, inst: WDPInstance) -> float:
+        h = self.h
+        structure = _structure(inst)
+        if structure == self._structure:
+            h.changeColsCost(self._n_cols, self._cols, inst.values)
+            if self._n_cap:
+                h.changeRowsBounds(self._n_cap, self._cap_rows, self._cap_lower, inst.capacities[self._cap_agents])
+            change = h.changeCoeff
+            for (row, col), duration in zip(self._coeff, inst.durations[self._coeff_cols].tolist()):
+                change(row, col, duration)
+            if h.run() != highspy.HighsStatus.kError and h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
+                return h.getObjectiveValue()
+            # Anything unexpected: solve this instance again from a freshly passed model.
+        self._structure = None
+        arrays = ip_arrays(inst, all_capacity_rows=True)
         _run(h, highs_lp(inst, arrays, integer=False), None)
         if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             raise OracleError(f"LP relaxation ended with model status {h.modelStatusToString(h.getModelStatus())}")
-        return float(h.getInfo().objective_function_value)
+        agents = arrays.capacity_agents
+        self._n_cols, self._cols = inst.n_bids, np.arange(inst.n_bids, dtype=np.int32)
+        self._n_cap, self._cap_agents = agents.size, agents
+        self._cap_rows = (arrays.capacity_row0 + np.arange(agents.size)).astype(np.int32)
+        self._cap_lower = np.full(agents.size, -highspy.kHighsInf)
+        # The capacity rows' coefficients (row, bid): every bid with a positive duration.
+        self._coeff_cols = np.flatnonzero(inst.durations > 0)
+        rows = arrays.capacity_row0 + np.searchsorted(agents, inst.bid_agent[self._coeff_cols])
+        self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist()))
+        self._structure = structure
+        return h.getObjectiveValue()
+
+
+def _structure(inst: WDPInstance) -> tuple:
+    """What the LP's rows and matrix pattern depend on (not values, durations or capacities)."""
+    return (inst.n_tasks, inst.n_agents, inst.bid_agent.tobytes(), inst.bid_ptr.tobytes(), inst.bid_tasks.tobytes(),
+            inst.xor_group.tobytes(), (inst.durations > 0).tobytes())
 
 
 def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> highspy.HighsStatus:

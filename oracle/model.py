@@ -8,7 +8,9 @@
 
 Rows that cannot bind are left out (a task in at most one bundle, an agent whose bids all fit, a group with
 one bid): x_j <= 1 already implies them, and with presolve off HiGHS would otherwise carry them through
-every LP.
+every LP. Which agents' rows can bind depends on the values, though; a model that is kept and only updated
+from round to round (``HighsOracle``'s LP) asks for every agent's row instead (``all_capacity_rows``), so its
+rows depend on the instance's structure alone.
 """
 
 from __future__ import annotations
@@ -28,13 +30,17 @@ class IPArrays:
     index: np.ndarray
     value: np.ndarray
     row_upper: np.ndarray
+    capacity_agents: np.ndarray  # the agents with a capacity row, in row order ...
+    capacity_row0: int  # ... from this row on
 
     @property
     def n_rows(self) -> int:
         return int(self.row_upper.size)
 
 
-def ip_arrays(inst: WDPInstance) -> IPArrays:
+def ip_arrays(inst: WDPInstance, all_capacity_rows: bool = False) -> IPArrays:
+    """The model's arrays; ``all_capacity_rows``: a capacity row for every agent with a bid of positive
+    duration (capacity ``inf`` included), not only for those whose bids may not all fit."""
     m = inst.n_bids
     owner = np.repeat(np.arange(m), inst.bundle_sizes)
     cover = np.bincount(inst.bid_tasks, minlength=inst.n_tasks)
@@ -47,8 +53,12 @@ def ip_arrays(inst: WDPInstance) -> IPArrays:
     upper = [np.ones(int(shared.sum()))]
     n_rows = upper[0].size
 
-    demand = np.bincount(inst.bid_agent, weights=inst.durations, minlength=inst.n_agents)
-    binding = np.flatnonzero(demand > inst.capacities)
+    capacity_row0 = n_rows
+    if all_capacity_rows:
+        binding = np.unique(inst.bid_agent[inst.durations > 0])
+    else:
+        demand = np.bincount(inst.bid_agent, weights=inst.durations, minlength=inst.n_agents)
+        binding = np.flatnonzero(demand > inst.capacities)
     if binding.size:
         cap_row = np.full(inst.n_agents, -1)
         cap_row[binding] = n_rows + np.arange(binding.size)
@@ -79,4 +89,6 @@ def ip_arrays(inst: WDPInstance) -> IPArrays:
         index=np.concatenate(rows)[by_col].astype(np.int32),
         value=np.concatenate(vals)[by_col].astype(np.float64),
         row_upper=np.concatenate(upper).astype(np.float64),
+        capacity_agents=binding,
+        capacity_row0=capacity_row0,
     )

@@ -189,9 +189,9 @@ def test_check_certifies_or_solves_and_always_returns_the_optimum(fast):
             assert result.status == OPTIMAL
             assert result.objective == pytest.approx(fast.solve(inst).objective, rel=1e-9, abs=1e-9)
             assert lp >= result.objective - 1e-7 and inst.violations(result.winners) == []
-            if result.certificate != "mip":
+            if result.certificate in ("lp", "all bids"):
                 assert list(result.winners) == list(incumbent)
-    assert {"lp", "mip"} <= seen
+    assert {"lp", "enumeration", "mip"} <= seen
     single = WDPInstance.from_bids(2, [(0, [0, 1], 1.5)])
     result, lp = fast.check(single, np.array([0]))
     assert (result.certificate, result.objective, lp) == ("all bids", 1.5, 1.5)

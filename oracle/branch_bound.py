@@ -1,0 +1,168 @@
+"""Exact winner determination for small instances: a compiled depth-first branch and bound.
+
+The co-simulation's rounds have a handful of bids (median 3, at most 16 on the default scenario), where
+HiGHS's MIP costs ~0.7 ms of fixed set-up whatever its options; this search proves the optimum of such an
+instance in microseconds. Bids are branched on in descending value (take first, then leave out); a node is
+pruned when its welfare plus a bound on what the remaining bids can add is no better than the best allocation
+found so far. The bound is the smaller of (a) the summed values of the remaining bids that still fit and
+(b) per still-free task, the best value per task among those bids (every bid's value spread evenly over its
+tasks, so any allocation of them is worth at most that sum).
+
+Feasibility is the one of ``WDPInstance.violations``: tasks won at most once, at most one winner per xor
+group, and an agent's winning durations within its capacity up to ``CAPACITY_TOL`` (relative).
+
+The search starts from a known feasible allocation (the incumbent) and replaces it only by one better by more
+than ``1e-12`` of the summed values, so a proven optimum never loses to rounding in the summation order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from allocators._kernels import njit
+from allocators.instance import CAPACITY_TOL, WDPInstance
+
+# Relative margin by which a new allocation must beat the best so far (of the summed values of all bids).
+IMPROVE_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class EnumerationLimits:
+    """Which instances :class:`oracle.HighsOracle` proves by branch and bound instead of HiGHS's MIP.
+
+    ``max_bids``: larger instances go to HiGHS. ``max_nodes``: a search visiting more nodes stops and hands
+    the instance to HiGHS (a safety net: on the default scenario no round needs more than a few hundred).
+    """
+
+    max_bids: int = 24
+    max_nodes: int = 200_000
+
+    def __post_init__(self) -> None:
+        if self.max_bids < 0 or self.max_nodes < 1:
+            raise ValueError(f"enumeration limits must be max_bids >= 0 and max_nodes >= 1, got {self}")
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Winning bid indices (ascending) of the best allocation found, and whether the search finished (then it
+    is optimal) or stopped at the node limit (then it is only the best seen, at least the incumbent)."""
+
+    winners: np.ndarray
+    complete: bool
+    nodes: int
+
+
+def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray,
+                     max_nodes: int = EnumerationLimits.max_nodes) -> SearchResult:
+    """Maximise welfare over the feasible allocations of ``inst``, starting from the feasible ``incumbent``
+    (bid indices)."""
+    incumbent = np.asarray(incumbent, dtype=np.int64)
+    winners, complete, nodes = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
+                                       inst.capacities, inst.xor_group, inst.values, inst.n_tasks, inst.n_groups,
+                                       incumbent, CAPACITY_TOL, IMPROVE_TOL, max_nodes)
+    return SearchResult(winners, bool(complete), int(nodes))
+
+
+@njit(cache=True)
+def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol, improve_tol,
+            max_nodes):
+    m = values.size
+    limit = np.empty(cap.size)  # the capacity a winning set may reach, as violations() allows it
+    for a in range(cap.size):
+        c = cap[a]
+        limit[a] = c + cap_tol * max(1.0, c) if np.isfinite(c) else np.inf
+    order = np.argsort(-values, kind="mergesort")
+    best = np.zeros(m, np.bool_)
+    best_value = 0.0
+    for i in range(incumbent.size):
+        best[incumbent[i]] = True
+        best_value += values[incumbent[i]]
+    total = 0.0
+    for j in range(m):
+        total += values[j]
+    eps = improve_tol * max(1.0, total)
+
+    taken = np.zeros(n_tasks, np.bool_)
+    used = np.zeros(cap.size)
+    closed = np.zeros(n_groups, np.bool_)
+    chosen = np.zeros(m, np.bool_)
+    per_task = np.zeros(n_tasks)
+    # Depth d decides bid order[d]; step[d]: 0 = node not entered, 1 = "take" branch done, 2 = both done.
+    step = np.zeros(m + 1, np.int8)
+    value_at = np.zeros(m + 1)  # welfare of the decisions above depth d
+    used_before = np.zeros(m + 1)  # the agent's used capacity before taking order[d] (restored exactly)
+    nodes = 0
+    d = 0
+    while d >= 0:
+        if step[d] == 0:
+            nodes += 1
+            if nodes > max_nodes:
+                return np.flatnonzero(best), False, nodes
+            cur = value_at[d]
+            if cur > best_value + eps:
+                best_value = cur
+                best[:] = chosen
+            if d == m:
+                d -= 1
+                continue
+            rest = 0.0
+            per_task[:] = 0.0
+            for i in range(d, m):
+                j = order[i]
+                if _fits(j, ptr, tasks, agent, dur, group, limit, taken, used, closed):
+                    rest += values[j]
+                    share = values[j] / (ptr[j + 1] - ptr[j])
+                    for p in range(ptr[j], ptr[j + 1]):
+                        if share > per_task[tasks[p]]:
+                            per_task[tasks[p]] = share
+            spread = 0.0
+            for t in range(n_tasks):
+                spread += per_task[t]
+            if cur + min(rest, spread) <= best_value + eps:
+                d -= 1
+                continue
+            step[d] = 1
+            j = order[d]
+            if _fits(j, ptr, tasks, agent, dur, group, limit, taken, used, closed):
+                for p in range(ptr[j], ptr[j + 1]):
+                    taken[tasks[p]] = True
+                used_before[d] = used[agent[j]]
+                used[agent[j]] += dur[j]
+                if group[j] >= 0:
+                    closed[group[j]] = True
+                chosen[j] = True
+                value_at[d + 1] = cur + values[j]
+                d += 1
+                step[d] = 0
+                continue
+        if step[d] == 1:
+            j = order[d]
+            if chosen[j]:
+                for p in range(ptr[j], ptr[j + 1]):
+                    taken[tasks[p]] = False
+                used[agent[j]] = used_before[d]
+                if group[j] >= 0:
+                    closed[group[j]] = False
+                chosen[j] = False
+            step[d] = 2
+            value_at[d + 1] = value_at[d]
+            d += 1
+            step[d] = 0
+            continue
+        d -= 1
+    return np.flatnonzero(best), True, nodes
+
+
+@njit(cache=True)
+def _fits(j, ptr, tasks, agent, dur, group, limit, taken, used, closed):
+    g = group[j]
+    if g >= 0 and closed[g]:
+        return False
+    if used[agent[j]] + dur[j] > limit[agent[j]]:
+        return False
+    for p in range(ptr[j], ptr[j + 1]):
+        if taken[tasks[p]]:
+            return False
+    return True
