@@ -227,6 +227,7 @@ class ReusedLP:
     def __init__(self) -> None:
         self.h = configured_highs(LP_OPTIONS)
         self._structure: tuple | None = None
+        self.models_passed = 0  # how often a new model was built (the rest were updates)
 
     def value(self, inst: WDPInstance) -> float:
         h = self.h
@@ -242,6 +243,7 @@ class ReusedLP:
                 return h.getObjectiveValue()
             # Anything unexpected: solve this instance again from a freshly passed model.
         self._structure = None
+        self.models_passed += 1
         arrays = ip_arrays(inst, all_capacity_rows=True)
         _run(h, highs_lp(inst, arrays, integer=False), None)
         if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from allocators import ALLOCATORS, WDPInstance, local_search, los, paper
 from allocators.greedy import BACKENDS, los_scores, order_by, paper_scores
@@ -204,3 +205,46 @@ def test_local_search_respects_a_zero_time_budget():
     start = max(paper(big).welfare, los(big).welfare)
     assert local_search(big, time_budget=0.0).welfare == start
     assert local_search(big).welfare >= start
+
+
+# ---------------------------------------------------------------------------- one-call compiled paths
+@pytest.mark.skipif(len(BACKENDS) < 2, reason="numba not installed")
+@settings(max_examples=400, deadline=None)
+@given(instances(max_tasks=8, max_bids=20))
+def test_one_call_allocators_equal_the_step_by_step_path(inst):
+    # The compiled paper/los/local search against the numpy set-up around the scan and sweep kernels (the
+    # python backend, and local search with a time budget that never runs out): same winners, same welfare.
+    for allocate in (paper, los, local_search):
+        a, b = allocate(inst, backend="numba"), allocate(inst, backend="python")
+        assert a.winners.tolist() == b.winners.tolist() and a.welfare == b.welfare
+    a, b = local_search(inst), local_search(inst, time_budget=1e9)
+    assert a.winners.tolist() == b.winners.tolist() and a.welfare == b.welfare
+
+
+def test_equal_welfare_starts_keep_the_paper_greedys():
+    # paper takes {0} and {1} (1.0 + 1.0), los the bundle {0,1} (2.0): a tie, so local search starts from
+    # (and, as nothing gains, returns) paper's allocation, on both paths.
+    inst = WDPInstance.from_bids(2, [(0, [0], 1.0), (1, [1], 1.0), (1, [0, 1], 2.0)])
+    assert paper(inst).winners.tolist() == [0, 1] and los(inst).winners.tolist() == [2]
+    assert local_search(inst).winners.tolist() == [0, 1] == local_search(inst, time_budget=1e9).winners.tolist()
+
+
+def test_compiled_sum_is_numpys_bit_for_bit():
+    from allocators._kernels import numpy_sum
+
+    rng = np.random.default_rng(9)
+    for n in list(range(0, 300)) + [1023, 1024, 1025, 4099, 20000]:
+        a = rng.uniform(0, 1, n) * 10.0 ** rng.integers(-3, 17, n)  # wide magnitudes: order matters
+        assert numpy_sum(a) == a.sum()
+
+
+@settings(max_examples=300, deadline=None)
+@given(instances(max_tasks=6, max_bids=10), st.lists(st.integers(-1, 11), max_size=6))
+def test_is_feasible_agrees_with_violations(inst, winners):
+    w = np.array(winners, dtype=np.int64)
+    if w.size and (w.min() < 0 or w.max() >= inst.n_bids):
+        assert not inst.is_feasible(w)
+        return
+    assert inst.is_feasible(w) == (inst.violations(w) == [])
+    for name, allocate in ALLOCATORS.items():
+        assert inst.is_feasible(allocate(inst).winners), name

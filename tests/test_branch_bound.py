@@ -46,7 +46,7 @@ def test_capacity_slack_is_the_one_of_violations():
         inst = WDPInstance.from_bids(2, [(0, [0], 1.0, 5.0), (0, [1], 1.5, 5.0 + extra)], capacities=[10.0])
         r = branch_and_bound(inst, np.array([1]))
         assert r.winners.tolist() == expected
-        assert (inst.violations(np.array([0, 1])) == []) == (expected == [0, 1])
+        assert (inst.violations(np.array([0, 1])) == []) == (expected == [0, 1]) == inst.is_feasible([0, 1])
 
 
 @settings(max_examples=300, deadline=None)

@@ -197,3 +197,61 @@ def test_check_certifies_or_solves_and_always_returns_the_optimum(fast):
     assert (result.certificate, result.objective, lp) == ("all bids", 1.5, 1.5)
     with pytest.raises(Exception, match="infeasible"):
         fast.check(WDPInstance.from_bids(1, [(0, [0], 1.0), (1, [0], 1.0)]), np.array([0, 1]))
+
+
+def fresh_lp_value(inst: WDPInstance) -> float:
+    """The LP relaxation from a new Highs object and the pruned model (only rows that can bind)."""
+    import highspy
+
+    from oracle.highs import LP_OPTIONS, configured_highs, highs_lp
+    from oracle.model import ip_arrays
+
+    h = configured_highs(LP_OPTIONS)
+    h.passModel(highs_lp(inst, ip_arrays(inst), integer=False))
+    h.run()
+    assert h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+    return h.getInfo().objective_function_value
+
+
+def test_updated_lp_model_gives_the_fresh_models_value_while_the_structure_repeats():
+    """One structure, 60 rounds of new values, durations and capacities (finite, tight, unbounded): the kept
+    model, updated in place and hot-started, must give the value of a model built from scratch."""
+    from oracle.highs import ReusedLP
+
+    rng = np.random.default_rng(7)
+    bids = [(0, [0, 1], 0.0, 0.0), (0, [2], 0.0, 0.0), (0, [1, 2], 0.0, 0.0, 1), (0, [3], 0.0, 0.0, 1),
+            (1, [0], 0.0, 0.0), (1, [1, 3], 0.0, 0.0), (1, [2, 3], 0.0, 0.0), (1, [0, 2], 0.0, 0.0, 2),
+            (1, [1], 0.0, 0.0, 2)]
+    lp = ReusedLP()
+    values = []
+    for k in range(60):
+        caps = [float(rng.choice([math.inf, 2.0, rng.uniform(1.0, 6.0)])) for _ in range(2)]
+        inst = WDPInstance.from_bids(4, [(a, t, float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 2.5)), *g)
+                                         for a, t, _, _, *g in bids], capacities=caps)
+        got, expected = lp.value(inst), fresh_lp_value(inst)
+        assert got == pytest.approx(expected, rel=1e-12, abs=1e-12)
+        values.append(got)
+    assert lp.models_passed == 1  # every later round was an update of the first model
+    assert len(set(np.round(values, 9))) > 50  # the rounds really differ
+    # A new structure (one bid fewer) is passed as a new model, and its value is right too.
+    inst = WDPInstance.from_bids(4, [(0, [0, 1], 2.0, 1.0), (1, [1, 2], 2.5, 1.0), (1, [0, 2], 2.0, 1.0)],
+                                 capacities=[1.0, 1.5])
+    assert lp.value(inst) == pytest.approx(fresh_lp_value(inst), rel=1e-12) and lp.models_passed == 2
+
+
+def test_check_with_a_kept_lp_model_agrees_with_fresh_oracles_on_logged_like_rounds():
+    """check() along a sequence with repeated structures (each instance twice, values perturbed the second
+    time) gives the LP value and optimum of a new oracle per instance."""
+    rng = np.random.default_rng(8)
+    kept = HighsOracle()
+    for inst in tuning_instances()[:120]:
+        for scale in (1.0, float(rng.uniform(0.8, 1.2))):
+            inst = WDPInstance(inst.n_tasks, inst.n_agents, inst.bid_agent, inst.bid_ptr, inst.bid_tasks,
+                               inst.values * rng.uniform(0.9, 1.1, inst.n_bids) * scale, inst.durations,
+                               inst.capacities, inst.xor_group)
+            incumbent = ALLOCATORS["local_search"](inst).winners
+            a, lp_a = kept.check(inst, incumbent)
+            b, lp_b = HighsOracle().check(inst, incumbent)
+            assert lp_a == pytest.approx(lp_b, rel=1e-12, abs=1e-12)
+            assert a.objective == pytest.approx(b.objective, rel=1e-12)
+    assert kept._lp.models_passed < 200
