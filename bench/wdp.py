@@ -8,7 +8,9 @@ CATS-style "regions" (bundles capped at 5 goods) at 20x200, 100x1000, 1000x10000
 co-simulation-shaped rounds (2-10 tasks, 5-60 bids, two agents with a 25 s horizon) for the oracle's
 small-instance path and its option study. Timings are medians; the machine's other load shows in them.
 Targets: paper greedy <= 50 us at 20x200 and <= 1 ms at 1000x10000; oracle <= 3 ms median at 20x200;
-highspy >= 5x faster than cvxpy build+solve at 20x200. The last line is one JSON object.
+highspy >= 5x faster than cvxpy build+solve at 20x200. Also ``HighsOracle.check`` (the master's per-round
+call) on sequences of small rounds sharing a structure, with and without the compiled branch and bound
+(``check_us``). The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from allocators import ALLOCATORS, warm_up  # noqa: E402
 from allocators.cats import regions  # noqa: E402
 from allocators.generators import cell_instance, random_instance  # noqa: E402
 from oracle import OPTIMAL, HighsOracle, cvxpy_solve  # noqa: E402
+from oracle.branch_bound import EnumerationLimits  # noqa: E402
 from oracle.highs import FAST_OPTIONS  # noqa: E402
 
 SIZES = [(20, 200), (100, 1000), (1000, 10000)]
@@ -79,6 +82,46 @@ def study_variant(name: str, seed: int, count: int) -> None:
     res = [orc.solve(i) for i in insts]
     assert all(r.status == OPTIMAL for r in res)
     print(json.dumps({"ms": [r.ms for r in res], "optima": [r.objective for r in res]}))
+
+
+def round_sequences(seed: int, count: int, repeats: int = 10) -> list:
+    """Co-simulation-like sequences: a structure (2-7 tasks, 2-16 bids) kept for ``repeats`` rounds while
+    values, durations and capacities drift, as the master's consecutive rounds do (95 % of them share the
+    previous round's structure on the default scenario)."""
+    from allocators import WDPInstance
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(max(1, count // repeats)):
+        base = cell_instance(int(rng.integers(2, 8)), int(rng.integers(2, 17)), rng, xor=bool(rng.integers(2)))
+        for _ in range(repeats):
+            drift = lambda a: a * rng.uniform(0.95, 1.05, a.size)  # noqa: E731
+            out.append(WDPInstance(base.n_tasks, base.n_agents, base.bid_agent, base.bid_ptr, base.bid_tasks,
+                                   drift(base.values), drift(base.durations), drift(base.capacities),
+                                   base.xor_group))
+    return out
+
+
+def check_study(seed: int, count: int) -> dict[str, dict]:
+    """HighsOracle.check per round (the master's call) with and without the compiled branch and bound."""
+    rounds = round_sequences(seed, count)
+    incumbents = [ALLOCATORS["local_search"](i).winners for i in rounds]
+    out = {}
+    for label, limits in (("enumeration", EnumerationLimits()), ("HiGHS MIP only", EnumerationLimits(max_bids=0))):
+        oracle = HighsOracle(enumeration=limits)
+        for inst, inc in zip(rounds[:20], incumbents):
+            oracle.check(inst, inc)  # load compiled code, start HiGHS
+        oracle = HighsOracle(enumeration=limits)
+        by_cert: dict[str, list[float]] = {}
+        for inst, inc in zip(rounds, incumbents):
+            t0 = time.perf_counter()
+            result, _ = oracle.check(inst, inc)
+            by_cert.setdefault(result.certificate, []).append((time.perf_counter() - t0) * 1e6)
+        every = [t for v in by_cert.values() for t in v]
+        out[label] = {"mean_us": float(np.mean(every)),
+                      **{f"{c}_median_us": float(np.median(v)) for c, v in sorted(by_cert.items())},
+                      **{f"{c}_share": len(v) / len(every) for c, v in sorted(by_cert.items())}}
+    return out
 
 
 def option_study(seed: int, count: int) -> dict[str, dict]:
@@ -167,6 +210,12 @@ def main() -> None:
     for name, v in small_ratios.items():
         print(f"{name:<26} {np.median(v):>8.3f} {min(v):>8.3f} {np.mean(np.array(v) >= 1 - 1 / np.e):>15.3f}")
 
+    checks = check_study(args.seed, 10 * n_small)
+    print(f"\nHighsOracle.check on {10 * n_small} rounds in sequences of 10 with one structure")
+    for label, c in checks.items():
+        print(f"{label:<16} " + "  ".join(f"{k} {v:.1f}" if k.endswith("us") else f"{k} {v:.2f}"
+                                          for k, v in c.items()))
+
     speedup = out["cvxpy_ms"].get("20x200", float("nan")) / out["oracle_ms"].get("20x200", float("nan"))
     result = {
         **out,
@@ -176,6 +225,7 @@ def main() -> None:
         "oracle_small_ms": {name: s["median_ms"] for name, s in study.items()},
         "small_ratio_median": {k: float(np.median(v)) for k, v in small_ratios.items()},
         "small_ratio_min": {k: float(min(v)) for k, v in small_ratios.items()},
+        "check_us": checks,
     }
     print(json.dumps(result))
 

@@ -1,10 +1,12 @@
-"""The exact winner-determination oracle: HiGHS through highspy (fast path) and cvxpy (reference)."""
+"""The exact winner-determination oracle: HiGHS through highspy (fast path), a compiled branch and bound for
+small rounds, and cvxpy (reference)."""
 
 from __future__ import annotations
 
+from oracle.branch_bound import EnumerationLimits, branch_and_bound
 from oracle.cvx import CvxpyOracle, cvxpy_solve
 from oracle.highs import FAST_OPTIONS, HighsOracle, lp_bound
 from oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
-__all__ = ["CvxpyOracle", "FAST_OPTIONS", "OPTIMAL", "TIME_LIMIT", "HighsOracle", "OracleError", "OracleResult",
-           "cvxpy_solve", "lp_bound"]
+__all__ = ["CvxpyOracle", "EnumerationLimits", "FAST_OPTIONS", "OPTIMAL", "TIME_LIMIT", "HighsOracle", "OracleError", "OracleResult",
+           "branch_and_bound", "cvxpy_solve", "lp_bound"]
