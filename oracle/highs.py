@@ -236,9 +236,15 @@ class ReusedLP:
             h.changeColsCost(self._n_cols, self._cols, inst.values)
             if self._n_cap:
                 h.changeRowsBounds(self._n_cap, self._cap_rows, self._cap_lower, inst.capacities[self._cap_agents])
-            change = h.changeCoeff
-            for (row, col), duration in zip(self._coeff, inst.durations[self._coeff_cols].tolist()):
-                change(row, col, duration)
+            # Only the durations that changed (a quarter of them from one co-simulation round to the next):
+            # each changeCoeff costs microseconds.
+            durations = inst.durations[self._coeff_cols]
+            changed = np.flatnonzero(durations != self._durations).tolist()
+            if changed:
+                change, coeff = h.changeCoeff, self._coeff
+                for k, duration in zip(changed, durations[changed].tolist()):
+                    change(*coeff[k], duration)
+                self._durations = durations
             if h.run() != highspy.HighsStatus.kError and h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
                 return h.getObjectiveValue()
             # Anything unexpected: solve this instance again from a freshly passed model.
@@ -257,6 +263,7 @@ class ReusedLP:
         self._coeff_cols = np.flatnonzero(inst.durations > 0)
         rows = arrays.capacity_row0 + np.searchsorted(agents, inst.bid_agent[self._coeff_cols])
         self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist()))
+        self._durations = inst.durations[self._coeff_cols]
         self._structure = structure
         return h.getObjectiveValue()
 
