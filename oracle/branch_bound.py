@@ -59,6 +59,8 @@ def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray,
     """Maximise welfare over the feasible allocations of ``inst``, starting from the feasible ``incumbent``
     (bid indices)."""
     incumbent = np.asarray(incumbent, dtype=np.int64)
+    if not inst.is_feasible(incumbent):
+        raise ValueError(f"incumbent is infeasible: {'; '.join(inst.violations(incumbent))}")
     winners, complete, nodes = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
                                        inst.capacities, inst.xor_group, inst.values, inst.n_tasks, inst.n_groups,
                                        incumbent, CAPACITY_TOL, IMPROVE_TOL, max_nodes)

@@ -125,3 +125,9 @@ def test_an_lp_below_the_proven_optimum_is_an_error():
 def test_limits_are_validated():
     with pytest.raises(ValueError, match="max_nodes"):
         EnumerationLimits(max_nodes=0)
+
+
+def test_an_infeasible_incumbent_is_rejected():
+    inst = WDPInstance.from_bids(2, [(0, [0], 1.0), (1, [0, 1], 1.5)])
+    with pytest.raises(ValueError, match="task 0 won 2 times"):
+        branch_and_bound(inst, np.array([0, 1]))
