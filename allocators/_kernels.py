@@ -32,6 +32,10 @@ except ImportError:  # pragma: no cover - exercised only without numba
         return wrap
 
 
+# Below this many bids a comparison sort beats the radix sort (call overhead and passes dominate).
+RADIX_MIN_BIDS = 1024
+
+
 @njit(cache=True)
 def radix_desc_order(scores):
     """Indices by descending score, ties by ascending index: a stable LSD radix sort of the float bits.
@@ -321,7 +325,8 @@ def greedy_state(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_gro
     for j in range(m):
         size = ptr[j + 1] - ptr[j]
         scores[j] = values[j] / np.sqrt(np.float64(size)) if los else values[j] / size
-    order = np.argsort(-scores, kind="mergesort")  # stable: ties by ascending index, like order_by
+    # Both orders are by descending score, ties by ascending index (like greedy.order_by).
+    order = radix_desc_order(scores) if m >= RADIX_MIN_BIDS else np.argsort(-scores, kind="mergesort")
     task_owner = np.full(n_tasks, -1, np.int64)
     used = np.zeros(cap.size)
     group_owner = np.full(n_groups, -1, np.int64)

@@ -49,8 +49,7 @@ def los_scores(inst: WDPInstance) -> np.ndarray:
     return inst.values / np.sqrt(inst.bundle_sizes)
 
 
-# Below this many bids numpy's comparison sort beats the compiled radix sort (call overhead dominates).
-RADIX_MIN_BIDS = 1024
+RADIX_MIN_BIDS = _kernels.RADIX_MIN_BIDS
 
 
 def order_by(scores: np.ndarray, backend: str = DEFAULT_BACKEND) -> np.ndarray:

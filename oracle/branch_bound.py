@@ -33,7 +33,7 @@ class EnumerationLimits:
     """Which instances :class:`oracle.HighsOracle` proves by branch and bound instead of HiGHS's MIP.
 
     ``max_bids``: larger instances go to HiGHS. ``max_nodes``: a search visiting more nodes stops and hands
-    the instance to HiGHS (a safety net: on the default scenario no round needs more than a few hundred).
+    the instance to HiGHS (a safety net: no logged round of the default scenario needed more than 106).
     """
 
     max_bids: int = 24
