@@ -27,6 +27,11 @@ from allocators.instance import CAPACITY_TOL, WDPInstance
 # Relative margin by which a new allocation must beat the best so far (of the summed values of all bids).
 IMPROVE_TOL = 1e-12
 
+# Relative distance (absolute floor of the same size) within which another allocation counts as tied with the
+# optimum. Ties are common on the co-simulation's rounds (a robot bundle valued at exactly, or to the last
+# bit, the sum of its parts), and HiGHS's MIP resolves them its own way: see SearchResult.tied.
+TIE_TOL = 1e-6
+
 
 @dataclass(frozen=True)
 class EnumerationLimits:
@@ -34,14 +39,19 @@ class EnumerationLimits:
 
     ``max_bids``: larger instances go to HiGHS. ``max_nodes``: a search visiting more nodes stops and hands
     the instance to HiGHS (a safety net: no logged round of the default scenario needed more than 106).
+    ``tie_tol``: when another allocation is worth within this (relative) of the optimum, HiGHS's MIP decides
+    which of the tied allocations wins, as it did before this search existed; the optimum's value is the
+    same either way, but the exact method allocates the winners, so its decisions depend on the choice.
+    0 keeps the branch and bound's choice (the incumbent, or the first optimum found).
     """
 
     max_bids: int = 24
     max_nodes: int = 200_000
+    tie_tol: float = TIE_TOL
 
     def __post_init__(self) -> None:
-        if self.max_bids < 0 or self.max_nodes < 1:
-            raise ValueError(f"enumeration limits must be max_bids >= 0 and max_nodes >= 1, got {self}")
+        if self.max_bids < 0 or self.max_nodes < 1 or not self.tie_tol >= 0:
+            raise ValueError(f"enumeration limits must be max_bids >= 0, max_nodes >= 1 and tie_tol >= 0, got {self}")
 
 
 @dataclass(frozen=True)
@@ -52,23 +62,38 @@ class SearchResult:
     winners: np.ndarray
     complete: bool
     nodes: int
+    tied: bool = False  # (complete searches with ``tie_tol`` > 0) another allocation is within it of the optimum
 
 
-def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray,
-                     max_nodes: int = EnumerationLimits.max_nodes) -> SearchResult:
+def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray, max_nodes: int = EnumerationLimits.max_nodes,
+                     tie_tol: float = 0.0) -> SearchResult:
     """Maximise welfare over the feasible allocations of ``inst``, starting from the feasible ``incumbent``
-    (bid indices)."""
+    (bid indices). With ``tie_tol`` > 0, a second search asks whether another allocation is worth within
+    ``tie_tol`` (relative) of the optimum (``SearchResult.tied``)."""
     incumbent = np.asarray(incumbent, dtype=np.int64)
     if not inst.is_feasible(incumbent):
         raise ValueError(f"incumbent is infeasible: {'; '.join(inst.violations(incumbent))}")
-    winners, complete, nodes = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
+    winners, complete, nodes, tied = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
                                        inst.capacities, inst.xor_group, inst.values, inst.n_tasks, inst.n_groups,
-                                       incumbent, CAPACITY_TOL, IMPROVE_TOL, max_nodes)
-    return SearchResult(winners, bool(complete), int(nodes))
+                                       incumbent, CAPACITY_TOL, IMPROVE_TOL, tie_tol, max_nodes)
+    return SearchResult(winners, bool(complete), int(nodes), bool(tied))
+
+
+_warm = False
+
+
+def warm_up_branch_and_bound() -> None:
+    """Run one tiny search, once per process, so that loading the compiled code (tens of milliseconds from
+    numba's cache) happens when an oracle is built, not in the first round it checks."""
+    global _warm
+    if not _warm:
+        inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
+        branch_and_bound(inst, np.array([0]), tie_tol=TIE_TOL)
+        _warm = True
 
 
 @njit(cache=True)
-def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol, improve_tol,
+def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol, improve_tol, tie_tol,
             max_nodes):
     m = values.size
     limit = np.empty(cap.size)  # the capacity a winning set may reach, as violations() allows it
@@ -85,9 +110,30 @@ def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incum
     for j in range(m):
         total += values[j]
     eps = improve_tol * max(1.0, total)
+    best_value, nodes, status = _dfs(False, 0.0, best, best_value, eps, max_nodes, order, ptr, tasks, agent, dur,
+                                     group, values, limit, n_tasks, n_groups)
+    tied = False
+    if status == 0 and tie_tol > 0.0:
+        threshold = best_value - tie_tol * max(1.0, abs(best_value))
+        _, more, status = _dfs(True, threshold, best, best_value, eps, max_nodes - nodes, order, ptr, tasks, agent,
+                               dur, group, values, limit, n_tasks, n_groups)
+        nodes += more
+        tied = status == 2
+    return np.flatnonzero(best), status != 1, nodes, tied
 
+
+@njit(cache=True)
+def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, agent, dur, group, values, limit,
+         n_tasks, n_groups):
+    """Depth-first search over take/leave decisions in ``order``; returns (best value, nodes, status).
+
+    ``rival`` false: improve ``best`` (in place) while an allocation beats it by more than ``eps``; status 0
+    when the tree is exhausted. ``rival`` true: look for an allocation other than ``best`` worth at least
+    ``threshold``; status 2 when one is found, 0 when there is none. Status 1: ``max_nodes`` ran out.
+    """
+    m = values.size
     taken = np.zeros(n_tasks, np.bool_)
-    used = np.zeros(cap.size)
+    used = np.zeros(limit.size)
     closed = np.zeros(n_groups, np.bool_)
     chosen = np.zeros(m, np.bool_)
     per_task = np.zeros(n_tasks)
@@ -101,9 +147,14 @@ def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incum
         if step[d] == 0:
             nodes += 1
             if nodes > max_nodes:
-                return np.flatnonzero(best), False, nodes
+                return best_value, nodes, 1
             cur = value_at[d]
-            if cur > best_value + eps:
+            if rival:
+                if cur >= threshold:
+                    for j in range(m):
+                        if chosen[j] != best[j]:
+                            return best_value, nodes, 2
+            elif cur > best_value + eps:
                 best_value = cur
                 best[:] = chosen
             if d == m:
@@ -122,7 +173,8 @@ def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incum
             spread = 0.0
             for t in range(n_tasks):
                 spread += per_task[t]
-            if cur + min(rest, spread) <= best_value + eps:
+            bound = cur + min(rest, spread)
+            if (bound < threshold) if rival else (bound <= best_value + eps):
                 d -= 1
                 continue
             step[d] = 1
@@ -154,7 +206,7 @@ def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incum
             step[d] = 0
             continue
         d -= 1
-    return np.flatnonzero(best), True, nodes
+    return best_value, nodes, 0
 
 
 @njit(cache=True)

@@ -13,7 +13,7 @@ import numpy as np
 
 from allocators.instance import WDPInstance
 from allocators.local_search import local_search
-from oracle.branch_bound import EnumerationLimits, branch_and_bound
+from oracle.branch_bound import EnumerationLimits, branch_and_bound, warm_up_branch_and_bound
 from oracle.model import IPArrays, ip_arrays
 from oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
@@ -124,6 +124,8 @@ class HighsOracle:
         self.options = {**BASE_OPTIONS, **opts}
         self.warm_start = warm_start
         self.enumeration = enumeration
+        if enumeration.max_bids:
+            warm_up_branch_and_bound()
         self._mip = configured_highs(opts)
         self._lp: ReusedLP | None = None
 
@@ -166,7 +168,8 @@ class HighsOracle:
         welfare (within :data:`CERTIFY_TOL`), the incumbent is optimal, since optimum <= LP <= welfare <=
         optimum (``certificate`` "lp"). Otherwise the compiled branch and bound proves the optimum of a small
         instance (``certificate`` "enumeration"; the LP value must not be below it: a cross-check between two
-        independent solvers), and HiGHS's MIP, warm-started from the incumbent, solves a larger one ("mip").
+        independent solvers), and HiGHS's MIP, warm-started from the incumbent, solves a larger one ("mip"),
+        or a small one whose optimum is tied with another allocation (see :class:`EnumerationLimits`).
         """
         t0 = time.perf_counter()
         incumbent = np.asarray(incumbent, dtype=np.int64)
@@ -183,8 +186,8 @@ class HighsOracle:
         if lp <= welfare + CERTIFY_TOL * max(1.0, abs(welfare)):
             return OracleResult(incumbent, welfare, OPTIMAL, lp, (time.perf_counter() - t0) * 1e3, "lp"), lp
         if inst.n_bids <= self.enumeration.max_bids:
-            found = branch_and_bound(inst, incumbent, self.enumeration.max_nodes)
-            if found.complete:
+            found = branch_and_bound(inst, incumbent, self.enumeration.max_nodes, self.enumeration.tie_tol)
+            if found.complete and not found.tied:
                 objective = _cross_checked(inst, found.winners, welfare, lp)
                 return OracleResult(found.winners, objective, OPTIMAL, objective, (time.perf_counter() - t0) * 1e3,
                                     "enumeration"), lp
@@ -299,9 +302,8 @@ def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> hig
 
 def _checked_welfare(inst: WDPInstance, winners: np.ndarray, reported: float) -> float:
     """Welfare of the solver's winners, after checking they are feasible and match its objective."""
-    problems = inst.violations(winners)
-    if problems:
-        raise OracleError(f"HiGHS returned an infeasible allocation: {'; '.join(problems)}")
+    if not inst.is_feasible(winners):
+        raise OracleError(f"HiGHS returned an infeasible allocation: {'; '.join(inst.violations(winners))}")
     welfare = inst.welfare(winners)
     if abs(welfare - reported) > 1e-6 * max(1.0, abs(welfare)):
         raise OracleError(f"HiGHS objective {reported} disagrees with the winners' welfare {welfare}")

@@ -131,3 +131,21 @@ def test_an_infeasible_incumbent_is_rejected():
     inst = WDPInstance.from_bids(2, [(0, [0], 1.0), (1, [0, 1], 1.5)])
     with pytest.raises(ValueError, match="task 0 won 2 times"):
         branch_and_bound(inst, np.array([0, 1]))
+
+
+def test_tied_optima_are_left_to_highs_unless_tie_tol_is_zero():
+    # Three pairwise-overlapping pairs all worth 2.0: three optima of 2.0, LP 3.0. HiGHS decides which wins
+    # (as before the branch and bound existed); with tie_tol = 0 the incumbent is kept.
+    inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.0), (0, [0, 2], 2.0)])
+    assert branch_and_bound(inst, np.array([2]), tie_tol=1e-6).tied
+    assert not branch_and_bound(inst, np.array([2])).tied  # no tie search by default
+    faithful, lp = HighsOracle().check(inst, np.array([2]))
+    expected = HighsOracle(enumeration=EnumerationLimits(max_bids=0)).check(inst, np.array([2]))[0]
+    assert (faithful.certificate, faithful.winners.tolist()) == ("mip", expected.winners.tolist())
+    keep, _ = HighsOracle(enumeration=EnumerationLimits(tie_tol=0.0)).check(inst, np.array([2]))
+    assert (keep.certificate, keep.winners.tolist(), keep.objective, lp) == ("enumeration", [2], 2.0, 3.0)
+    # A bundle worth exactly the sum of its parts ties with them; a unique optimum is no tie.
+    parts = WDPInstance.from_bids(2, [(1, [0], 1.0), (1, [1], 2.0), (1, [0, 1], 3.0), (0, [0, 1], 2.5)])
+    assert branch_and_bound(parts, np.array([2]), tie_tol=1e-6).tied
+    unique = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
+    assert not branch_and_bound(unique, np.array([1]), tie_tol=1e-6).tied
