@@ -49,12 +49,9 @@ def los_scores(inst: WDPInstance) -> np.ndarray:
     return inst.values / np.sqrt(inst.bundle_sizes)
 
 
-RADIX_MIN_BIDS = _kernels.RADIX_MIN_BIDS
-
-
 def order_by(scores: np.ndarray, backend: str = DEFAULT_BACKEND) -> np.ndarray:
     """Bid indices by descending score, ties by ascending index (both branches give the same order)."""
-    if backend == "numba" and scores.size >= RADIX_MIN_BIDS:
+    if backend == "numba" and scores.size >= _kernels.RADIX_MIN_BIDS:
         return _kernels.radix_desc_order(scores)
     return np.argsort(-scores, kind="stable")
 

@@ -13,6 +13,8 @@ group, and an agent's winning durations within its capacity up to ``CAPACITY_TOL
 
 The search starts from a known feasible allocation (the incumbent) and replaces it only by one better by more
 than ``1e-12`` of the summed values, so a proven optimum never loses to rounding in the summation order.
+Optionally (``tie_tol``) a second search asks whether another allocation comes within a tolerance of the
+optimum: :class:`oracle.HighsOracle` then lets HiGHS's MIP choose among the tied allocations, as it always did.
 """
 
 from __future__ import annotations
