@@ -10,7 +10,7 @@ small-instance path and its option study. Timings are medians; the machine's oth
 Targets: paper greedy <= 50 us at 20x200 and <= 1 ms at 1000x10000; oracle <= 3 ms median at 20x200;
 highspy >= 5x faster than cvxpy build+solve at 20x200. Also ``HighsOracle.check`` (the master's per-round
 call) on sequences of small rounds sharing a structure, with and without the compiled branch and bound
-(``check_us``). The last line is one JSON object.
+(``check_us``; also with ties left to the branch and bound). The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -103,11 +103,13 @@ def round_sequences(seed: int, count: int, repeats: int = 10) -> list:
 
 
 def check_study(seed: int, count: int) -> dict[str, dict]:
-    """HighsOracle.check per round (the master's call) with and without the compiled branch and bound."""
+    """HighsOracle.check per round (the master's call): default (branch and bound, ties to HiGHS's MIP), ties
+    kept by the branch and bound, and no branch and bound."""
     rounds = round_sequences(seed, count)
     incumbents = [ALLOCATORS["local_search"](i).winners for i in rounds]
     out = {}
-    for label, limits in (("enumeration", EnumerationLimits()), ("HiGHS MIP only", EnumerationLimits(max_bids=0))):
+    for label, limits in (("enumeration", EnumerationLimits()), ("ties kept", EnumerationLimits(tie_tol=0.0)),
+                          ("HiGHS MIP only", EnumerationLimits(max_bids=0))):
         oracle = HighsOracle(enumeration=limits)
         for inst, inc in zip(rounds[:20], incumbents):
             oracle.check(inst, inc)  # load compiled code, start HiGHS
