@@ -49,13 +49,9 @@ def los_scores(inst: WDPInstance) -> np.ndarray:
     return inst.values / np.sqrt(inst.bundle_sizes)
 
 
-# Below this many bids numpy's comparison sort beats the compiled radix sort (call overhead dominates).
-RADIX_MIN_BIDS = 1024
-
-
 def order_by(scores: np.ndarray, backend: str = DEFAULT_BACKEND) -> np.ndarray:
     """Bid indices by descending score, ties by ascending index (both branches give the same order)."""
-    if backend == "numba" and scores.size >= RADIX_MIN_BIDS:
+    if backend == "numba" and scores.size >= _kernels.RADIX_MIN_BIDS:
         return _kernels.radix_desc_order(scores)
     return np.argsort(-scores, kind="stable")
 
@@ -74,11 +70,23 @@ def greedy(inst: WDPInstance, scores: np.ndarray, backend: str = DEFAULT_BACKEND
     return state.allocation(inst)
 
 
+def compiled_greedy(inst: WDPInstance, los: bool) -> Allocation:
+    """The same allocation as ``greedy`` with the paper's or LOS's scores, in one compiled call."""
+    winners, welfare = _kernels.greedy_allocation(los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
+                                                  inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
+                                                  inst.n_groups)
+    return Allocation(winners, welfare)
+
+
 def paper(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     """Algorithm 1 of the study: greedy by value per task, b/|S|. Worst case 1/k of the optimum."""
+    if backend == "numba":
+        return compiled_greedy(inst, los=False)
     return greedy(inst, paper_scores(inst), backend)
 
 
 def los(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     """Lehmann-O'Callaghan-Shoham greedy by b/sqrt(|S|)."""
+    if backend == "numba":
+        return compiled_greedy(inst, los=True)
     return greedy(inst, los_scores(inst), backend)
