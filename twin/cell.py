@@ -342,14 +342,18 @@ class Cell:
         # Exact closest pairs of the current state (the speed scales of the first step use them).
         rows = [[m.measure() for m in monitors] for monitors in self._monitors]
         self._last = [[prox.distance for prox in row] for row in rows]
+        # The end of the last step (here: the reset state), for the still-agent shortcut of advance.
+        self._end_prox = rows
+        self._end_q = [r.q for r in self._rs]
+        self._end_posture = [self._posture(j) for j in range(self.n_humans)]
+        self._end_tool = [self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0] for arm in self._arms]
         p, status, best = self.safety, [], None
         stop = stop_distance(0.0, p)
         for i, (arm, row) in enumerate(zip(self._arms, rows)):
             j = min(range(self.n_humans), key=lambda j: row[j].distance)
             if best is None or row[j].distance < best[0].distance:
                 best = (row[j], i, j)
-            tool = self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0]
-            status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, tool, row[j].distance, j,
+            status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, self._end_tool[i], row[j].distance, j,
                                       protective_distance(0.0, p), stop, slowdown_distance(stop, "green", p),
                                       "safe"))
         return self._observation(status, [False] * self.n_humans, best, self.n_robots * self.n_humans)
@@ -476,34 +480,52 @@ class Cell:
         dt = h / n
         sweeps = [self._sweep_robot(i, n, dt, plans[i][1]) for i in range(nr)]
         walks = [self._sweep_human(j, n, dt) for j in range(nh)]
-        bounds = [[self._monitors[i][j].bounds(sweeps[i][1], walks[j][1]) for j in range(nh)] for i in range(nr)]
-        # Every sub-step is checked through the capsule bounds (exact for capsules and spheres). The end of
-        # the step is measured exactly in PyBullet for every pair; so is any earlier sub-step and operator
-        # whose bound could undercut the robot's smallest exact distance found so far, so each robot's
-        # minimum distance, contacts and violations are exact.
         qs = [sweep[0] for sweep in sweeps]
         postures = [walk[0] for walk in walks]
+        # A robot or operator that held the pose it ended the last step in at every instant of this one is
+        # still: a pair of still agents is exactly as far apart at every instant as measured then.
+        robot_still = [all(q is self._end_q[i] or np.array_equal(q, self._end_q[i]) for q in qs[i])
+                       for i in range(nr)]
+        human_still = [all(pz == self._end_posture[j] for pz in postures[j]) for j in range(nh)]
+        moving = [[j for j in range(nh) if not (robot_still[i] and human_still[j])] for i in range(nr)]
+        robot_batch = {i: self._robot_batch(i, qs[i]) for i in range(nr) if moving[i]}
+        human_batch = {j: self._human_batch(j, postures[j]) for j in sorted({j for row in moving for j in row})}
+        bounds = [{j: self._monitors[i][j].bounds(robot_batch[i], human_batch[j]) for j in moving[i]}
+                  for i in range(nr)]
+        # Every sub-step is checked through the capsule bounds (exact for capsules and spheres). The end of
+        # the step is measured exactly in PyBullet for every pair that moved; so is any earlier sub-step and
+        # operator whose bound could undercut the robot's smallest exact distance found so far, so each
+        # robot's minimum distance, contacts and violations are exact.
         for i in range(nr):
-            self._apply_robot(i, qs[i][-1])
-        for j in range(nh):
+            if moving[i]:
+                self._apply_robot(i, qs[i][-1])
+        for j in human_batch:
             self._apply_human(j, postures[j][-1])
-        tools = [self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0] for arm in self._arms]
-        ends = [[self._monitors[i][j].exact(bounds[i][j][0][-1], bounds[i][j][1][-1]) for j in range(nh)]
+        ends = [[self._end_prox[i][j] if j not in bounds[i] else
+                 self._monitors[i][j].exact(bounds[i][j][0][-1], bounds[i][j][1][-1]) for j in range(nh)]
                 for i in range(nr)]
-        measured = nr * nh
+        measured = sum(len(row) for row in moving)
+        tools = []
+        for i, arm in enumerate(self._arms):
+            if not robot_still[i]:
+                self._apply_robot(i, qs[i][-1])
+                self._end_tool[i] = self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0]
+            tools.append(self._end_tool[i])
         status, overall = [], None
         for i in range(nr):
             j_best = 0 if nh == 1 else min(range(nh), key=lambda j: ends[i][j].distance)
             best, k_best = ends[i][j_best], n - 1
-            if n > 1:
-                # Each earlier instant's smallest bound, operator-major: entry c is operator c // (n - 1).
+            if n > 1 and moving[i]:
+                # Each earlier instant's smallest bound, operator-major: entry c is the c // (n - 1)-th
+                # operator that moved relative to this robot.
                 first = np.arange(n - 1)
-                parts = [b[first, o[:-1, 0]] for b, o in bounds[i]]
-                lowest = parts[0] if nh == 1 else np.concatenate(parts)
+                parts = [bounds[i][j][0][first, bounds[i][j][1][:-1, 0]] for j in moving[i]]
+                lowest = parts[0] if len(parts) == 1 else np.concatenate(parts)
                 for c in np.argsort(lowest).tolist():
                     if lowest[c] >= best.distance:
                         break
-                    j, k = divmod(c, n - 1)
+                    m, k = divmod(c, n - 1)
+                    j = moving[i][m]
                     self._apply_robot(i, qs[i][k])
                     self._apply_human(j, postures[j][k])
                     b, o = bounds[i][j]
@@ -520,47 +542,59 @@ class Cell:
                 end = r.t if r.motion is motion_before else motion_before.duration_s
                 energy += motion_before.energy_until(end) - energy0
             stop = stop_distance(v_r, p)
-            moved, done = sweeps[i][2], sweeps[i][3]
+            moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
             status.append(RobotStatus(r.station, was_busy or r.busy, moved, done, scale, energy,
                                       tools[i], best.distance, j_best, protective_distance(v_r, p), stop, slow,
                                       verdict))
         self._last = [[e.distance for e in row] for row in ends]
+        self._end_prox = ends
+        self._end_q = [q[-1] for q in qs]
+        self._end_posture = [pz[-1] for pz in postures]
         self.time_s += h
         best, i, j, k = overall
         if best.human_link in self.operators[j].forearm_links:
             self._apply_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, [walk[2] for walk in walks], (best, i, j), measured)
+        return self._observation(status, [walk[1] for walk in walks], (best, i, j), measured)
 
-    def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], tuple, bool, bool]:
-        """Robot ``i`` through the step's ``n`` instants: its joint vectors, their pose batch for the
-        monitor, whether it moved and whether its command finished."""
-        r, arm = self._rs[i], self._arms[i]
+    def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], bool, bool]:
+        """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
+        its command finished."""
+        r = self._rs[i]
         qs, moved, done = [], False, False
         for _ in range(n):
             m, fin = r.step(dt, scale)
             moved |= m
             done |= fin
             qs.append(r.q)
-        rq = np.zeros((n, arm.n_joints))
-        rq[:, : len(r.q)] = qs
-        return qs, (*arm.base_batch(n), rq), moved, done
+        return qs, moved, done
 
-    def _sweep_human(self, j: int, n: int, dt: float) -> tuple[list[Posture], tuple, bool]:
-        """Operator ``j`` through the step's ``n`` instants: its postures, their pose batch for the monitor
-        and whether its command finished."""
+    def _robot_batch(self, i: int, qs: list[np.ndarray]) -> tuple:
+        """Robot ``i``'s pose batch for the monitor at the instants of ``qs``."""
+        arm = self._arms[i]
+        rq = np.zeros((len(qs), arm.n_joints))
+        rq[:, : len(qs[0])] = qs
+        return (*arm.base_batch(len(qs)), rq)
+
+    def _sweep_human(self, j: int, n: int, dt: float) -> tuple[list[Posture], bool]:
+        """Operator ``j`` through the step's ``n`` instants: its postures and whether its command finished."""
         hu, speed, stations = self._hs[j], self.layout.operator.walking_speed, self.layout.stations
         postures, done = [], False
         for _ in range(n):
             done |= hu.step(dt, speed, stations)
             postures.append(self._posture(j))
+        return postures, done
+
+    def _human_batch(self, j: int, postures: list[Posture]) -> tuple:
+        """Operator ``j``'s pose batch for the monitor at the instants of ``postures``."""
+        n = len(postures)
         orn = np.zeros((n, 4))
         orn[:, 2:] = [(math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]
         joints = np.zeros((n, self._human_joint_count))
         joints[:, self.operators[j].joint_links] = [pz.joints for pz in postures]
-        return postures, (np.array([pz.pelvis for pz in postures]), orn, joints), done
+        return np.array([pz.pelvis for pz in postures]), orn, joints
 
     def _index(self, kind: str, index: int, count: int) -> int:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < count:

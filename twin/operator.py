@@ -46,6 +46,16 @@ JOINTS = (
 J = {name: i for i, name in enumerate(JOINTS)}
 
 
+def _standing_joints() -> tuple[float, ...]:
+    q = [0.0] * len(JOINTS)
+    q[J["r_shoulder_abd"]], q[J["l_shoulder_abd"]] = 0.12, -0.12  # arms clear of the trunk
+    q[J["r_elbow"]] = q[J["l_elbow"]] = 0.2
+    return tuple(q)
+
+
+STANDING_JOINTS = _standing_joints()
+
+
 def _quat_yaw(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
@@ -145,6 +155,8 @@ class Operator:
         self.head_link = next(i for i, s in segments.items() if s == "head")
         self.right_forearm = next(i for i, link in enumerate(links) if link.name == "r_forearm")
         self._reach_cache: dict[tuple, Posture] = {}
+        self._standing: tuple[tuple[float, float, float], Posture] | None = None  # (xy, yaw) -> posture
+        self._blended: tuple[Posture, Posture, Posture] | None = None  # (a, b, blend(a, b, 1)), the last
 
     # -- poses ----------------------------------------------------------------------------------------
     def apply(self, posture: Posture) -> None:
@@ -153,16 +165,17 @@ class Operator:
         self.sim.set_joints(self.name, self.joint_links, [[v] for v in posture.joints])
 
     def standing(self, xy: Vec2, yaw: float) -> Posture:
-        q = [0.0] * len(JOINTS)
-        q[J["r_shoulder_abd"]], q[J["l_shoulder_abd"]] = 0.12, -0.12  # arms clear of the trunk
-        q[J["r_elbow"]] = q[J["l_elbow"]] = 0.2
-        return Posture((xy[0], xy[1], self.body.pelvis_height), yaw, tuple(q))
+        # The operator mostly stands still: the last standing posture is kept and returned again.
+        key = (xy[0], xy[1], yaw)
+        if self._standing is None or self._standing[0] != key:
+            self._standing = (key, Posture((xy[0], xy[1], self.body.pelvis_height), yaw, STANDING_JOINTS))
+        return self._standing[1]
 
     def walking(self, xy: Vec2, yaw: float, distance: float) -> Posture:
         """Gait at ``distance`` metres walked: legs and arms swing in antiphase, knees flex in swing."""
         phase = 2 * math.pi * distance / self.body.stride
         s, c = math.sin(phase), math.cos(phase)
-        q = list(self.standing(xy, yaw).joints)
+        q = list(STANDING_JOINTS)
         q[J["r_hip_flex"]], q[J["l_hip_flex"]] = HIP_SWING * s, -HIP_SWING * s
         q[J["r_knee"]], q[J["l_knee"]] = KNEE_SWING * max(0.0, c), KNEE_SWING * max(0.0, -c)
         q[J["r_ankle"]], q[J["l_ankle"]] = -ANKLE_SWING * s, ANKLE_SWING * s
@@ -180,7 +193,14 @@ class Operator:
     def blend(self, a: Posture, b: Posture, w: float) -> Posture:
         """Joint-space interpolation, ``w`` in [0, 1] (pelvis and heading from ``b``)."""
         w = min(max(w, 0.0), 1.0)
-        return Posture(b.pelvis, b.yaw, tuple(x + (y - x) * w for x, y in zip(a.joints, b.joints)))
+        # Held at a full blend (working after the reach), the same two postures come again and again.
+        last = self._blended
+        if w == 1.0 and last is not None and last[0] is a and last[1] is b:
+            return last[2]
+        out = Posture(b.pelvis, b.yaw, tuple(x + (y - x) * w for x, y in zip(a.joints, b.joints)))
+        if w == 1.0:
+            self._blended = (a, b, out)
+        return out
 
     def shoulder_position(self, xy: Vec2, yaw: float, lean: float, side: str = "r") -> np.ndarray:
         b = self.body
@@ -207,7 +227,7 @@ class Operator:
                 continue
             abd = math.asin(sin_abd)
             flex = math.atan2(p[2], p[0]) - math.atan2(wz * math.cos(abd), wx)
-            q = list(self.standing(station.stand, yaw).joints)
+            q = list(STANDING_JOINTS)
             q[J["waist_flex"]] = float(lean)
             q[J["r_shoulder_flex"]] = math.remainder(flex, 2 * math.pi)  # about -y: the rotation Ry(-flex)
             q[J["r_shoulder_abd"]] = abd
