@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from twin.safety import (
+    CULL_M,
     DistanceMonitor,
     SafetyParams,
     classify,
@@ -210,15 +211,20 @@ def test_monitor_bounds_and_minimum_against_every_pair(cell, x, y, yaw, q, phase
     mon = cell.monitor
     cell.robot.set_configuration(np.array(q))
     cell.operator.apply(cell.operator.walking((x, y), yaw, phase))
-    bound, order = mon.bounds(mon.current_pose("robot"), mon.current_pose("operator"))
-    bound, order = bound[0], order[0]
+    bound, lowest = mon.bounds(mon.current_pose("robot"), mon.current_pose("operator"))
+    bound = bound[0]
+    assert lowest[0] == bound.min()
     pairs = [(i, j) for i in cell.robot.collision_links for j in cell.operator.collision_links]
     exact = np.array([cell.sim.closest("robot", i, "operator", j, 100.0)[0] for i, j in pairs])
     assert np.all(bound <= exact + 1e-7)
-    capsule_pairs = [k for k, (i, j) in enumerate(pairs)
-                     if cell.robot.link_names[i] not in ("base_link", "link_1")
-                     and cell.operator.segments[j] != "foot"]
-    assert bound[capsule_pairs] == pytest.approx(exact[capsule_pairs], abs=1e-6)  # exact for capsules
-    prox = mon.exact(bound, order)
+    robot_box = [cell.robot.link_names[i] in ("base_link", "link_1") for i, _ in pairs]
+    human_box = [cell.operator.segments[j] == "foot" for _, j in pairs]
+    near = bound < lowest[0] + CULL_M  # the pairs whose bound is computed, not culled
+    capsules = near & ~np.array(robot_box) & ~np.array(human_box)
+    assert bound[capsules] == pytest.approx(exact[capsules], abs=1e-6)  # exact for capsules
+    # Box against capsule, apart: the exact distance to the sharp box; PyBullet rounds the box's edges (< 1 mm).
+    box_capsule = near & (np.array(robot_box) != np.array(human_box)) & (exact > 1e-3)
+    assert np.all(exact[box_capsule] - bound[box_capsule] < 1e-3)
+    prox = mon.exact(bound)
     assert prox.distance == pytest.approx(exact.min(), abs=1e-9)
     cell._shown.clear()

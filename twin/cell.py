@@ -501,9 +501,8 @@ class Cell:
                 self._apply_robot(i, qs[i][-1])
         for j in human_batch:
             self._apply_human(j, postures[j][-1])
-        ends = [[self._end_prox[i][j] if j not in bounds[i] else
-                 self._monitors[i][j].exact(bounds[i][j][0][-1], bounds[i][j][1][-1]) for j in range(nh)]
-                for i in range(nr)]
+        ends = [[self._end_prox[i][j] if j not in bounds[i] else self._monitors[i][j].exact(bounds[i][j][0][-1])
+                 for j in range(nh)] for i in range(nr)]
         measured = sum(len(row) for row in moving)
         tools = []
         for i, arm in enumerate(self._arms):
@@ -518,8 +517,7 @@ class Cell:
             if n > 1 and moving[i]:
                 # Each earlier instant's smallest bound, operator-major: entry c is the c // (n - 1)-th
                 # operator that moved relative to this robot.
-                first = np.arange(n - 1)
-                parts = [bounds[i][j][0][first, bounds[i][j][1][:-1, 0]] for j in moving[i]]
+                parts = [bounds[i][j][1][:-1] for j in moving[i]]
                 lowest = parts[0] if len(parts) == 1 else np.concatenate(parts)
                 for c in np.argsort(lowest).tolist():
                     if lowest[c] >= best.distance:
@@ -528,8 +526,7 @@ class Cell:
                     j = moving[i][m]
                     self._apply_robot(i, qs[i][k])
                     self._apply_human(j, postures[j][k])
-                    b, o = bounds[i][j]
-                    prox = self._monitors[i][j].exact(b[k], o[k])
+                    prox = self._monitors[i][j].exact(bounds[i][j][0][k])
                     measured += 1
                     if prox.distance < best.distance:
                         best, j_best, k_best = prox, j, k

@@ -26,6 +26,13 @@ SEVERITY: tuple[CycleClass, ...] = ("collision", "separation_violation", "thrott
 # "exactly touching" reads back as a few 1e-8 either side of zero.
 CONTACT_TOLERANCE_M = 1e-6
 _FAR = 100.0  # query radius for the first exact pair: beyond any cell
+# The analytic box-capsule distance is lowered by this much before it serves as a bound: PyBullet's own
+# distance for a box is never below it (its boxes have rounded edges) but may round the other way on a face.
+BOX_SLACK_M = 1e-9
+# Pairs whose bounding spheres are this much beyond the nearest pair found keep the sphere distance as their
+# bound: the exact queries never reach them (the best exact distance is within a few millimetres of the
+# smallest bound), so their capsule distance need not be computed.
+CULL_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -274,6 +281,57 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
 
 
 @numba.njit(cache=True)
+def segment_box_distance(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, ts: np.ndarray) -> float:
+    """Distance from segment p0-p1 (either end may equal the other: a point) to the box |x_i| <= e_i, both
+    in the box's frame; 0 if they meet. ``ts`` is scratch space for 8 floats. The squared distance is convex
+    in the segment parameter and one quadratic between the instants the segment crosses a face plane: each
+    piece's minimum is closed-form."""
+    ts[0] = 0.0
+    n = 1
+    for i in range(3):
+        d = p1[i] - p0[i]
+        if d != 0.0:
+            for c in (-e[i], e[i]):
+                t = (c - p0[i]) / d
+                if 0.0 < t < 1.0:  # insertion sort: at most six crossings
+                    m = n
+                    while ts[m - 1] > t:
+                        ts[m] = ts[m - 1]
+                        m -= 1
+                    ts[m] = t
+                    n += 1
+    ts[n] = 1.0
+    n += 1
+    best = np.inf
+    for k in range(n - 1):
+        ta, tb = ts[k], ts[k + 1]
+        tm = 0.5 * (ta + tb)
+        a = 0.0
+        b = 0.0
+        for i in range(3):
+            d = p1[i] - p0[i]
+            x = p0[i] + tm * d
+            if x > e[i]:
+                c = e[i]
+            elif x < -e[i]:
+                c = -e[i]
+            else:
+                continue
+            a += d * d
+            b += d * (p0[i] - c)
+        t = ta if a <= 0.0 else min(max(-b / a, ta), tb)
+        s = 0.0
+        for i in range(3):
+            x = p0[i] + t * (p1[i] - p0[i])
+            g = abs(x) - e[i]
+            if g > 0.0:
+                s += g * g
+        if s < best:
+            best = s
+    return np.sqrt(best)
+
+
+@numba.njit(cache=True)
 def _mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     for r in range(3):
         for c in range(3):
@@ -323,39 +381,148 @@ def forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis
 
 @numba.njit(cache=True)
 def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot,
-              links, c0, c1):  # pragma: no cover - jitted
+              links, c0, c1, box_pos, box_rot, half):  # pragma: no cover - jitted
+    """World end points of every link's capsule and world frames of the boxes (zero for the other links)."""
     pos, rot, base_rot = forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis,
                                             inertial_pos, inertial_rot)
-    w0 = np.empty((len(links), 3))
-    w1 = np.empty((len(links), 3))
-    for i in range(len(links)):
+    n = len(links)
+    w0 = np.empty((n, 3))
+    w1 = np.empty((n, 3))
+    bp = np.zeros((n, 3))
+    br = np.zeros((n, 3, 3))
+    for i in range(n):
         link = links[i]
         p = base_pos if link < 0 else pos[link]
         m = base_rot if link < 0 else rot[link]
         _apply(m, p, c0[i], w0[i])
         _apply(m, p, c1[i], w1[i])
-    return w0, w1
+        if half[i, 0] > 0.0:
+            _apply(m, p, box_pos[i], bp[i])
+            _mul(m, box_rot[i], br[i])
+    return w0, w1, bp, br
+
+
+@numba.njit(cache=True)
+def _to_frame(origin: np.ndarray, rot: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """``x`` in the frame (origin, rotation): rot^T (x - origin)."""
+    for r in range(3):
+        out[r] = (rot[0, r] * (x[0] - origin[0]) + rot[1, r] * (x[1] - origin[1])
+                  + rot[2, r] * (x[2] - origin[2]))
+
+
+@numba.njit(cache=True)
+def _box_bound(origin, rot, half, p0, p1, radius, l0, l1, ts) -> float:  # pragma: no cover - jitted
+    """Lower bound on the distance from a box (world frame, half extents) to anything inside the capsule
+    p0-p1 of ``radius``: exact for that capsule when they are apart, -inf when they touch (no information:
+    the penetration depth of a box is not the capsule formula)."""
+    _to_frame(origin, rot, p0, l0)
+    _to_frame(origin, rot, p1, l1)
+    d = segment_box_distance(l0, l1, half, ts) - radius
+    return d - BOX_SLACK_M if d > 0.0 else -np.inf
+
+
+@numba.njit(cache=True)
+def _link_pair_bound(i, j, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1,
+                     ts) -> float:  # pragma: no cover - jitted
+    v = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
+    if a_half[i, 0] > 0.0:
+        v = max(v, _box_bound(abp[i], abr[i], a_half[i], b0[j], b1[j], b_rad[j], l0, l1, ts))
+    if b_half[j, 0] > 0.0:
+        v = max(v, _box_bound(bbp[j], bbr[j], b_half[j], a0[i], a1[i], a_rad[i], l0, l1, ts))
+    return v
+
+
+@numba.njit(cache=True)
+def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and radii of spheres around capsules (end points w0, w1, radii rad)."""
+    c = 0.5 * (w0 + w1)
+    r = np.empty(len(rad))
+    for i in range(len(rad)):
+        d0, d1, d2 = w1[i, 0] - w0[i, 0], w1[i, 1] - w0[i, 1], w1[i, 2] - w0[i, 2]
+        r[i] = 0.5 * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + rad[i]
+    return c, r
+
+
+@numba.njit(cache=True)
+def _new_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int) -> bool:
+    """Whether pose ``k`` of a batch differs from pose ``k - 1``."""
+    for r in range(3):
+        if pos[k, r] != pos[k - 1, r]:
+            return True
+    for r in range(4):
+        if orn[k, r] != orn[k - 1, r]:
+            return True
+    for r in range(q.shape[1]):
+        if q[k, r] != q[k - 1, r]:
+            return True
+    return False
 
 
 @numba.njit(cache=True)
 def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0, a_c1,
-                 a_rad, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot, b_links, b_c0,
-                 b_c1, b_rad):  # pragma: no cover - jitted
-    """Pair bounds (m, na * nb) and their orders for m pose pairs (row k: a's and b's k-th pose)."""
+                 a_rad, a_bpos, a_brot, a_half, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos,
+                 b_irot, b_links, b_c0, b_c1, b_rad, b_bpos, b_brot, b_half):  # pragma: no cover - jitted
+    """Pair bounds (m, na * nb) and each row's smallest for m pose pairs (row k: a's and b's k-th pose).
+
+    A pair whose bounding spheres are more than CULL_M beyond the row's smallest bound keeps the sphere
+    distance. The others get their capsules' distance (exact for capsules and spheres, a lower bound for a
+    box through its enclosing capsule), raised to the exact box-capsule distance for a box and a separate
+    capsule or sphere (for two boxes: each box against the other's capsule, the larger). Every entry is a
+    lower bound, and the row minimum is the same as with no pair culled."""
     m = len(a_q)
     na, nb = len(a_links), len(b_links)
     out = np.empty((m, na * nb))
-    order = np.empty((m, na * nb), dtype=np.int64)
+    lowest = np.empty(m)
+    sphere = np.empty(na * nb)
+    l0 = np.empty(3)
+    l1 = np.empty(3)
+    ts = np.empty(8)
+    a0, a1, abp, abr = _capsules(a_pos[0], a_orn[0], a_q[0], a_parent, a_jpos, a_jrot, a_axis, a_ipos,
+                                 a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+    b0, b1, bbp, bbr = _capsules(b_pos[0], b_orn[0], b_q[0], b_parent, b_jpos, b_jrot, b_axis, b_ipos,
+                                 b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+    ac, ar = _spheres(a0, a1, a_rad)
+    bc, br = _spheres(b0, b1, b_rad)
     for k in range(m):
-        a0, a1 = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot,
-                           a_links, a_c0, a_c1)
-        b0, b1 = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot,
-                           b_links, b_c0, b_c1)
+        # A body in the same pose as at the last instant keeps its capsules; both: the same row again.
+        a_new = k > 0 and _new_pose(a_pos, a_orn, a_q, k)
+        b_new = k > 0 and _new_pose(b_pos, b_orn, b_q, k)
+        if k > 0 and not a_new and not b_new:
+            out[k] = out[k - 1]
+            lowest[k] = lowest[k - 1]
+            continue
+        if a_new:
+            a0, a1, abp, abr = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos,
+                                         a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+            ac, ar = _spheres(a0, a1, a_rad)
+        if b_new:
+            b0, b1, bbp, bbr = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos,
+                                         b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+            bc, br = _spheres(b0, b1, b_rad)
+        first = 0
         for i in range(na):
             for j in range(nb):
-                out[k, i * nb + j] = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
-        order[k] = np.argsort(out[k])
-    return out, order
+                d0, d1, d2 = ac[i, 0] - bc[j, 0], ac[i, 1] - bc[j, 1], ac[i, 2] - bc[j, 2]
+                p = i * nb + j
+                sphere[p] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - ar[i] - br[j]
+                if sphere[p] < sphere[first]:
+                    first = p
+        # The pair of the nearest spheres sets a first minimum that prunes the rest.
+        v_first = _link_pair_bound(first // nb, first % nb, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad,
+                                   bbp, bbr, b_half, l0, l1, ts)
+        best = v_first
+        for p in range(na * nb):
+            if p == first:
+                v = v_first
+            elif sphere[p] < best + CULL_M:
+                v = _link_pair_bound(p // nb, p % nb, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr,
+                                     b_half, l0, l1, ts)
+                best = min(best, v)
+            else:
+                v = sphere[p]
+            out[k, p] = v
+        lowest[k] = best
+    return out, lowest
 
 
 Poses = tuple  # (base positions (m, 3), base quaternions xyzw (m, 4), joint values by joint index (m, n))
@@ -368,16 +535,22 @@ class _Body:
         self.body, self.links = body, list(links)
         tree = sim.kinematic_tree(body)
         caps = []
-        for link in self.links:
+        n = len(self.links)
+        box_pos, box_rot, half = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3))  # zero: not a box
+        for i, link in enumerate(self.links):
             shapes = sim.collision_primitives(body, link)
             if len(shapes) != 1:
                 raise ValueError(f"body '{body}' link {link}: expected one collision primitive, got {len(shapes)}")
             caps.append(bounding_capsule(*shapes[0]))
+            kind, dims, pos, orn = shapes[0]
+            if kind == "box":
+                box_pos[i], box_rot[i], half[i] = pos, _rotations(np.asarray([orn], dtype=float))[0], dims
+                half[i] /= 2
         self.n_joints = len(tree.parent)
         self.data = (tree.parent, tree.joint_pos, tree.joint_rot, tree.axis, tree.inertial_pos,
                      tree.inertial_rot, np.array(self.links, dtype=np.int64),
                      np.array([c[0] for c in caps]), np.array([c[1] for c in caps]),
-                     np.array([c[2] for c in caps]))
+                     np.array([c[2] for c in caps]), box_pos, box_rot, half)
 
 
 def make_poses(position, orientation, joints) -> Poses:
@@ -405,26 +578,35 @@ class DistanceMonitor:
 
     def bounds(self, robot: Poses, human: Poses) -> tuple[np.ndarray, np.ndarray]:
         """For m pose pairs: lower bounds on every link pair's distance (m, n_robot * n_human, robot-major)
-        and each row's pair order by bound. Pure computation: the simulator's bodies are not touched."""
+        and each row's smallest. Pure computation: the simulator's bodies are not touched."""
         return _pair_bounds(*robot, *self._r.data, *human, *self._h.data)
 
-    def exact(self, bound: np.ndarray, order: np.ndarray) -> Proximity:
+    def exact(self, bound: np.ndarray) -> Proximity:
         """The closest pair, exactly, in the simulator's current poses (which ``bound`` must describe)."""
-        nh = len(self._h.links)
-        best: Proximity | None = None
-        for k in order.tolist():
-            if best is not None and bound[k] >= best.distance + 1e-9:
-                break  # no remaining pair can be closer
-            i, j = divmod(k, nh)
-            limit = _FAR if best is None else max(best.distance, 0.0) + 1e-6
-            robot_link, human_link = self._r.links[i], self._h.links[j]
-            hit = self.sim.closest(self.robot, robot_link, self.human, human_link, limit)
-            self.queries += 1
-            if hit is not None and (best is None or hit[0] < best.distance):
-                best = Proximity(hit[0], robot_link, human_link, hit[2])
+        first = int(np.argmin(bound))
+        best = self._query(first, _FAR)
         if best is None:
             raise RuntimeError("no robot-human pair within 100 m: bodies missing from the scene")
+        # Then, in order of bound, every other pair whose bound could beat the best exact distance found.
+        rest = np.flatnonzero(bound < best.distance + 1e-9)
+        if len(rest) > 1:
+            for k in rest[np.argsort(bound[rest], kind="stable")].tolist():
+                if k == first:
+                    continue
+                if bound[k] >= best.distance + 1e-9:
+                    break  # no remaining pair can be closer
+                hit = self._query(k, max(best.distance, 0.0) + 1e-6)
+                if hit is not None and hit.distance < best.distance:
+                    best = hit
         return best
+
+    def _query(self, pair: int, limit: float) -> Proximity | None:
+        """PyBullet's exact distance of link pair ``pair`` (robot-major), None beyond ``limit``."""
+        i, j = divmod(pair, len(self._h.links))
+        robot_link, human_link = self._r.links[i], self._h.links[j]
+        hit = self.sim.closest(self.robot, robot_link, self.human, human_link, limit)
+        self.queries += 1
+        return None if hit is None else Proximity(hit[0], robot_link, human_link, hit[2])
 
     def current_pose(self, body: str) -> Poses:
         position, orientation = self.sim.base_pose(body)
@@ -432,5 +614,5 @@ class DistanceMonitor:
 
     def measure(self) -> Proximity:
         """The closest pair in the simulator's current poses (reads them back: for tests and tools)."""
-        bound, order = self.bounds(self.current_pose(self.robot), self.current_pose(self.human))
-        return self.exact(bound[0], order[0])
+        bound, _ = self.bounds(self.current_pose(self.robot), self.current_pose(self.human))
+        return self.exact(bound[0])
