@@ -160,6 +160,7 @@ class _RobotState:
         self.t = 0.0
         self.dwell_left = 0.0
         self.busy = False
+        self._q_at: tuple[Motion | None, float] = (None, 0.0)  # the motion and time ``q`` was computed for
 
     @property
     def travelling(self) -> bool:
@@ -177,7 +178,8 @@ class _RobotState:
             else:
                 self.t, dt = self.t + dt * scale, 0.0
             moved = scale > 0
-            self.q = self.motion.position(self.t)
+            if self._q_at[0] is not self.motion or self._q_at[1] != self.t:  # stopped (scale 0): q is kept
+                self.q, self._q_at = self.motion.position(self.t), (self.motion, self.t)
         if not self.travelling:
             self.dwell_left -= dt
             if self.dwell_left <= 1e-12:
@@ -347,6 +349,9 @@ class Cell:
         self._end_q = [r.q for r in self._rs]
         self._end_posture = [self._posture(j) for j in range(self.n_humans)]
         self._end_tool = [self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0] for arm in self._arms]
+        # Per robot, the last speed limits and zones computed, with what they were computed from.
+        self._limits: list[tuple[tuple | None, list[float]]] = [(None, [])] * self.n_robots
+        self._zones: list[tuple[tuple | None, tuple[float, float, float]]] = [(None, (0.0, 0.0, 0.0))] * self.n_robots
         p, status, best = self.safety, [], None
         stop = stop_distance(0.0, p)
         for i, (arm, row) in enumerate(zip(self._arms, rows)):
@@ -459,22 +464,27 @@ class Cell:
         p, nr, nh = self.safety, self.n_robots, self.n_humans
 
         # Speed scales, decided from the separations at the end of the last step.
-        plans = []  # per robot: travelling, scale, scaled peak speed, slow-down distance, energy so far, motion
+        plans = []  # per robot: travelling, scale, scaled peak speed, slow-down distance, motion time, motion
         for i, r in enumerate(self._rs):
             travelling = r.travelling
             v_r = r.motion.peak_speed if travelling else 0.0
             last = self._last[i]
             if p.monitoring and travelling:
-                limits = [speed_scale(last[j], v_r, colours[j], p) for j in range(nh)]
+                key = (tuple(last), v_r, tuple(colours))  # a stopped or far robot asks the same again
+                if self._limits[i][0] != key:
+                    self._limits[i] = (key, [speed_scale(last[j], v_r, colours[j], p) for j in range(nh)])
+                limits = self._limits[i][1]
             else:
                 limits = [1.0] * nh
             # The operator that limits the speed most (ties: the closest) sets the slow-down band reported.
             bind = 0 if nh == 1 else min(range(nh), key=lambda j: (limits[j], last[j]))
             scale = limits[bind]
             v_r *= scale
-            slow = slowdown_distance(stop_distance(v_r, p), colours[bind], p)
-            energy0 = r.motion.energy_until(r.t) if r.motion is not None else 0.0
-            plans.append((travelling, scale, v_r, slow, energy0, r.motion, r.busy))
+            key = (v_r, colours[bind])
+            if self._zones[i][0] != key:
+                stop = stop_distance(v_r, p)
+                self._zones[i] = (key, (stop, slowdown_distance(stop, colours[bind], p), protective_distance(v_r, p)))
+            plans.append((travelling, scale, v_r, self._zones[i][1], r.t, r.motion, r.busy))
 
         n = p.substeps
         dt = h / n
@@ -484,9 +494,10 @@ class Cell:
         postures = [walk[0] for walk in walks]
         # A robot or operator that held the pose it ended the last step in at every instant of this one is
         # still: a pair of still agents is exactly as far apart at every instant as measured then.
-        robot_still = [all(q is self._end_q[i] or np.array_equal(q, self._end_q[i]) for q in qs[i])
-                       for i in range(nr)]
-        human_still = [all(pz == self._end_posture[j] for pz in postures[j]) for j in range(nh)]
+        robot_still = [all(q is self._end_q[i] for q in qs[i])
+                       or all(np.array_equal(q, self._end_q[i]) for q in qs[i]) for i in range(nr)]
+        human_still = [all(pz is self._end_posture[j] or pz == self._end_posture[j] for pz in postures[j])
+                       for j in range(nh)]
         moving = [[j for j in range(nh) if not (robot_still[i] and human_still[j])] for i in range(nr)]
         robot_batch = {i: self._robot_batch(i, qs[i]) for i in range(nr) if moving[i]}
         human_batch = {j: self._human_batch(j, postures[j]) for j in sorted({j for row in moving for j in row})}
@@ -532,18 +543,17 @@ class Cell:
                         best, j_best, k_best = prox, j, k
             if overall is None or best.distance < overall[0].distance:
                 overall = (best, i, j_best, k_best)
-            travelling, scale, v_r, slow, energy0, motion_before, was_busy = plans[i]
+            travelling, scale, v_r, (stop, slow, protective), t_before, motion_before, was_busy = plans[i]
             r = self._rs[i]
             energy = self.layout.standby_power_w * h
             if motion_before is not None:
                 end = r.t if r.motion is motion_before else motion_before.duration_s
-                energy += motion_before.energy_until(end) - energy0
-            stop = stop_distance(v_r, p)
+                if end != t_before:  # (else the motion's energy did not change: + 0.0)
+                    energy += motion_before.energy_until(end) - motion_before.energy_until(t_before)
             moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
             status.append(RobotStatus(r.station, was_busy or r.busy, moved, done, scale, energy,
-                                      tools[i], best.distance, j_best, protective_distance(v_r, p), stop, slow,
-                                      verdict))
+                                      tools[i], best.distance, j_best, protective, stop, slow, verdict))
         self._last = [[e.distance for e in row] for row in ends]
         self._end_prox = ends
         self._end_q = [q[-1] for q in qs]
