@@ -301,6 +301,7 @@ class Cell:
         self._human_joint_count = len(self.sim.joints(self.operator.name))
         self._shown: dict[str, object] = {}  # body name -> the joint vector or posture last put in the scene
         self._walks: dict[tuple[str, str], float] = {}  # (start, station) -> walking seconds
+        self._batches: dict[tuple[str, int], tuple[list, tuple]] = {}  # agent -> its last poses, pose batch
         self.reset(0)
 
     @property
@@ -579,11 +580,17 @@ class Cell:
         return qs, moved, done
 
     def _robot_batch(self, i: int, qs: list[np.ndarray]) -> tuple:
-        """Robot ``i``'s pose batch for the monitor at the instants of ``qs``."""
+        """Robot ``i``'s pose batch for the monitor at the instants of ``qs`` (the last one again if the
+        joint vectors are the same objects)."""
+        last = self._batches.get(("robot", i))
+        if last is not None and len(last[0]) == len(qs) and all(a is b for a, b in zip(last[0], qs)):
+            return last[1]
         arm = self._arms[i]
         rq = np.zeros((len(qs), arm.n_joints))
         rq[:, : len(qs[0])] = qs
-        return (*arm.base_batch(len(qs)), rq)
+        batch = (*arm.base_batch(len(qs)), rq)
+        self._batches[("robot", i)] = (qs, batch)
+        return batch
 
     def _sweep_human(self, j: int, n: int, dt: float) -> tuple[list[Posture], bool]:
         """Operator ``j`` through the step's ``n`` instants: its postures and whether its command finished."""
@@ -595,13 +602,19 @@ class Cell:
         return postures, done
 
     def _human_batch(self, j: int, postures: list[Posture]) -> tuple:
-        """Operator ``j``'s pose batch for the monitor at the instants of ``postures``."""
+        """Operator ``j``'s pose batch for the monitor at the instants of ``postures`` (the last one again if
+        the postures are the same objects)."""
+        last = self._batches.get(("human", j))
+        if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
+            return last[1]
         n = len(postures)
         orn = np.zeros((n, 4))
         orn[:, 2:] = [(math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]
         joints = np.zeros((n, self._human_joint_count))
         joints[:, self.operators[j].joint_links] = [pz.joints for pz in postures]
-        return np.array([pz.pelvis for pz in postures]), orn, joints
+        batch = np.array([pz.pelvis for pz in postures]), orn, joints
+        self._batches[("human", j)] = (postures, batch)
+        return batch
 
     def _index(self, kind: str, index: int, count: int) -> int:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < count:

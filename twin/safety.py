@@ -422,9 +422,9 @@ def _box_bound(origin, rot, half, p0, p1, radius, l0, l1, ts) -> float:  # pragm
 
 
 @numba.njit(cache=True)
-def _link_pair_bound(i, j, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1,
-                     ts) -> float:  # pragma: no cover - jitted
-    v = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
+def _box_refined(i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1,
+                 ts) -> float:  # pragma: no cover - jitted
+    """Pair (i, j)'s capsule distance ``v`` raised by the exact box-capsule distance where a box is apart."""
     if a_half[i, 0] > 0.0:
         v = max(v, _box_bound(abp[i], abr[i], a_half[i], b0[j], b1[j], b_rad[j], l0, l1, ts))
     if b_half[j, 0] > 0.0:
@@ -444,18 +444,70 @@ def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray) -> tuple[np.ndarra
 
 
 @numba.njit(cache=True)
-def _new_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int) -> bool:
-    """Whether pose ``k`` of a batch differs from pose ``k - 1``."""
+def _displacement(w0, w1, e0, e1) -> np.ndarray:  # pragma: no cover - jitted
+    """Per capsule, the farther of its two end points' moves from (e0, e1) to (w0, w1): no point of the
+    segment moved more, so a distance between segments changes by at most the two capsules' sum."""
+    n = len(w0)
+    out = np.empty(n)
+    for i in range(n):
+        d0, d1, d2 = w0[i, 0] - e0[i, 0], w0[i, 1] - e0[i, 1], w0[i, 2] - e0[i, 2]
+        f0, f1, f2 = w1[i, 0] - e1[i, 0], w1[i, 1] - e1[i, 1], w1[i, 2] - e1[i, 2]
+        out[i] = np.sqrt(max(d0 * d0 + d1 * d1 + d2 * d2, f0 * f0 + f1 * f1 + f2 * f2))
+    return out
+
+
+@numba.njit(cache=True)
+def _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out, loose, l0, l1,
+         ts) -> float:  # pragma: no cover - jitted
+    """One instant's pair bounds into ``out`` (and the capsule or sphere distances before any box is
+    refined into ``loose``); returns their minimum. ``prior`` holds lower bounds known beforehand (or -inf).
+
+    A pair whose known bound or bounding spheres are more than CULL_M beyond the smallest bound found keeps
+    that cheaper bound; the others get their capsules' distance (exact for capsules and spheres, a lower
+    bound for a box through its enclosing capsule), raised to the exact box-capsule distance for a box and
+    a separate capsule or sphere (two boxes: each box against the other's capsule, the larger). The
+    minimum is the same as with no pair culled."""
+    na, nb = len(a0), len(b0)
+    ac, ar = _spheres(a0, a1, a_rad)
+    bc, br = _spheres(b0, b1, b_rad)
+    first = 0
+    for i in range(na):
+        for j in range(nb):
+            d0, d1, d2 = ac[i, 0] - bc[j, 0], ac[i, 1] - bc[j, 1], ac[i, 2] - bc[j, 2]
+            p = i * nb + j
+            loose[p] = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - ar[i] - br[j], prior[p])
+            if loose[p] < loose[first]:
+                first = p
+    # The pair of the smallest cheap bound sets a first minimum that prunes the rest.
+    best = np.inf
+    for n in range(na * nb + 1):
+        p = first if n == 0 else n - 1
+        if n > 0 and p == first:
+            continue
+        if n == 0 or loose[p] < best + CULL_M:
+            i, j = p // nb, p % nb
+            loose[p] = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
+            out[p] = _box_refined(i, j, loose[p], a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr,
+                                  b_half, l0, l1, ts)
+            best = min(best, out[p])
+        else:
+            out[p] = loose[p]
+    return best
+
+
+@numba.njit(cache=True)
+def _same_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int, m: int) -> bool:
+    """Whether poses ``k`` and ``m`` of a batch are the same."""
     for r in range(3):
-        if pos[k, r] != pos[k - 1, r]:
-            return True
+        if pos[k, r] != pos[m, r]:
+            return False
     for r in range(4):
-        if orn[k, r] != orn[k - 1, r]:
-            return True
+        if orn[k, r] != orn[m, r]:
+            return False
     for r in range(q.shape[1]):
-        if q[k, r] != q[k - 1, r]:
-            return True
-    return False
+        if q[k, r] != q[m, r]:
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -464,64 +516,53 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
                  b_irot, b_links, b_c0, b_c1, b_rad, b_bpos, b_brot, b_half):  # pragma: no cover - jitted
     """Pair bounds (m, na * nb) and each row's smallest for m pose pairs (row k: a's and b's k-th pose).
 
-    A pair whose bounding spheres are more than CULL_M beyond the row's smallest bound keeps the sphere
-    distance. The others get their capsules' distance (exact for capsules and spheres, a lower bound for a
-    box through its enclosing capsule), raised to the exact box-capsule distance for a box and a separate
-    capsule or sphere (for two boxes: each box against the other's capsule, the larger). Every entry is a
-    lower bound, and the row minimum is the same as with no pair culled."""
+    The last instant first, then backwards, each instant with the next one's capsule distances, lowered by
+    how far the capsules moved in between, as known bounds (see _row): pairs far from the closest one cost
+    nothing. A body in the same pose as at the next instant keeps its capsules; both: the same row."""
     m = len(a_q)
     na, nb = len(a_links), len(b_links)
     out = np.empty((m, na * nb))
     lowest = np.empty(m)
-    sphere = np.empty(na * nb)
+    loose = np.empty(na * nb)
+    loose_next = np.empty(na * nb)
+    prior = np.full(na * nb, -np.inf)
     l0 = np.empty(3)
     l1 = np.empty(3)
     ts = np.empty(8)
-    a0, a1, abp, abr = _capsules(a_pos[0], a_orn[0], a_q[0], a_parent, a_jpos, a_jrot, a_axis, a_ipos,
-                                 a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
-    b0, b1, bbp, bbr = _capsules(b_pos[0], b_orn[0], b_q[0], b_parent, b_jpos, b_jrot, b_axis, b_ipos,
-                                 b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
-    ac, ar = _spheres(a0, a1, a_rad)
-    bc, br = _spheres(b0, b1, b_rad)
-    for k in range(m):
-        # A body in the same pose as at the last instant keeps its capsules; both: the same row again.
-        a_new = k > 0 and _new_pose(a_pos, a_orn, a_q, k)
-        b_new = k > 0 and _new_pose(b_pos, b_orn, b_q, k)
-        if k > 0 and not a_new and not b_new:
-            out[k] = out[k - 1]
-            lowest[k] = lowest[k - 1]
-            continue
-        if a_new:
-            a0, a1, abp, abr = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos,
+    da, db = np.zeros(na), np.zeros(nb)
+    a0, a1, abp, abr = _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot, a_axis,
+                                 a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+    b0, b1, bbp, bbr = _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot, b_axis,
+                                 b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+    lowest[m - 1] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[m - 1],
+                         loose, l0, l1, ts)
+    for k in range(m - 2, -1, -1):
+        a_same = _same_pose(a_pos, a_orn, a_q, k, k + 1)
+        b_same = _same_pose(b_pos, b_orn, b_q, k, k + 1)
+        if a_same and b_same:
+            out[k] = out[k + 1]
+            lowest[k] = lowest[k + 1]
+            continue  # ``loose`` still holds this pose pair's
+        loose_next[:] = loose
+        if a_same:
+            da[:] = 0.0
+        else:
+            n0, n1, abp, abr = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos,
                                          a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
-            ac, ar = _spheres(a0, a1, a_rad)
-        if b_new:
-            b0, b1, bbp, bbr = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos,
+            da = _displacement(n0, n1, a0, a1)
+            a0, a1 = n0, n1
+        if b_same:
+            db[:] = 0.0
+        else:
+            n0, n1, bbp, bbr = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos,
                                          b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
-            bc, br = _spheres(b0, b1, b_rad)
-        first = 0
+            db = _displacement(n0, n1, b0, b1)
+            b0, b1 = n0, n1
         for i in range(na):
             for j in range(nb):
-                d0, d1, d2 = ac[i, 0] - bc[j, 0], ac[i, 1] - bc[j, 1], ac[i, 2] - bc[j, 2]
-                p = i * nb + j
-                sphere[p] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - ar[i] - br[j]
-                if sphere[p] < sphere[first]:
-                    first = p
-        # The pair of the nearest spheres sets a first minimum that prunes the rest.
-        v_first = _link_pair_bound(first // nb, first % nb, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad,
-                                   bbp, bbr, b_half, l0, l1, ts)
-        best = v_first
-        for p in range(na * nb):
-            if p == first:
-                v = v_first
-            elif sphere[p] < best + CULL_M:
-                v = _link_pair_bound(p // nb, p % nb, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr,
-                                     b_half, l0, l1, ts)
-                best = min(best, v)
-            else:
-                v = sphere[p]
-            out[k, p] = v
-        lowest[k] = best
+                prior[i * nb + j] = loose_next[i * nb + j] - da[i] - db[j]
+        lowest[k] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[k],
+                         loose, l0, l1, ts)
     return out, lowest
 
 
