@@ -129,7 +129,7 @@ def test_sphere_gap_to_a_capsule_reads_back_exactly(pair, gap):
         prox = monitor.measure()
         assert prox.distance == pytest.approx(gap, abs=1e-6)
         assert not prox.contact
-        bound, _ = monitor.bounds(monitor.current_pose("a"), monitor.current_pose("b"))
+        bound = monitor.bounds(monitor.current_pose("a"), monitor.current_pose("b"))[0]
         assert bound[0, 0] == pytest.approx(gap, abs=1e-9)  # the capsule bound is exact too
 
 
@@ -211,7 +211,8 @@ def test_monitor_bounds_and_minimum_against_every_pair(cell, x, y, yaw, q, phase
     mon = cell.monitor
     cell.robot.set_configuration(np.array(q))
     cell.operator.apply(cell.operator.walking((x, y), yaw, phase))
-    bound, lowest = mon.bounds(mon.current_pose("robot"), mon.current_pose("operator"))
+    bound, lowest, still = mon.bounds(mon.current_pose("robot"), mon.current_pose("operator"))
+    assert still.all()  # one instant: every pair is where it is at the last
     bound = bound[0]
     assert lowest[0] == bound.min()
     pairs = [(i, j) for i in cell.robot.collision_links for j in cell.operator.collision_links]

@@ -495,8 +495,11 @@ class Cell:
         postures = [walk[0] for walk in walks]
         # A robot or operator that held the pose it ended the last step in at every instant of this one is
         # still: a pair of still agents is exactly as far apart at every instant as measured then.
-        robot_still = [all(q is self._end_q[i] for q in qs[i])
-                       or all(np.array_equal(q, self._end_q[i]) for q in qs[i]) for i in range(nr)]
+        # (A robot that advanced on its trajectory counts as moved, even in the odd case of a step too small to
+        # change a bit of its joint vector: the full check costs nothing but time.)
+        robot_still = [not sweeps[i][1] and (all(q is self._end_q[i] for q in qs[i])
+                                             or all(np.array_equal(q, self._end_q[i]) for q in qs[i]))
+                       for i in range(nr)]
         human_still = [all(pz is self._end_posture[j] or pz == self._end_posture[j] for pz in postures[j])
                        for j in range(nh)]
         moving = [[j for j in range(nh) if not (robot_still[i] and human_still[j])] for i in range(nr)]
@@ -513,8 +516,9 @@ class Cell:
                 self._apply_robot(i, qs[i][-1])
         for j in human_batch:
             self._apply_human(j, postures[j][-1])
-        ends = [[self._end_prox[i][j] if j not in bounds[i] else self._monitors[i][j].exact(bounds[i][j][0][-1])
-                 for j in range(nh)] for i in range(nr)]
+        known = [{j: np.empty(b[0].shape[1]) for j, b in row.items()} for row in bounds]
+        ends = [[self._end_prox[i][j] if j not in bounds[i] else
+                 self._monitors[i][j].exact(bounds[i][j][0][-1], known[i][j]) for j in range(nh)] for i in range(nr)]
         measured = sum(len(row) for row in moving)
         tools = []
         for i, arm in enumerate(self._arms):
@@ -527,9 +531,13 @@ class Cell:
             j_best = 0 if nh == 1 else min(range(nh), key=lambda j: ends[i][j].distance)
             best, k_best = ends[i][j_best], n - 1
             if n > 1 and moving[i]:
-                # Each earlier instant's smallest bound, operator-major: entry c is the c // (n - 1)-th
-                # operator that moved relative to this robot.
-                parts = [bounds[i][j][1][:-1] for j in moving[i]]
+                # Each earlier instant's bounds, a pair that is where it is at the end raised to what the end's
+                # measurement learnt of it (a still pair is exactly as far apart as then).
+                earlier = {j: DistanceMonitor.with_known(bounds[i][j][0][:-1], bounds[i][j][2][:-1], known[i][j])
+                           for j in moving[i]}
+                # Their smallest, operator-major: entry c is the c // (n - 1)-th operator that moved relative
+                # to this robot.
+                parts = [earlier[j][1] for j in moving[i]]
                 lowest = parts[0] if len(parts) == 1 else np.concatenate(parts)
                 for c in np.argsort(lowest).tolist():
                     if lowest[c] >= best.distance:
@@ -538,7 +546,7 @@ class Cell:
                     j = moving[i][m]
                     self._apply_robot(i, qs[i][k])
                     self._apply_human(j, postures[j][k])
-                    prox = self._monitors[i][j].exact(bounds[i][j][0][k])
+                    prox = self._monitors[i][j].exact(earlier[j][0][k])
                     measured += 1
                     if prox.distance < best.distance:
                         best, j_best, k_best = prox, j, k
@@ -596,9 +604,17 @@ class Cell:
         """Operator ``j`` through the step's ``n`` instants: its postures and whether its command finished."""
         hu, speed, stations = self._hs[j], self.layout.operator.walking_speed, self.layout.stations
         postures, done = [], False
+        blend_s = self.layout.operator.reach_blend_s
+        held = None  # not walking: the posture depends only on whether it reaches and how far into the blend
         for _ in range(n):
             done |= hu.step(dt, speed, stations)
-            postures.append(self._posture(j))
+            if hu.walking:
+                postures.append(self._posture(j))
+                continue
+            key = (hu.busy and hu.reach, hu.station, min(hu.worked / blend_s, 1.0) if hu.busy and hu.reach else 0.0)
+            if held is None or held[0] != key:
+                held = (key, self._posture(j))
+            postures.append(held[1])
         return postures, done
 
     def _human_batch(self, j: int, postures: list[Posture]) -> tuple:

@@ -382,7 +382,8 @@ def forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis
 @numba.njit(cache=True)
 def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot,
               links, c0, c1, box_pos, box_rot, half):  # pragma: no cover - jitted
-    """World end points of every link's capsule and world frames of the boxes (zero for the other links)."""
+    """World end points of every link's capsule, world frames of the boxes (zero for the other links) and
+    every link's world frame (position, rotation row by row)."""
     pos, rot, base_rot = forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis,
                                             inertial_pos, inertial_rot)
     n = len(links)
@@ -390,6 +391,7 @@ def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertia
     w1 = np.empty((n, 3))
     bp = np.zeros((n, 3))
     br = np.zeros((n, 3, 3))
+    frames = np.empty((n, 12))
     for i in range(n):
         link = links[i]
         p = base_pos if link < 0 else pos[link]
@@ -399,7 +401,10 @@ def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertia
         if half[i, 0] > 0.0:
             _apply(m, p, box_pos[i], bp[i])
             _mul(m, box_rot[i], br[i])
-    return w0, w1, bp, br
+        frames[i, :3] = p
+        for r in range(3):
+            frames[i, 3 + 3 * r: 6 + 3 * r] = m[r]
+    return w0, w1, bp, br, frames
 
 
 @numba.njit(cache=True)
@@ -511,10 +516,23 @@ def _same_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int, m: int) 
 
 
 @numba.njit(cache=True)
+def _same_frames(f: np.ndarray, g: np.ndarray, out: np.ndarray) -> None:
+    """Per link, whether its world frames ``f`` and ``g`` are the same."""
+    for i in range(len(f)):
+        out[i] = True
+        for c in range(12):
+            if f[i, c] != g[i, c]:
+                out[i] = False
+                break
+
+
+@numba.njit(cache=True)
 def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0, a_c1,
                  a_rad, a_bpos, a_brot, a_half, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos,
                  b_irot, b_links, b_c0, b_c1, b_rad, b_bpos, b_brot, b_half):  # pragma: no cover - jitted
-    """Pair bounds (m, na * nb) and each row's smallest for m pose pairs (row k: a's and b's k-th pose).
+    """Pair bounds (m, na * nb), each row's smallest, and which pairs are where they are at the last instant
+    (both links in the same world frames: the same exact distance) for m pose pairs (row k: a's and b's
+    k-th pose).
 
     The last instant first, then backwards, each instant with the next one's capsule distances, lowered by
     how far the capsules moved in between, as known bounds (see _row): pairs far from the closest one cost
@@ -523,6 +541,7 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
     na, nb = len(a_links), len(b_links)
     out = np.empty((m, na * nb))
     lowest = np.empty(m)
+    still = np.ones((m, na * nb), dtype=np.bool_)
     loose = np.empty(na * nb)
     loose_next = np.empty(na * nb)
     prior = np.full(na * nb, -np.inf)
@@ -530,10 +549,11 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
     l1 = np.empty(3)
     ts = np.empty(8)
     da, db = np.zeros(na), np.zeros(nb)
-    a0, a1, abp, abr = _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot, a_axis,
-                                 a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
-    b0, b1, bbp, bbr = _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot, b_axis,
-                                 b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+    a_still, b_still = np.ones(na, dtype=np.bool_), np.ones(nb, dtype=np.bool_)
+    a0, a1, abp, abr, a_end = _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot,
+                                        a_axis, a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+    b0, b1, bbp, bbr, b_end = _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot,
+                                        b_axis, b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
     lowest[m - 1] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[m - 1],
                          loose, l0, l1, ts)
     for k in range(m - 2, -1, -1):
@@ -542,27 +562,47 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
         if a_same and b_same:
             out[k] = out[k + 1]
             lowest[k] = lowest[k + 1]
+            still[k] = still[k + 1]
             continue  # ``loose`` still holds this pose pair's
         loose_next[:] = loose
         if a_same:
             da[:] = 0.0
         else:
-            n0, n1, abp, abr = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos,
-                                         a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+            n0, n1, abp, abr, frames = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis,
+                                                 a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
             da = _displacement(n0, n1, a0, a1)
             a0, a1 = n0, n1
+            _same_frames(frames, a_end, a_still)
         if b_same:
             db[:] = 0.0
         else:
-            n0, n1, bbp, bbr = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos,
-                                         b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+            n0, n1, bbp, bbr, frames = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis,
+                                                 b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
             db = _displacement(n0, n1, b0, b1)
             b0, b1 = n0, n1
+            _same_frames(frames, b_end, b_still)
         for i in range(na):
             for j in range(nb):
                 prior[i * nb + j] = loose_next[i * nb + j] - da[i] - db[j]
+                still[k, i * nb + j] = a_still[i] and b_still[j]
         lowest[k] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[k],
                          loose, l0, l1, ts)
+    return out, lowest, still
+
+
+@numba.njit(cache=True)
+def _with_known(bound: np.ndarray, still: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each row of ``bound`` with the pairs marked ``still`` raised to their ``known`` lower bound (the exact
+    distance where measured at the last instant), and each row's new smallest."""
+    out = bound.copy()
+    lowest = np.empty(len(bound))
+    for k in range(len(bound)):
+        lo = np.inf
+        for p in range(bound.shape[1]):
+            if still[k, p] and known[p] > out[k, p]:
+                out[k, p] = known[p]
+            lo = min(lo, out[k, p])
+        lowest[k] = lo
     return out, lowest
 
 
@@ -617,17 +657,29 @@ class DistanceMonitor:
         self._h = _Body(sim, human, human_links)
         self.queries = 0  # exact closest-point queries made, for the benchmark
 
-    def bounds(self, robot: Poses, human: Poses) -> tuple[np.ndarray, np.ndarray]:
-        """For m pose pairs: lower bounds on every link pair's distance (m, n_robot * n_human, robot-major)
-        and each row's smallest. Pure computation: the simulator's bodies are not touched."""
+    def bounds(self, robot: Poses, human: Poses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For m pose pairs: lower bounds on every link pair's distance (m, n_robot * n_human, robot-major),
+        each row's smallest, and which pairs are in the same place as in the last pose pair (m, n_robot *
+        n_human; the last row all True). Pure computation: the simulator's bodies are not touched."""
         return _pair_bounds(*robot, *self._r.data, *human, *self._h.data)
 
-    def exact(self, bound: np.ndarray) -> Proximity:
-        """The closest pair, exactly, in the simulator's current poses (which ``bound`` must describe)."""
+    @staticmethod
+    def with_known(bound: np.ndarray, still: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``bound`` (rows of pair bounds) with every pair ``still`` in its row raised to ``known`` (what
+        :meth:`exact` learnt of it at the last instant), and each row's smallest."""
+        return _with_known(bound, still, known)
+
+    def exact(self, bound: np.ndarray, known: np.ndarray | None = None) -> Proximity:
+        """The closest pair, exactly, in the simulator's current poses (which ``bound`` must describe).
+
+        ``known``, if given, receives a lower bound on every pair's distance: the exact one where queried."""
         first = int(np.argmin(bound))
         best = self._query(first, _FAR)
         if best is None:
             raise RuntimeError("no robot-human pair within 100 m: bodies missing from the scene")
+        if known is not None:
+            known[:] = bound
+            known[first] = best.distance
         # Then, in order of bound, every other pair whose bound could beat the best exact distance found.
         rest = np.flatnonzero(bound < best.distance + 1e-9)
         if len(rest) > 1:
@@ -636,7 +688,10 @@ class DistanceMonitor:
                     continue
                 if bound[k] >= best.distance + 1e-9:
                     break  # no remaining pair can be closer
-                hit = self._query(k, max(best.distance, 0.0) + 1e-6)
+                limit = max(best.distance, 0.0) + 1e-6
+                hit = self._query(k, limit)
+                if known is not None and hit is not None:
+                    known[k] = hit.distance
                 if hit is not None and hit.distance < best.distance:
                     best = hit
         return best
@@ -655,5 +710,5 @@ class DistanceMonitor:
 
     def measure(self) -> Proximity:
         """The closest pair in the simulator's current poses (reads them back: for tests and tools)."""
-        bound, _ = self.bounds(self.current_pose(self.robot), self.current_pose(self.human))
+        bound = self.bounds(self.current_pose(self.robot), self.current_pose(self.human))[0]
         return self.exact(bound[0])
