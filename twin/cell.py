@@ -298,7 +298,10 @@ class Cell:
         self.robot = self._arms[0].robot
         self.operator = self.operators[0]
         self.monitor = self._monitors[0][0]
-        self._human_joint_count = len(self.sim.joints(self.operator.name))
+        for o in self.operators:
+            if sorted(o.joint_links) != list(range(len(self.sim.joints(o.name)))):
+                raise ValueError(f"operator '{o.name}': expected one revolute joint per link")
+        self._joint_order = [np.argsort(o.joint_links) for o in self.operators]
         self._shown: dict[str, object] = {}  # body name -> the joint vector or posture last put in the scene
         self._walks: dict[tuple[str, str], float] = {}  # (start, station) -> walking seconds
         self._batches: dict[tuple[str, int], tuple[list, tuple]] = {}  # agent -> its last poses, pose batch
@@ -338,6 +341,7 @@ class Cell:
         starts = self.layout.operator_starts
         self._hs = [_HumanState(starts[j], self.layout.station(starts[j])) for j in range(self.n_humans)]
         self._shown.clear()
+        self._region_memo: tuple[Proximity, Posture, str] | None = None  # the last closest pair's region
         for i in range(self.n_robots):
             self._apply_robot(i, self._rs[i].q)
         for j in range(self.n_humans):
@@ -362,7 +366,8 @@ class Cell:
             status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, self._end_tool[i], row[j].distance, j,
                                       protective_distance(0.0, p), stop, slowdown_distance(stop, "green", p),
                                       "safe"))
-        return self._observation(status, [False] * self.n_humans, best, self.n_robots * self.n_humans)
+        return self._observation(status, [False] * self.n_humans, (*best, self._end_posture[best[2]]),
+                                 self.n_robots * self.n_humans)
 
     def close(self) -> None:
         self.sim.close()
@@ -573,7 +578,7 @@ class Cell:
             self._apply_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, [walk[1] for walk in walks], (best, i, j), measured)
+        return self._observation(status, [walk[1] for walk in walks], (best, i, j, postures[j][k]), measured)
 
     def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], bool, bool]:
         """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
@@ -623,11 +628,9 @@ class Cell:
         last = self._batches.get(("human", j))
         if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
             return last[1]
-        n = len(postures)
-        orn = np.zeros((n, 4))
-        orn[:, 2:] = [(math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]
-        joints = np.zeros((n, self._human_joint_count))
-        joints[:, self.operators[j].joint_links] = [pz.joints for pz in postures]
+        orn = np.array([(0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures])
+        # The avatar's joints are its links' (one revolute joint each): JOINTS order -> joint index order.
+        joints = np.array([pz.joints for pz in postures])[:, self._joint_order[j]]
         batch = np.array([pz.pelvis for pz in postures]), orn, joints
         self._batches[("human", j)] = (postures, batch)
         return batch
@@ -703,21 +706,26 @@ class Cell:
         for j in range(self.n_humans):
             self._apply_human(j, self._posture(j))
 
-    def _region(self, prox: Proximity, j: int) -> str:
+    def _region(self, prox: Proximity, j: int, posture: Posture) -> str:
+        """The body region of ``prox``'s human point, operator ``j`` in ``posture`` (shown in the scene)."""
         o = self.operators[j]
-        seg = o.segments[prox.human_link]
+        memo = self._region_memo
+        if memo is not None and memo[0] is prox and memo[1] is posture:
+            return memo[2]  # a still cell: the same closest pair and posture as last step
+        region = op.REGION[o.segments[prox.human_link]]
         if prox.human_link in o.forearm_links:
             elbow, _ = self.sim.link_pose(o.name, prox.human_link)
             if math.dist(elbow, prox.point_on_human) > self.layout.operator.forearm:
-                return "hand"
-        return op.REGION[seg]
+                region = "hand"
+        self._region_memo = (prox, posture, region)
+        return region
 
     def _observation(self, robots: list[RobotStatus], human_done: list[bool],
-                     closest: tuple[Proximity, int, int], measured: int) -> CellObservation:
+                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
         pelvis = self.layout.operator.pelvis_height
         humans = tuple([HumanStatus(hu.station, hu.walking, hu.busy and not hu.walking, human_done[j],
                                     (hu.xy[0], hu.xy[1], pelvis)) for j, hu in enumerate(self._hs)])
-        best, i, j = closest
+        best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
         return CellObservation(
             time_s=self.time_s,
@@ -733,7 +741,7 @@ class Cell:
             human_position=h0.position,
             speed_scale=r0.speed_scale,
             min_distance=best.distance,
-            closest_region=self._region(best, j),
+            closest_region=self._region(best, j, posture),
             closest_human_link=self.operators[j].link_names[best.human_link],
             closest_robot_link=self._arms[i].robot.link_names[best.robot_link],
             protective_distance=max(r.protective_distance for r in robots),

@@ -591,6 +591,22 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
 
 
 @numba.njit(cache=True)
+def _below(bound: np.ndarray, limit: float, skip: int) -> np.ndarray:
+    """Indices of the entries of ``bound`` below ``limit`` but ``skip``, by value (ties: by index)."""
+    out = np.empty(len(bound), dtype=np.int64)
+    n = 0
+    for p in range(len(bound)):
+        if p != skip and bound[p] < limit:
+            m = n  # insertion sort: a handful of candidates at most
+            while m > 0 and bound[out[m - 1]] > bound[p]:
+                out[m] = out[m - 1]
+                m -= 1
+            out[m] = p
+            n += 1
+    return out[:n]
+
+
+@numba.njit(cache=True)
 def _with_known(bound: np.ndarray, still: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each row of ``bound`` with the pairs marked ``still`` raised to their ``known`` lower bound (the exact
     distance where measured at the last instant), and each row's new smallest."""
@@ -673,7 +689,7 @@ class DistanceMonitor:
         """The closest pair, exactly, in the simulator's current poses (which ``bound`` must describe).
 
         ``known``, if given, receives a lower bound on every pair's distance: the exact one where queried."""
-        first = int(np.argmin(bound))
+        first = int(bound.argmin())
         best = self._query(first, _FAR)
         if best is None:
             raise RuntimeError("no robot-human pair within 100 m: bodies missing from the scene")
@@ -681,19 +697,14 @@ class DistanceMonitor:
             known[:] = bound
             known[first] = best.distance
         # Then, in order of bound, every other pair whose bound could beat the best exact distance found.
-        rest = np.flatnonzero(bound < best.distance + 1e-9)
-        if len(rest) > 1:
-            for k in rest[np.argsort(bound[rest], kind="stable")].tolist():
-                if k == first:
-                    continue
-                if bound[k] >= best.distance + 1e-9:
-                    break  # no remaining pair can be closer
-                limit = max(best.distance, 0.0) + 1e-6
-                hit = self._query(k, limit)
-                if known is not None and hit is not None:
-                    known[k] = hit.distance
-                if hit is not None and hit.distance < best.distance:
-                    best = hit
+        for k in _below(bound, best.distance + 1e-9, first).tolist():
+            if bound[k] >= best.distance + 1e-9:
+                break  # no remaining pair can be closer
+            hit = self._query(k, max(best.distance, 0.0) + 1e-6)
+            if known is not None and hit is not None:
+                known[k] = hit.distance
+            if hit is not None and hit.distance < best.distance:
+                best = hit
         return best
 
     def _query(self, pair: int, limit: float) -> Proximity | None:
