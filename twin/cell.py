@@ -508,22 +508,14 @@ class Cell:
         human_still = [all(pz is self._end_posture[j] or pz == self._end_posture[j] for pz in postures[j])
                        for j in range(nh)]
         moving = [[j for j in range(nh) if not (robot_still[i] and human_still[j])] for i in range(nr)]
-        robot_batch = {i: self._robot_batch(i, qs[i]) for i in range(nr) if moving[i]}
-        human_batch = {j: self._human_batch(j, postures[j]) for j in sorted({j for row in moving for j in row})}
-        bounds = [{j: self._monitors[i][j].bounds(robot_batch[i], human_batch[j]) for j in moving[i]}
-                  for i in range(nr)]
         # Every sub-step is checked through the capsule bounds (exact for capsules and spheres). The end of
         # the step is measured exactly in PyBullet for every pair that moved; so is any earlier sub-step and
         # operator whose bound could undercut the robot's smallest exact distance found so far, so each
         # robot's minimum distance, contacts and violations are exact.
-        for i in range(nr):
-            if moving[i]:
-                self._apply_robot(i, qs[i][-1])
-        for j in human_batch:
-            self._apply_human(j, postures[j][-1])
-        known = [{j: np.empty(b[0].shape[1]) for j, b in row.items()} for row in bounds]
-        ends = [[self._end_prox[i][j] if j not in bounds[i] else
-                 self._monitors[i][j].exact(bounds[i][j][0][-1], known[i][j]) for j in range(nh)] for i in range(nr)]
+        if any(moving):
+            bounds, known, ends = self._measure_ends(moving, qs, postures)
+        else:  # a still cell: every distance is the last step's
+            bounds, known, ends = [{}] * nr, [{}] * nr, self._end_prox
         measured = sum(len(row) for row in moving)
         tools = []
         for i, arm in enumerate(self._arms):
@@ -579,6 +571,26 @@ class Cell:
         if self.sim.gui:
             self._draw_semaphores(colours)
         return self._observation(status, [walk[1] for walk in walks], (best, i, j, postures[j][k]), measured)
+
+    def _measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
+                      ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
+        """For every robot-operator pair that moved (``moving[i]``: robot i's operators), the monitor's
+        bounds of the step's instants and the exact closest pair at its end (with what the measurement learnt
+        of every link pair); still pairs keep the last step's exact distance."""
+        nr, nh = self.n_robots, self.n_humans
+        robot_batch = {i: self._robot_batch(i, qs[i]) for i in range(nr) if moving[i]}
+        human_batch = {j: self._human_batch(j, postures[j]) for j in sorted({j for row in moving for j in row})}
+        bounds = [{j: self._monitors[i][j].bounds(robot_batch[i], human_batch[j]) for j in moving[i]}
+                  for i in range(nr)]
+        for i in range(nr):
+            if moving[i]:
+                self._apply_robot(i, qs[i][-1])
+        for j in human_batch:
+            self._apply_human(j, postures[j][-1])
+        known = [{j: np.empty(b[0].shape[1]) for j, b in row.items()} for row in bounds]
+        ends = [[self._end_prox[i][j] if j not in bounds[i] else
+                 self._monitors[i][j].exact(bounds[i][j][0][-1], known[i][j]) for j in range(nh)] for i in range(nr)]
+        return bounds, known, ends
 
     def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], bool, bool]:
         """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
