@@ -29,10 +29,11 @@ _FAR = 100.0  # query radius for the first exact pair: beyond any cell
 # The analytic box-capsule distance is lowered by this much before it serves as a bound: PyBullet's own
 # distance for a box is never below it (its boxes have rounded edges) but may round the other way on a face.
 BOX_SLACK_M = 1e-9
-# Pairs whose bounding spheres are this much beyond the nearest pair found keep the sphere distance as their
-# bound: the exact queries never reach them (the best exact distance is within a few millimetres of the
-# smallest bound), so their capsule distance need not be computed.
-CULL_M = 0.05
+# Pairs whose cheap bound (bounding spheres, or the next instant's distance less the motion) is this much
+# beyond the nearest pair found keep that bound: the exact queries rarely reach them (the best exact distance
+# is within a millimetre of the smallest bound unless that is a loose box-box one), so their capsule distance
+# need not be computed. Any margin gives the same answers; this one the fewest segment tests and queries.
+CULL_M = 0.005
 
 
 @dataclass(frozen=True)
