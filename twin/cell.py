@@ -20,7 +20,11 @@ Timing model of one step ``h``:
   PyBullet; the end of the step (every pair), and any instant and operator whose bound could undercut a
   robot's smallest exact distance found, are then measured with PyBullet's closest-point query. A robot's
   minimum distance is the exact minimum over the instants and operators, so contacts and separation
-  violations between samples are not missed, and a cycle usually costs one query per pair.
+  violations between samples are not missed, and a cycle usually costs one query per pair;
+- a robot and an operator that both held, at every instant, the pose they ended the last step in are exactly
+  as far apart as measured then: their pair costs no bound and no query (most cycles: robots dwell or idle
+  while operators work). Likewise an earlier instant is not measured where every link pair that could
+  undercut is in the place it has at the end, whose exact distance is known.
 
 Robot-robot and operator-operator contacts are not monitored: the study's safety functions (ISO/TS 15066
 speed and separation monitoring) concern people near robots; keeping arms apart is the allocation's job.
@@ -489,7 +493,8 @@ class Cell:
             key = (v_r, colours[bind])
             if self._zones[i][0] != key:
                 stop = stop_distance(v_r, p)
-                self._zones[i] = (key, (stop, slowdown_distance(stop, colours[bind], p), protective_distance(v_r, p)))
+                zones = (stop, slowdown_distance(stop, colours[bind], p), protective_distance(v_r, p))
+                self._zones[i] = (key, zones)
             plans.append((travelling, scale, v_r, self._zones[i][1], r.t, r.motion, r.busy))
 
         n = p.substeps
@@ -499,9 +504,8 @@ class Cell:
         qs = [sweep[0] for sweep in sweeps]
         postures = [walk[0] for walk in walks]
         # A robot or operator that held the pose it ended the last step in at every instant of this one is
-        # still: a pair of still agents is exactly as far apart at every instant as measured then.
-        # (A robot that advanced on its trajectory counts as moved, even in the odd case of a step too small to
-        # change a bit of its joint vector: the full check costs nothing but time.)
+        # still: a pair of still agents is exactly as far apart at every instant as measured then. (A robot
+        # that advanced on its trajectory counts as moving even if the advance was too small to show.)
         robot_still = [not sweeps[i][1] and (all(q is self._end_q[i] for q in qs[i])
                                              or all(np.array_equal(q, self._end_q[i]) for q in qs[i]))
                        for i in range(nr)]

@@ -3,9 +3,11 @@
 Pure functions for the protective separation distance, the slow-down distance and the speed scale, plus
 :class:`DistanceMonitor`, the exact minimum human-robot distance from closest-point queries on the primitive
 shapes. The monitor encloses every link in a capsule, poses the capsules with its own forward kinematics
-(numba; no PyBullet call), orders the link pairs by capsule distance, and queries PyBullet's exact distance
-only until no remaining pair can beat the best one (branch and bound): far-apart links cost nothing and the
-answer is still the exact minimum over all pairs.
+(numba; no PyBullet call), bounds every link pair from below (capsule distance, exact box-capsule distance
+for the boxes; bounding spheres or the next instant's distance less the motion for pairs that cannot be
+closest), and queries PyBullet's exact distance, in order of bound, only until no remaining pair can beat
+the best one (branch and bound): far-apart links cost nothing and the answer is still the exact minimum
+over all pairs.
 """
 
 from __future__ import annotations
@@ -661,10 +663,12 @@ class DistanceMonitor:
     """Exact minimum distance between two bodies' collision links, cheap when most pairs are far apart.
 
     Every link is enclosed in a capsule. :meth:`bounds` poses the capsules by its own forward kinematics
-    (no PyBullet call) and returns every pair's capsule-capsule distance: exact for spheres and capsules,
-    a lower bound for boxes. :meth:`exact` then makes PyBullet's closest-point query pair by pair, in
-    order of bound, until no remaining bound can beat the best exact distance (branch and bound): one
-    query in the usual case, and always the exact minimum.
+    (no PyBullet call) and returns a lower bound on every pair's distance: for the pairs near the closest
+    one the capsule-capsule distance (exact for spheres and capsules) or the exact box-capsule distance
+    (PyBullet rounds the box edges by under a millimetre), for the others something cheaper. :meth:`exact`
+    then makes PyBullet's closest-point query pair by pair, in order of bound, until no remaining bound can
+    beat the best exact distance (branch and bound): one query in the usual case, and always the exact
+    minimum.
     """
 
     def __init__(self, sim: Simulator, robot: str, robot_links: list[int], human: str,
