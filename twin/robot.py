@@ -9,7 +9,7 @@ inertia, Coriolis); the controller's standby draw is added by whoever knows how 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +35,10 @@ class Motion:
     peak_speed: float  # fastest point of the arm (link origins, tool0), m/s
     sample_t: np.ndarray  # times of the energy samples
     sample_energy: np.ndarray  # cumulative energy at those times
+    dq: np.ndarray = field(init=False, repr=False, compare=False)  # q1 - q0, once
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dq", self.q1 - self.q0)
 
     def position(self, t: float) -> np.ndarray:
         if self.duration_s <= 0.0 or t >= self.duration_s:
@@ -43,7 +47,7 @@ class Motion:
             return self.q0
         tau = t / self.duration_s
         s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-        return self.q0 + (self.q1 - self.q0) * s
+        return self.q0 + self.dq * s
 
     def energy_until(self, t: float) -> float:
         if self.duration_s <= 0.0:
