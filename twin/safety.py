@@ -537,9 +537,9 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
     (both links in the same world frames: the same exact distance) for m pose pairs (row k: a's and b's
     k-th pose).
 
-    The last instant first, then backwards, each instant with the next one's capsule distances, lowered by
-    how far the capsules moved in between, as known bounds (see _row): pairs far from the closest one cost
-    nothing. A body in the same pose as at the next instant keeps its capsules; both: the same row."""
+    The last instant first, then backwards, each instant with the next one's capsule (or sphere) distances,
+    lowered by how far the capsules moved in between, as known bounds (see _row): pairs far from the closest
+    one cost little. A body in the same pose as at the next instant keeps its capsules; both: the same row."""
     m = len(a_q)
     na, nb = len(a_links), len(b_links)
     out = np.empty((m, na * nb))
