@@ -346,6 +346,7 @@ class Cell:
         self._hs = [_HumanState(starts[j], self.layout.station(starts[j])) for j in range(self.n_humans)]
         self._shown.clear()
         self._region_memo: tuple[Proximity, Posture, str] | None = None  # the last closest pair's region
+        self._elbows: dict[tuple[int, int], tuple[Posture, Vec3]] = {}  # (operator, forearm) -> posture, elbow
         for i in range(self.n_robots):
             self._apply_robot(i, self._rs[i].q)
         for j in range(self.n_humans):
@@ -730,8 +731,10 @@ class Cell:
             return memo[2]  # a still cell: the same closest pair and posture as last step
         region = op.REGION[o.segments[prox.human_link]]
         if prox.human_link in o.forearm_links:
-            elbow, _ = self.sim.link_pose(o.name, prox.human_link)
-            if math.dist(elbow, prox.point_on_human) > self.layout.operator.forearm:
+            key = (j, prox.human_link)
+            if self._elbows.get(key, (None,))[0] is not posture:  # (an operator at work holds its arm still)
+                self._elbows[key] = (posture, self.sim.link_pose(o.name, prox.human_link)[0])
+            if math.dist(self._elbows[key][1], prox.point_on_human) > self.layout.operator.forearm:
                 region = "hand"
         self._region_memo = (prox, posture, region)
         return region
