@@ -122,11 +122,15 @@ def stop_distance(robot_speed: float, p: SafetyParams) -> float:
 
 def slowdown_distance(stop: float, semaphore: str, p: SafetyParams) -> float:
     """Where slowing starts; a tired operator (orange, red semaphore) gets a wider band."""
-    widening = {"green": 0.0, "orange": p.orange_widening_m, "red": p.red_widening_m}
-    try:
-        return stop + p.slowdown_band_m + widening[semaphore]
-    except KeyError:
-        raise ValueError(f"semaphore must be one of {', '.join(SEMAPHORE)}, got {semaphore!r}") from None
+    if semaphore == "green":
+        widening = 0.0
+    elif semaphore == "orange":
+        widening = p.orange_widening_m
+    elif semaphore == "red":
+        widening = p.red_widening_m
+    else:
+        raise ValueError(f"semaphore must be one of {', '.join(SEMAPHORE)}, got {semaphore!r}")
+    return stop + p.slowdown_band_m + widening
 
 
 def ramp(distance: float, stop: float, slowdown: float) -> float:
