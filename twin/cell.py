@@ -20,7 +20,11 @@ Timing model of one step ``h``:
   PyBullet; the end of the step (every pair), and any instant and operator whose bound could undercut a
   robot's smallest exact distance found, are then measured with PyBullet's closest-point query. A robot's
   minimum distance is the exact minimum over the instants and operators, so contacts and separation
-  violations between samples are not missed, and a cycle usually costs one query per pair.
+  violations between samples are not missed, and a cycle usually costs one query per pair;
+- a robot and an operator that both held, at every instant, the pose they ended the last step in are exactly
+  as far apart as measured then: their pair costs no bound and no query (most cycles: robots dwell or idle
+  while operators work). Likewise an earlier instant is not measured where every link pair that could
+  undercut is in the place it has at the end, whose exact distance is known.
 
 Robot-robot and operator-operator contacts are not monitored: the study's safety functions (ISO/TS 15066
 speed and separation monitoring) concern people near robots; keeping arms apart is the allocation's job.
@@ -160,6 +164,7 @@ class _RobotState:
         self.t = 0.0
         self.dwell_left = 0.0
         self.busy = False
+        self._q_at: tuple[Motion | None, float] = (None, 0.0)  # the motion and time ``q`` was computed for
 
     @property
     def travelling(self) -> bool:
@@ -177,7 +182,8 @@ class _RobotState:
             else:
                 self.t, dt = self.t + dt * scale, 0.0
             moved = scale > 0
-            self.q = self.motion.position(self.t)
+            if self._q_at[0] is not self.motion or self._q_at[1] != self.t:  # stopped (scale 0): q is kept
+                self.q, self._q_at = self.motion.position(self.t), (self.motion, self.t)
         if not self.travelling:
             self.dwell_left -= dt
             if self.dwell_left <= 1e-12:
@@ -296,9 +302,13 @@ class Cell:
         self.robot = self._arms[0].robot
         self.operator = self.operators[0]
         self.monitor = self._monitors[0][0]
-        self._human_joint_count = len(self.sim.joints(self.operator.name))
+        for o in self.operators:
+            if sorted(o.joint_links) != list(range(len(self.sim.joints(o.name)))):
+                raise ValueError(f"operator '{o.name}': expected one revolute joint per link")
+        self._joint_order = [np.argsort(o.joint_links) for o in self.operators]
         self._shown: dict[str, object] = {}  # body name -> the joint vector or posture last put in the scene
         self._walks: dict[tuple[str, str], float] = {}  # (start, station) -> walking seconds
+        self._batches: dict[tuple[str, int], tuple[list, tuple]] = {}  # agent -> its last poses, pose batch
         self.reset(0)
 
     @property
@@ -335,6 +345,8 @@ class Cell:
         starts = self.layout.operator_starts
         self._hs = [_HumanState(starts[j], self.layout.station(starts[j])) for j in range(self.n_humans)]
         self._shown.clear()
+        self._region_memo: tuple[Proximity, Posture, str] | None = None  # the last closest pair's region
+        self._elbows: dict[tuple[int, int], tuple[Posture, Vec3]] = {}  # (operator, forearm) -> posture, elbow
         for i in range(self.n_robots):
             self._apply_robot(i, self._rs[i].q)
         for j in range(self.n_humans):
@@ -342,17 +354,25 @@ class Cell:
         # Exact closest pairs of the current state (the speed scales of the first step use them).
         rows = [[m.measure() for m in monitors] for monitors in self._monitors]
         self._last = [[prox.distance for prox in row] for row in rows]
+        # The end of the last step (here: the reset state), for the still-agent shortcut of advance.
+        self._end_prox = rows
+        self._end_q = [r.q for r in self._rs]
+        self._end_posture = [self._posture(j) for j in range(self.n_humans)]
+        self._end_tool = [self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0] for arm in self._arms]
+        # Per robot, the last speed limits and zones computed, with what they were computed from.
+        self._limits: list[tuple[tuple | None, list[float]]] = [(None, [])] * self.n_robots
+        self._zones: list[tuple[tuple | None, tuple[float, float, float]]] = [(None, (0.0, 0.0, 0.0))] * self.n_robots
         p, status, best = self.safety, [], None
         stop = stop_distance(0.0, p)
         for i, (arm, row) in enumerate(zip(self._arms, rows)):
             j = min(range(self.n_humans), key=lambda j: row[j].distance)
             if best is None or row[j].distance < best[0].distance:
                 best = (row[j], i, j)
-            tool = self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0]
-            status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, tool, row[j].distance, j,
+            status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, self._end_tool[i], row[j].distance, j,
                                       protective_distance(0.0, p), stop, slowdown_distance(stop, "green", p),
                                       "safe"))
-        return self._observation(status, [False] * self.n_humans, best, self.n_robots * self.n_humans)
+        return self._observation(status, [False] * self.n_humans, (*best, self._end_posture[best[2]]),
+                                 self.n_robots * self.n_humans)
 
     def close(self) -> None:
         self.sim.close()
@@ -455,112 +475,182 @@ class Cell:
         p, nr, nh = self.safety, self.n_robots, self.n_humans
 
         # Speed scales, decided from the separations at the end of the last step.
-        plans = []  # per robot: travelling, scale, scaled peak speed, slow-down distance, energy so far, motion
+        plans = []  # per robot: travelling, scale, scaled peak speed, slow-down distance, motion time, motion
         for i, r in enumerate(self._rs):
             travelling = r.travelling
             v_r = r.motion.peak_speed if travelling else 0.0
             last = self._last[i]
             if p.monitoring and travelling:
-                limits = [speed_scale(last[j], v_r, colours[j], p) for j in range(nh)]
+                key = (tuple(last), v_r, tuple(colours))  # a stopped or far robot asks the same again
+                if self._limits[i][0] != key:
+                    self._limits[i] = (key, [speed_scale(last[j], v_r, colours[j], p) for j in range(nh)])
+                limits = self._limits[i][1]
             else:
                 limits = [1.0] * nh
             # The operator that limits the speed most (ties: the closest) sets the slow-down band reported.
             bind = 0 if nh == 1 else min(range(nh), key=lambda j: (limits[j], last[j]))
             scale = limits[bind]
             v_r *= scale
-            slow = slowdown_distance(stop_distance(v_r, p), colours[bind], p)
-            energy0 = r.motion.energy_until(r.t) if r.motion is not None else 0.0
-            plans.append((travelling, scale, v_r, slow, energy0, r.motion, r.busy))
+            key = (v_r, colours[bind])
+            if self._zones[i][0] != key:
+                stop = stop_distance(v_r, p)
+                zones = (stop, slowdown_distance(stop, colours[bind], p), protective_distance(v_r, p))
+                self._zones[i] = (key, zones)
+            plans.append((travelling, scale, v_r, self._zones[i][1], r.t, r.motion, r.busy))
 
         n = p.substeps
         dt = h / n
         sweeps = [self._sweep_robot(i, n, dt, plans[i][1]) for i in range(nr)]
         walks = [self._sweep_human(j, n, dt) for j in range(nh)]
-        bounds = [[self._monitors[i][j].bounds(sweeps[i][1], walks[j][1]) for j in range(nh)] for i in range(nr)]
-        # Every sub-step is checked through the capsule bounds (exact for capsules and spheres). The end of
-        # the step is measured exactly in PyBullet for every pair; so is any earlier sub-step and operator
-        # whose bound could undercut the robot's smallest exact distance found so far, so each robot's
-        # minimum distance, contacts and violations are exact.
         qs = [sweep[0] for sweep in sweeps]
         postures = [walk[0] for walk in walks]
-        for i in range(nr):
-            self._apply_robot(i, qs[i][-1])
-        for j in range(nh):
-            self._apply_human(j, postures[j][-1])
-        tools = [self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0] for arm in self._arms]
-        ends = [[self._monitors[i][j].exact(bounds[i][j][0][-1], bounds[i][j][1][-1]) for j in range(nh)]
-                for i in range(nr)]
-        measured = nr * nh
+        # A robot or operator that held the pose it ended the last step in at every instant of this one is
+        # still: a pair of still agents is exactly as far apart at every instant as measured then. (A robot
+        # that advanced on its trajectory counts as moving even if the advance was too small to show.)
+        robot_still = [not sweeps[i][1] and (all(q is self._end_q[i] for q in qs[i])
+                                             or all(np.array_equal(q, self._end_q[i]) for q in qs[i]))
+                       for i in range(nr)]
+        human_still = [all(pz is self._end_posture[j] or pz == self._end_posture[j] for pz in postures[j])
+                       for j in range(nh)]
+        moving = [[j for j in range(nh) if not (robot_still[i] and human_still[j])] for i in range(nr)]
+        # Every sub-step is checked through the capsule bounds (exact for capsules and spheres). The end of
+        # the step is measured exactly in PyBullet for every pair that moved; so is any earlier sub-step and
+        # operator whose bound could undercut the robot's smallest exact distance found so far, so each
+        # robot's minimum distance, contacts and violations are exact.
+        if any(moving):
+            bounds, known, ends = self._measure_ends(moving, qs, postures)
+        else:  # a still cell: every distance is the last step's
+            bounds, known, ends = [{}] * nr, [{}] * nr, self._end_prox
+        measured = sum(len(row) for row in moving)
+        tools = []
+        for i, arm in enumerate(self._arms):
+            if not robot_still[i]:
+                self._apply_robot(i, qs[i][-1])
+                self._end_tool[i] = self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0]
+            tools.append(self._end_tool[i])
         status, overall = [], None
         for i in range(nr):
             j_best = 0 if nh == 1 else min(range(nh), key=lambda j: ends[i][j].distance)
             best, k_best = ends[i][j_best], n - 1
-            if n > 1:
-                # Each earlier instant's smallest bound, operator-major: entry c is operator c // (n - 1).
-                first = np.arange(n - 1)
-                parts = [b[first, o[:-1, 0]] for b, o in bounds[i]]
-                lowest = parts[0] if nh == 1 else np.concatenate(parts)
+            if n > 1 and moving[i]:
+                # Each earlier instant's bounds, a pair that is where it is at the end raised to what the end's
+                # measurement learnt of it (a still pair is exactly as far apart as then).
+                earlier = {j: DistanceMonitor.with_known(bounds[i][j][0][:-1], bounds[i][j][2][:-1], known[i][j])
+                           for j in moving[i]}
+                # Their smallest, operator-major: entry c is the c // (n - 1)-th operator that moved relative
+                # to this robot.
+                parts = [earlier[j][1] for j in moving[i]]
+                lowest = parts[0] if len(parts) == 1 else np.concatenate(parts)
                 for c in np.argsort(lowest).tolist():
                     if lowest[c] >= best.distance:
                         break
-                    j, k = divmod(c, n - 1)
+                    m, k = divmod(c, n - 1)
+                    j = moving[i][m]
                     self._apply_robot(i, qs[i][k])
                     self._apply_human(j, postures[j][k])
-                    b, o = bounds[i][j]
-                    prox = self._monitors[i][j].exact(b[k], o[k])
+                    prox = self._monitors[i][j].exact(earlier[j][0][k])
                     measured += 1
                     if prox.distance < best.distance:
                         best, j_best, k_best = prox, j, k
             if overall is None or best.distance < overall[0].distance:
                 overall = (best, i, j_best, k_best)
-            travelling, scale, v_r, slow, energy0, motion_before, was_busy = plans[i]
+            travelling, scale, v_r, (stop, slow, protective), t_before, motion_before, was_busy = plans[i]
             r = self._rs[i]
             energy = self.layout.standby_power_w * h
             if motion_before is not None:
                 end = r.t if r.motion is motion_before else motion_before.duration_s
-                energy += motion_before.energy_until(end) - energy0
-            stop = stop_distance(v_r, p)
-            moved, done = sweeps[i][2], sweeps[i][3]
+                if end != t_before:  # (else the motion's energy did not change: + 0.0)
+                    energy += motion_before.energy_until(end) - motion_before.energy_until(t_before)
+            moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
             status.append(RobotStatus(r.station, was_busy or r.busy, moved, done, scale, energy,
-                                      tools[i], best.distance, j_best, protective_distance(v_r, p), stop, slow,
-                                      verdict))
+                                      tools[i], best.distance, j_best, protective, stop, slow, verdict))
         self._last = [[e.distance for e in row] for row in ends]
+        self._end_prox = ends
+        self._end_q = [q[-1] for q in qs]
+        self._end_posture = [pz[-1] for pz in postures]
         self.time_s += h
         best, i, j, k = overall
         if best.human_link in self.operators[j].forearm_links:
             self._apply_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, [walk[2] for walk in walks], (best, i, j), measured)
+        return self._observation(status, [walk[1] for walk in walks], (best, i, j, postures[j][k]), measured)
 
-    def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], tuple, bool, bool]:
-        """Robot ``i`` through the step's ``n`` instants: its joint vectors, their pose batch for the
-        monitor, whether it moved and whether its command finished."""
-        r, arm = self._rs[i], self._arms[i]
+    def _measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
+                      ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
+        """For every robot-operator pair that moved (``moving[i]``: robot i's operators), the monitor's
+        bounds of the step's instants and the exact closest pair at its end (with what the measurement learnt
+        of every link pair); still pairs keep the last step's exact distance."""
+        nr, nh = self.n_robots, self.n_humans
+        robot_batch = {i: self._robot_batch(i, qs[i]) for i in range(nr) if moving[i]}
+        human_batch = {j: self._human_batch(j, postures[j]) for j in sorted({j for row in moving for j in row})}
+        bounds = [{j: self._monitors[i][j].bounds(robot_batch[i], human_batch[j]) for j in moving[i]}
+                  for i in range(nr)]
+        for i in range(nr):
+            if moving[i]:
+                self._apply_robot(i, qs[i][-1])
+        for j in human_batch:
+            self._apply_human(j, postures[j][-1])
+        known = [{j: np.empty(b[0].shape[1]) for j, b in row.items()} for row in bounds]
+        ends = [[self._end_prox[i][j] if j not in bounds[i] else
+                 self._monitors[i][j].exact(bounds[i][j][0][-1], known[i][j]) for j in range(nh)] for i in range(nr)]
+        return bounds, known, ends
+
+    def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], bool, bool]:
+        """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
+        its command finished."""
+        r = self._rs[i]
         qs, moved, done = [], False, False
         for _ in range(n):
             m, fin = r.step(dt, scale)
             moved |= m
             done |= fin
             qs.append(r.q)
-        rq = np.zeros((n, arm.n_joints))
-        rq[:, : len(r.q)] = qs
-        return qs, (*arm.base_batch(n), rq), moved, done
+        return qs, moved, done
 
-    def _sweep_human(self, j: int, n: int, dt: float) -> tuple[list[Posture], tuple, bool]:
-        """Operator ``j`` through the step's ``n`` instants: its postures, their pose batch for the monitor
-        and whether its command finished."""
+    def _robot_batch(self, i: int, qs: list[np.ndarray]) -> tuple:
+        """Robot ``i``'s pose batch for the monitor at the instants of ``qs`` (the last one again if the
+        joint vectors are the same objects)."""
+        last = self._batches.get(("robot", i))
+        if last is not None and len(last[0]) == len(qs) and all(a is b for a, b in zip(last[0], qs)):
+            return last[1]
+        arm = self._arms[i]
+        rq = np.zeros((len(qs), arm.n_joints))
+        rq[:, : len(qs[0])] = qs
+        batch = (*arm.base_batch(len(qs)), rq)
+        self._batches[("robot", i)] = (qs, batch)
+        return batch
+
+    def _sweep_human(self, j: int, n: int, dt: float) -> tuple[list[Posture], bool]:
+        """Operator ``j`` through the step's ``n`` instants: its postures and whether its command finished."""
         hu, speed, stations = self._hs[j], self.layout.operator.walking_speed, self.layout.stations
         postures, done = [], False
+        blend_s = self.layout.operator.reach_blend_s
+        held = None  # not walking: the posture depends only on whether it reaches and how far into the blend
         for _ in range(n):
             done |= hu.step(dt, speed, stations)
-            postures.append(self._posture(j))
-        orn = np.zeros((n, 4))
-        orn[:, 2:] = [(math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]
-        joints = np.zeros((n, self._human_joint_count))
-        joints[:, self.operators[j].joint_links] = [pz.joints for pz in postures]
-        return postures, (np.array([pz.pelvis for pz in postures]), orn, joints), done
+            if hu.walking:
+                postures.append(self._posture(j))
+                continue
+            key = (hu.busy and hu.reach, hu.station, min(hu.worked / blend_s, 1.0) if hu.busy and hu.reach else 0.0)
+            if held is None or held[0] != key:
+                held = (key, self._posture(j))
+            postures.append(held[1])
+        return postures, done
+
+    def _human_batch(self, j: int, postures: list[Posture]) -> tuple:
+        """Operator ``j``'s pose batch for the monitor at the instants of ``postures`` (the last one again if
+        the postures are the same objects)."""
+        last = self._batches.get(("human", j))
+        if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
+            return last[1]
+        orn = np.array([(0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures])
+        # The avatar's joints are its links' (one revolute joint each): JOINTS order -> joint index order.
+        joints = np.array([pz.joints for pz in postures])[:, self._joint_order[j]]
+        batch = np.array([pz.pelvis for pz in postures]), orn, joints
+        self._batches[("human", j)] = (postures, batch)
+        return batch
 
     def _index(self, kind: str, index: int, count: int) -> int:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < count:
@@ -633,21 +723,28 @@ class Cell:
         for j in range(self.n_humans):
             self._apply_human(j, self._posture(j))
 
-    def _region(self, prox: Proximity, j: int) -> str:
+    def _region(self, prox: Proximity, j: int, posture: Posture) -> str:
+        """The body region of ``prox``'s human point, operator ``j`` in ``posture`` (shown in the scene)."""
         o = self.operators[j]
-        seg = o.segments[prox.human_link]
+        memo = self._region_memo
+        if memo is not None and memo[0] is prox and memo[1] is posture:
+            return memo[2]  # a still cell: the same closest pair and posture as last step
+        region = op.REGION[o.segments[prox.human_link]]
         if prox.human_link in o.forearm_links:
-            elbow, _ = self.sim.link_pose(o.name, prox.human_link)
-            if math.dist(elbow, prox.point_on_human) > self.layout.operator.forearm:
-                return "hand"
-        return op.REGION[seg]
+            key = (j, prox.human_link)
+            if self._elbows.get(key, (None,))[0] is not posture:  # (an operator at work holds its arm still)
+                self._elbows[key] = (posture, self.sim.link_pose(o.name, prox.human_link)[0])
+            if math.dist(self._elbows[key][1], prox.point_on_human) > self.layout.operator.forearm:
+                region = "hand"
+        self._region_memo = (prox, posture, region)
+        return region
 
     def _observation(self, robots: list[RobotStatus], human_done: list[bool],
-                     closest: tuple[Proximity, int, int], measured: int) -> CellObservation:
+                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
         pelvis = self.layout.operator.pelvis_height
         humans = tuple([HumanStatus(hu.station, hu.walking, hu.busy and not hu.walking, human_done[j],
                                     (hu.xy[0], hu.xy[1], pelvis)) for j, hu in enumerate(self._hs)])
-        best, i, j = closest
+        best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
         return CellObservation(
             time_s=self.time_s,
@@ -663,7 +760,7 @@ class Cell:
             human_position=h0.position,
             speed_scale=r0.speed_scale,
             min_distance=best.distance,
-            closest_region=self._region(best, j),
+            closest_region=self._region(best, j, posture),
             closest_human_link=self.operators[j].link_names[best.human_link],
             closest_robot_link=self._arms[i].robot.link_names[best.robot_link],
             protective_distance=max(r.protective_distance for r in robots),

@@ -3,9 +3,11 @@
 Pure functions for the protective separation distance, the slow-down distance and the speed scale, plus
 :class:`DistanceMonitor`, the exact minimum human-robot distance from closest-point queries on the primitive
 shapes. The monitor encloses every link in a capsule, poses the capsules with its own forward kinematics
-(numba; no PyBullet call), orders the link pairs by capsule distance, and queries PyBullet's exact distance
-only until no remaining pair can beat the best one (branch and bound): far-apart links cost nothing and the
-answer is still the exact minimum over all pairs.
+(numba; no PyBullet call), bounds every link pair from below (capsule distance, exact box-capsule distance
+for the boxes; bounding spheres or the next instant's distance less the motion for pairs that cannot be
+closest), and queries PyBullet's exact distance, in order of bound, only until no remaining pair can beat
+the best one (branch and bound): far-apart links cost nothing and the answer is still the exact minimum
+over all pairs.
 """
 
 from __future__ import annotations
@@ -26,6 +28,14 @@ SEVERITY: tuple[CycleClass, ...] = ("collision", "separation_violation", "thrott
 # "exactly touching" reads back as a few 1e-8 either side of zero.
 CONTACT_TOLERANCE_M = 1e-6
 _FAR = 100.0  # query radius for the first exact pair: beyond any cell
+# The analytic box-capsule distance is lowered by this much before it serves as a bound: PyBullet's own
+# distance for a box is never below it (its boxes have rounded edges) but may round the other way on a face.
+BOX_SLACK_M = 1e-9
+# Pairs whose cheap bound (bounding spheres, or the next instant's distance less the motion) is this much
+# beyond the nearest pair found keep that bound: the exact queries rarely reach them (the best exact distance
+# is within a millimetre of the smallest bound unless that is a loose box-box one), so their capsule distance
+# need not be computed. Any margin gives the same answers; this one the fewest segment tests and queries.
+CULL_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -112,11 +122,15 @@ def stop_distance(robot_speed: float, p: SafetyParams) -> float:
 
 def slowdown_distance(stop: float, semaphore: str, p: SafetyParams) -> float:
     """Where slowing starts; a tired operator (orange, red semaphore) gets a wider band."""
-    widening = {"green": 0.0, "orange": p.orange_widening_m, "red": p.red_widening_m}
-    try:
-        return stop + p.slowdown_band_m + widening[semaphore]
-    except KeyError:
-        raise ValueError(f"semaphore must be one of {', '.join(SEMAPHORE)}, got {semaphore!r}") from None
+    if semaphore == "green":
+        widening = 0.0
+    elif semaphore == "orange":
+        widening = p.orange_widening_m
+    elif semaphore == "red":
+        widening = p.red_widening_m
+    else:
+        raise ValueError(f"semaphore must be one of {', '.join(SEMAPHORE)}, got {semaphore!r}")
+    return stop + p.slowdown_band_m + widening
 
 
 def ramp(distance: float, stop: float, slowdown: float) -> float:
@@ -274,6 +288,57 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
 
 
 @numba.njit(cache=True)
+def segment_box_distance(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, ts: np.ndarray) -> float:
+    """Distance from segment p0-p1 (either end may equal the other: a point) to the box |x_i| <= e_i, both
+    in the box's frame; 0 if they meet. ``ts`` is scratch space for 8 floats. The squared distance is convex
+    in the segment parameter and one quadratic between the instants the segment crosses a face plane: each
+    piece's minimum is closed-form."""
+    ts[0] = 0.0
+    n = 1
+    for i in range(3):
+        d = p1[i] - p0[i]
+        if d != 0.0:
+            for c in (-e[i], e[i]):
+                t = (c - p0[i]) / d
+                if 0.0 < t < 1.0:  # insertion sort: at most six crossings
+                    m = n
+                    while ts[m - 1] > t:
+                        ts[m] = ts[m - 1]
+                        m -= 1
+                    ts[m] = t
+                    n += 1
+    ts[n] = 1.0
+    n += 1
+    best = np.inf
+    for k in range(n - 1):
+        ta, tb = ts[k], ts[k + 1]
+        tm = 0.5 * (ta + tb)
+        a = 0.0
+        b = 0.0
+        for i in range(3):
+            d = p1[i] - p0[i]
+            x = p0[i] + tm * d
+            if x > e[i]:
+                c = e[i]
+            elif x < -e[i]:
+                c = -e[i]
+            else:
+                continue
+            a += d * d
+            b += d * (p0[i] - c)
+        t = ta if a <= 0.0 else min(max(-b / a, ta), tb)
+        s = 0.0
+        for i in range(3):
+            x = p0[i] + t * (p1[i] - p0[i])
+            g = abs(x) - e[i]
+            if g > 0.0:
+                s += g * g
+        if s < best:
+            best = s
+    return np.sqrt(best)
+
+
+@numba.njit(cache=True)
 def _mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     for r in range(3):
         for c in range(3):
@@ -323,39 +388,245 @@ def forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis
 
 @numba.njit(cache=True)
 def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot,
-              links, c0, c1):  # pragma: no cover - jitted
+              links, c0, c1, box_pos, box_rot, half):  # pragma: no cover - jitted
+    """World end points of every link's capsule, world frames of the boxes (zero for the other links) and
+    every link's world frame (position, rotation row by row)."""
     pos, rot, base_rot = forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis,
                                             inertial_pos, inertial_rot)
-    w0 = np.empty((len(links), 3))
-    w1 = np.empty((len(links), 3))
-    for i in range(len(links)):
+    n = len(links)
+    w0 = np.empty((n, 3))
+    w1 = np.empty((n, 3))
+    bp = np.zeros((n, 3))
+    br = np.zeros((n, 3, 3))
+    frames = np.empty((n, 12))
+    for i in range(n):
         link = links[i]
         p = base_pos if link < 0 else pos[link]
         m = base_rot if link < 0 else rot[link]
         _apply(m, p, c0[i], w0[i])
         _apply(m, p, c1[i], w1[i])
-    return w0, w1
+        if half[i, 0] > 0.0:
+            _apply(m, p, box_pos[i], bp[i])
+            _mul(m, box_rot[i], br[i])
+        frames[i, :3] = p
+        for r in range(3):
+            frames[i, 3 + 3 * r: 6 + 3 * r] = m[r]
+    return w0, w1, bp, br, frames
+
+
+@numba.njit(cache=True)
+def _to_frame(origin: np.ndarray, rot: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """``x`` in the frame (origin, rotation): rot^T (x - origin)."""
+    for r in range(3):
+        out[r] = (rot[0, r] * (x[0] - origin[0]) + rot[1, r] * (x[1] - origin[1])
+                  + rot[2, r] * (x[2] - origin[2]))
+
+
+@numba.njit(cache=True)
+def _box_bound(origin, rot, half, p0, p1, radius, l0, l1, ts) -> float:  # pragma: no cover - jitted
+    """Lower bound on the distance from a box (world frame, half extents) to anything inside the capsule
+    p0-p1 of ``radius``: exact for that capsule when they are apart, -inf when they touch (no information:
+    the penetration depth of a box is not the capsule formula)."""
+    _to_frame(origin, rot, p0, l0)
+    _to_frame(origin, rot, p1, l1)
+    d = segment_box_distance(l0, l1, half, ts) - radius
+    return d - BOX_SLACK_M if d > 0.0 else -np.inf
+
+
+@numba.njit(cache=True)
+def _box_refined(i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1,
+                 ts) -> float:  # pragma: no cover - jitted
+    """Pair (i, j)'s capsule distance ``v`` raised by the exact box-capsule distance where a box is apart."""
+    if a_half[i, 0] > 0.0:
+        v = max(v, _box_bound(abp[i], abr[i], a_half[i], b0[j], b1[j], b_rad[j], l0, l1, ts))
+    if b_half[j, 0] > 0.0:
+        v = max(v, _box_bound(bbp[j], bbr[j], b_half[j], a0[i], a1[i], a_rad[i], l0, l1, ts))
+    return v
+
+
+@numba.njit(cache=True)
+def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and radii of spheres around capsules (end points w0, w1, radii rad)."""
+    c = 0.5 * (w0 + w1)
+    r = np.empty(len(rad))
+    for i in range(len(rad)):
+        d0, d1, d2 = w1[i, 0] - w0[i, 0], w1[i, 1] - w0[i, 1], w1[i, 2] - w0[i, 2]
+        r[i] = 0.5 * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + rad[i]
+    return c, r
+
+
+@numba.njit(cache=True)
+def _displacement(w0, w1, e0, e1) -> np.ndarray:  # pragma: no cover - jitted
+    """Per capsule, the farther of its two end points' moves from (e0, e1) to (w0, w1): no point of the
+    segment moved more, so a distance between segments changes by at most the two capsules' sum."""
+    n = len(w0)
+    out = np.empty(n)
+    for i in range(n):
+        d0, d1, d2 = w0[i, 0] - e0[i, 0], w0[i, 1] - e0[i, 1], w0[i, 2] - e0[i, 2]
+        f0, f1, f2 = w1[i, 0] - e1[i, 0], w1[i, 1] - e1[i, 1], w1[i, 2] - e1[i, 2]
+        out[i] = np.sqrt(max(d0 * d0 + d1 * d1 + d2 * d2, f0 * f0 + f1 * f1 + f2 * f2))
+    return out
+
+
+@numba.njit(cache=True)
+def _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out, loose, l0, l1,
+         ts) -> float:  # pragma: no cover - jitted
+    """One instant's pair bounds into ``out`` (and the capsule or sphere distances before any box is
+    refined into ``loose``); returns their minimum. ``prior`` holds lower bounds known beforehand (or -inf).
+
+    A pair whose known bound or bounding spheres are more than CULL_M beyond the smallest bound found keeps
+    that cheaper bound; the others get their capsules' distance (exact for capsules and spheres, a lower
+    bound for a box through its enclosing capsule), raised to the exact box-capsule distance for a box and
+    a separate capsule or sphere (two boxes: each box against the other's capsule, the larger). The
+    minimum is the same as with no pair culled."""
+    na, nb = len(a0), len(b0)
+    ac, ar = _spheres(a0, a1, a_rad)
+    bc, br = _spheres(b0, b1, b_rad)
+    first = 0
+    for i in range(na):
+        for j in range(nb):
+            d0, d1, d2 = ac[i, 0] - bc[j, 0], ac[i, 1] - bc[j, 1], ac[i, 2] - bc[j, 2]
+            p = i * nb + j
+            loose[p] = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - ar[i] - br[j], prior[p])
+            if loose[p] < loose[first]:
+                first = p
+    # The pair of the smallest cheap bound sets a first minimum that prunes the rest.
+    best = np.inf
+    for n in range(na * nb + 1):
+        p = first if n == 0 else n - 1
+        if n > 0 and p == first:
+            continue
+        if n == 0 or loose[p] < best + CULL_M:
+            i, j = p // nb, p % nb
+            loose[p] = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
+            out[p] = _box_refined(i, j, loose[p], a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr,
+                                  b_half, l0, l1, ts)
+            best = min(best, out[p])
+        else:
+            out[p] = loose[p]
+    return best
+
+
+@numba.njit(cache=True)
+def _same_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int, m: int) -> bool:
+    """Whether poses ``k`` and ``m`` of a batch are the same."""
+    for r in range(3):
+        if pos[k, r] != pos[m, r]:
+            return False
+    for r in range(4):
+        if orn[k, r] != orn[m, r]:
+            return False
+    for r in range(q.shape[1]):
+        if q[k, r] != q[m, r]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _same_frames(f: np.ndarray, g: np.ndarray, out: np.ndarray) -> None:
+    """Per link, whether its world frames ``f`` and ``g`` are the same."""
+    for i in range(len(f)):
+        out[i] = True
+        for c in range(12):
+            if f[i, c] != g[i, c]:
+                out[i] = False
+                break
 
 
 @numba.njit(cache=True)
 def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0, a_c1,
-                 a_rad, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot, b_links, b_c0,
-                 b_c1, b_rad):  # pragma: no cover - jitted
-    """Pair bounds (m, na * nb) and their orders for m pose pairs (row k: a's and b's k-th pose)."""
+                 a_rad, a_bpos, a_brot, a_half, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos,
+                 b_irot, b_links, b_c0, b_c1, b_rad, b_bpos, b_brot, b_half):  # pragma: no cover - jitted
+    """Pair bounds (m, na * nb), each row's smallest, and which pairs are where they are at the last instant
+    (both links in the same world frames: the same exact distance) for m pose pairs (row k: a's and b's
+    k-th pose).
+
+    The last instant first, then backwards, each instant with the next one's capsule (or sphere) distances,
+    lowered by how far the capsules moved in between, as known bounds (see _row): pairs far from the closest
+    one cost little. A body in the same pose as at the next instant keeps its capsules; both: the same row."""
     m = len(a_q)
     na, nb = len(a_links), len(b_links)
     out = np.empty((m, na * nb))
-    order = np.empty((m, na * nb), dtype=np.int64)
-    for k in range(m):
-        a0, a1 = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot,
-                           a_links, a_c0, a_c1)
-        b0, b1 = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot,
-                           b_links, b_c0, b_c1)
+    lowest = np.empty(m)
+    still = np.ones((m, na * nb), dtype=np.bool_)
+    loose = np.empty(na * nb)
+    loose_next = np.empty(na * nb)
+    prior = np.full(na * nb, -np.inf)
+    l0 = np.empty(3)
+    l1 = np.empty(3)
+    ts = np.empty(8)
+    da, db = np.zeros(na), np.zeros(nb)
+    a_still, b_still = np.ones(na, dtype=np.bool_), np.ones(nb, dtype=np.bool_)
+    a0, a1, abp, abr, a_end = _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot,
+                                        a_axis, a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+    b0, b1, bbp, bbr, b_end = _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot,
+                                        b_axis, b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+    lowest[m - 1] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[m - 1],
+                         loose, l0, l1, ts)
+    for k in range(m - 2, -1, -1):
+        a_same = _same_pose(a_pos, a_orn, a_q, k, k + 1)
+        b_same = _same_pose(b_pos, b_orn, b_q, k, k + 1)
+        if a_same and b_same:
+            out[k] = out[k + 1]
+            lowest[k] = lowest[k + 1]
+            still[k] = still[k + 1]
+            continue  # ``loose`` still holds this pose pair's
+        loose_next[:] = loose
+        if a_same:
+            da[:] = 0.0
+        else:
+            n0, n1, abp, abr, frames = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis,
+                                                 a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
+            da = _displacement(n0, n1, a0, a1)
+            a0, a1 = n0, n1
+            _same_frames(frames, a_end, a_still)
+        if b_same:
+            db[:] = 0.0
+        else:
+            n0, n1, bbp, bbr, frames = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis,
+                                                 b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
+            db = _displacement(n0, n1, b0, b1)
+            b0, b1 = n0, n1
+            _same_frames(frames, b_end, b_still)
         for i in range(na):
             for j in range(nb):
-                out[k, i * nb + j] = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
-        order[k] = np.argsort(out[k])
-    return out, order
+                prior[i * nb + j] = loose_next[i * nb + j] - da[i] - db[j]
+                still[k, i * nb + j] = a_still[i] and b_still[j]
+        lowest[k] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[k],
+                         loose, l0, l1, ts)
+    return out, lowest, still
+
+
+@numba.njit(cache=True)
+def _below(bound: np.ndarray, limit: float, skip: int) -> np.ndarray:
+    """Indices of the entries of ``bound`` below ``limit`` but ``skip``, by value (ties: by index)."""
+    out = np.empty(len(bound), dtype=np.int64)
+    n = 0
+    for p in range(len(bound)):
+        if p != skip and bound[p] < limit:
+            m = n  # insertion sort: a handful of candidates at most
+            while m > 0 and bound[out[m - 1]] > bound[p]:
+                out[m] = out[m - 1]
+                m -= 1
+            out[m] = p
+            n += 1
+    return out[:n]
+
+
+@numba.njit(cache=True)
+def _with_known(bound: np.ndarray, still: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each row of ``bound`` with the pairs marked ``still`` raised to their ``known`` lower bound (the exact
+    distance where measured at the last instant), and each row's new smallest."""
+    out = bound.copy()
+    lowest = np.empty(len(bound))
+    for k in range(len(bound)):
+        lo = np.inf
+        for p in range(bound.shape[1]):
+            if still[k, p] and known[p] > out[k, p]:
+                out[k, p] = known[p]
+            lo = min(lo, out[k, p])
+        lowest[k] = lo
+    return out, lowest
 
 
 Poses = tuple  # (base positions (m, 3), base quaternions xyzw (m, 4), joint values by joint index (m, n))
@@ -368,16 +639,22 @@ class _Body:
         self.body, self.links = body, list(links)
         tree = sim.kinematic_tree(body)
         caps = []
-        for link in self.links:
+        n = len(self.links)
+        box_pos, box_rot, half = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3))  # zero: not a box
+        for i, link in enumerate(self.links):
             shapes = sim.collision_primitives(body, link)
             if len(shapes) != 1:
                 raise ValueError(f"body '{body}' link {link}: expected one collision primitive, got {len(shapes)}")
             caps.append(bounding_capsule(*shapes[0]))
+            kind, dims, pos, orn = shapes[0]
+            if kind == "box":
+                box_pos[i], box_rot[i], half[i] = pos, _rotations(np.asarray([orn], dtype=float))[0], dims
+                half[i] /= 2
         self.n_joints = len(tree.parent)
         self.data = (tree.parent, tree.joint_pos, tree.joint_rot, tree.axis, tree.inertial_pos,
                      tree.inertial_rot, np.array(self.links, dtype=np.int64),
                      np.array([c[0] for c in caps]), np.array([c[1] for c in caps]),
-                     np.array([c[2] for c in caps]))
+                     np.array([c[2] for c in caps]), box_pos, box_rot, half)
 
 
 def make_poses(position, orientation, joints) -> Poses:
@@ -390,10 +667,12 @@ class DistanceMonitor:
     """Exact minimum distance between two bodies' collision links, cheap when most pairs are far apart.
 
     Every link is enclosed in a capsule. :meth:`bounds` poses the capsules by its own forward kinematics
-    (no PyBullet call) and returns every pair's capsule-capsule distance: exact for spheres and capsules,
-    a lower bound for boxes. :meth:`exact` then makes PyBullet's closest-point query pair by pair, in
-    order of bound, until no remaining bound can beat the best exact distance (branch and bound): one
-    query in the usual case, and always the exact minimum.
+    (no PyBullet call) and returns a lower bound on every pair's distance: for the pairs near the closest
+    one the capsule-capsule distance (exact for spheres and capsules) or the exact box-capsule distance
+    (PyBullet rounds the box edges by under a millimetre), for the others something cheaper. :meth:`exact`
+    then makes PyBullet's closest-point query pair by pair, in order of bound, until no remaining bound can
+    beat the best exact distance (branch and bound): one query in the usual case, and always the exact
+    minimum.
     """
 
     def __init__(self, sim: Simulator, robot: str, robot_links: list[int], human: str,
@@ -403,28 +682,47 @@ class DistanceMonitor:
         self._h = _Body(sim, human, human_links)
         self.queries = 0  # exact closest-point queries made, for the benchmark
 
-    def bounds(self, robot: Poses, human: Poses) -> tuple[np.ndarray, np.ndarray]:
-        """For m pose pairs: lower bounds on every link pair's distance (m, n_robot * n_human, robot-major)
-        and each row's pair order by bound. Pure computation: the simulator's bodies are not touched."""
+    def bounds(self, robot: Poses, human: Poses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For m pose pairs: lower bounds on every link pair's distance (m, n_robot * n_human, robot-major),
+        each row's smallest, and which pairs are in the same place as in the last pose pair (m, n_robot *
+        n_human; the last row all True). Pure computation: the simulator's bodies are not touched."""
         return _pair_bounds(*robot, *self._r.data, *human, *self._h.data)
 
-    def exact(self, bound: np.ndarray, order: np.ndarray) -> Proximity:
-        """The closest pair, exactly, in the simulator's current poses (which ``bound`` must describe)."""
-        nh = len(self._h.links)
-        best: Proximity | None = None
-        for k in order.tolist():
-            if best is not None and bound[k] >= best.distance + 1e-9:
-                break  # no remaining pair can be closer
-            i, j = divmod(k, nh)
-            limit = _FAR if best is None else max(best.distance, 0.0) + 1e-6
-            robot_link, human_link = self._r.links[i], self._h.links[j]
-            hit = self.sim.closest(self.robot, robot_link, self.human, human_link, limit)
-            self.queries += 1
-            if hit is not None and (best is None or hit[0] < best.distance):
-                best = Proximity(hit[0], robot_link, human_link, hit[2])
+    @staticmethod
+    def with_known(bound: np.ndarray, still: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``bound`` (rows of pair bounds) with every pair ``still`` in its row raised to ``known`` (what
+        :meth:`exact` learnt of it at the last instant), and each row's smallest."""
+        return _with_known(bound, still, known)
+
+    def exact(self, bound: np.ndarray, known: np.ndarray | None = None) -> Proximity:
+        """The closest pair, exactly, in the simulator's current poses (which ``bound`` must describe).
+
+        ``known``, if given, receives a lower bound on every pair's distance: the exact one where queried."""
+        first = int(bound.argmin())
+        best = self._query(first, _FAR)
         if best is None:
             raise RuntimeError("no robot-human pair within 100 m: bodies missing from the scene")
+        if known is not None:
+            known[:] = bound
+            known[first] = best.distance
+        # Then, in order of bound, every other pair whose bound could beat the best exact distance found.
+        for k in _below(bound, best.distance + 1e-9, first).tolist():
+            if bound[k] >= best.distance + 1e-9:
+                break  # no remaining pair can be closer
+            hit = self._query(k, max(best.distance, 0.0) + 1e-6)
+            if known is not None and hit is not None:
+                known[k] = hit.distance
+            if hit is not None and hit.distance < best.distance:
+                best = hit
         return best
+
+    def _query(self, pair: int, limit: float) -> Proximity | None:
+        """PyBullet's exact distance of link pair ``pair`` (robot-major), None beyond ``limit``."""
+        i, j = divmod(pair, len(self._h.links))
+        robot_link, human_link = self._r.links[i], self._h.links[j]
+        hit = self.sim.closest(self.robot, robot_link, self.human, human_link, limit)
+        self.queries += 1
+        return None if hit is None else Proximity(hit[0], robot_link, human_link, hit[2])
 
     def current_pose(self, body: str) -> Poses:
         position, orientation = self.sim.base_pose(body)
@@ -432,5 +730,5 @@ class DistanceMonitor:
 
     def measure(self) -> Proximity:
         """The closest pair in the simulator's current poses (reads them back: for tests and tools)."""
-        bound, order = self.bounds(self.current_pose(self.robot), self.current_pose(self.human))
-        return self.exact(bound[0], order[0])
+        bound = self.bounds(self.current_pose(self.robot), self.current_pose(self.human))[0]
+        return self.exact(bound[0])
