@@ -87,7 +87,10 @@ class EpisodeLog:
             len(self.task_rows["task"]), workflow.products_done, auction, n_bids,
         ))
         for region, value in (regions or {}).items():
-            self.region_fatigue.setdefault(region, np.full(self._n, math.nan))[i] = value
+            column = self.region_fatigue.get(region)
+            if column is None:  # (not setdefault: that would build a whole column every cycle)
+                column = self.region_fatigue[region] = np.full(self._n, math.nan)
+            column[i] = value
 
     @property
     def columns(self) -> dict[str, np.ndarray]:
