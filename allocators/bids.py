@@ -90,14 +90,35 @@ def robot_bid(
     config: BidConfig,
 ) -> PricedBid:
     """A robot's bid on a bundle taking ``time_s`` and ``energy_j`` in all (travel shared inside it)."""
+    return robot_bid_valued(bundle_value(waited_s, config), robot_costs(time_s, energy_j, operator_distance_m,
+                                                                      weights, config), config)
+
+
+def bundle_value(waited_s: Sequence[float], config: BidConfig) -> float:
+    """The summed task values of a bundle whose tasks have waited ``waited_s``."""
+    return sum(config.task_value(w) for w in waited_s)
+
+
+def robot_costs(
+    time_s: float, energy_j: float, operator_distance_m: Sequence[float], weights: BidWeights, config: BidConfig,
+) -> tuple[float, float, float]:
+    """The robot bid's cost terms (time, energy, proximity); they depend on the bundle's geometry only, so a
+    round builder can keep them while the bundle's values change with the tasks' waiting time."""
     time_term = weights.w1 * time_s / config.time_ref_s
     energy_term = weights.w2 * energy_j / config.energy_ref_j
     if config.model == "paper_literal":
-        return PricedBid(time_term + energy_term, (0.0, time_term, energy_term, 0.0, 0.0, 0.0))
-    value = sum(config.task_value(w) for w in waited_s)
+        return time_term, energy_term, 0.0
     proximity = config.proximity_weight * sum(
         max(0.0, 1.0 - d / config.proximity_radius_m) for d in operator_distance_m
     )
+    return time_term, energy_term, proximity
+
+
+def robot_bid_valued(value: float, costs: tuple[float, float, float], config: BidConfig) -> PricedBid:
+    """:func:`robot_bid` from the bundle's value and its :func:`robot_costs`."""
+    time_term, energy_term, proximity = costs
+    if config.model == "paper_literal":
+        return PricedBid(time_term + energy_term, (0.0, time_term, energy_term, 0.0, 0.0, 0.0))
     return PricedBid(value - time_term - energy_term - proximity, (value, time_term, energy_term, proximity, 0.0, 0.0))
 
 
@@ -112,11 +133,22 @@ def human_bid(
     """The operator's bid on a bundle; ``fatigue_after[i]`` is the predicted fatigue after its i-th task."""
     if not (len(waited_s) == len(complexity) == len(fatigue_after)):
         raise ValueError("waited_s, complexity and fatigue_after must have one entry per task")
+    return human_bid_valued(bundle_value(waited_s, config), complexity, fatigue_now, fatigue_after, weights, config)
+
+
+def human_bid_valued(
+    value: float,
+    complexity: Sequence[int],
+    fatigue_now: float,
+    fatigue_after: Sequence[float],
+    weights: BidWeights,
+    config: BidConfig,
+) -> PricedBid:
+    """:func:`human_bid` from the bundle's value (one ``fatigue_after`` entry per task, unchecked)."""
     if config.model == "paper_literal":
         fatigue_term = weights.w3 * fatigue_now * len(complexity)
         complexity_term = weights.w4 * float(sum(complexity))
         return PricedBid(fatigue_term + complexity_term, (0.0, 0.0, 0.0, 0.0, fatigue_term, complexity_term))
-    value = sum(config.task_value(w) for w in waited_s)
     fatigue_term = weights.w3 * float(sum(fatigue_after))
     complexity_term = weights.w4 * float(sum(complexity)) / 2.0
     return PricedBid(value - fatigue_term - complexity_term, (value, 0.0, 0.0, 0.0, fatigue_term, complexity_term))

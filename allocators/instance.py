@@ -163,6 +163,38 @@ class WDPInstance:
             xor_group=[b.xor for b in parsed],
         )
 
+    @classmethod
+    def trusted(
+        cls,
+        n_tasks: int,
+        n_agents: int,
+        bid_agent: np.ndarray,
+        bid_ptr: np.ndarray,
+        bid_tasks: np.ndarray,
+        values: np.ndarray,
+        durations: np.ndarray,
+        capacities: np.ndarray,
+    ) -> WDPInstance:
+        """An instance without xor groups from arrays that are valid by construction (the twin's auction
+        rounds build them so), frozen in place without copies or checks.
+
+        The caller guarantees what the validating constructor checks: one-dimensional int64 ``bid_agent``,
+        ``bid_ptr``, ``bid_tasks`` and float64 ``values``, ``durations``, ``capacities`` of consistent lengths,
+        non-empty bundles without repeated tasks, indices in range, values finite and > 0, durations finite
+        and >= 0, capacities >= 0. On the round sizes of the twin (a few bids) the checks cost several times
+        what the greedy allocator does, and they would run every 100 ms on arrays that cannot be wrong.
+        """
+        inst = object.__new__(cls)
+        fields = (("bid_agent", bid_agent), ("bid_ptr", bid_ptr), ("bid_tasks", bid_tasks), ("values", values),
+                  ("durations", durations), ("capacities", capacities),
+                  ("xor_group", np.full(bid_agent.size, -1, dtype=np.int64)))
+        object.__setattr__(inst, "n_tasks", n_tasks)
+        object.__setattr__(inst, "n_agents", n_agents)
+        for name, a in fields:
+            a.flags.writeable = False
+            object.__setattr__(inst, name, a)
+        return inst
+
     # ------------------------------------------------------------------------------------------- accessors
     @property
     def n_bids(self) -> int:

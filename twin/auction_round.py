@@ -4,30 +4,41 @@ The twin measures (robot travel time and energy from the cell's trajectories, th
 from the FMU look-ahead, distances from the layout); ``allocators.bids`` weighs; the result is a plain
 ``WDPInstance`` plus, for every bid, who bids on which tasks and the terms behind the value, so that a
 decision can be explained afterwards.
+
+A round runs every 100 ms and nearly always prices the same pending tasks for the same bidders at the same
+places as the round before; only the tasks' waiting times, the agents' capacities and the operators' fatigue
+(hence human work times and fatigue predictions) move. :class:`RoundBuilder` keeps what that structure fixes
+(the candidate bundles, the robot's time, energy and proximity terms, the walking times) until it changes.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-from allocators.bids import BidConfig, BidWeights, PricedBid, human_bid, robot_bid
+from allocators.bids import (BidConfig, BidWeights, PricedBid, human_bid_valued, robot_bid_valued,
+                             robot_costs)
 from allocators.bundles import candidate_bundles
 from allocators.instance import WDPInstance
 
+# One planned task for the operator's fatigue look-ahead: walking seconds, loads per region, work seconds.
+PlannedTask = tuple[float, Mapping[str, float], float]
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class TaskView:
-    """What a bid needs to know of one pending task."""
+    """What a bid needs to know of one pending task. Nothing in it changes while the task is pending, so a
+    caller can keep one view per task; the round builder then recognises an unchanged round by identity."""
 
     id: int
     human_station: str    # "" if the operator may not do it
     robot_station: str    # "" if the robot may not do it
     product: int
     order: float          # execution order and age: release order (older products first, then stage)
-    waited_s: float
+    ready_t: float        # when it became ready: it has waited now - ready_t
     complexity: int
     human_s: float        # drawn work time for an operator, before fatigue and skill
     robot_work_s: float
@@ -38,7 +49,7 @@ class TaskView:
 class BidderView:
     """An agent as a bidder: where its current work ends, how much more it may take on."""
 
-    index: int            # agent index in the instance
+    index: int            # agent index in the instance (the bidders are agents 0..n-1)
     kind: str             # "human" | "robot"
     slot: int             # index among the agents of its kind (the cell's robot / operator number)
     start_station: str | None
@@ -57,7 +68,11 @@ class RoundInstance:
 
 @dataclass(frozen=True)
 class Pricing:
-    """The twin's measurement callbacks (kept as functions so this module stays free of PyBullet and fmpy)."""
+    """The twin's measurement callbacks (kept as functions so this module stays free of PyBullet and fmpy).
+
+    ``robot_plan``, ``walk_time`` and ``station_distance`` must depend on their arguments only (the cell's
+    fixed geometry) when the start is a station: :class:`RoundBuilder` keeps their answers across rounds.
+    """
 
     # (robot, station, work_s, start) -> (seconds, joules), or None when that robot cannot reach the station
     robot_plan: Callable[[int, str, float, str | None], tuple[float, float] | None]
@@ -65,8 +80,118 @@ class Pricing:
     human_work: Callable[[int, float], float]             # (bidder index, drawn seconds) -> work seconds now
     station_distance: Callable[[str, str], float]         # (robot pose, operator station) -> metres
     fatigue_now: Callable[[int], float]                   # human bidder index -> f
-    # (human bidder index, [(walk s, loads, work s) per task]) -> predicted fatigue after each task
-    predict_fatigue: Callable[[int, list[tuple[float, dict[str, float], float]]], list[float]]
+    # (human bidder index, plans) -> per plan, the predicted fatigue after each of its tasks
+    predict_fatigue: Callable[[int, list[list[PlannedTask]]], list[list[float]]]
+
+
+class _HumanBundle(NamedTuple):
+    positions: tuple[int, ...]   # task positions in the round, in execution order
+    ids: tuple[int, ...]
+    walks: tuple[float, ...]     # walking seconds before each task
+    complexity: tuple[int, ...]
+
+
+class _RobotBundle(NamedTuple):
+    positions: tuple[int, ...]
+    ids: tuple[int, ...]
+    time_s: float
+    costs: tuple[float, float, float]  # allocators.bids.robot_costs
+
+
+@dataclass
+class _Structure:
+    """What a round's tasks, bidders and their places fix: per bidder (by position), its priced bundles."""
+
+    humans: list[tuple[int, list[_HumanBundle]]]
+    robots: list[tuple[int, list[_RobotBundle]]]
+
+
+class RoundBuilder:
+    """Builds an episode's rounds, pricing again only what changes from one round to the next.
+
+    The structure of a round is its task views (by identity), the bidders' kinds, slots and start stations,
+    and the operators' stations. While it stays the same, the bundles and their geometric terms are reused; a
+    round where a bidder starts from its current place (``start_station`` None) is priced afresh.
+    """
+
+    def __init__(self, weights: BidWeights, config: BidConfig) -> None:
+        self.weights, self.config = weights, config
+        self._key: tuple | None = None
+        self._structure: _Structure | None = None
+
+    def build(
+        self,
+        now: float,
+        tasks: Sequence[TaskView],
+        bidders: Sequence[BidderView],
+        operator_stations: Sequence[str],
+        pricing: Pricing,
+    ) -> RoundInstance | None:
+        """Price every (bidder, candidate bundle) pair at time ``now``; keep the positive bids that fit the
+        bidder's capacity. None when nothing is biddable."""
+        if not tasks or not bidders:
+            return None
+        key = (tuple(tasks), tuple((b.index, b.kind, b.slot, b.start_station) for b in bidders),
+               tuple(operator_stations))
+        if self._structure is None or key != self._key:
+            self._structure = _structure(tasks, bidders, operator_stations, self.weights, self.config, pricing)
+            cacheable = all(b.start_station is not None for b in bidders)
+            self._key = key if cacheable else None
+        return self._price(now, tasks, bidders, pricing)
+
+    def _price(self, now: float, tasks: Sequence[TaskView], bidders: Sequence[BidderView],
+               pricing: Pricing) -> RoundInstance | None:
+        config, weights = self.config, self.weights
+        values = [config.task_value(now - t.ready_t) for t in tasks]
+        out = RoundInstance(None, [t.id for t in tasks], [], [], [], [])  # type: ignore[arg-type]
+        positions: list[int] = []
+
+        def keep(bidder: BidderView, ids: tuple[int, ...], where: tuple[int, ...], bid: PricedBid,
+                 duration: float) -> None:
+            out.bid_agent.append(bidder.index)
+            out.bid_tasks.append(ids)
+            out.bids.append(bid)
+            out.durations.append(duration)
+            positions.extend(where)
+
+        for b, bundles in self._structure.humans:
+            bidder = bidders[b]
+            limit = bidder.capacity_s + 1e-9
+            work: dict[int, float] = {}
+            fitting = []
+            for bundle in bundles:
+                plan, duration = [], 0.0
+                for p, walk in zip(bundle.positions, bundle.walks):
+                    w = work.get(p)
+                    if w is None:
+                        w = work[p] = pricing.human_work(bidder.index, tasks[p].human_s)
+                    plan.append((walk, tasks[p].loads, w))
+                    duration += walk + w
+                if duration <= limit:  # a bundle that does not fit needs no look-ahead
+                    fitting.append((bundle, plan, duration))
+            if not fitting:
+                continue
+            # The literal model prices the current fatigue only: no look-ahead to pay for.
+            after = ([[0.0] * len(plan) for _, plan, _ in fitting] if config.model == "paper_literal"
+                     else pricing.predict_fatigue(bidder.index, [plan for _, plan, _ in fitting]))
+            f_now = pricing.fatigue_now(bidder.index)
+            for (bundle, _, duration), predicted in zip(fitting, after):
+                value = sum(values[p] for p in bundle.positions)
+                bid = human_bid_valued(value, bundle.complexity, f_now, predicted, weights, config)
+                if bid.bid > 0 and math.isfinite(bid.bid):
+                    keep(bidder, bundle.ids, bundle.positions, bid, duration)
+        for b, bundles in self._structure.robots:
+            bidder = bidders[b]
+            limit = bidder.capacity_s + 1e-9
+            for bundle in bundles:
+                if bundle.time_s <= limit:
+                    bid = robot_bid_valued(sum(values[p] for p in bundle.positions), bundle.costs, config)
+                    if bid.bid > 0 and math.isfinite(bid.bid):
+                        keep(bidder, bundle.ids, bundle.positions, bid, bundle.time_s)
+        if not out.bids:
+            return None
+        out.instance = _instance(len(tasks), bidders, out, positions)
+        return out
 
 
 def build_round(
@@ -76,50 +201,37 @@ def build_round(
     weights: BidWeights,
     config: BidConfig,
     pricing: Pricing,
+    now: float,
 ) -> RoundInstance | None:
-    """Price every (bidder, candidate bundle) pair; keep the positive bids. None when nothing is biddable."""
-    if not tasks or not bidders:
-        return None
-    out = RoundInstance(None, [t.id for t in tasks], [], [], [], [])  # type: ignore[arg-type]
+    """One round priced from scratch (an episode keeps a :class:`RoundBuilder` instead)."""
+    return RoundBuilder(weights, config).build(now, tasks, bidders, operator_stations, pricing)
+
+
+def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _Structure:
+    if sorted(b.index for b in bidders) != list(range(len(bidders))):
+        raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
+    out = _Structure([], [])
     for kind in ("human", "robot"):
         # Bundles share a station of the agent kind that would do them: the operator's station for the
         # operator, the robot's pose for the robot.
-        eligible = [t for t in tasks if _station(t, kind)]
-        kind_bidders = [b for b in bidders if b.kind == kind]
-        if not eligible or not kind_bidders:
+        eligible = [p for p, t in enumerate(tasks) if _station(t, kind)]
+        if not eligible:
             continue
-        stations = sorted({_station(t, kind) for t in eligible})
+        stations = sorted({_station(tasks[p], kind) for p in eligible})
         combos = candidate_bundles(
-            [stations.index(_station(t, kind)) for t in eligible], [t.product for t in eligible],
-            [t.order for t in eligible], config.bundle_size, config.group_limit,
+            [stations.index(_station(tasks[p], kind)) for p in eligible], [tasks[p].product for p in eligible],
+            [tasks[p].order for p in eligible], config.bundle_size, config.group_limit,
         )
-        for bidder in kind_bidders:
-            for combo in combos:
-                bundle = [eligible[i] for i in combo]
-                if kind == "robot":
-                    priced = _robot(bundle, bidder, operator_stations, weights, config, pricing)
-                    if priced is None:  # a station this robot cannot reach
-                        continue
-                    bid, duration = priced
-                else:
-                    bid, duration = _human(bundle, bidder, weights, config, pricing)
-                if bid.bid > 0 and np.isfinite(bid.bid) and duration <= bidder.capacity_s + 1e-9:
-                    out.bid_agent.append(bidder.index)
-                    out.bid_tasks.append(tuple(t.id for t in bundle))
-                    out.bids.append(bid)
-                    out.durations.append(duration)
-    if not out.bids:
-        return None
-    # Straight into the CSR arrays (the tuple constructor costs ~50 us more per round); still validated.
-    positions = {t.id: i for i, t in enumerate(tasks)}
-    sizes = [len(ids) for ids in out.bid_tasks]
-    out.instance = WDPInstance(
-        n_tasks=len(tasks), n_agents=len(bidders), bid_agent=np.asarray(out.bid_agent),
-        bid_ptr=np.concatenate(([0], np.cumsum(sizes))),
-        bid_tasks=np.fromiter((positions[i] for ids in out.bid_tasks for i in ids), np.int64, sum(sizes)),
-        values=np.fromiter((b.bid for b in out.bids), float, len(out.bids)), durations=np.asarray(out.durations),
-        capacities=np.asarray([b.capacity_s for b in bidders]), xor_group=np.full(len(out.bids), -1),
-    )
+        combos = [tuple(eligible[i] for i in combo) for combo in combos]
+        for b, bidder in enumerate(bidders):
+            if bidder.kind != kind:
+                continue
+            if kind == "human":
+                out.humans.append((b, [_human(tasks, combo, bidder, pricing) for combo in combos]))
+            else:
+                priced = (_robot(tasks, combo, bidder, operator_stations, weights, config, pricing)
+                          for combo in combos)
+                out.robots.append((b, [r for r in priced if r is not None]))  # None: a station out of reach
     return out
 
 
@@ -127,7 +239,8 @@ def _station(task: TaskView, kind: str) -> str:
     return task.human_station if kind == "human" else task.robot_station
 
 
-def _robot(bundle, bidder, operator_stations, weights, config, pricing) -> tuple[PricedBid, float] | None:
+def _robot(tasks, positions, bidder, operator_stations, weights, config, pricing) -> _RobotBundle | None:
+    bundle = [tasks[p] for p in positions]
     time_s = energy_j = 0.0
     at = bidder.start_station
     for t in bundle:
@@ -140,22 +253,30 @@ def _robot(bundle, bidder, operator_stations, weights, config, pricing) -> tuple
     # The proximity term looks at the nearest operator's current work.
     distances = [min((pricing.station_distance(t.robot_station, o) for o in operator_stations), default=np.inf)
                  for t in bundle]
-    bid = robot_bid([t.waited_s for t in bundle], time_s, energy_j, distances, weights, config)
-    return bid, time_s
+    return _RobotBundle(positions, tuple(t.id for t in bundle), time_s,
+                        robot_costs(time_s, energy_j, distances, weights, config))
 
 
-def _human(bundle, bidder, weights, config, pricing) -> tuple[PricedBid, float]:
-    plan = []
+def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
+    bundle = [tasks[p] for p in positions]
+    walks = []
     at = bidder.start_station
-    duration = 0.0
     for t in bundle:
-        walk = pricing.walk_time(bidder.slot, t.human_station, at)
-        work = pricing.human_work(bidder.index, t.human_s)
-        plan.append((walk, t.loads, work))
-        duration += walk + work
+        walks.append(pricing.walk_time(bidder.slot, t.human_station, at))
         at = t.human_station
-    # The literal model prices the current fatigue only: no look-ahead to pay for.
-    after = [0.0] * len(plan) if config.model == "paper_literal" else pricing.predict_fatigue(bidder.index, plan)
-    bid = human_bid([t.waited_s for t in bundle], [t.complexity for t in bundle],
-                    pricing.fatigue_now(bidder.index), after, weights, config)
-    return bid, duration
+    return _HumanBundle(positions, tuple(t.id for t in bundle), tuple(walks), tuple(t.complexity for t in bundle))
+
+
+def _instance(n_tasks: int, bidders: Sequence[BidderView], out: RoundInstance, positions: list[int]) -> WDPInstance:
+    capacities = [b.capacity_s for b in bidders]
+    ptr = [0]
+    for ids in out.bid_tasks:
+        ptr.append(ptr[-1] + len(ids))
+    arrays = (np.array(out.bid_agent, dtype=np.int64), np.array(ptr, dtype=np.int64),
+              np.array(positions, dtype=np.int64), np.array([b.bid for b in out.bids], dtype=np.float64),
+              np.array(out.durations, dtype=np.float64), np.array(capacities, dtype=np.float64))
+    # Bundles, agents and values are valid by construction; durations and capacities come from the twin's
+    # measurements, so a bad one goes through the validating constructor, whose error names it.
+    if all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in out.durations):
+        return WDPInstance.trusted(n_tasks, len(bidders), *arrays)
+    return WDPInstance(n_tasks, len(bidders), *arrays, np.full(len(out.bids), -1))

@@ -356,7 +356,17 @@ class FatigueUnit:
         """
         if not self.can_save_state:
             return self._extrapolate(segments)
-        out: list[float] = []
+        return self.predict_tasks([[(0.0, tl, duration) for tl, duration in segments]])[0]
+
+    def predict_tasks(self, plans: Sequence[Sequence[tuple[float, float, float]]]) -> list[list[float]]:
+        """For each plan of (walk seconds, load, work seconds) tasks, the fatigue after each task: the values
+        :meth:`predict_each` gives after each task's work when the plan is the segments (0, walk),
+        (load, work), ... . The plans of a batch start from one saved state, restored after each, so a batch
+        costs fewer FMU calls than a call per plan; the unit is left exactly as it was.
+        """
+        if not self.can_save_state:
+            return [self._extrapolate([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2]
+                    for plan in plans]
         if self._dirty:
             self._push_inputs()
         saved_load = self._load_val[0]
@@ -364,25 +374,12 @@ class FatigueUnit:
         if self._predict_state is None:
             self._predict_state = ctypes.c_void_p()
         self._get_state(self._predict_state)  # reuses the same state buffer: no allocation per call
-        t = self.time
+        out: list[list[float]] = []
         try:
-            if self._rest_val is not None and saved_rest:
-                self._rest_val[0] = False
-                self._set_bool(self._c, self._rest_vr, self._one, self._rest_val, *self._n_values())
-            for tl, duration in segments:
-                if not (0.0 <= tl <= 1.0) or not (duration >= 0.0):
-                    raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
-                                          variable=self.variable_map.load, time=t, value=(tl, duration))
-                if duration > 0.0:
-                    self._load_val[0] = tl
-                    status = self._set_float(self._c, self._load_vr, self._one, self._load_val, *self._n_values())
-                    if status > _OK_OR_WARNING:
-                        self._status_error("SetReal (predict)", status, self.variable_map.load, tl, t)
-                    self._do_step(t, duration)
-                    t += duration
-                    out.append(self._get_predicted())
-                else:
-                    out.append(out[-1] if out else self.fatigue)
+            for k, plan in enumerate(plans):
+                if k:
+                    self._set_state(self._predict_state)
+                out.append(self._ahead(plan, bool(saved_rest)))
         finally:
             self._set_state(self._predict_state)
             self._load_val[0] = saved_load
@@ -391,6 +388,34 @@ class FatigueUnit:
             # FMU states need not hold input values: send the current ones again before the next step.
             self._dirty = True
         return out
+
+    def _ahead(self, plan: Sequence[tuple[float, float, float]], unrest: bool) -> list[float]:
+        """Step one plan ahead from the current state (the caller saves and restores it)."""
+        if unrest:  # the operator is resting now; the plan's walking is no rest
+            self._rest_val[0] = False
+            self._set_bool(self._c, self._rest_vr, self._one, self._rest_val, *self._n_values())
+        t, f = self.time, self.fatigue
+        out = []
+        for walk, tl, work in plan:
+            if not (walk >= 0.0 and work >= 0.0 and 0.0 <= tl <= 1.0):
+                raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
+                                      variable=self.variable_map.load, time=t, value=(walk, tl, work))
+            if walk > 0.0:
+                t = self._step_ahead(t, 0.0, walk)
+            if work > 0.0:
+                t = self._step_ahead(t, tl, work)
+            if walk > 0.0 or work > 0.0:
+                f = self._get_predicted()
+            out.append(f)
+        return out
+
+    def _step_ahead(self, t: float, tl: float, duration: float) -> float:
+        self._load_val[0] = tl
+        status = self._set_float(self._c, self._load_vr, self._one, self._load_val, *self._n_values())
+        if status > _OK_OR_WARNING:
+            self._status_error("SetReal (predict)", status, self.variable_map.load, tl, t)
+        self._do_step(t, duration)
+        return t + duration
 
     def _get_predicted(self) -> float:
         status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n_values())

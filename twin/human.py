@@ -73,18 +73,64 @@ class OperatorFatigue:
         value, an upper bound (see the module note). The FMU states are restored afterwards: looking ahead
         leaves no trace on the trajectory.
         """
-        projected = [(walk, self._project(loads), work) for walk, loads, work in tasks]
-        loaded = [r for r in self.units if any(p[r] > 0 for _, p, _ in projected)]
-        rest = max((u.fatigue for r, u in self.units.items() if r not in loaded), default=0.0)
-        out = [rest] * len(projected)
-        for r in loaded:
-            # Two segments per task (walk at rest, then work): the value after task i is at index 2i + 1.
-            after = self.units[r].predict_each(
-                [seg for walk, p, work in projected for seg in ((0.0, walk), (p[r], work))])
-            out = [max(o, after[2 * i + 1]) for i, o in enumerate(out)]
+        return self.predict_many([tasks])[0]
+
+    def predict_many(self, plans: Sequence[Sequence[PlannedTask]]) -> list[list[float]]:
+        """``[self.predict(plan) for plan in plans]`` with fewer FMU passes: where a plan begins another one
+        (a bundle's first tasks are often a bundle of their own), a region's values for it are read off the
+        longer plan's pass, since stepping ahead from the same state gives the same values either way."""
+        projections: dict[int, dict[str, float]] = {}  # one projection per loads mapping (per task)
+
+        def project(loads: Mapping[str, float]) -> dict[str, float]:
+            p = projections.get(id(loads))
+            if p is None:
+                p = projections[id(loads)] = self._project(loads)
+            return p
+
+        projected = [[(walk, project(loads), work) for walk, loads, work in plan] for plan in plans]
+        # Per plan, each region it loads as (walk s, load, work s) tasks; the others keep their current value.
+        wanted = []
+        for plan in projected:
+            regions = {}
+            for r in self.units:
+                seq = tuple((walk, p[r], work) for walk, p, work in plan)
+                if any(tl > 0 for _, tl, _ in seq):
+                    regions[r] = seq
+            wanted.append(regions)
+        # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
+        passes: dict[str, tuple[list[list[float]], dict[tuple, int]]] = {}
+        for r, unit in self.units.items():
+            runs: list[tuple] = []
+            source: dict[tuple, int] = {}  # sequence -> the run it is read from
+            for seq in sorted({w[r] for w in wanted if r in w}, key=len, reverse=True):
+                if seq not in source:
+                    for k in range(1, len(seq) + 1):
+                        source.setdefault(seq[:k], len(runs))
+                    runs.append(seq)
+            if runs:
+                passes[r] = (_predict_tasks(unit, runs), source)
+        out = []
+        for plan, regions in zip(projected, wanted):
+            rest = max((u.fatigue for r, u in self.units.items() if r not in regions), default=0.0)
+            values = [rest] * len(plan)
+            for r, seq in regions.items():
+                results, source = passes[r]
+                after = results[source[seq]]
+                values = [max(o, after[i]) for i, o in enumerate(values)]
+            out.append(values)
         return out
 
     def close(self) -> None:
         for unit in self.units.values():
             unit.close()
         self.units = {}
+
+
+
+def _predict_tasks(unit: FatigueModel, plans: list[tuple]) -> list[list[float]]:
+    """``unit.predict_tasks(plans)``, or for a unit without that batch call its ``predict_each`` per plan."""
+    batch = getattr(unit, "predict_tasks", None)
+    if batch is not None:
+        return batch(plans)
+    return [unit.predict_each([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2]
+            for plan in plans]

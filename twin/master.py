@@ -26,7 +26,7 @@ import numpy as np
 from allocators import ALLOCATORS, Allocation
 from allocators.baseline import baseline_assign
 from allocators.bids import TERMS, BidConfig, BidWeights
-from twin.auction_round import BidderView, Pricing, RoundInstance, TaskView, build_round
+from twin.auction_round import BidderView, Pricing, RoundBuilder, RoundInstance, TaskView
 from twin.episode_log import EpisodeLog
 from twin.human import OperatorFatigue
 from twin.layout import HOME
@@ -156,6 +156,8 @@ class Episode:
         self.log = EpisodeLog(self.cycles)
         self._last_obs = None
         self._distance: dict[tuple[str, str], float] = {}
+        self._views: dict[int, TaskView] = {}  # per pending task: its view is fixed while it waits
+        self._rounds = RoundBuilder(self.weights, self.bids)
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -234,19 +236,20 @@ class Episode:
         return self.log
 
     # ------------------------------------------------------------------ auction
-    def _task_views(self, t: float) -> list[TaskView]:
-        views = []
+    def _task_views(self) -> list[TaskView]:
+        views = self._views
+        out = []
         for i in self.workflow.pending():
-            task = self.workflow.tasks[i]
-            tt = self.workflow_cfg.tasks[task.type]
-            views.append(TaskView(
-                id=i, human_station=tt.human_station, robot_station=tt.robot_station, product=task.product,
-                order=task.id, waited_s=t - task.ready_t, complexity=task.complexity,
-                human_s=task.human_s,
-                robot_work_s=task.robot_s,
-                loads={r: tl[task.complexity] for r, tl in tt.loads.items()},
-            ))
-        return views
+            view = views.get(i)
+            if view is None:
+                task = self.workflow.tasks[i]
+                tt = self.workflow_cfg.tasks[task.type]
+                view = views[i] = TaskView(
+                    id=i, human_station=tt.human_station, robot_station=tt.robot_station, product=task.product,
+                    order=task.id, ready_t=task.ready_t, complexity=task.complexity, human_s=task.human_s,
+                    robot_work_s=task.robot_s, loads={r: tl[task.complexity] for r, tl in tt.loads.items()})
+            out.append(view)
+        return out
 
     def _bidders(self, t: float) -> list[BidderView]:
         return [BidderView(a.index, a.kind, a.slot, a.station, self.agents_cfg.horizon(a.kind) - a.remaining(t))
@@ -272,7 +275,7 @@ class Episode:
                                                                              self.human_cfg.skill),
             station_distance=cell.station_distance,
             fatigue_now=fatigue.__getitem__,
-            predict_fatigue=lambda index, plan: operators[index].predict(plan),
+            predict_fatigue=lambda index, plans: operators[index].predict_many(plans),
         )
 
     def _auction(self, cycle: int, t: float, fatigue: dict[int, float], timer) -> int:
@@ -282,8 +285,8 @@ class Episode:
         if self.options.method == "baseline":
             self._baseline(t, fatigue)
             return 0
-        rnd = build_round(self._task_views(t), self._bidders(t), self._operator_stations(),
-                          self.weights, self.bids, self._pricing(fatigue))
+        rnd = self._rounds.build(t, self._task_views(), self._bidders(t), self._operator_stations(),
+                                 self._pricing(fatigue))
         timer.lap("bidding")
         if rnd is None:
             return 0
@@ -326,7 +329,7 @@ class Episode:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 
     def _baseline(self, t: float, fatigue: dict[int, float]) -> None:
-        views = self._task_views(t)
+        views = self._task_views()
         kinds = [0 if a.kind == "human" else 1 for a in self.agents]
         rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == "human" else 1
                 for v in views]
@@ -365,6 +368,7 @@ class Episode:
                     waiting.append(stations[0])
                 continue
             task = self.workflow.start(a.queue.pop(free[0]), a.id, t)
+            self._views.pop(task.id, None)
             station = stations[free[0]]
             if a.kind == "robot":
                 a.expected_s = self.cell.plan_robot_task(station, task.robot_s, a.station, robot=a.slot).duration_s
