@@ -79,39 +79,39 @@ class OperatorFatigue:
         """``[self.predict(plan) for plan in plans]`` with fewer FMU passes: where a plan begins another one
         (a bundle's first tasks are often a bundle of their own), a region's values for it are read off the
         longer plan's pass, since stepping ahead from the same state gives the same values either way."""
-        projections: dict[int, dict[str, float]] = {}  # one projection per loads mapping (per task)
-
-        def project(loads: Mapping[str, float]) -> dict[str, float]:
-            p = projections.get(id(loads))
-            if p is None:
-                p = projections[id(loads)] = self._project(loads)
-            return p
-
-        projected = [[(walk, project(loads), work) for walk, loads, work in plan] for plan in plans]
-        # Per plan, each region it loads as (walk s, load, work s) tasks; the others keep their current value.
-        wanted = []
-        for plan in projected:
+        units = self.units
+        projections: dict[int, tuple[dict[str, float], set[str]]] = {}  # per task's loads: projected, loaded
+        wanted: list[dict[str, tuple]] = []  # per plan: region -> its (walk s, load, work s) tasks
+        sequences: dict[str, list[tuple]] = {}
+        for plan in plans:
+            projected, loaded = [], set()
+            for _, loads, _ in plan:
+                entry = projections.get(id(loads))
+                if entry is None:
+                    p = self._project(loads)
+                    entry = projections[id(loads)] = (p, {r for r, tl in p.items() if tl > 0})
+                projected.append(entry[0])
+                loaded |= entry[1]
             regions = {}
-            for r in self.units:
-                seq = tuple((walk, p[r], work) for walk, p, work in plan)
-                if any(tl > 0 for _, tl, _ in seq):
-                    regions[r] = seq
+            for r in units:  # the regions the plan loads, in unit order; the others keep their current value
+                if r in loaded:
+                    seq = regions[r] = tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected))
+                    sequences.setdefault(r, []).append(seq)
             wanted.append(regions)
         # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
         passes: dict[str, tuple[list[list[float]], dict[tuple, int]]] = {}
-        for r, unit in self.units.items():
+        for r, seqs in sequences.items():
             runs: list[tuple] = []
             source: dict[tuple, int] = {}  # sequence -> the run it is read from
-            for seq in sorted({w[r] for w in wanted if r in w}, key=len, reverse=True):
+            for seq in (seqs if len(seqs) == 1 else sorted(set(seqs), key=len, reverse=True)):
                 if seq not in source:
                     for k in range(1, len(seq) + 1):
                         source.setdefault(seq[:k], len(runs))
                     runs.append(seq)
-            if runs:
-                passes[r] = (_predict_tasks(unit, runs), source)
+            passes[r] = (_predict_tasks(units[r], runs), source)
         out = []
-        for plan, regions in zip(projected, wanted):
-            rest = max((u.fatigue for r, u in self.units.items() if r not in regions), default=0.0)
+        for plan, regions in zip(plans, wanted):
+            rest = max((u.fatigue for r, u in units.items() if r not in regions), default=0.0)
             values = [rest] * len(plan)
             for r, seq in regions.items():
                 results, source = passes[r]

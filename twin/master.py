@@ -158,6 +158,8 @@ class Episode:
         self._distance: dict[tuple[str, str], float] = {}
         self._views: dict[int, TaskView] = {}  # per pending task: its view is fixed while it waits
         self._rounds = RoundBuilder(self.weights, self.bids)
+        self._fatigue: dict[int, float] = {}   # the operators' fatigue observed this cycle (for the pricing)
+        self._loads_of: dict[int, int | None] = {}  # per operator: the task whose loads its FMUs have (None: rest)
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -168,6 +170,7 @@ class Episode:
 
         self.cell = Cell(self.scenario, gui=self.options.gui)
         self._last_obs = self.cell.reset(self.options.seed)
+        self._price = self._pricing()
         o = self.options
         for agent in self.agents:
             if agent.kind == "human":
@@ -204,7 +207,8 @@ class Episode:
                 timer.lap("fmu")
                 # 2. auction
                 due = self.cadence == "cycle" or bool(newly_ready) or freed or colours != colours_before
-                n_bids = self._auction(cycle, t, fatigue, timer) if due and self.workflow.pending() else 0
+                pending = self.workflow.pending() if due else []
+                n_bids = self._auction(cycle, t, fatigue, pending, timer) if pending else 0
                 colours_before = colours
                 # 3. act
                 robots, humans = self._dispatch(t, fatigue)
@@ -236,10 +240,10 @@ class Episode:
         return self.log
 
     # ------------------------------------------------------------------ auction
-    def _task_views(self) -> list[TaskView]:
+    def _task_views(self, pending: list[int]) -> list[TaskView]:
         views = self._views
         out = []
-        for i in self.workflow.pending():
+        for i in pending:
             view = views.get(i)
             if view is None:
                 task = self.workflow.tasks[i]
@@ -259,8 +263,10 @@ class Episode:
         """Where the operators are working or heading (the robots' proximity term looks there)."""
         return [a.station for a in self.agents if a.kind == "human" and a.current is not None and a.station]
 
-    def _pricing(self, fatigue: dict[int, float]) -> Pricing:
+    def _pricing(self) -> Pricing:
+        """The round's measurements; the fatigue-dependent ones read this cycle's ``self._fatigue``."""
         cell, operators = self.cell, self.operators
+        duration, skill = self.workflow_cfg.human_duration, self.human_cfg.skill
 
         def robot_plan(robot: int, station: str, work_s: float, start: str | None) -> tuple[float, float] | None:
             if not cell.robot_can_reach(robot, station):
@@ -271,22 +277,23 @@ class Episode:
         return Pricing(
             robot_plan=robot_plan,
             walk_time=lambda human, station, start: cell.plan_human_path(station, start, human=human),
-            human_work=lambda index, drawn: self.workflow_cfg.human_duration(drawn, fatigue[index],
-                                                                             self.human_cfg.skill),
+            human_work=lambda index, drawn: duration(drawn, self._fatigue[index], skill),
             station_distance=cell.station_distance,
-            fatigue_now=fatigue.__getitem__,
+            fatigue_now=lambda index: self._fatigue[index],
             predict_fatigue=lambda index, plans: operators[index].predict_many(plans),
         )
 
-    def _auction(self, cycle: int, t: float, fatigue: dict[int, float], timer) -> int:
-        """One auction round; returns the number of bids (0 when nothing could be bid on)."""
+    def _auction(self, cycle: int, t: float, fatigue: dict[int, float], pending: list[int], timer) -> int:
+        """One auction round over the ``pending`` tasks; returns the number of bids (0 when nothing could be
+        bid on)."""
         for a in self.agents:
             a.queue = []  # the round re-allocates every task not yet started
         if self.options.method == "baseline":
-            self._baseline(t, fatigue)
+            self._baseline(t, pending)
             return 0
-        rnd = self._rounds.build(t, self._task_views(), self._bidders(t), self._operator_stations(),
-                                 self._pricing(fatigue))
+        self._fatigue = fatigue
+        rnd = self._rounds.build(t, self._task_views(pending), self._bidders(t), self._operator_stations(),
+                                 self._price)
         timer.lap("bidding")
         if rnd is None:
             return 0
@@ -328,8 +335,8 @@ class Episode:
         for j in sorted((int(x) for x in chosen.winners), key=first):
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 
-    def _baseline(self, t: float, fatigue: dict[int, float]) -> None:
-        views = self._task_views()
+    def _baseline(self, t: float, pending: list[int]) -> None:
+        views = self._task_views(pending)
         kinds = [0 if a.kind == "human" else 1 for a in self.agents]
         rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == "human" else 1
                 for v in views]
@@ -428,8 +435,12 @@ class Episode:
         for a in self.agents:
             if a.kind != "human":
                 continue
-            if a.current is not None and self._last_obs.humans[a.slot].working:
-                task = self.workflow.tasks[a.current]
+            task_id = a.current if a.current is not None and self._last_obs.humans[a.slot].working else None
+            if a.index in self._loads_of and self._loads_of[a.index] == task_id:
+                continue  # as in the last cycle: setting the same loads again would change nothing
+            self._loads_of[a.index] = task_id
+            if task_id is not None:
+                task = self.workflow.tasks[task_id]
                 loads = self.workflow_cfg.tasks[task.type].loads
                 self.operators[a.index].set_loads({r: v[task.complexity] for r, v in loads.items()})
             else:
