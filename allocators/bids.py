@@ -16,7 +16,7 @@ look-ahead); this module only weighs them, so every decision can be explained te
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal, NamedTuple, Sequence
 
 import numpy as np
 
@@ -73,8 +73,7 @@ class BidConfig:
         return self.value_base + self.value_wait_per_s * max(0.0, waited_s)
 
 
-@dataclass(frozen=True)
-class PricedBid:
+class PricedBid(NamedTuple):
     """One agent's bid on one bundle, with the terms that make it up (all >= 0)."""
 
     bid: float

@@ -18,6 +18,15 @@ import numpy as np
 CAPACITY_TOL = 1e-9
 
 
+def _no_groups(m: int) -> np.ndarray:
+    groups = np.full(m, -1, dtype=np.int64)
+    groups.flags.writeable = False
+    return groups
+
+
+_NO_GROUPS = _no_groups(256)  # read-only: trusted instances share slices of it
+
+
 class InstanceError(ValueError):
     """A winner-determination instance is malformed; the message names the bid or array."""
 
@@ -184,15 +193,16 @@ class WDPInstance:
         and >= 0, capacities >= 0. On the round sizes of the twin (a few bids) the checks cost several times
         what the greedy allocator does, and they would run every 100 ms on arrays that cannot be wrong.
         """
+        m = bid_agent.size
         inst = object.__new__(cls)
-        fields = (("bid_agent", bid_agent), ("bid_ptr", bid_ptr), ("bid_tasks", bid_tasks), ("values", values),
-                  ("durations", durations), ("capacities", capacities),
-                  ("xor_group", np.full(bid_agent.size, -1, dtype=np.int64)))
         object.__setattr__(inst, "n_tasks", n_tasks)
         object.__setattr__(inst, "n_agents", n_agents)
-        for name, a in fields:
-            a.flags.writeable = False
+        for name, a in (("bid_agent", bid_agent), ("bid_ptr", bid_ptr), ("bid_tasks", bid_tasks), ("values", values),
+                        ("durations", durations), ("capacities", capacities)):
+            if a.flags.writeable:  # views of a read-only array are read-only already
+                a.flags.writeable = False
             object.__setattr__(inst, name, a)
+        object.__setattr__(inst, "xor_group", _NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m))
         return inst
 
     # ------------------------------------------------------------------------------------------- accessors

@@ -143,17 +143,7 @@ class RoundBuilder:
                pricing: Pricing) -> RoundInstance | None:
         config, weights = self.config, self.weights
         values = [config.task_value(now - t.ready_t) for t in tasks]
-        out = RoundInstance(None, [t.id for t in tasks], [], [], [], [])  # type: ignore[arg-type]
-        positions: list[int] = []
-
-        def keep(bidder: BidderView, ids: tuple[int, ...], where: tuple[int, ...], bid: PricedBid,
-                 duration: float) -> None:
-            out.bid_agent.append(bidder.index)
-            out.bid_tasks.append(ids)
-            out.bids.append(bid)
-            out.durations.append(duration)
-            positions.extend(where)
-
+        kept: list[tuple[int, _HumanBundle | _RobotBundle, PricedBid, float]] = []  # (agent, bundle, bid, duration)
         for b, bundles in self._structure.humans:
             bidder = bidders[b]
             limit = bidder.capacity_s + 1e-9
@@ -179,7 +169,7 @@ class RoundBuilder:
                 value = sum(values[p] for p in bundle.positions)
                 bid = human_bid_valued(value, bundle.complexity, f_now, predicted, weights, config)
                 if bid.bid > 0 and math.isfinite(bid.bid):
-                    keep(bidder, bundle.ids, bundle.positions, bid, duration)
+                    kept.append((bidder.index, bundle, bid, duration))
         for b, bundles in self._structure.robots:
             bidder = bidders[b]
             limit = bidder.capacity_s + 1e-9
@@ -187,10 +177,12 @@ class RoundBuilder:
                 if bundle.time_s <= limit:
                     bid = robot_bid_valued(sum(values[p] for p in bundle.positions), bundle.costs, config)
                     if bid.bid > 0 and math.isfinite(bid.bid):
-                        keep(bidder, bundle.ids, bundle.positions, bid, bundle.time_s)
-        if not out.bids:
+                        kept.append((bidder.index, bundle, bid, bundle.time_s))
+        if not kept:
             return None
-        out.instance = _instance(len(tasks), bidders, out, positions)
+        out = RoundInstance(None, [t.id for t in tasks], [k[0] for k in kept],  # type: ignore[arg-type]
+                            [k[1].ids for k in kept], [k[2] for k in kept], [k[3] for k in kept])
+        out.instance = _instance(len(tasks), bidders, out, [p for k in kept for p in k[1].positions])
         return out
 
 
@@ -268,15 +260,19 @@ def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
 
 
 def _instance(n_tasks: int, bidders: Sequence[BidderView], out: RoundInstance, positions: list[int]) -> WDPInstance:
+    m, n = len(out.bids), len(bidders)
     capacities = [b.capacity_s for b in bidders]
     ptr = [0]
     for ids in out.bid_tasks:
         ptr.append(ptr[-1] + len(ids))
-    arrays = (np.array(out.bid_agent, dtype=np.int64), np.array(ptr, dtype=np.int64),
-              np.array(positions, dtype=np.int64), np.array([b.bid for b in out.bids], dtype=np.float64),
-              np.array(out.durations, dtype=np.float64), np.array(capacities, dtype=np.float64))
     # Bundles, agents and values are valid by construction; durations and capacities come from the twin's
     # measurements, so a bad one goes through the validating constructor, whose error names it.
-    if all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in out.durations):
-        return WDPInstance.trusted(n_tasks, len(bidders), *arrays)
-    return WDPInstance(n_tasks, len(bidders), *arrays, np.full(len(out.bids), -1))
+    if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in out.durations)):
+        return WDPInstance(n_tasks, n, out.bid_agent, ptr, positions, [b.bid for b in out.bids], out.durations,
+                           capacities, [-1] * m)
+    # Two read-only buffers, the instance's arrays are views of them (two array builds instead of six).
+    ints = np.array(out.bid_agent + ptr + positions, dtype=np.int64)
+    floats = np.array([b.bid for b in out.bids] + out.durations + capacities, dtype=np.float64)
+    ints.flags.writeable = floats.flags.writeable = False
+    return WDPInstance.trusted(n_tasks, n, ints[:m], ints[m:2 * m + 1], ints[2 * m + 1:], floats[:m],
+                               floats[m:2 * m], floats[2 * m:])
