@@ -45,8 +45,7 @@ class TaskView:
     loads: dict[str, float]
 
 
-@dataclass(frozen=True)
-class BidderView:
+class BidderView(NamedTuple):
     """An agent as a bidder: where its current work ends, how much more it may take on."""
 
     index: int            # agent index in the instance (the bidders are agents 0..n-1)
@@ -104,6 +103,7 @@ class _Structure:
 
     humans: list[tuple[int, list[_HumanBundle]]]
     robots: list[tuple[int, list[_RobotBundle]]]
+    human_tasks: list[int]  # positions of the tasks an operator may do
 
 
 class RoundBuilder:
@@ -147,25 +147,25 @@ class RoundBuilder:
         for b, bundles in self._structure.humans:
             bidder = bidders[b]
             limit = bidder.capacity_s + 1e-9
-            work: dict[int, float] = {}
+            work = {p: pricing.human_work(bidder.index, tasks[p].human_s) for p in self._structure.human_tasks}
             fitting = []
             for bundle in bundles:
-                plan, duration = [], 0.0
+                duration = 0.0
                 for p, walk in zip(bundle.positions, bundle.walks):
-                    w = work.get(p)
-                    if w is None:
-                        w = work[p] = pricing.human_work(bidder.index, tasks[p].human_s)
-                    plan.append((walk, tasks[p].loads, w))
-                    duration += walk + w
+                    duration += walk + work[p]
                 if duration <= limit:  # a bundle that does not fit needs no look-ahead
-                    fitting.append((bundle, plan, duration))
+                    fitting.append((bundle, duration))
             if not fitting:
                 continue
             # The literal model prices the current fatigue only: no look-ahead to pay for.
-            after = ([[0.0] * len(plan) for _, plan, _ in fitting] if config.model == "paper_literal"
-                     else pricing.predict_fatigue(bidder.index, [plan for _, plan, _ in fitting]))
+            if config.model == "paper_literal":
+                after = [[0.0] * len(bundle.positions) for bundle, _ in fitting]
+            else:
+                after = pricing.predict_fatigue(bidder.index, [
+                    [(walk, tasks[p].loads, work[p]) for p, walk in zip(bundle.positions, bundle.walks)]
+                    for bundle, _ in fitting])
             f_now = pricing.fatigue_now(bidder.index)
-            for (bundle, _, duration), predicted in zip(fitting, after):
+            for (bundle, duration), predicted in zip(fitting, after):
                 value = sum(values[p] for p in bundle.positions)
                 bid = human_bid_valued(value, bundle.complexity, f_now, predicted, weights, config)
                 if bid.bid > 0 and math.isfinite(bid.bid):
@@ -202,7 +202,7 @@ def build_round(
 def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
-    out = _Structure([], [])
+    out = _Structure([], [], [p for p, t in enumerate(tasks) if t.human_station])
     for kind in ("human", "robot"):
         # Bundles share a station of the agent kind that would do them: the operator's station for the
         # operator, the robot's pose for the robot.

@@ -81,8 +81,8 @@ class OperatorFatigue:
         longer plan's pass, since stepping ahead from the same state gives the same values either way."""
         units = self.units
         projections: dict[int, tuple[dict[str, float], set[str]]] = {}  # per task's loads: projected, loaded
-        wanted: list[dict[str, tuple]] = []  # per plan: region -> its (walk s, load, work s) tasks
-        sequences: dict[str, list[tuple]] = {}
+        sequences: dict[str, list[tuple]] = {r: [] for r in units}  # per region: (walk s, load, work s) tasks
+        wanted = []  # per plan: the regions it loads and (region, its sequence's number there)
         for plan in plans:
             projected, loaded = [], set()
             for _, loads, _ in plan:
@@ -92,30 +92,34 @@ class OperatorFatigue:
                     entry = projections[id(loads)] = (p, {r for r, tl in p.items() if tl > 0})
                 projected.append(entry[0])
                 loaded |= entry[1]
-            regions = {}
-            for r in units:  # the regions the plan loads, in unit order; the others keep their current value
+            regions = []
+            for r in units:  # the others keep their current value
                 if r in loaded:
-                    seq = regions[r] = tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected))
-                    sequences.setdefault(r, []).append(seq)
-            wanted.append(regions)
+                    regions.append((r, len(sequences[r])))
+                    sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
+            wanted.append((loaded, regions))
         # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
-        passes: dict[str, tuple[list[list[float]], dict[tuple, int]]] = {}
+        results, run_of = {}, {}
         for r, seqs in sequences.items():
-            runs: list[tuple] = []
-            source: dict[tuple, int] = {}  # sequence -> the run it is read from
-            for seq in (seqs if len(seqs) == 1 else sorted(set(seqs), key=len, reverse=True)):
-                if seq not in source:
-                    for k in range(1, len(seq) + 1):
-                        source.setdefault(seq[:k], len(runs))
-                    runs.append(seq)
-            passes[r] = (_predict_tasks(units[r], runs), source)
+            if not seqs:
+                continue
+            if max(map(len, seqs)) == 1:  # single tasks: nothing begins another
+                runs, run_of[r] = seqs, range(len(seqs))
+            else:
+                runs, source = [], {}  # source: sequence -> the run it is read from
+                for seq in sorted(set(seqs), key=len, reverse=True):
+                    if seq not in source:
+                        for k in range(1, len(seq) + 1):
+                            source.setdefault(seq[:k], len(runs))
+                        runs.append(seq)
+                run_of[r] = [source[seq] for seq in seqs]
+            results[r] = _predict_tasks(units[r], runs)
+        now = {r: u.fatigue for r, u in units.items()}
         out = []
-        for plan, regions in zip(plans, wanted):
-            rest = max((u.fatigue for r, u in units.items() if r not in regions), default=0.0)
-            values = [rest] * len(plan)
-            for r, seq in regions.items():
-                results, source = passes[r]
-                after = results[source[seq]]
+        for plan, (loaded, regions) in zip(plans, wanted):
+            values = [max((now[r] for r in units if r not in loaded), default=0.0)] * len(plan)
+            for r, j in regions:
+                after = results[r][run_of[r][j]]
                 values = [max(o, after[i]) for i, o in enumerate(values)]
             out.append(values)
         return out

@@ -268,11 +268,20 @@ class Episode:
         cell, operators = self.cell, self.operators
         duration, skill = self.workflow_cfg.human_duration, self.human_cfg.skill
 
+        plans: dict[tuple, tuple[float, float] | None] = {}  # from a given start the plan is fixed geometry
+
         def robot_plan(robot: int, station: str, work_s: float, start: str | None) -> tuple[float, float] | None:
-            if not cell.robot_can_reach(robot, station):
-                return None
-            plan = cell.plan_robot_task(station, work_s, start, robot=robot)
-            return plan.duration_s, plan.energy_j
+            key = (robot, station, work_s, start)
+            if key not in plans:
+                if not cell.robot_can_reach(robot, station):
+                    priced = None
+                else:
+                    plan = cell.plan_robot_task(station, work_s, start, robot=robot)
+                    priced = plan.duration_s, plan.energy_j
+                if start is None:  # from wherever the robot is now: not kept
+                    return priced
+                plans[key] = priced
+            return plans[key]
 
         return Pricing(
             robot_plan=robot_plan,
@@ -328,11 +337,10 @@ class Episode:
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> None:
         # An agent works through its winning bundles in stage order, each bundle in its own order.
-        def first(j: int) -> tuple[int, int]:
-            task = self.workflow.tasks[rnd.bid_tasks[j][0]]
-            return task.stage, task.id
-
-        for j in sorted((int(x) for x in chosen.winners), key=first):
+        tasks = self.workflow.tasks
+        winners = chosen.winners.tolist()
+        winners.sort(key=lambda j: (tasks[rnd.bid_tasks[j][0]].stage, rnd.bid_tasks[j][0]))
+        for j in winners:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 
     def _baseline(self, t: float, pending: list[int]) -> None:

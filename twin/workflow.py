@@ -127,6 +127,7 @@ class Workflow:
     products_done: int = 0
     _next_release_t: float = 0.0
     _open_tasks: dict[int, list[int]] = field(default_factory=dict)  # product -> its unfinished task ids
+    _ready: set[int] = field(default_factory=set)  # the READY task ids (pending() is asked several times a cycle)
 
     def release_due(self, t: float) -> list[int]:
         """Release the products whose arrival time has come (and that fit the WIP cap); their ready tasks."""
@@ -173,18 +174,20 @@ class Workflow:
             if task.state == State.WAITING and task.stage == first:
                 task.state = State.READY
                 task.ready_t = t
+                self._ready.add(i)
                 newly.append(i)
         return newly
 
     def pending(self) -> list[int]:
         """Ready tasks not yet started: what an auction allocates."""
-        return [i for ids in self._open_tasks.values() for i in ids if self.tasks[i].state == State.READY]
+        return sorted(self._ready)  # ids grow with release: the order of the products, then of their tasks
 
     def start(self, task_id: int, agent: str, t: float) -> Task:
         task = self.tasks[task_id]
         if task.state != State.READY:
             raise RuntimeError(f"task {task_id} started by {agent} while {task.state.name}")
         task.state, task.agent, task.start_t = State.RUNNING, agent, t
+        self._ready.discard(task_id)
         return task
 
     def finish(self, task_id: int, t: float) -> list[int]:
