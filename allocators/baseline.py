@@ -26,15 +26,16 @@ def baseline_assign(
     one with the most capacity left takes the task (ties: lowest index). Returns agent -> task positions in
     the order they are to be done. Tasks that fit nowhere stay unassigned (pending for the next round).
     """
-    durations = np.asarray(durations, float)
-    left = np.asarray(capacity, float).copy()
-    kinds = np.asarray(agent_kind)
-    queues: dict[int, list[int]] = {a: [] for a in range(len(kinds))}
-    for i in np.argsort(np.asarray(order, float), kind="stable"):
-        candidates = [a for a in np.flatnonzero(kinds == task_kind[i]) if durations[a, i] <= left[a] + 1e-12]
+    # Plain Python floats over the few agents and tasks of a round: the same arithmetic as numpy's, faster.
+    durations = np.asarray(durations, float).tolist()
+    left = [float(c) for c in capacity]
+    queues: dict[int, list[int]] = {a: [] for a in range(len(agent_kind))}
+    for i in np.argsort(np.asarray(order, float), kind="stable").tolist():
+        candidates = [a for a, kind in enumerate(agent_kind)
+                      if kind == task_kind[i] and durations[a][i] <= left[a] + 1e-12]
         if not candidates:
             continue
         a = max(candidates, key=lambda c: (left[c], -c))
-        queues[int(a)].append(int(i))
-        left[a] -= durations[a, i]
+        queues[a].append(i)
+        left[a] -= durations[a][i]
     return queues

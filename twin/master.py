@@ -349,16 +349,17 @@ class Episode:
         rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == "human" else 1
                 for v in views]
         # A task an agent cannot do (or reach) takes forever for it, so the rule never queues it there.
-        durations = np.full((len(self.agents), len(views)), np.inf)
+        durations = [[math.inf] * len(views) for _ in self.agents]
         for a in self.agents:
             for j, v in enumerate(views):
                 if a.kind == "human" and v.human_station:
                     # The rule's own estimate, blind to fatigue like the rule itself.
                     work = self.workflow_cfg.human_duration(v.human_s, 0.0, self.human_cfg.skill)
-                    durations[a.index, j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot) + work
-                elif a.kind == "robot" and v.robot_station and self.cell.robot_can_reach(a.slot, v.robot_station):
-                    durations[a.index, j] = self.cell.plan_robot_task(v.robot_station, v.robot_work_s, a.station,
-                                                                      robot=a.slot).duration_s
+                    durations[a.index][j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot) + work
+                elif a.kind == "robot" and v.robot_station:
+                    plan = self._price.robot_plan(a.slot, v.robot_station, v.robot_work_s, a.station)
+                    if plan is not None:  # None: out of this robot's reach
+                        durations[a.index][j] = plan[0]
         queues = baseline_assign(rule, [v.order for v in views], durations, kinds,
                                  [b.capacity_s for b in self._bidders(t)])
         for index, positions in queues.items():
