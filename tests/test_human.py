@@ -3,7 +3,7 @@
 import pytest
 
 from fmus.build import fmu_path
-from twin.fatigue import FatigueUnit
+from twin.fatigue import FatigueFMUError, FatigueUnit
 from twin.fatigue_setup import operator_fatigue
 from twin.human import ALL_REGIONS, OperatorFatigue
 from twin.scenario import load_scenario
@@ -89,3 +89,56 @@ def test_single_fmu_takes_the_largest_load():
         assert op.fatigue == pytest.approx(0.25, abs=1e-12)
     finally:
         op.close()
+
+
+def _region_reference(operator, plan):
+    """The operator's look-ahead of one plan region by region through ``predict_each``, as first written."""
+    expected = []
+    for i in range(len(plan)):
+        values = []
+        for r, unit in operator.units.items():
+            segs = [seg for walk, loads, work in plan[: i + 1] for seg in ((0.0, walk), (loads.get(r, 0.0), work))]
+            loaded = any(loads.get(r, 0.0) > 0 for _, loads, _ in plan)
+            values.append(unit.predict(segs) if loaded else unit.fatigue)
+        expected.append(max(values))
+    return expected
+
+
+def test_predict_many_equals_each_plan_on_its_own(operator):
+    """Plans that begin other plans are read off the longer ones' passes, with the very same values."""
+    operator.set_loads({"shoulder": 0.2, "grip": 0.1})
+    for _ in range(30):
+        operator.step(0.1)
+    operator.set_loads({})  # resting now: the look-ahead must not rest through the planned work
+    a, b, c = (2.0, {"shoulder": 0.3}, 10.0), (1.0, {"grip": 0.2, "shoulder": 0.05}, 8.0), (0.0, {"trunk": 0.3}, 6.0)
+    plans = [[a], [b], [a, b], [a, b, c], [c], [a], [(0.0, {}, 5.0)], [b, a], [(0.0, {"grip": 0.2}, 0.0)]]
+    before = operator.region_fatigue()
+    got = operator.predict_many(plans)
+    assert operator.region_fatigue() == before
+    assert got == [_region_reference(operator, plan) for plan in plans]
+    assert got[3][:2] == got[2] and got[2][:1] == got[0] == got[5]
+    assert got[6] == [max(before.values())]  # no load anywhere: every region keeps its value
+    assert operator.predict_many([[a], [b], [c]]) == [got[0], got[1], got[4]]  # single tasks only
+
+
+def test_predict_tasks_batch_equals_predict_each_per_plan():
+    with FatigueUnit(fmu_path("3ccr"), parameters={"region": "shoulder", "fatigue_offset": 0.2}) as unit:
+        unit.set_load(0.3)
+        for _ in range(20):
+            unit.step(0.1)
+        unit.set_load(0.0, rest=True)
+        plans = [[(2.0, 0.3, 10.0)], [(0.0, 0.15, 8.0), (1.0, 0.3, 0.0), (0.0, 0.0, 0.0)], [(3.0, 0.0, 4.0)], []]
+        batch = unit.predict_tasks(plans)
+        each = [unit.predict_each([seg for w, tl, d in plan for seg in ((0.0, w), (tl, d))])[1::2] for plan in plans]
+        assert batch == each
+        # The unit is left as it was: the next step equals a unit that never looked ahead.
+        f = unit.step(0.1)
+    with FatigueUnit(fmu_path("3ccr"), parameters={"region": "shoulder", "fatigue_offset": 0.2}) as twin:
+        twin.set_load(0.3)
+        for _ in range(20):
+            twin.step(0.1)
+        twin.set_load(0.0, rest=True)
+        assert twin.step(0.1) == f
+        with pytest.raises(FatigueFMUError, match="duration >= 0"):
+            twin.predict_tasks([[(1.0, 0.2, 3.0)], [(-1.0, 0.2, 3.0)]])
+        assert twin.predict_tasks([[(1.0, 0.2, 3.0)]]) == [twin.predict_each([(0.0, 1.0), (0.2, 3.0)])[1::2]]
