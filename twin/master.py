@@ -369,23 +369,23 @@ class Episode:
     def _dispatch(self, t: float, fatigue: dict[int, float]) -> tuple[dict[int, object], dict[int, object]]:
         """Idle agents start the first task of their queue that the station interlock allows; returns the new
         commands per robot and per operator (by their number in the cell)."""
-        from twin.cell import HumanCommand, RobotCommand
-
         robots: dict[int, object] = {}
         humans: dict[int, object] = {}
         waiting: list[str] = []  # stations operators wait for
         for a in self.agents:
             if a.current is not None or not a.queue:
                 continue
-            stations = [self.workflow_cfg.tasks[self.workflow.tasks[i].type].station(a.kind) for i in a.queue]
-            free = [k for k, st in enumerate(stations) if not self._blocked(a, st)]
-            if not free:
+            stations = (self._station_of(i, a.kind) for i in a.queue)
+            free = next(((k, st) for k, st in enumerate(stations) if not self._blocked(a, st)), None)
+            if free is None:
                 if a.kind == "human":
-                    waiting.append(stations[0])
+                    waiting.append(self._station_of(a.queue[0], a.kind))
                 continue
-            task = self.workflow.start(a.queue.pop(free[0]), a.id, t)
+            from twin.cell import HumanCommand, RobotCommand
+
+            k, station = free
+            task = self.workflow.start(a.queue.pop(k), a.id, t)
             self._views.pop(task.id, None)
-            station = stations[free[0]]
             if a.kind == "robot":
                 a.expected_s = self.cell.plan_robot_task(station, task.robot_s, a.station, robot=a.slot).duration_s
                 robots[a.slot] = RobotCommand(station, task.robot_s)
@@ -397,6 +397,9 @@ class Episode:
         for station in waiting:  # robots left idle in an operator's way clear it
             robots.update(self._park_robots(station))
         return robots, humans
+
+    def _station_of(self, task_id: int, kind: str) -> str:
+        return self.workflow_cfg.tasks[self.workflow.tasks[task_id].type].station(kind)
 
     def _conflict(self, robot_station: str | None, operator_station: str | None) -> bool:
         """A robot pose and an operator station too close to be worked at once (the station interlock)."""
