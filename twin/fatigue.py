@@ -232,6 +232,7 @@ class FatigueUnit:
             self._step_args = (ctypes.pointer(self._event), ctypes.pointer(self._terminate),
                                ctypes.pointer(self._early), ctypes.pointer(self._last_time))
         self._bind_outputs()
+        self._n1 = self._n_values()  # the trailing count argument of FMI 3 calls on one value (none in FMI 2)
         self._predict_state: ctypes.c_void_p | None = None
         # The FMU's start value is unknown to us: push the first load whatever it is.
         self._load_val[0] = self._start(vmap.load, 0.0)
@@ -393,7 +394,7 @@ class FatigueUnit:
         """Step one plan ahead from the current state (the caller saves and restores it)."""
         if unrest:  # the operator is resting now; the plan's walking is no rest
             self._rest_val[0] = False
-            self._set_bool(self._c, self._rest_vr, self._one, self._rest_val, *self._n_values())
+            self._set_bool(self._c, self._rest_vr, self._one, self._rest_val, *self._n1)
         t, f = self.time, self.fatigue
         out = []
         for walk, tl, work in plan:
@@ -411,14 +412,14 @@ class FatigueUnit:
 
     def _step_ahead(self, t: float, tl: float, duration: float) -> float:
         self._load_val[0] = tl
-        status = self._set_float(self._c, self._load_vr, self._one, self._load_val, *self._n_values())
+        status = self._set_float(self._c, self._load_vr, self._one, self._load_val, *self._n1)
         if status > _OK_OR_WARNING:
             self._status_error("SetReal (predict)", status, self.variable_map.load, tl, t)
         self._do_step(t, duration)
         return t + duration
 
     def _get_predicted(self) -> float:
-        status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n_values())
+        status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n1)
         f = self._fatigue_val[0]
         if status > _OK_OR_WARNING or not (0.0 <= f <= 1.0):
             raise FatigueFMUError(self.path, "predict: fatigue output is NaN or outside [0, 1]",

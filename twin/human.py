@@ -91,7 +91,7 @@ class OperatorFatigue:
                     p = self._project(loads)
                     entry = projections[id(loads)] = (p, {r for r, tl in p.items() if tl > 0})
                 projected.append(entry[0])
-                loaded |= entry[1]
+                loaded = entry[1] if len(plan) == 1 else loaded | entry[1]
             regions = []
             for r in units:  # the others keep their current value
                 if r in loaded:
@@ -117,18 +117,16 @@ class OperatorFatigue:
         now = {r: u.fatigue for r, u in units.items()}
         out = []
         for plan, (loaded, regions) in zip(plans, wanted):
-            values = [max((now[r] for r in units if r not in loaded), default=0.0)] * len(plan)
-            for r, j in regions:
-                after = results[r][run_of[r][j]]
-                values = [max(o, after[i]) for i, o in enumerate(values)]
-            out.append(values)
+            rest = max((now[r] for r in units if r not in loaded), default=0.0)
+            n = len(plan)  # a plan read off a longer one's pass takes that pass's first n values
+            afters = [results[r][run_of[r][j]][:n] for r, j in regions]
+            out.append([max(rest, *column) for column in zip(*afters)] if afters else [rest] * n)
         return out
 
     def close(self) -> None:
         for unit in self.units.values():
             unit.close()
         self.units = {}
-
 
 
 def _predict_tasks(unit: FatigueModel, plans: list[tuple]) -> list[list[float]]:
