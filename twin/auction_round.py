@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -131,8 +132,7 @@ class RoundBuilder:
         bidder's capacity. None when nothing is biddable."""
         if not tasks or not bidders:
             return None
-        key = (tuple(tasks), tuple((b.index, b.kind, b.slot, b.start_station) for b in bidders),
-               tuple(operator_stations))
+        key = (tuple(tasks), tuple(b[:4] for b in bidders), tuple(operator_stations))  # all but capacity
         if self._structure is None or key != self._key:
             self._structure = _structure(tasks, bidders, operator_stations, self.weights, self.config, pricing)
             cacheable = all(b.start_station is not None for b in bidders)
@@ -166,8 +166,8 @@ class RoundBuilder:
                     for bundle, _ in fitting])
             f_now = pricing.fatigue_now(bidder.index)
             for (bundle, duration), predicted in zip(fitting, after):
-                value = sum(values[p] for p in bundle.positions)
-                bid = human_bid_valued(value, bundle.complexity, f_now, predicted, weights, config)
+                bid = human_bid_valued(_value(values, bundle.positions), bundle.complexity, f_now, predicted,
+                                       weights, config)
                 if bid.bid > 0 and math.isfinite(bid.bid):
                     kept.append((bidder.index, bundle, bid, duration))
         for b, bundles in self._structure.robots:
@@ -175,7 +175,7 @@ class RoundBuilder:
             limit = bidder.capacity_s + 1e-9
             for bundle in bundles:
                 if bundle.time_s <= limit:
-                    bid = robot_bid_valued(sum(values[p] for p in bundle.positions), bundle.costs, config)
+                    bid = robot_bid_valued(_value(values, bundle.positions), bundle.costs, config)
                     if bid.bid > 0 and math.isfinite(bid.bid):
                         kept.append((bidder.index, bundle, bid, bundle.time_s))
         if not kept:
@@ -227,6 +227,11 @@ def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _
     return out
 
 
+def _value(values: list[float], positions: tuple[int, ...]) -> float:
+    # allocators.bids.bundle_value's sum, without a generator for the one-task bundles most rounds hold
+    return values[positions[0]] if len(positions) == 1 else sum(values[p] for p in positions)
+
+
 def _station(task: TaskView, kind: str) -> str:
     return task.human_station if kind == "human" else task.robot_station
 
@@ -262,9 +267,7 @@ def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
 def _instance(n_tasks: int, bidders: Sequence[BidderView], out: RoundInstance, positions: list[int]) -> WDPInstance:
     m, n = len(out.bids), len(bidders)
     capacities = [b.capacity_s for b in bidders]
-    ptr = [0]
-    for ids in out.bid_tasks:
-        ptr.append(ptr[-1] + len(ids))
+    ptr = list(accumulate(map(len, out.bid_tasks), initial=0))
     # Bundles, agents and values are valid by construction; durations and capacities come from the twin's
     # measurements, so a bad one goes through the validating constructor, whose error names it.
     if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in out.durations)):
