@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from itertools import accumulate
-from typing import Callable, Mapping, NamedTuple, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -24,9 +24,7 @@ from allocators.bids import (BidConfig, BidWeights, PricedBid, human_bid_valued,
                              robot_costs)
 from allocators.bundles import candidate_bundles
 from allocators.instance import WDPInstance
-
-# One planned task for the operator's fatigue look-ahead: walking seconds, loads per region, work seconds.
-PlannedTask = tuple[float, Mapping[str, float], float]
+from twin.human import PlannedTask  # (walk s, loads per region, work s): one task of a fatigue look-ahead
 
 
 @dataclass(frozen=True, eq=False)

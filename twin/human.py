@@ -15,7 +15,8 @@ ALL_REGIONS = "all"
 
 
 class FatigueModel(Protocol):
-    """What the operator needs of one fatigue FMU instance (twin.fatigue.FatigueUnit provides it)."""
+    """What the operator needs of one fatigue FMU instance (twin.fatigue.FatigueUnit provides it). A unit
+    that also has FatigueUnit's batch look-ahead ``predict_tasks`` is asked through it."""
 
     fatigue: float
 
