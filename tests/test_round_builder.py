@@ -1,5 +1,5 @@
 """The bidding fast paths give what the plain paths give: the round builder's kept structure, the trusted
-instance constructor and the plain-Python baseline rule."""
+instance constructor, the plain-Python baseline rule and the workflow's kept ready set."""
 
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ from allocators.bids import BidConfig, BidWeights, bundle_value, human_bid, robo
 from allocators.bundles import candidate_bundles
 from allocators.instance import WDPInstance
 from twin.auction_round import BidderView, Pricing, RoundBuilder, TaskView, build_round
+from twin.scenario import load_scenario
+from twin.workflow import State, Workflow, WorkflowConfig
 from wdp_strategies import instances
 
 W = BidWeights(0.6, 0.4, 0.5, 0.5)
@@ -259,3 +261,20 @@ def test_candidate_bundles_in_positions_of_the_kind():
     robot = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks) if a == 1]
     assert human == [tuple(2 * i for i in c) for c in candidate_bundles([0, 0], [0, 0], [0.0, 2.0], 3, 4)]
     assert robot == [tuple(1 + i for i in c) for c in candidate_bundles([0, 0], [0, 0], [1.0, 2.0], 3, 4)]
+
+
+def test_pending_is_every_ready_task_in_release_order():
+    """The workflow's kept ready set lists what a scan of the open products' tasks lists, in the same order."""
+    wf = Workflow(WorkflowConfig.from_scenario(load_scenario()), np.random.default_rng(5))
+    rng = np.random.default_rng(6)
+    running: list[int] = []
+    for step in range(400):
+        t = step * 2.0
+        wf.release_due(t)
+        scanned = [i for ids in wf._open_tasks.values() for i in ids if wf.tasks[i].state == State.READY]
+        assert wf.pending() == scanned
+        if scanned and rng.random() < 0.6:  # start a random ready task, not always the oldest
+            running.append(wf.start(scanned[int(rng.integers(len(scanned)))], "agent", t).id)
+        if running and rng.random() < 0.5:
+            wf.finish(running.pop(int(rng.integers(len(running)))), t)
+    assert wf.products_done > 3
