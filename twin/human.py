@@ -97,7 +97,11 @@ class OperatorFatigue:
             for r in units:  # the others keep their current value
                 if r in loaded:
                     regions.append((r, len(sequences[r])))
-                    sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
+                    if len(plan) == 1:  # most plans: one task
+                        (walk, _, work), = plan
+                        sequences[r].append(((walk, projected[0][r], work),))
+                    else:
+                        sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
             wanted.append((loaded, regions))
         # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
         results, run_of = {}, {}
@@ -119,6 +123,14 @@ class OperatorFatigue:
         out = []
         for plan, (loaded, regions) in zip(plans, wanted):
             rest = max((now[r] for r in units if r not in loaded), default=0.0)
+            if len(plan) == 1:
+                value = rest
+                for r, j in regions:
+                    after = results[r][run_of[r][j]][0]
+                    if after > value:  # as max(rest, ...) picks
+                        value = after
+                out.append([value])
+                continue
             n = len(plan)  # a plan read off a longer one's pass takes that pass's first n values
             afters = [results[r][run_of[r][j]][:n] for r, j in regions]
             out.append([max(rest, *column) for column in zip(*afters)] if afters else [rest] * n)
