@@ -21,6 +21,15 @@ from allocators import _kernels
 CAPACITY_TOL = 1e-9
 
 
+def _no_groups(m: int) -> np.ndarray:
+    groups = np.full(m, -1, dtype=np.int64)
+    groups.flags.writeable = False
+    return groups
+
+
+_NO_GROUPS = _no_groups(256)  # read-only: trusted instances share slices of it
+
+
 class InstanceError(ValueError):
     """A winner-determination instance is malformed; the message names the bid or array."""
 
@@ -165,6 +174,39 @@ class WDPInstance:
             capacities=caps,
             xor_group=[b.xor for b in parsed],
         )
+
+    @classmethod
+    def trusted(
+        cls,
+        n_tasks: int,
+        n_agents: int,
+        bid_agent: np.ndarray,
+        bid_ptr: np.ndarray,
+        bid_tasks: np.ndarray,
+        values: np.ndarray,
+        durations: np.ndarray,
+        capacities: np.ndarray,
+    ) -> WDPInstance:
+        """An instance without xor groups from arrays that are valid by construction (the twin's auction
+        rounds build them so), frozen in place without copies or checks.
+
+        The caller guarantees what the validating constructor checks: one-dimensional int64 ``bid_agent``,
+        ``bid_ptr``, ``bid_tasks`` and float64 ``values``, ``durations``, ``capacities`` of consistent lengths,
+        non-empty bundles without repeated tasks, indices in range, values finite and > 0, durations finite
+        and >= 0, capacities >= 0. On the round sizes of the twin (a few bids) the checks cost several times
+        what the greedy allocator does, and they would run every 100 ms on arrays that cannot be wrong.
+        """
+        arrays = dict(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values, durations=durations,
+                      capacities=capacities)
+        for a in arrays.values():
+            if a.flags.writeable:  # views of a read-only array are read-only already
+                a.flags.writeable = False
+        m = bid_agent.size
+        inst = object.__new__(cls)
+        # The fields straight into the instance's dict: a frozen dataclass refuses attribute assignment.
+        vars(inst).update(arrays, n_tasks=n_tasks, n_agents=n_agents,
+                          xor_group=_NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m))
+        return inst
 
     # ------------------------------------------------------------------------------------------- accessors
     @property

@@ -15,7 +15,8 @@ ALL_REGIONS = "all"
 
 
 class FatigueModel(Protocol):
-    """What the operator needs of one fatigue FMU instance (twin.fatigue.FatigueUnit provides it)."""
+    """What the operator needs of one fatigue FMU instance (twin.fatigue.FatigueUnit provides it). A unit
+    that also has FatigueUnit's batch look-ahead ``predict_tasks`` is asked through it."""
 
     fatigue: float
 
@@ -73,18 +74,78 @@ class OperatorFatigue:
         value, an upper bound (see the module note). The FMU states are restored afterwards: looking ahead
         leaves no trace on the trajectory.
         """
-        projected = [(walk, self._project(loads), work) for walk, loads, work in tasks]
-        loaded = [r for r in self.units if any(p[r] > 0 for _, p, _ in projected)]
-        rest = max((u.fatigue for r, u in self.units.items() if r not in loaded), default=0.0)
-        out = [rest] * len(projected)
-        for r in loaded:
-            # Two segments per task (walk at rest, then work): the value after task i is at index 2i + 1.
-            after = self.units[r].predict_each(
-                [seg for walk, p, work in projected for seg in ((0.0, walk), (p[r], work))])
-            out = [max(o, after[2 * i + 1]) for i, o in enumerate(out)]
+        return self.predict_many([tasks])[0]
+
+    def predict_many(self, plans: Sequence[Sequence[PlannedTask]]) -> list[list[float]]:
+        """``[self.predict(plan) for plan in plans]`` with fewer FMU passes: where a plan begins another one
+        (a bundle's first tasks are often a bundle of their own), a region's values for it are read off the
+        longer plan's pass, since stepping ahead from the same state gives the same values either way."""
+        units = self.units
+        projections: dict[int, tuple[dict[str, float], set[str]]] = {}  # per task's loads: projected, loaded
+        sequences: dict[str, list[tuple]] = {r: [] for r in units}  # per region: (walk s, load, work s) tasks
+        wanted = []  # per plan: the regions it loads and (region, its sequence's number there)
+        for plan in plans:
+            projected, loaded = [], set()
+            for _, loads, _ in plan:
+                entry = projections.get(id(loads))
+                if entry is None:
+                    p = self._project(loads)
+                    entry = projections[id(loads)] = (p, {r for r, tl in p.items() if tl > 0})
+                projected.append(entry[0])
+                loaded = entry[1] if len(plan) == 1 else loaded | entry[1]
+            regions = []
+            for r in units:  # the others keep their current value
+                if r in loaded:
+                    regions.append((r, len(sequences[r])))
+                    if len(plan) == 1:  # most plans: one task
+                        (walk, _, work), = plan
+                        sequences[r].append(((walk, projected[0][r], work),))
+                    else:
+                        sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
+            wanted.append((loaded, regions))
+        # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
+        results, run_of = {}, {}
+        for r, seqs in sequences.items():
+            if not seqs:
+                continue
+            if max(map(len, seqs)) == 1:  # single tasks: nothing begins another
+                runs, run_of[r] = seqs, range(len(seqs))
+            else:
+                runs, source = [], {}  # source: sequence -> the run it is read from
+                for seq in sorted(set(seqs), key=len, reverse=True):
+                    if seq not in source:
+                        for k in range(1, len(seq) + 1):
+                            source.setdefault(seq[:k], len(runs))
+                        runs.append(seq)
+                run_of[r] = [source[seq] for seq in seqs]
+            results[r] = _predict_tasks(units[r], runs)
+        now = {r: u.fatigue for r, u in units.items()}
+        out = []
+        for plan, (loaded, regions) in zip(plans, wanted):
+            rest = max((now[r] for r in units if r not in loaded), default=0.0)
+            if len(plan) == 1:
+                value = rest
+                for r, j in regions:
+                    after = results[r][run_of[r][j]][0]
+                    if after > value:  # as max(rest, ...) picks
+                        value = after
+                out.append([value])
+                continue
+            n = len(plan)  # a plan read off a longer one's pass takes that pass's first n values
+            afters = [results[r][run_of[r][j]][:n] for r, j in regions]
+            out.append([max(rest, *column) for column in zip(*afters)] if afters else [rest] * n)
         return out
 
     def close(self) -> None:
         for unit in self.units.values():
             unit.close()
         self.units = {}
+
+
+def _predict_tasks(unit: FatigueModel, plans: list[tuple]) -> list[list[float]]:
+    """``unit.predict_tasks(plans)``, or for a unit without that batch call its ``predict_each`` per plan."""
+    batch = getattr(unit, "predict_tasks", None)
+    if batch is not None:
+        return batch(plans)
+    return [unit.predict_each([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2]
+            for plan in plans]

@@ -26,7 +26,7 @@ import numpy as np
 from allocators import ALLOCATORS, Allocation
 from allocators.baseline import baseline_assign
 from allocators.bids import TERMS, BidConfig, BidWeights
-from twin.auction_round import BidderView, Pricing, RoundInstance, TaskView, build_round
+from twin.auction_round import BidderView, Pricing, RoundBuilder, RoundInstance, TaskView
 from twin.episode_log import EpisodeLog
 from twin.human import OperatorFatigue
 from twin.layout import HOME
@@ -156,6 +156,10 @@ class Episode:
         self.log = EpisodeLog(self.cycles)
         self._last_obs = None
         self._distance: dict[tuple[str, str], float] = {}
+        self._views: dict[int, TaskView] = {}  # per pending task: its view is fixed while it waits
+        self._rounds = RoundBuilder(self.weights, self.bids)
+        self._fatigue: dict[int, float] = {}   # the operators' fatigue observed this cycle (for the pricing)
+        self._loads_of: dict[int, int | None] = {}  # per operator: the task whose loads its FMUs have (None: rest)
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -166,6 +170,7 @@ class Episode:
 
         self.cell = Cell(self.scenario, gui=self.options.gui)
         self._last_obs = self.cell.reset(self.options.seed)
+        self._price = self._pricing()
         o = self.options
         for agent in self.agents:
             if agent.kind == "human":
@@ -202,7 +207,8 @@ class Episode:
                 timer.lap("fmu")
                 # 2. auction
                 due = self.cadence == "cycle" or bool(newly_ready) or freed or colours != colours_before
-                n_bids = self._auction(cycle, t, fatigue, timer) if due and self.workflow.pending() else 0
+                pending = self.workflow.pending() if due else []
+                n_bids = self._auction(cycle, t, fatigue, pending, timer) if pending else 0
                 colours_before = colours
                 # 3. act
                 robots, humans = self._dispatch(t, fatigue)
@@ -234,19 +240,20 @@ class Episode:
         return self.log
 
     # ------------------------------------------------------------------ auction
-    def _task_views(self, t: float) -> list[TaskView]:
-        views = []
-        for i in self.workflow.pending():
-            task = self.workflow.tasks[i]
-            tt = self.workflow_cfg.tasks[task.type]
-            views.append(TaskView(
-                id=i, human_station=tt.human_station, robot_station=tt.robot_station, product=task.product,
-                order=task.id, waited_s=t - task.ready_t, complexity=task.complexity,
-                human_s=task.human_s,
-                robot_work_s=task.robot_s,
-                loads={r: tl[task.complexity] for r, tl in tt.loads.items()},
-            ))
-        return views
+    def _task_views(self, pending: list[int]) -> list[TaskView]:
+        views = self._views
+        out = []
+        for i in pending:
+            view = views.get(i)
+            if view is None:
+                task = self.workflow.tasks[i]
+                tt = self.workflow_cfg.tasks[task.type]
+                view = views[i] = TaskView(
+                    id=i, human_station=tt.human_station, robot_station=tt.robot_station, product=task.product,
+                    order=task.id, ready_t=task.ready_t, complexity=task.complexity, human_s=task.human_s,
+                    robot_work_s=task.robot_s, loads={r: tl[task.complexity] for r, tl in tt.loads.items()})
+            out.append(view)
+        return out
 
     def _bidders(self, t: float) -> list[BidderView]:
         return [BidderView(a.index, a.kind, a.slot, a.station, self.agents_cfg.horizon(a.kind) - a.remaining(t))
@@ -256,34 +263,46 @@ class Episode:
         """Where the operators are working or heading (the robots' proximity term looks there)."""
         return [a.station for a in self.agents if a.kind == "human" and a.current is not None and a.station]
 
-    def _pricing(self, fatigue: dict[int, float]) -> Pricing:
+    def _pricing(self) -> Pricing:
+        """The round's measurements; the fatigue-dependent ones read this cycle's ``self._fatigue``."""
         cell, operators = self.cell, self.operators
+        duration, skill = self.workflow_cfg.human_duration, self.human_cfg.skill
+
+        plans: dict[tuple, tuple[float, float] | None] = {}  # from a given start the plan is fixed geometry
 
         def robot_plan(robot: int, station: str, work_s: float, start: str | None) -> tuple[float, float] | None:
-            if not cell.robot_can_reach(robot, station):
-                return None
-            plan = cell.plan_robot_task(station, work_s, start, robot=robot)
-            return plan.duration_s, plan.energy_j
+            key = (robot, station, work_s, start)
+            if key not in plans:
+                if not cell.robot_can_reach(robot, station):
+                    priced = None
+                else:
+                    plan = cell.plan_robot_task(station, work_s, start, robot=robot)
+                    priced = plan.duration_s, plan.energy_j
+                if start is None:  # from wherever the robot is now: not kept
+                    return priced
+                plans[key] = priced
+            return plans[key]
 
         return Pricing(
             robot_plan=robot_plan,
             walk_time=lambda human, station, start: cell.plan_human_path(station, start, human=human),
-            human_work=lambda index, drawn: self.workflow_cfg.human_duration(drawn, fatigue[index],
-                                                                             self.human_cfg.skill),
+            human_work=lambda index, drawn: duration(drawn, self._fatigue[index], skill),
             station_distance=cell.station_distance,
-            fatigue_now=fatigue.__getitem__,
-            predict_fatigue=lambda index, plan: operators[index].predict(plan),
+            fatigue_now=lambda index: self._fatigue[index],
+            predict_fatigue=lambda index, plans: operators[index].predict_many(plans),
         )
 
-    def _auction(self, cycle: int, t: float, fatigue: dict[int, float], timer) -> int:
-        """One auction round; returns the number of bids (0 when nothing could be bid on)."""
+    def _auction(self, cycle: int, t: float, fatigue: dict[int, float], pending: list[int], timer) -> int:
+        """One auction round over the ``pending`` tasks; returns the number of bids (0 when nothing could be
+        bid on)."""
         for a in self.agents:
             a.queue = []  # the round re-allocates every task not yet started
         if self.options.method == "baseline":
-            self._baseline(t, fatigue)
+            self._baseline(t, pending)
             return 0
-        rnd = build_round(self._task_views(t), self._bidders(t), self._operator_stations(),
-                          self.weights, self.bids, self._pricing(fatigue))
+        self._fatigue = fatigue
+        rnd = self._rounds.build(t, self._task_views(pending), self._bidders(t), self._operator_stations(),
+                                 self._price)
         timer.lap("bidding")
         if rnd is None:
             return 0
@@ -318,29 +337,29 @@ class Episode:
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> None:
         # An agent works through its winning bundles in stage order, each bundle in its own order.
-        def first(j: int) -> tuple[int, int]:
-            task = self.workflow.tasks[rnd.bid_tasks[j][0]]
-            return task.stage, task.id
-
-        for j in sorted((int(x) for x in chosen.winners), key=first):
+        tasks = self.workflow.tasks
+        winners = chosen.winners.tolist()
+        winners.sort(key=lambda j: (tasks[rnd.bid_tasks[j][0]].stage, rnd.bid_tasks[j][0]))
+        for j in winners:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 
-    def _baseline(self, t: float, fatigue: dict[int, float]) -> None:
-        views = self._task_views(t)
+    def _baseline(self, t: float, pending: list[int]) -> None:
+        views = self._task_views(pending)
         kinds = [0 if a.kind == "human" else 1 for a in self.agents]
         rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == "human" else 1
                 for v in views]
         # A task an agent cannot do (or reach) takes forever for it, so the rule never queues it there.
-        durations = np.full((len(self.agents), len(views)), np.inf)
+        durations = [[math.inf] * len(views) for _ in self.agents]
         for a in self.agents:
             for j, v in enumerate(views):
                 if a.kind == "human" and v.human_station:
                     # The rule's own estimate, blind to fatigue like the rule itself.
                     work = self.workflow_cfg.human_duration(v.human_s, 0.0, self.human_cfg.skill)
-                    durations[a.index, j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot) + work
-                elif a.kind == "robot" and v.robot_station and self.cell.robot_can_reach(a.slot, v.robot_station):
-                    durations[a.index, j] = self.cell.plan_robot_task(v.robot_station, v.robot_work_s, a.station,
-                                                                      robot=a.slot).duration_s
+                    durations[a.index][j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot) + work
+                elif a.kind == "robot" and v.robot_station:
+                    plan = self._price.robot_plan(a.slot, v.robot_station, v.robot_work_s, a.station)
+                    if plan is not None:  # None: out of this robot's reach
+                        durations[a.index][j] = plan[0]
         queues = baseline_assign(rule, [v.order for v in views], durations, kinds,
                                  [b.capacity_s for b in self._bidders(t)])
         for index, positions in queues.items():
@@ -350,22 +369,23 @@ class Episode:
     def _dispatch(self, t: float, fatigue: dict[int, float]) -> tuple[dict[int, object], dict[int, object]]:
         """Idle agents start the first task of their queue that the station interlock allows; returns the new
         commands per robot and per operator (by their number in the cell)."""
-        from twin.cell import HumanCommand, RobotCommand
-
         robots: dict[int, object] = {}
         humans: dict[int, object] = {}
         waiting: list[str] = []  # stations operators wait for
         for a in self.agents:
             if a.current is not None or not a.queue:
                 continue
-            stations = [self.workflow_cfg.tasks[self.workflow.tasks[i].type].station(a.kind) for i in a.queue]
-            free = [k for k, st in enumerate(stations) if not self._blocked(a, st)]
-            if not free:
+            stations = (self._station_of(i, a.kind) for i in a.queue)
+            free = next(((k, st) for k, st in enumerate(stations) if not self._blocked(a, st)), None)
+            if free is None:
                 if a.kind == "human":
-                    waiting.append(stations[0])
+                    waiting.append(self._station_of(a.queue[0], a.kind))
                 continue
-            task = self.workflow.start(a.queue.pop(free[0]), a.id, t)
-            station = stations[free[0]]
+            from twin.cell import HumanCommand, RobotCommand
+
+            k, station = free
+            task = self.workflow.start(a.queue.pop(k), a.id, t)
+            self._views.pop(task.id, None)
             if a.kind == "robot":
                 a.expected_s = self.cell.plan_robot_task(station, task.robot_s, a.station, robot=a.slot).duration_s
                 robots[a.slot] = RobotCommand(station, task.robot_s)
@@ -377,6 +397,9 @@ class Episode:
         for station in waiting:  # robots left idle in an operator's way clear it
             robots.update(self._park_robots(station))
         return robots, humans
+
+    def _station_of(self, task_id: int, kind: str) -> str:
+        return self.workflow_cfg.tasks[self.workflow.tasks[task_id].type].station(kind)
 
     def _conflict(self, robot_station: str | None, operator_station: str | None) -> bool:
         """A robot pose and an operator station too close to be worked at once (the station interlock)."""
@@ -424,8 +447,12 @@ class Episode:
         for a in self.agents:
             if a.kind != "human":
                 continue
-            if a.current is not None and self._last_obs.humans[a.slot].working:
-                task = self.workflow.tasks[a.current]
+            task_id = a.current if a.current is not None and self._last_obs.humans[a.slot].working else None
+            if a.index in self._loads_of and self._loads_of[a.index] == task_id:
+                continue  # as in the last cycle: setting the same loads again would change nothing
+            self._loads_of[a.index] = task_id
+            if task_id is not None:
+                task = self.workflow.tasks[task_id]
                 loads = self.workflow_cfg.tasks[task.type].loads
                 self.operators[a.index].set_loads({r: v[task.complexity] for r, v in loads.items()})
             else:
