@@ -128,3 +128,17 @@ def test_peak_speed_is_the_fastest_sampled_point(robot):
     # J1 at its half-speed peak swings tool0 (0.55 m from the axis) at 0.55 * omega.
     omega = QUINTIC_PEAK * math.radians(90.0) / m.duration_s
     assert m.peak_speed == pytest.approx(0.55 * omega, rel=0.01)
+
+
+def test_a_move_is_planned_once_per_process_and_kept_read_only(robot):
+    q0, q1 = np.zeros(robot.dof), np.full(robot.dof, 0.2)
+    kept = robot.plan(q0, q1)
+    assert robot.plan(q0.copy(), q1.copy()) is kept  # equal joint vectors, another array: the same move
+    fresh = robot._plan(q0, q1)  # the planner itself, past the cache
+    assert (kept.duration_s, kept.energy_j, kept.peak_speed) == (fresh.duration_s, fresh.energy_j, fresh.peak_speed)
+    np.testing.assert_array_equal(kept.sample_energy, fresh.sample_energy)
+    with pytest.raises(ValueError):
+        kept.q1[0] = 1.0  # a shared move cannot be changed by one of its users
+    # Another arm (here: another speed fraction) plans its own move.
+    other = Robot(robot.sim, (0.0, 1.0, 0.0), robot.speed_fraction / 2, robot.energy_sample_hz, name="slow")
+    assert other.plan(q0, q1).duration_s == pytest.approx(2 * kept.duration_s)

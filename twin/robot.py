@@ -22,6 +22,8 @@ BODY = "robot"
 QUINTIC_PEAK = 1.875
 TOOL_DOWN = (1.0, 0.0, 0.0, 0.0)  # tool0 z axis along world -z
 IK_TOLERANCE_M = 1e-4
+_MOTIONS: dict[tuple, "Motion"] = {}  # (arm, q0, q1) -> its move, for the process (see Robot.plan)
+_MOTIONS_KEPT = 4096
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,7 @@ class Robot:
         self.speed_fraction = speed_fraction
         self.energy_sample_hz = energy_sample_hz
         self._speed_points = self.joint_indices + [self.tool_link]
+        self._arm_key = (str(URDF), tuple(map(float, base)), float(speed_fraction), float(energy_sample_hz))
 
     @property
     def dof(self) -> int:
@@ -135,8 +138,24 @@ class Robot:
         return solution.q
 
     def plan(self, q0: np.ndarray, q1: np.ndarray) -> Motion:
-        """The quintic move q0 -> q1 at ``speed_fraction`` of the joint limits, with its energy."""
+        """The quintic move q0 -> q1 at ``speed_fraction`` of the joint limits, with its energy.
+
+        A move depends only on the arm (its URDF, base, speed fraction and energy sampling) and the two joint
+        vectors, and takes milliseconds of inverse dynamics: moves are kept for the process, so the episodes
+        of a campaign worker plan each move once. A kept move's arrays are read-only.
+        """
         q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+        key = (self._arm_key, q0.tobytes(), q1.tobytes())
+        motion = _MOTIONS.get(key)
+        if motion is None:
+            if len(_MOTIONS) >= _MOTIONS_KEPT:  # re-targeted moves start anywhere: keep the cache bounded
+                _MOTIONS.clear()
+            motion = _MOTIONS[key] = self._plan(q0.copy(), q1.copy())
+            for a in (motion.q0, motion.q1, motion.dq, motion.sample_t, motion.sample_energy):
+                a.flags.writeable = False
+        return motion
+
+    def _plan(self, q0: np.ndarray, q1: np.ndarray) -> Motion:
         dq = q1 - q0
         duration = float(np.max(QUINTIC_PEAK * np.abs(dq) / (self.speed_fraction * self.max_velocity)))
         if duration <= 1e-9:
