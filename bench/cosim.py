@@ -1,10 +1,14 @@
 """Benchmark: the whole co-simulation loop on the default scenario (the study's, 1 operator, 1 robot).
 
 Measures simulated seconds per wall second on one core (real-time factor) with the oracle every auction
-round and with it off, the cost per cycle split into FMU, cell, bidding, allocator, oracle and logging, and
-projects the wall time of the study's campaign (2 methods x 1000 episodes x 2500 cycles) on this machine with
-all cores. Targets: rtf_oracle >= 150, rtf_no_oracle >= 500, paper-scale campaign <= 30 minutes on 2 cores.
-Last line: one JSON object.
+round and with it off, and the cost per cycle split into FMU, cell, bidding, allocator, oracle and logging,
+in the steady state of a campaign worker (a full warm-up episode first: numba, FMU build, IK and the robot's
+moves, which a worker plans once). The study's campaign (2 methods x 1000 episodes x 2500 cycles, oracle every
+round) is projected twice: from the single-episode wall times divided over all cores, and from a real small
+campaign (``--campaign-episodes`` per method, process pool over all cores, Parquet written), whose wall time
+includes the workers' start-up and so overstates a long campaign a little. The key
+``campaign_minutes_paper_scale`` is the larger of the two. Targets: rtf_oracle >= 150, rtf_no_oracle >= 500,
+paper-scale campaign <= 30 minutes on 2 cores. Last line: one JSON object.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -21,7 +26,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 from twin.master import Episode, EpisodeOptions
 from twin.scenario import load_scenario
-from validation.episode import episode_output
+from validation.campaign import plan_campaign, run_campaign
+from validation.episode import episode_config, episode_output, run_episode
 
 PAPER_EPISODES, PAPER_CYCLES = 1000, 2500
 
@@ -34,12 +40,26 @@ def timed_episode(method: str, oracle: str, cycles: int, seed: int) -> tuple[flo
     return time.perf_counter() - t0, ep, log
 
 
+def timed_campaign(episodes: int, cycles: int, workers: int) -> float:
+    """Wall seconds of a real campaign (baseline and paper, oracle every round) on ``workers`` processes."""
+    config = episode_config(load_scenario(), {"cycles": cycles, "oracle": "highs"})
+    specs = plan_campaign(["baseline", "paper"], episodes, 7, config)
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        result = run_campaign(run_episode, specs, out, workers=workers, progress=False)
+        wall = time.perf_counter() - t0
+    if result.failed:
+        raise RuntimeError(f"benchmark campaign: {len(result.failed)} episodes failed")
+    return wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=PAPER_CYCLES)
     parser.add_argument("--repeats", type=int, default=2, help="episodes per setting (median taken)")
+    parser.add_argument("--campaign-episodes", type=int, default=6, help="episodes per method of the real campaign")
     args = parser.parse_args()
-    timed_episode("paper", "highs", 50, 0)  # warm caches (numba, FMU build, IK) outside the measurement
+    timed_episode("paper", "highs", args.cycles, 0)  # a worker's steady state: caches warm, moves planned
 
     rows, parts = {}, {}
     for label, method, oracle in (("paper, oracle every round", "paper", "highs"),
@@ -57,7 +77,11 @@ def main() -> None:
 
     cores = os.cpu_count() or 1
     per_pair = rows["paper, oracle every round"][0] + rows["baseline"][0]
-    campaign_min = PAPER_EPISODES * per_pair * (PAPER_CYCLES / args.cycles) / cores / 60.0
+    scale = PAPER_EPISODES * (PAPER_CYCLES / args.cycles) / 60.0
+    projected_min = scale * per_pair / cores
+    campaign_s = timed_campaign(args.campaign_episodes, args.cycles, cores)
+    measured_min = scale * campaign_s / args.campaign_episodes
+    campaign_min = max(projected_min, measured_min)
 
     print(f"{'setting':30s} {'wall s':>8s} {'RTF':>8s} {'rounds':>7s}")
     for label, (wall, rtf, rounds) in rows.items():
@@ -68,7 +92,8 @@ def main() -> None:
     for name in names:
         print(f"{name:22s}" + "".join(f"{parts[label][name]:28.1f}" for label in parts))
     print(f"\nprojected study campaign (2 x {PAPER_EPISODES} x {PAPER_CYCLES} cycles, oracle every round, "
-          f"{cores} cores): {campaign_min:.1f} min")
+          f"{cores} cores): {projected_min:.1f} min from the episodes above, {measured_min:.1f} min from a real "
+          f"campaign of 2 x {args.campaign_episodes} episodes ({campaign_s:.1f} s, start-up included)")
     oracle_parts = parts["paper, oracle every round"]
     print(json.dumps({
         "rtf_oracle": round(rows["paper, oracle every round"][1], 1),
@@ -76,6 +101,8 @@ def main() -> None:
         "rtf_baseline": round(rows["baseline"][1], 1),
         "cycle_us": {k: round(v, 1) for k, v in oracle_parts.items()} | {"total": round(sum(oracle_parts.values()), 1)},
         "campaign_minutes_paper_scale": round(campaign_min, 1),
+        "campaign_minutes_projected": round(projected_min, 1),
+        "campaign_minutes_measured": round(measured_min, 1),
         "cycles": args.cycles,
     }))
 

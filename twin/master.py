@@ -178,11 +178,15 @@ class Episode:
                     self.scenario, self.workflow_cfg.regions, self.human_cfg.fatigue_start, o.fatigue_fmu,
                     o.fmu_map, o.isolate_fmu, name=agent.id)
         if self.options.oracle != "off" or self.options.method == "exact":
-            from oracle import CvxpyOracle, HighsOracle
+            from oracle import CvxpyOracle, EnumerationLimits, HighsOracle
 
             limit = self.oracle_cfg.time_limit_s
+            # Tied optima: the exact method allocates the oracle's winners, so HiGHS's MIP picks among them (the
+            # exact method is "HiGHS as the allocator"); the other methods use only the optimum's value, the
+            # same for every tied allocation, so the branch and bound's own choice is enough.
+            ties = EnumerationLimits() if self.options.method == "exact" else EnumerationLimits(tie_tol=0.0)
             self.oracle = CvxpyOracle(time_limit=limit) if self.options.oracle == "cvxpy" else HighsOracle(
-                time_limit=limit)
+                time_limit=limit, enumeration=ties)
 
     def close(self) -> None:
         for op in self.operators.values():
@@ -330,9 +334,11 @@ class Episode:
         else:
             chosen = greedy[method]
         greedy = {name: a.welfare for name, a in greedy.items()}
-        self.log.round(cycle, inst, rnd.task_ids, method, chosen, allocator_s, greedy, checked, lp)
         self._queue_winners(rnd, chosen)
+        timer.lap("bidding")
+        self.log.round(cycle, inst, rnd.task_ids, method, chosen, allocator_s, greedy, checked, lp)
         self.log.decisions(cycle, rnd, chosen, [a.id for a in self.agents], TERMS)
+        timer.lap("logging")
         return inst.n_bids
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> None:
