@@ -39,13 +39,12 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from twin import operator as op
+from twin.cycle_class import SEVERITY, CycleClass
 from twin.layout import HOME, CellLayout, OperatorStation, Vec2, Vec3, agent_name, path_length
 from twin.operator import Operator, Posture, WalkPath
 from twin.robot import Motion, Robot
 from twin.safety import (
     SEMAPHORE,
-    SEVERITY,
-    CycleClass,
     DistanceMonitor,
     Proximity,
     SafetyParams,

@@ -16,7 +16,8 @@ import time
 
 import numpy as np
 
-CYCLE_CLASSES = ("safe", "throttled", "separation_violation", "collision")
+from twin.cycle_class import CYCLE_CLASSES
+
 HUMAN_STATES = ("idle", "walking", "working")
 TIMING_PARTS = ("fmu", "cell", "bidding", "allocator", "oracle", "allocator_crosscheck", "logging")
 

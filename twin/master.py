@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from allocators import ALLOCATORS, Allocation
+from allocators import ALLOCATORS, Allocation, warm_up
 from allocators.baseline import baseline_assign
 from allocators.bids import TERMS, BidConfig, BidWeights
 from twin.auction_round import BidderView, Pricing, RoundBuilder, RoundInstance, TaskView
@@ -168,6 +168,7 @@ class Episode:
         from twin.cell import Cell  # here, not at import: the campaign driver never builds a cell
         from twin.fatigue_setup import operator_fatigue
 
+        warm_up()  # the allocators' compiled kernels load (or compile) here, not inside the first timed round
         self.cell = Cell(self.scenario, gui=self.options.gui)
         self._last_obs = self.cell.reset(self.options.seed)
         self._price = self._pricing()

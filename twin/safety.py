@@ -13,17 +13,15 @@ over all pairs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numba
 import numpy as np
 
+from twin.cycle_class import CycleClass
 from twin.scenario import Scenario, load_scenario, require
 from twin.semaphore import COLOURS as SEMAPHORE  # the colour names the cell accepts
 from twin.sim import Simulator, Vec3
 
-CycleClass = Literal["collision", "separation_violation", "throttled", "safe"]
-SEVERITY: tuple[CycleClass, ...] = ("collision", "separation_violation", "throttled", "safe")  # worst first
 # Touching within this gap counts as contact: PyBullet's primitive distances are exact to ~1e-7 m, so
 # "exactly touching" reads back as a few 1e-8 either side of zero.
 CONTACT_TOLERANCE_M = 1e-6
