@@ -48,15 +48,7 @@ def test_operator_prediction_is_the_max_of_region_predictions_and_leaves_no_trac
     before = operator.region_fatigue()
     got = operator.predict(PLAN)
     assert operator.region_fatigue() == before
-    expected = []
-    for i in range(len(PLAN)):
-        values = []
-        for r, unit in operator.units.items():
-            segs = [seg for walk, loads, work in PLAN[: i + 1] for seg in ((0.0, walk), (loads.get(r, 0.0), work))]
-            loaded = any(loads.get(r, 0.0) > 0 for _, loads, _ in PLAN)
-            values.append(unit.predict(segs) if loaded else unit.fatigue)
-        expected.append(max(values))
-    assert got == expected
+    assert got == _region_reference(operator, PLAN)
     # Looking ahead changes nothing afterwards: the next step equals a twin that never looked.
     twin = operator_fatigue(load_scenario(), REGIONS, 0.2, None, None, False, "twin")
     try:
