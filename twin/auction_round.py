@@ -148,12 +148,9 @@ class RoundBuilder:
             work = {p: pricing.human_work(bidder.index, tasks[p].human_s) for p in self._structure.human_tasks}
             fitting = []
             for bundle in bundles:
-                if len(bundle.positions) == 1:  # most bundles: one task
-                    duration = 0.0 + (bundle.walks[0] + work[bundle.positions[0]])
-                else:
-                    duration = 0.0
-                    for p, walk in zip(bundle.positions, bundle.walks):
-                        duration += walk + work[p]
+                duration = 0.0
+                for p, walk in zip(bundle.positions, bundle.walks):
+                    duration += walk + work[p]
                 if duration <= limit:  # a bundle that does not fit needs no look-ahead
                     fitting.append((bundle, duration))
             if not fitting:

@@ -53,13 +53,13 @@ def run_episode(spec: EpisodeSpec) -> EpisodeOutput:
 
 def episode_output(log, h: float, scenario: Scenario) -> EpisodeOutput:
     """Turn an episode's in-memory log into the results tables and its summary row."""
-    cycles = dict(log.columns)
+    cycles = log.columns  # (a new dict of new arrays on every access)
     for region, values in sorted(log.region_fatigue.items()):
         cycles[f"fatigue_{region}"] = values
     grid = float(scenario.data["sustainability"]["grid_kg_co2_per_kwh"])
     agents = scenario.data["agents"]
     summary = episode_metrics(cycles, log.task_rows, log.rounds, h, grid, agents["robots"], agents["humans"])
-    timings = {"cycle": log.columns["cycle"], **{f"{k}_us": v for k, v in log.timings.items()}}
+    timings = {"cycle": cycles["cycle"], **{f"{k}_us": v for k, v in log.timings.items()}}
     privacy = scenario.section("privacy", PrivacyConfig)
     if privacy.fatigue_detail == "semaphore":
         cycles = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_"))}
