@@ -263,11 +263,15 @@ class FatigueUnit:
         self._t_arg.value = t
         self._h_arg.value = h
         status = self._do_step_c(self._c, self._t_arg, self._h_arg, self._no_set_prior, *self._step_args)
+        if status > _OK_OR_WARNING or (self.fmi == 3 and (self._terminate.value or self._early.value)):
+            self._step_failed(status, t, h)
+
+    def _step_failed(self, status: int, t: float, h: float) -> None:
+        """Raise for a failed doStep from ``t`` over ``h`` (an error status, or an FMI 3 FMU ending it early)."""
         if status > _OK_OR_WARNING:
             self._status_error(f"fmi{self.fmi}DoStep", status, self.variable_map.load, self._load_val[0], t, h)
-        if self.fmi == 3 and (self._terminate.value or self._early.value):
-            raise FatigueFMUError(self.path, "FMU ended the step early or asked to terminate", time=t,
-                                  variable=self.variable_map.load, value=self._load_val[0], fmu_log=self._fmu_log)
+        raise FatigueFMUError(self.path, "FMU ended the step early or asked to terminate", time=t,
+                              variable=self.variable_map.load, value=self._load_val[0], fmu_log=self._fmu_log)
 
     def _read_fatigue(self) -> float:
         status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n_values())
@@ -373,16 +377,20 @@ class FatigueUnit:
         saved_load = self._load_val[0]
         saved_rest = self._rest_val[0] if self._rest_val is not None else None
         if self._predict_state is None:
-            self._predict_state = ctypes.c_void_p()
-        self._get_state(self._predict_state)  # reuses the same state buffer: no allocation per call
+            self._bind_look_ahead()
+        state = self._predict_state
+        status = self._get_state_c(self._c, self._predict_ref)  # into the same buffer: no allocation per call
+        if status > _OK_OR_WARNING:
+            self._status_error("GetFMUState", status, None, None)
+        unrest = bool(saved_rest)
         out: list[list[float]] = []
         try:
             for k, plan in enumerate(plans):
                 if k:
-                    self._set_state(self._predict_state)
-                out.append(self._ahead(plan, bool(saved_rest)))
+                    self._set_state(state)
+                out.append(self._ahead(plan, unrest))
         finally:
-            self._set_state(self._predict_state)
+            self._set_state(state)
             self._load_val[0] = saved_load
             if saved_rest is not None:
                 self._rest_val[0] = saved_rest
@@ -390,36 +398,52 @@ class FatigueUnit:
             self._dirty = True
         return out
 
+    def _bind_look_ahead(self) -> None:
+        # The look-ahead's state buffer and the argument tuples of its C calls, built once (it runs several times
+        # a cycle).
+        self._predict_state = ctypes.c_void_p()
+        self._predict_ref = ctypes.byref(self._predict_state)
+        n1 = self._n1
+        self._set_load_args = (self._c, self._load_vr, self._one, self._load_val, *n1)
+        self._unrest_args = (None if self._rest_val is None
+                             else (self._c, self._rest_vr, self._one, self._rest_val, *n1))
+        self._get_fatigue_args = (self._c, self._fatigue_vr, self._one, self._fatigue_val, *n1)
+        self._step_tail = (self._no_set_prior, *self._step_args)
+
     def _ahead(self, plan: Sequence[tuple[float, float, float]], unrest: bool) -> list[float]:
-        """Step one plan ahead from the current state (the caller saves and restores it)."""
+        """Step one plan ahead from the current state (the caller saves and restores it): per task, walking
+        under no load, then working under its load, one FMU step each (written out: it is the hot path)."""
         if unrest:  # the operator is resting now; the plan's walking is no rest
             self._rest_val[0] = False
-            self._set_bool(self._c, self._rest_vr, self._one, self._rest_val, *self._n1)
+            self._set_bool(*self._unrest_args)
+        set_float, set_load_args, load_val = self._set_float, self._set_load_args, self._load_val
+        do_step, c, t_arg, h_arg, tail = self._do_step_c, self._c, self._t_arg, self._h_arg, self._step_tail
+        fmi3 = self.fmi == 3
         t, f = self.time, self.fatigue
         out = []
         for walk, tl, work in plan:
             if not (walk >= 0.0 and work >= 0.0 and 0.0 <= tl <= 1.0):
                 raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
                                       variable=self.variable_map.load, time=t, value=(walk, tl, work))
-            if walk > 0.0:
-                t = self._step_ahead(t, 0.0, walk)
-            if work > 0.0:
-                t = self._step_ahead(t, tl, work)
+            for load, duration in ((0.0, walk), (tl, work)):
+                if duration > 0.0:
+                    load_val[0] = load
+                    status = set_float(*set_load_args)
+                    if status > _OK_OR_WARNING:
+                        self._status_error("SetReal (predict)", status, self.variable_map.load, load, t)
+                    t_arg.value = t
+                    h_arg.value = duration
+                    status = do_step(c, t_arg, h_arg, *tail)
+                    if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
+                        self._step_failed(status, t, duration)
+                    t = t + duration
             if walk > 0.0 or work > 0.0:
                 f = self._get_predicted()
             out.append(f)
         return out
 
-    def _step_ahead(self, t: float, tl: float, duration: float) -> float:
-        self._load_val[0] = tl
-        status = self._set_float(self._c, self._load_vr, self._one, self._load_val, *self._n1)
-        if status > _OK_OR_WARNING:
-            self._status_error("SetReal (predict)", status, self.variable_map.load, tl, t)
-        self._do_step(t, duration)
-        return t + duration
-
     def _get_predicted(self) -> float:
-        status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n1)
+        status = self._get_float(*self._get_fatigue_args)
         f = self._fatigue_val[0]
         if status > _OK_OR_WARNING or not (0.0 <= f <= 1.0):
             raise FatigueFMUError(self.path, "predict: fatigue output is NaN or outside [0, 1]",

@@ -42,6 +42,7 @@ class OperatorFatigue:
             self.close()
             raise
         self.single = list(self.units) == [ALL_REGIONS]
+        self._loaded_of: dict[int, tuple] = {}  # per task loads mapping (by id): see _loaded
 
     @property
     def fatigue(self) -> float:
@@ -57,6 +58,23 @@ class OperatorFatigue:
         if unknown:
             raise KeyError(f"task loads regions without a fatigue model: {', '.join(sorted(unknown))}")
         return {r: float(loads.get(r, 0.0)) for r in self.units}
+
+    def _loaded(self, loads: Mapping[str, float]) -> tuple[list[tuple[str, float]], list[FatigueModel]]:
+        """The (region, load) pairs a task's loads put on the regions, and the units they leave at rest. Kept
+        per mapping for the look-ahead, which asks for the same pending tasks' loads every cycle; a copy of
+        the mapping checks that it has not changed since."""
+        entry = self._loaded_of.get(id(loads))
+        if entry is None or entry[0] != loads:
+            pairs, resting = [], []
+            for r, tl in self._project(loads).items():
+                if tl > 0:
+                    pairs.append((r, tl))
+                else:
+                    resting.append(self.units[r])
+            if len(self._loaded_of) >= 1024:  # the tasks of an episode come and go
+                self._loaded_of.clear()
+            entry = self._loaded_of[id(loads)] = (dict(loads), pairs, resting)
+        return entry[1], entry[2]
 
     def set_loads(self, loads: Mapping[str, float]) -> None:
         """Target load per region for the next step; regions not named rest."""
@@ -80,6 +98,8 @@ class OperatorFatigue:
         """``[self.predict(plan) for plan in plans]`` with fewer FMU passes: where a plan begins another one
         (a bundle's first tasks are often a bundle of their own), a region's values for it are read off the
         longer plan's pass, since stepping ahead from the same state gives the same values either way."""
+        if all(len(plan) == 1 for plan in plans):
+            return self._predict_single_tasks(plans)
         units = self.units
         projections: dict[int, tuple[dict[str, float], set[str]]] = {}  # per task's loads: projected, loaded
         sequences: dict[str, list[tuple]] = {r: [] for r in units}  # per region: (walk s, load, work s) tasks
@@ -134,6 +154,192 @@ class OperatorFatigue:
             n = len(plan)  # a plan read off a longer one's pass takes that pass's first n values
             afters = [results[r][run_of[r][j]][:n] for r, j in regions]
             out.append([max(rest, *column) for column in zip(*afters)] if afters else [rest] * n)
+        return out
+
+    def _predict_single_tasks(self, plans: Sequence[Sequence[PlannedTask]]) -> list[list[float]]:
+        """:meth:`predict_many` when every plan is one task (most rounds): no plan begins another, so each
+        region steps each plan that loads it, and the bookkeeping is one pass over the plans."""
+        sequences: dict[str, list[tuple]] = {}  # per loaded region: its one-task plans, in plan order
+        wanted = []  # per plan: the units it leaves at rest, its regions with its number in their sequences
+        for (walk, loads, work), in plans:
+            pairs, resting = self._loaded(loads)
+            regions = []
+            for r, tl in pairs:
+                seqs = sequences.get(r)
+                if seqs is None:
+                    seqs = sequences[r] = []
+                regions.append((r, len(seqs)))
+                seqs.append(((walk, tl, work),))
+            wanted.append((resting, regions))
+        units = self.units
+        results = {r: _predict_tasks(units[r], seqs) for r, seqs in sequences.items()}
+        out = []
+        for resting, regions in wanted:
+            value = max([u.fatigue for u in resting], default=0.0)  # the others keep their current value
+            for r, j in regions:
+                after = results[r][j][0]
+                if after > value:  # as max(rest, ...) picks
+                    value = after
+            out.append([value])
+        return out
+
+    def close(self) -> None: ...
+
+
+# One planned task for the look-ahead: walking seconds (no load), then work seconds under per-region loads.
+PlannedTask = tuple[float, Mapping[str, float], float]
+
+
+class OperatorFatigue:
+    def __init__(self, regions: Sequence[str], make_unit: Callable[[str], FatigueModel]) -> None:
+        if not regions:
+            raise ValueError("an operator needs at least one fatigue region")
+        self.units: dict[str, FatigueModel] = {}
+        try:
+            for region in regions:
+                self.units[region] = make_unit(region)
+        except BaseException:
+            self.close()
+            raise
+        self.single = list(self.units) == [ALL_REGIONS]
+        self._loaded_of: dict[int, tuple] = {}  # per task loads mapping (by id): see _loaded
+
+    @property
+    def fatigue(self) -> float:
+        return max(u.fatigue for u in self.units.values())
+
+    def region_fatigue(self) -> dict[str, float]:
+        return {r: u.fatigue for r, u in self.units.items()}
+
+    def _project(self, loads: Mapping[str, float]) -> dict[str, float]:
+        if self.single:
+            return {ALL_REGIONS: max(loads.values(), default=0.0)}
+        unknown = set(loads) - set(self.units)
+        if unknown:
+            raise KeyError(f"task loads regions without a fatigue model: {', '.join(sorted(unknown))}")
+        return {r: float(loads.get(r, 0.0)) for r in self.units}
+
+    def _loaded(self, loads: Mapping[str, float]) -> tuple[list[tuple[str, float]], list[FatigueModel]]:
+        """The (region, load) pairs a task's loads put on the regions, and the units they leave at rest. Kept
+        per mapping for the look-ahead, which asks for the same pending tasks' loads every cycle; a copy of
+        the mapping checks that it has not changed since."""
+        entry = self._loaded_of.get(id(loads))
+        if entry is None or entry[0] != loads:
+            pairs, resting = [], []
+            for r, tl in self._project(loads).items():
+                if tl > 0:
+                    pairs.append((r, tl))
+                else:
+                    resting.append(self.units[r])
+            if len(self._loaded_of) >= 1024:  # the tasks of an episode come and go
+                self._loaded_of.clear()
+            entry = self._loaded_of[id(loads)] = (dict(loads), pairs, resting)
+        return entry[1], entry[2]
+
+    def set_loads(self, loads: Mapping[str, float]) -> None:
+        """Target load per region for the next step; regions not named rest."""
+        for region, tl in self._project(loads).items():
+            self.units[region].set_load(tl, rest=tl <= 0.0)
+
+    def step(self, h: float) -> None:
+        for unit in self.units.values():
+            unit.step(h)
+
+    def predict(self, tasks: Sequence[PlannedTask]) -> list[float]:
+        """Scalar fatigue after each task of a planned sequence, from the FMUs' own look-ahead.
+
+        Only the regions the sequence loads are stepped ahead (one pass each); the others keep their current
+        value, an upper bound (see the module note). The FMU states are restored afterwards: looking ahead
+        leaves no trace on the trajectory.
+        """
+        return self.predict_many([tasks])[0]
+
+    def predict_many(self, plans: Sequence[Sequence[PlannedTask]]) -> list[list[float]]:
+        """``[self.predict(plan) for plan in plans]`` with fewer FMU passes: where a plan begins another one
+        (a bundle's first tasks are often a bundle of their own), a region's values for it are read off the
+        longer plan's pass, since stepping ahead from the same state gives the same values either way."""
+        if all(len(plan) == 1 for plan in plans):
+            return self._predict_single_tasks(plans)
+        units = self.units
+        projections: dict[int, tuple[dict[str, float], set[str]]] = {}  # per task's loads: projected, loaded
+        sequences: dict[str, list[tuple]] = {r: [] for r in units}  # per region: (walk s, load, work s) tasks
+        wanted = []  # per plan: the regions it loads and (region, its sequence's number there)
+        for plan in plans:
+            projected, loaded = [], set()
+            for _, loads, _ in plan:
+                entry = projections.get(id(loads))
+                if entry is None:
+                    p = self._project(loads)
+                    entry = projections[id(loads)] = (p, {r for r, tl in p.items() if tl > 0})
+                projected.append(entry[0])
+                loaded = entry[1] if len(plan) == 1 else loaded | entry[1]
+            regions = []
+            for r in units:  # the others keep their current value
+                if r in loaded:
+                    regions.append((r, len(sequences[r])))
+                    if len(plan) == 1:  # most plans: one task
+                        (walk, _, work), = plan
+                        sequences[r].append(((walk, projected[0][r], work),))
+                    else:
+                        sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
+            wanted.append((loaded, regions))
+        # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
+        results, run_of = {}, {}
+        for r, seqs in sequences.items():
+            if not seqs:
+                continue
+            if max(map(len, seqs)) == 1:  # single tasks: nothing begins another
+                runs, run_of[r] = seqs, range(len(seqs))
+            else:
+                runs, source = [], {}  # source: sequence -> the run it is read from
+                for seq in sorted(set(seqs), key=len, reverse=True):
+                    if seq not in source:
+                        for k in range(1, len(seq) + 1):
+                            source.setdefault(seq[:k], len(runs))
+                        runs.append(seq)
+                run_of[r] = [source[seq] for seq in seqs]
+            results[r] = _predict_tasks(units[r], runs)
+        now = {r: u.fatigue for r, u in units.items()}
+        out = []
+        for plan, (loaded, regions) in zip(plans, wanted):
+            rest = max((now[r] for r in units if r not in loaded), default=0.0)
+            if len(plan) == 1:
+                value = rest
+                for r, j in regions:
+                    after = results[r][run_of[r][j]][0]
+                    if after > value:  # as max(rest, ...) picks
+                        value = after
+                out.append([value])
+                continue
+            n = len(plan)  # a plan read off a longer one's pass takes that pass's first n values
+            afters = [results[r][run_of[r][j]][:n] for r, j in regions]
+            out.append([max(rest, *column) for column in zip(*afters)] if afters else [rest] * n)
+        return out
+
+    def _predict_single_tasks(self, plans: Sequence[Sequence[PlannedTask]]) -> list[list[float]]:
+        """:meth:`predict_many` when every plan is one task (most rounds): no plan begins another, so each
+        region steps each plan that loads it, and the bookkeeping is one pass over the plans."""
+        units = self.units
+        sequences: dict[str, list[tuple]] = {}  # per loaded region: its one-task plans, in plan order
+        wanted = []  # per plan: the regions it loads, with its plan's number in that region's sequence
+        for (walk, loads, work), in plans:
+            regions = []
+            for r, tl in self._project(loads).items():
+                if tl > 0:
+                    seqs = sequences.setdefault(r, [])
+                    regions.append((r, len(seqs)))
+                    seqs.append(((walk, tl, work),))
+            wanted.append(regions)
+        results = {r: _predict_tasks(units[r], seqs) for r, seqs in sequences.items()}
+        out = []
+        for regions in wanted:
+            loaded = {r for r, _ in regions}
+            value = max((u.fatigue for r, u in units.items() if r not in loaded), default=0.0)
+            for r, j in regions:
+                after = results[r][j][0]
+                if after > value:  # as max(rest, ...) picks
+                    value = after
+            out.append([value])
         return out
 
     def close(self) -> None:
