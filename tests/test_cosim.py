@@ -12,7 +12,7 @@ import pytest
 
 from twin.master import Episode, EpisodeOptions
 from twin.scenario import load_scenario
-from twin.workflow import State
+from twin.workflow import State, Workflow
 from validation.campaign import plan_campaign, run_campaign
 from validation.cli import main
 from validation.episode import episode_config, pseudonym, run_episode
@@ -49,6 +49,23 @@ def test_every_released_task_is_accounted_for():
         tt = ep.workflow_cfg.tasks[row["type"]]
         assert tt.can(row["agent"])
         assert row["ready_t"] <= row["start_t"] < row["done_t"]
+
+
+def test_conservation_check_stops_an_episode_that_loses_a_task(monkeypatch):
+    """The master's own check: a task left running without an agent (here by a fault injected into the
+    workflow's first start) stops the episode in that cycle, naming it."""
+    start = Workflow.start
+
+    def start_and_lose_another(self, task_id, agent, t):
+        task = start(self, task_id, agent, t)
+        lost = next(x for x in self.tasks if x.state in (State.WAITING, State.READY))
+        lost.state = State.RUNNING  # running, but no agent holds it
+        monkeypatch.setattr(Workflow, "start", start)
+        return task
+
+    monkeypatch.setattr(Workflow, "start", start_and_lose_another)
+    with pytest.raises(RuntimeError, match=r"cycle 0: task conservation broken"):
+        episode("paper", cycles=50)
 
 
 def test_oracle_is_never_below_an_allocator_and_lp_bounds_it():

@@ -239,9 +239,24 @@ def test_outputs_and_context_manager_close():
         unit.step(10.0)
         out = unit.outputs()
         assert out["residual_capacity"] == pytest.approx(1 - out["fatigue"])
-        tmp = unit._tmp
-    assert unit._fmu is None and not tmp.exists()
+    assert unit._fmu is None
     unit.close()  # idempotent
+
+
+def test_checked_extraction_is_shared_until_the_file_changes(tmp_path):
+    copy = tmp_path / "ma.fmu"
+    shutil.copyfile(fmu_path("ma"), copy)
+    with FatigueUnit(copy) as a, FatigueUnit(copy) as b:
+        assert a._checked is b._checked  # one check and extraction for every unit of the same file
+        a.set_load(0.5)
+        a.step(10.0)
+        b.step(10.0)
+        assert a.fatigue > b.fatigue == 0.0  # one extraction, two independent instances
+    shutil.copyfile(fmu_path("linear"), copy)  # the same path, new content: checked and extracted again
+    with FatigueUnit(copy) as c:
+        assert c._checked is not a._checked
+        assert c._checked.unzipdir != a._checked.unzipdir
+        assert c._checked.model_description.modelName != a._checked.model_description.modelName
 
 
 def test_parse_fmu_map():

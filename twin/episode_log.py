@@ -108,7 +108,7 @@ class EpisodeLog:
         """One auction round; the instance's task positions are ``task_ids`` (workflow task ids)."""
         r = self.rounds
         r["cycle"].append(cycle)
-        r["task_ids"].append([int(t) for t in task_ids])
+        r["task_ids"].append(np.asarray(task_ids, dtype=np.int64))
         r["n_tasks"].append(inst.n_tasks)
         r["n_bids"].append(inst.n_bids)
         r["allocator"].append(method)
@@ -130,19 +130,18 @@ class EpisodeLog:
             r["certificate"].append("")
             self.round_timings["oracle_us"].append(math.nan)
         r["lp_bound"].append(float(lp))
-        r["bid_agent"].append(inst.bid_agent.astype(np.int32).tolist())
-        r["bid_ptr"].append(inst.bid_ptr.astype(np.int32).tolist())
-        r["bid_tasks"].append(inst.bid_tasks.astype(np.int32).tolist())
-        r["bid_values"].append(inst.values.tolist())
-        r["bid_durations"].append(inst.durations.tolist())
-        r["capacities"].append(inst.capacities.tolist())
+        # The instance's own arrays (never written after it is built): the results table takes them whole.
+        for column, array in (("bid_agent", inst.bid_agent), ("bid_ptr", inst.bid_ptr), ("bid_tasks", inst.bid_tasks),
+                              ("bid_values", inst.values), ("bid_durations", inst.durations),
+                              ("capacities", inst.capacities)):
+            r[column].append(array)
         self.round_timings["cycle"].append(cycle)
         self.round_timings["allocator_us"].append(alloc_s * 1e6)
 
     def decisions(self, cycle, rnd, chosen, agent_ids, terms) -> None:
         d = self.decision_rows
         singles = None
-        for j in sorted(int(x) for x in chosen.winners):
+        for j in sorted(chosen.winners.tolist()):
             bid = rnd.bids[j]
             d["cycle"].append(cycle)
             d["agent"].append(agent_ids[rnd.bid_agent[j]])

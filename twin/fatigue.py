@@ -15,8 +15,6 @@ from __future__ import annotations
 import ctypes
 import logging
 import math
-import shutil
-import tempfile
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +24,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
 from fmpy.fmi3 import FMU3Slave
 
-from twin.fmu_checks import DEFAULT_MAX_BYTES, FMUCheckError, VariableMap, open_checked, parse_fmu_map
+from twin.fmu_checks import DEFAULT_MAX_BYTES, FMUCheckError, VariableMap, checked_fmu, parse_fmu_map
 
 __all__ = ["FatigueUnit", "FatigueFMUError", "FMUCheckError", "Snapshot", "VariableMap", "parse_fmu_map"]
 
@@ -101,12 +99,11 @@ class FatigueUnit:
         self.name = name
         self.time = float(start_time)
         self.fatigue = math.nan
-        self._tmp = Path(tempfile.mkdtemp(prefix="fatigue-fmu-"))
         self._fmu: Any = None
         self._snapshots: list[Snapshot] = []
         self._fmu_log: deque[str] = deque(maxlen=8)
         try:
-            self._checked = open_checked(self.path, self._tmp / "fmu", variable_map, max_bytes)
+            self._checked = checked_fmu(self.path, variable_map, max_bytes)
             self._open(parameters or {})
         except BaseException:
             self.close()
@@ -158,9 +155,6 @@ class FatigueUnit:
             finally:
                 fmu.freeInstance()
         self._snapshots = []
-        if getattr(self, "_tmp", None) is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
 
     def __enter__(self) -> "FatigueUnit":
         return self

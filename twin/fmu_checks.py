@@ -9,8 +9,11 @@ this platform is rejected.
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 import stat
+import tempfile
+import threading
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -205,6 +208,37 @@ def open_checked(
     if problems:
         raise FMUCheckError(path, problems)
     return CheckedFMU(path, unzipdir, md, vmap, built)
+
+
+# Checked FMUs of this process by (path, content, map, limit), extracted under one temporary folder removed
+# at exit: a campaign worker opens the same FMU for every region of every episode, and the checks, the
+# extraction (and a source FMU's build) depend on nothing else.
+_CHECKED: dict[tuple, CheckedFMU] = {}
+_CHECKED_LOCK = threading.Lock()
+_EXTRACTED: list[tempfile.TemporaryDirectory] = []
+
+
+def checked_fmu(
+    path: str | Path,
+    variable_map: VariableMap | Mapping[str, Any] | str | None = None,
+    max_bytes: int = DEFAULT_MAX_BYTES,
+) -> CheckedFMU:
+    """:func:`open_checked` once per FMU file content (and map and limit) in this process; the extraction is
+    shared by every unit opened from it and kept until the process ends. A file changed in place is checked
+    and extracted again; a failed check is not remembered."""
+    path = Path(path)
+    if not path.is_file() or path.stat().st_size > max_bytes:
+        check_archive(path, max_bytes)  # raises, naming the problem, before the file is read
+    vmap = variable_map if variable_map is None or isinstance(variable_map, (str, VariableMap)) \
+        else tuple(sorted(variable_map.items()))
+    key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), vmap, max_bytes)
+    with _CHECKED_LOCK:
+        if key not in _CHECKED:
+            if not _EXTRACTED:
+                _EXTRACTED.append(tempfile.TemporaryDirectory(prefix="fatigue-fmu-"))
+            folder = Path(tempfile.mkdtemp(dir=_EXTRACTED[0].name))  # a fresh one even after a failed check
+            _CHECKED[key] = open_checked(path, folder, variable_map, max_bytes)
+        return _CHECKED[key]
 
 
 def check_variable_map(md: ModelDescription, vmap: VariableMap) -> list[str]:

@@ -17,6 +17,7 @@ Timing of one cycle at t = k h:
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Literal
@@ -129,6 +130,35 @@ class AgentState:
         return max(0.0, self.started_t + self.expected_s - t) if self.current is not None else 0.0
 
 
+class _IdleCell(threading.local):
+    """The cell of this thread's last finished episode, for the next one: a campaign worker builds the
+    PyBullet scene once, not per episode (``Cell.reset`` returns it to its start). One with another layout
+    or safety section is closed and replaced; a failed episode's cell is not kept."""
+
+    cell = None
+
+    def take(self, scenario: Scenario):
+        from twin.cell import Cell  # here, not at import: the campaign driver never builds a cell
+        from twin.layout import CellLayout
+        from twin.safety import SafetyParams
+
+        cell, self.cell = self.cell, None
+        if cell is not None and (cell.layout, cell.safety) == (CellLayout.from_scenario(scenario),
+                                                               SafetyParams.from_scenario(scenario)):
+            return cell
+        if cell is not None:
+            cell.close()
+        return Cell(scenario)
+
+    def give_back(self, cell) -> None:
+        if self.cell is not None:
+            self.cell.close()
+        self.cell = cell
+
+
+_IDLE_CELL = _IdleCell()
+
+
 class Episode:
     """One episode of the co-simulation. ``run()`` returns the episode's log."""
 
@@ -159,17 +189,22 @@ class Episode:
         self._views: dict[int, TaskView] = {}  # per pending task: its view is fixed while it waits
         self._rounds = RoundBuilder(self.weights, self.bids)
         self._fatigue: dict[int, float] = {}   # the operators' fatigue observed this cycle (for the pricing)
+        self._checked_revision = -1  # the workflow revision the conservation check last saw
         self._loads_of: dict[int, int | None] = {}  # per operator: the task whose loads its FMUs have (None: rest)
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
         seeds = np.random.SeedSequence(self.options.seed).spawn(1)
         self.workflow = Workflow(self.workflow_cfg, np.random.default_rng(seeds[0]))
-        from twin.cell import Cell  # here, not at import: the campaign driver never builds a cell
         from twin.fatigue_setup import operator_fatigue
 
         warm_up()  # the allocators' compiled kernels load (or compile) here, not inside the first timed round
-        self.cell = Cell(self.scenario, gui=self.options.gui)
+        if self.options.gui:
+            from twin.cell import Cell
+
+            self.cell = Cell(self.scenario, gui=True)
+        else:
+            self.cell = _IDLE_CELL.take(self.scenario)
         self._last_obs = self.cell.reset(self.options.seed)
         self._price = self._pricing()
         o = self.options
@@ -189,18 +224,21 @@ class Episode:
             self.oracle = CvxpyOracle(time_limit=limit) if self.options.oracle == "cvxpy" else HighsOracle(
                 time_limit=limit, enumeration=ties)
 
-    def close(self) -> None:
+    def close(self, failed: bool = False) -> None:
         for op in self.operators.values():
             op.close()
         self.operators = {}
         if self.cell is not None:
-            self.cell.close()
+            if failed or self.options.gui:
+                self.cell.close()
+            else:
+                _IDLE_CELL.give_back(self.cell)
             self.cell = None
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> EpisodeLog:
-        self._open()
         try:
+            self._open()
             colours_before, freed = None, True
             for cycle in range(self.cycles):
                 t = cycle * self.h
@@ -240,8 +278,10 @@ class Episode:
                                n_bids > 0, n_bids, regions)
                 self._check_conservation(cycle)
                 timer.lap("logging")
-        finally:
-            self.close()
+        except BaseException:
+            self.close(failed=True)
+            raise
+        self.close()
         return self.log
 
     # ------------------------------------------------------------------ auction
@@ -478,7 +518,12 @@ class Episode:
         return freed
 
     def _check_conservation(self, cycle: int) -> None:
-        """Every released task is waiting, ready, running or done; a running task has exactly one agent."""
+        """Every released task is waiting, ready, running or done; a running task has exactly one agent.
+        Checked after every cycle that changed a task's state (the workflow's revision moved): tasks change
+        state only through the workflow, and agents take and drop tasks only with it."""
+        if self.workflow.revision == self._checked_revision:
+            return
+        self._checked_revision = self.workflow.revision
         running = [a.current for a in self.agents if a.current is not None]
         counts = self.workflow.counts()
         if counts[State.RUNNING] != len(running) or len(set(running)) != len(running):

@@ -129,6 +129,7 @@ class Workflow:
     _open_tasks: dict[int, list[int]] = field(default_factory=dict)  # product -> its unfinished task ids
     _closed_tasks: int = 0  # tasks of finished products (all done): counts() need not look at them again
     _pending: list[int] | None = None  # pending() until the next state change (asked several times a cycle)
+    revision: int = 0  # state changes so far: a check of the tasks' states need not run again until it moves
 
     def release_due(self, t: float) -> list[int]:
         """Release the products whose arrival time has come (and that fit the WIP cap); their ready tasks."""
@@ -154,6 +155,7 @@ class Workflow:
                 human_s=self._draw(tt.human_s), robot_s=self._draw(tt.robot_s), released_t=t,
             ))
         self._open_tasks[product] = ids
+        self.revision += 1
         return self._promote(product, t)
 
     def _draw(self, mean: float) -> float:
@@ -192,6 +194,7 @@ class Workflow:
             raise RuntimeError(f"task {task_id} started by {agent} while {task.state.name}")
         task.state, task.agent, task.start_t = State.RUNNING, agent, t
         self._pending = None
+        self.revision += 1
         return task
 
     def finish(self, task_id: int, t: float) -> list[int]:
@@ -200,6 +203,7 @@ class Workflow:
         if task.state != State.RUNNING:
             raise RuntimeError(f"task {task_id} finished while {task.state.name}")
         task.state, task.done_t = State.DONE, t
+        self.revision += 1
         newly = self._promote(task.product, t)
         if all(self.tasks[i].state == State.DONE for i in self._open_tasks[task.product]):
             self._closed_tasks += len(self._open_tasks.pop(task.product))

@@ -101,10 +101,23 @@ def _table(columns: Mapping[str, Any], types: Mapping[str, pa.DataType] | None =
     types = types or {}
     arrays = {}
     for name, values in columns.items():
+        kind = types.get(name)
         if isinstance(values, np.ndarray) and values.dtype == object:
             values = values.tolist()
-        arrays[name] = pa.array(values, type=types.get(name))
+        if kind is not None and pa.types.is_list(kind) and values and isinstance(values[0], np.ndarray):
+            arrays[name] = _list_array(values, kind)
+        else:
+            arrays[name] = pa.array(values, type=kind)
     return pa.table(arrays)
+
+
+def _list_array(rows: list[np.ndarray], kind: pa.ListType) -> pa.ListArray:
+    """A list column from one array per row, built from the rows joined and their offsets (what
+    ``pa.array`` of the rows as lists gives, without a Python object per element)."""
+    offsets = np.zeros(len(rows) + 1, dtype=np.int32)
+    np.cumsum([len(row) for row in rows], out=offsets[1:])
+    flat = pa.array(np.concatenate(rows), type=kind.value_type)  # (a safe cast: an overflow raises)
+    return pa.ListArray.from_arrays(pa.array(offsets), flat, type=kind)
 
 
 def _plain(value: Any) -> Any:
