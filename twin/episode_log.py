@@ -60,6 +60,7 @@ class EpisodeLog:
         self.task_rows: dict[str, list] = {k: [] for k in (
             "task", "product", "type", "complexity", "agent", "agent_id", "ready_t", "start_t", "done_t")}
         self.region_fatigue: dict[str, np.ndarray] = {}
+        self._task_text: dict[tuple[int, ...], str] = {}  # a bundle's task ids as the decisions table writes them
 
     @property
     def timings(self) -> dict[str, np.ndarray]:
@@ -141,14 +142,18 @@ class EpisodeLog:
     def decisions(self, cycle, rnd, chosen, agent_ids, terms) -> None:
         d = self.decision_rows
         singles = None
+        term_columns = [d["term_" + name] for name in terms]
         for j in sorted(chosen.winners.tolist()):
-            bid = rnd.bids[j]
+            bid, tasks = rnd.bids[j], rnd.bid_tasks[j]
             d["cycle"].append(cycle)
             d["agent"].append(agent_ids[rnd.bid_agent[j]])
-            d["tasks"].append(",".join(map(str, rnd.bid_tasks[j])))
+            text = self._task_text.get(tasks)
+            if text is None:  # a bundle wins again and again while it waits: its text is made once
+                text = self._task_text[tasks] = ",".join(map(str, tasks))
+            d["tasks"].append(text)
             d["bid"].append(bid.bid)
-            for name, value in zip(terms, bid.terms):
-                d["term_" + name].append(value)
+            for column, value in zip(term_columns, bid.terms):
+                column.append(value)
             if len(rnd.bid_tasks[j]) > 1 and singles is None:
                 singles = _singletons(rnd)
             d["synergy"].append(_synergy(rnd, j, singles))

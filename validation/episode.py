@@ -65,8 +65,9 @@ def episode_output(log, h: float, scenario: Scenario) -> EpisodeOutput:
         cycles = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_"))}
     decisions, tasks = dict(log.decision_rows), dict(log.task_rows)
     if privacy.pseudonymise:
-        decisions["agent"] = [pseudonym(a) if a.startswith("human") else a for a in decisions["agent"]]
-        tasks["agent_id"] = [pseudonym(a) if a.startswith("human") else a for a in tasks["agent_id"]]
+        names = {a: pseudonym(a) if a.startswith("human") else a for a in {*decisions["agent"], *tasks["agent_id"]}}
+        decisions["agent"] = [names[a] for a in decisions["agent"]]
+        tasks["agent_id"] = [names[a] for a in tasks["agent_id"]]
     tables = {
         "cycles": _table(cycles),
         "rounds": _table(log.rounds, _TYPES["rounds"]),
