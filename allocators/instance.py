@@ -196,16 +196,16 @@ class WDPInstance:
         and >= 0, capacities >= 0. On the round sizes of the twin (a few bids) the checks cost several times
         what the greedy allocator does, and they would run every 100 ms on arrays that cannot be wrong.
         """
-        arrays = dict(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values, durations=durations,
-                      capacities=capacities)
-        for a in arrays.values():
+        for a in (bid_agent, bid_ptr, bid_tasks, values, durations, capacities):
             if a.flags.writeable:  # views of a read-only array are read-only already
                 a.flags.writeable = False
         m = bid_agent.size
         inst = object.__new__(cls)
-        # The fields straight into the instance's dict: a frozen dataclass refuses attribute assignment.
-        vars(inst).update(arrays, n_tasks=n_tasks, n_agents=n_agents,
-                          xor_group=_NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m))
+        # The fields straight into the instance's dict: a frozen dataclass refuses attribute assignment. No xor
+        # groups: n_groups (a cached property, which reads the dict first) is 0 without a pass over them.
+        vars(inst).update(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values,
+                          durations=durations, capacities=capacities, n_tasks=n_tasks, n_agents=n_agents,
+                          xor_group=_NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m), n_groups=0)
         return inst
 
     # ------------------------------------------------------------------------------------------- accessors

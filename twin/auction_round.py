@@ -14,7 +14,7 @@ places as the round before; only the tasks' waiting times, the agents' capacitie
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import accumulate
 from typing import Callable, NamedTuple, Sequence
 
@@ -83,6 +83,7 @@ class Pricing:
 
 
 class _HumanBundle(NamedTuple):
+    agent: int                   # the bidder's agent index
     positions: tuple[int, ...]   # task positions in the round, in execution order
     ids: tuple[int, ...]
     walks: tuple[float, ...]     # walking seconds before each task
@@ -90,10 +91,22 @@ class _HumanBundle(NamedTuple):
 
 
 class _RobotBundle(NamedTuple):
+    agent: int
     positions: tuple[int, ...]
     ids: tuple[int, ...]
     time_s: float
     costs: tuple[float, float, float]  # allocators.bids.robot_costs
+
+
+class _Layout(NamedTuple):
+    """The integer side of a round's instance, fixed by which bundles keep a bid (the same round after round
+    while the structure repeats): per bid its agent and task ids, and the instance's read-only int arrays."""
+
+    bid_agent: list[int]
+    bid_tasks: list[tuple[int, ...]]
+    agent: np.ndarray
+    ptr: np.ndarray
+    positions: np.ndarray
 
 
 @dataclass
@@ -103,6 +116,9 @@ class _Structure:
     humans: list[tuple[int, list[_HumanBundle]]]
     robots: list[tuple[int, list[_RobotBundle]]]
     human_tasks: list[int]  # positions of the tasks an operator may do
+    task_ids: list[int]
+    # per sequence of kept bundles (by identity: they live as long as the structure), its layout
+    layouts: dict[tuple[int, ...], _Layout] = field(default_factory=dict)
 
 
 class RoundBuilder:
@@ -139,13 +155,15 @@ class RoundBuilder:
 
     def _price(self, now: float, tasks: Sequence[TaskView], bidders: Sequence[BidderView],
                pricing: Pricing) -> RoundInstance | None:
-        config, weights = self.config, self.weights
+        config, weights, structure = self.config, self.weights, self._structure
         values = [config.task_value(now - t.ready_t) for t in tasks]
-        kept: list[tuple[int, _HumanBundle | _RobotBundle, PricedBid, float]] = []  # (agent, bundle, bid, duration)
-        for b, bundles in self._structure.humans:
+        kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid, with its bid and duration
+        bids: list[PricedBid] = []
+        durations: list[float] = []
+        for b, bundles in structure.humans:
             bidder = bidders[b]
             limit = bidder.capacity_s + 1e-9
-            work = {p: pricing.human_work(bidder.index, tasks[p].human_s) for p in self._structure.human_tasks}
+            work = {p: pricing.human_work(bidder.index, tasks[p].human_s) for p in structure.human_tasks}
             fitting = []
             for bundle in bundles:
                 duration = 0.0
@@ -167,21 +185,28 @@ class RoundBuilder:
                 bid = human_bid_valued(_value(values, bundle.positions), bundle.complexity, f_now, predicted,
                                        weights, config)
                 if bid.bid > 0 and math.isfinite(bid.bid):
-                    kept.append((bidder.index, bundle, bid, duration))
-        for b, bundles in self._structure.robots:
-            bidder = bidders[b]
-            limit = bidder.capacity_s + 1e-9
+                    kept.append(bundle)
+                    bids.append(bid)
+                    durations.append(duration)
+        for b, bundles in structure.robots:
+            limit = bidders[b].capacity_s + 1e-9
             for bundle in bundles:
                 if bundle.time_s <= limit:
                     bid = robot_bid_valued(_value(values, bundle.positions), bundle.costs, config)
                     if bid.bid > 0 and math.isfinite(bid.bid):
-                        kept.append((bidder.index, bundle, bid, bundle.time_s))
+                        kept.append(bundle)
+                        bids.append(bid)
+                        durations.append(bundle.time_s)
         if not kept:
             return None
-        out = RoundInstance(None, [t.id for t in tasks], [k[0] for k in kept],  # type: ignore[arg-type]
-                            [k[1].ids for k in kept], [k[2] for k in kept], [k[3] for k in kept])
-        out.instance = _instance(len(tasks), bidders, out, [p for k in kept for p in k[1].positions])
-        return out
+        key = tuple(map(id, kept))
+        layout = structure.layouts.get(key)
+        if layout is None:
+            layout = structure.layouts[key] = _layout(kept)
+        instance = _instance(len(tasks), [b.capacity_s for b in bidders], layout, bids, durations)
+        # Fresh lists: a caller may keep or change a round's lists without touching the next round's.
+        return RoundInstance(instance, list(structure.task_ids), list(layout.bid_agent), list(layout.bid_tasks),
+                             bids, durations)
 
 
 def build_round(
@@ -200,7 +225,7 @@ def build_round(
 def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
-    out = _Structure([], [], [p for p, t in enumerate(tasks) if t.human_station])
+    out = _Structure([], [], [p for p, t in enumerate(tasks) if t.human_station], [t.id for t in tasks])
     for kind in ("human", "robot"):
         # Bundles share a station of the agent kind that would do them: the operator's station for the
         # operator, the robot's pose for the robot.
@@ -248,7 +273,7 @@ def _robot(tasks, positions, bidder, operator_stations, weights, config, pricing
     # The proximity term looks at the nearest operator's current work.
     distances = [min((pricing.station_distance(t.robot_station, o) for o in operator_stations), default=np.inf)
                  for t in bundle]
-    return _RobotBundle(positions, tuple(t.id for t in bundle), time_s,
+    return _RobotBundle(bidder.index, positions, tuple(t.id for t in bundle), time_s,
                         robot_costs(time_s, energy_j, distances, weights, config))
 
 
@@ -259,21 +284,30 @@ def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
     for t in bundle:
         walks.append(pricing.walk_time(bidder.slot, t.human_station, at))
         at = t.human_station
-    return _HumanBundle(positions, tuple(t.id for t in bundle), tuple(walks), tuple(t.complexity for t in bundle))
+    return _HumanBundle(bidder.index, positions, tuple(t.id for t in bundle), tuple(walks),
+                        tuple(t.complexity for t in bundle))
 
 
-def _instance(n_tasks: int, bidders: Sequence[BidderView], out: RoundInstance, positions: list[int]) -> WDPInstance:
-    m, n = len(out.bids), len(bidders)
-    capacities = [b.capacity_s for b in bidders]
-    ptr = list(accumulate(map(len, out.bid_tasks), initial=0))
+def _layout(kept: Sequence[_HumanBundle | _RobotBundle]) -> _Layout:
+    bid_agent = [bundle.agent for bundle in kept]
+    ptr = list(accumulate((len(bundle.positions) for bundle in kept), initial=0))
+    # One read-only buffer, the three arrays are views of it.
+    ints = np.array(bid_agent + ptr + [p for bundle in kept for p in bundle.positions], dtype=np.int64)
+    ints.flags.writeable = False
+    m = len(kept)
+    return _Layout(bid_agent, [bundle.ids for bundle in kept], ints[:m], ints[m:2 * m + 1], ints[2 * m + 1:])
+
+
+def _instance(n_tasks: int, capacities: list[float], layout: _Layout, bids: list[PricedBid],
+              durations: list[float]) -> WDPInstance:
+    m, n = len(bids), len(capacities)
     # Bundles, agents and values are valid by construction; durations and capacities come from the twin's
     # measurements, so a bad one goes through the validating constructor, whose error names it.
-    if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in out.durations)):
-        return WDPInstance(n_tasks, n, out.bid_agent, ptr, positions, [b.bid for b in out.bids], out.durations,
+    if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in durations)):
+        return WDPInstance(n_tasks, n, layout.agent, layout.ptr, layout.positions, [b.bid for b in bids], durations,
                            capacities, [-1] * m)
-    # Two read-only buffers, the instance's arrays are views of them (two array builds instead of six).
-    ints = np.array(out.bid_agent + ptr + positions, dtype=np.int64)
-    floats = np.array([b.bid for b in out.bids] + out.durations + capacities, dtype=np.float64)
-    ints.flags.writeable = floats.flags.writeable = False
-    return WDPInstance.trusted(n_tasks, n, ints[:m], ints[m:2 * m + 1], ints[2 * m + 1:], floats[:m],
-                               floats[m:2 * m], floats[2 * m:])
+    # One read-only buffer for the float arrays too: one array build per round.
+    floats = np.array([b.bid for b in bids] + durations + capacities, dtype=np.float64)
+    floats.flags.writeable = False
+    return WDPInstance.trusted(n_tasks, n, layout.agent, layout.ptr, layout.positions, floats[:m], floats[m:2 * m],
+                               floats[2 * m:])
