@@ -287,6 +287,8 @@ def numpy_sum(a):
     numpy halves blocks longer than 128 recursively (left sum + right sum); that recursion is unrolled onto
     a stack here, because numba's on-disk cache of a recursive function crashed when loaded.
     """
+    if a.size <= 128:  # one block (every co-simulation round): no stack to allocate
+        return 0.0 + _block_sum(a, 0, a.size)
     lo_s = np.empty(64, np.int64)
     n_s = np.empty(64, np.int64)
     left = np.empty(64)

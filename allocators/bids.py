@@ -70,7 +70,12 @@ class BidConfig:
         _check(self.proximity_radius_m > 0, "proximity_radius_m", "must be > 0")
 
     def task_value(self, waited_s: float) -> float:
-        return self.value_base + self.value_wait_per_s * max(0.0, waited_s)
+        return self.value_base + self.value_wait_per_s * (waited_s if waited_s > 0.0 else 0.0)  # max(0, waited)
+
+    def task_values(self, now: float, ready_t: Sequence[float]) -> list[float]:
+        """``[self.task_value(now - r) for r in ready_t]`` without a call per task (a round prices them all)."""
+        base, per_s = self.value_base, self.value_wait_per_s
+        return [base + per_s * (w if (w := now - r) > 0.0 else 0.0) for r in ready_t]
 
 
 class PricedBid(NamedTuple):

@@ -186,9 +186,12 @@ class WDPInstance:
         values: np.ndarray,
         durations: np.ndarray,
         capacities: np.ndarray,
+        *,
+        frozen: bool = False,
     ) -> WDPInstance:
         """An instance without xor groups from arrays that are valid by construction (the twin's auction
-        rounds build them so), frozen in place without copies or checks.
+        rounds build them so), frozen in place without copies or checks; ``frozen`` says that they are
+        read-only already (the round builder's views of read-only buffers), so not even their flags are set.
 
         The caller guarantees what the validating constructor checks: one-dimensional int64 ``bid_agent``,
         ``bid_ptr``, ``bid_tasks`` and float64 ``values``, ``durations``, ``capacities`` of consistent lengths,
@@ -196,9 +199,10 @@ class WDPInstance:
         and >= 0, capacities >= 0. On the round sizes of the twin (a few bids) the checks cost several times
         what the greedy allocator does, and they would run every 100 ms on arrays that cannot be wrong.
         """
-        for a in (bid_agent, bid_ptr, bid_tasks, values, durations, capacities):
-            if a.flags.writeable:  # views of a read-only array are read-only already
-                a.flags.writeable = False
+        if not frozen:
+            for a in (bid_agent, bid_ptr, bid_tasks, values, durations, capacities):
+                if a.flags.writeable:  # views of a read-only array are read-only already
+                    a.flags.writeable = False
         m = bid_agent.size
         inst = object.__new__(cls)
         # The fields straight into the instance's dict: a frozen dataclass refuses attribute assignment. No xor

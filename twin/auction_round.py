@@ -14,6 +14,7 @@ places as the round before; only the tasks' waiting times, the agents' capacitie
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 from itertools import accumulate
 from typing import Callable, NamedTuple, Sequence
@@ -117,6 +118,7 @@ class _Structure:
     robots: list[tuple[int, list[_RobotBundle]]]
     human_tasks: list[int]  # positions of the tasks an operator may do
     task_ids: list[int]
+    ready_t: list[float]
     # per sequence of kept bundles (by identity: they live as long as the structure), its layout
     layouts: dict[tuple[int, ...], _Layout] = field(default_factory=dict)
 
@@ -156,7 +158,7 @@ class RoundBuilder:
     def _price(self, now: float, tasks: Sequence[TaskView], bidders: Sequence[BidderView],
                pricing: Pricing) -> RoundInstance | None:
         config, weights, structure = self.config, self.weights, self._structure
-        values = [config.task_value(now - t.ready_t) for t in tasks]
+        values = config.task_values(now, structure.ready_t)
         kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid, with its bid and duration
         bids: list[PricedBid] = []
         durations: list[float] = []
@@ -225,7 +227,8 @@ def build_round(
 def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
-    out = _Structure([], [], [p for p, t in enumerate(tasks) if t.human_station], [t.id for t in tasks])
+    out = _Structure([], [], [p for p, t in enumerate(tasks) if t.human_station], [t.id for t in tasks],
+                     [t.ready_t for t in tasks])
     for kind in ("human", "robot"):
         # Bundles share a station of the agent kind that would do them: the operator's station for the
         # operator, the robot's pose for the robot.
@@ -252,7 +255,7 @@ def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _
 
 def _value(values: list[float], positions: tuple[int, ...]) -> float:
     # allocators.bids.bundle_value's sum, without a generator for the one-task bundles most rounds hold
-    return values[positions[0]] if len(positions) == 1 else sum(values[p] for p in positions)
+    return values[positions[0]] if len(positions) == 1 else sum([values[p] for p in positions])
 
 
 def _station(task: TaskView, kind: str) -> str:
@@ -306,8 +309,14 @@ def _instance(n_tasks: int, capacities: list[float], layout: _Layout, bids: list
     if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in durations)):
         return WDPInstance(n_tasks, n, layout.agent, layout.ptr, layout.positions, [b.bid for b in bids], durations,
                            capacities, [-1] * m)
-    # One read-only buffer for the float arrays too: one array build per round.
-    floats = np.array([b.bid for b in bids] + durations + capacities, dtype=np.float64)
-    floats.flags.writeable = False
+    # One read-only buffer for the float arrays too: the doubles packed into bytes, which numpy reads in place
+    # (a third of the time of an array from a list and freezing it).
+    pack = _PACK.get(2 * m + n)
+    if pack is None:
+        pack = _PACK[2 * m + n] = struct.Struct(f"{2 * m + n}d").pack
+    floats = np.frombuffer(pack(*[b.bid for b in bids], *durations, *capacities), np.float64)
     return WDPInstance.trusted(n_tasks, n, layout.agent, layout.ptr, layout.positions, floats[:m], floats[m:2 * m],
-                               floats[2 * m:])
+                               floats[2 * m:], frozen=True)
+
+
+_PACK: dict[int, Callable[..., bytes]] = {}  # per number of doubles, its packer
