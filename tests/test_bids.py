@@ -17,6 +17,13 @@ W = SCENARIO.section("auction", BidWeights)
 CFG = SCENARIO.section("bids", BidConfig)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-50.0, 500.0), st.lists(st.floats(-50.0, 500.0), max_size=8))
+def test_task_values_are_task_value_per_task(now, ready_t):
+    expected = [CFG.value_base + CFG.value_wait_per_s * max(0.0, now - r) for r in ready_t]  # as first written
+    assert CFG.task_values(now, ready_t) == [CFG.task_value(now - r) for r in ready_t] == expected
+
+
 def test_table_1_weights():
     assert (W.w1, W.w2, W.w3, W.w4) == (0.6, 0.4, 0.5, 0.5)
 

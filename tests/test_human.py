@@ -113,6 +113,15 @@ def test_predict_many_equals_each_plan_on_its_own(operator):
     assert operator.predict_many([[a], [b], [c]]) == [got[0], got[1], got[4]]  # single tasks only
 
 
+def test_look_ahead_follows_a_changed_loads_mapping(operator):
+    """The projection of a task's loads is kept per mapping; changing the mapping in place is seen."""
+    loads = {"shoulder": 0.3}
+    first = operator.predict_many([[(1.0, loads, 6.0)]])
+    assert first == [_region_reference(operator, [(1.0, loads, 6.0)])]
+    loads["shoulder"], loads["trunk"] = 0.05, 0.4
+    assert operator.predict_many([[(1.0, loads, 6.0)]]) == [_region_reference(operator, [(1.0, loads, 6.0)])] != first
+
+
 def test_predict_tasks_batch_equals_predict_each_per_plan():
     with FatigueUnit(fmu_path("3ccr"), parameters={"region": "shoulder", "fatigue_offset": 0.2}) as unit:
         unit.set_load(0.3)

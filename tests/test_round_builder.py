@@ -166,6 +166,8 @@ def test_kept_structure_prices_like_a_fresh_round(specs, human_at, robot_at, ope
             fresh.task_ids, fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations)
         assert _arrays(kept.instance) == _arrays(fresh.instance)
         i = kept.instance
+        assert i.n_groups == 0 and not any(getattr(i, name).flags.writeable for name in (
+            "bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group"))
         validated = WDPInstance(i.n_tasks, i.n_agents, i.bid_agent, i.bid_ptr, i.bid_tasks, i.values, i.durations,
                                 i.capacities, i.xor_group)
         assert _arrays(validated) == _arrays(i)
