@@ -49,6 +49,7 @@ from twin.safety import (
     Proximity,
     SafetyParams,
     classify,
+    positional,
     protective_distance,
     slowdown_distance,
     speed_scale,
@@ -155,6 +156,10 @@ class CellObservation:
     humans: tuple[HumanStatus, ...]
 
 
+_robot_status, _human_status, _cell_observation = (positional(c) for c in (RobotStatus, HumanStatus,
+                                                                              CellObservation))
+
+
 class _RobotState:
     def __init__(self, q: np.ndarray) -> None:
         self.q = q
@@ -164,10 +169,18 @@ class _RobotState:
         self.dwell_left = 0.0
         self.busy = False
         self._q_at: tuple[Motion | None, float] = (None, 0.0)  # the motion and time ``q`` was computed for
+        self._energy_at: tuple[Motion | None, float, float] = (None, 0.0, 0.0)  # see energy_at
 
     @property
     def travelling(self) -> bool:
         return self.busy and self.motion is not None and self.t < self.motion.duration_s
+
+    def energy_at(self, motion: Motion, t: float) -> float:
+        """``motion.energy_until(t)``, remembered for the last (motion, t) asked: a step starts where the
+        last one ended."""
+        if self._energy_at[0] is not motion or self._energy_at[1] != t:
+            self._energy_at = (motion, t, motion.energy_until(t))
+        return self._energy_at[2]
 
     def step(self, dt: float, scale: float) -> tuple[bool, bool]:
         """Advance ``dt`` seconds; returns (moved, finished)."""
@@ -213,24 +226,26 @@ class _HumanState:
         """Advance ``dt`` seconds; returns True when the command finished."""
         if not self.busy:
             return False
-        if self.walking:
-            need = (self.path.length - self.s) / speed
-            ds = min(dt * speed, self.path.length - self.s)
+        path = self.path
+        if path is not None and self.s < path.length:  # walking
+            need = (path.length - self.s) / speed
+            ds = min(dt * speed, path.length - self.s)
             self.s += ds
             self.odometer += ds
             dt = max(dt - need, 0.0)
-            self.xy, self.yaw = self.path.at(self.s)
-            if not self.walking:
-                self.at_station = self.station
-                st = stations[self.station]
-                self.xy, self.yaw = st.stand, st.facing
-        if not self.walking:
-            used = min(dt, self.dwell_left)
-            self.worked += used
-            self.dwell_left -= used
-            if self.dwell_left <= 1e-12:
-                self.busy, self.dwell_left = False, 0.0
-                return True
+            self.xy, self.yaw = path.at(self.s)
+            if self.s < path.length:
+                return False
+            self.at_station = self.station
+            st = stations[self.station]
+            self.xy, self.yaw = st.stand, st.facing
+        # At the station: working.
+        used = min(dt, self.dwell_left)
+        self.worked += used
+        self.dwell_left -= used
+        if self.dwell_left <= 1e-12:
+            self.busy, self.dwell_left = False, 0.0
+            return True
         return False
 
 
@@ -559,11 +574,11 @@ class Cell:
             if motion_before is not None:
                 end = r.t if r.motion is motion_before else motion_before.duration_s
                 if end != t_before:  # (else the motion's energy did not change: + 0.0)
-                    energy += motion_before.energy_until(end) - motion_before.energy_until(t_before)
+                    energy += r.energy_at(motion_before, end) - r.energy_at(motion_before, t_before)
             moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
-            status.append(RobotStatus(r.station, was_busy or r.busy, moved, done, scale, energy,
-                                      tools[i], best.distance, j_best, protective, stop, slow, verdict))
+            status.append(_robot_status(r.station, was_busy or r.busy, moved, done, scale, energy,
+                                        tools[i], best.distance, j_best, protective, stop, slow, verdict))
         self._last = [[e.distance for e in row] for row in ends]
         self._end_prox = ends
         self._end_q = [q[-1] for q in qs]
@@ -600,6 +615,8 @@ class Cell:
         """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
         its command finished."""
         r = self._rs[i]
+        if not r.busy:  # idle: where it is at every instant
+            return [r.q] * n, False, False
         qs, moved, done = [], False, False
         for _ in range(n):
             m, fin = r.step(dt, scale)
@@ -624,6 +641,8 @@ class Cell:
     def _sweep_human(self, j: int, n: int, dt: float) -> tuple[list[Posture], bool]:
         """Operator ``j`` through the step's ``n`` instants: its postures and whether its command finished."""
         hu, speed, stations = self._hs[j], self.layout.operator.walking_speed, self.layout.stations
+        if not hu.busy:  # idle: standing where it is at every instant
+            return [self._posture(j)] * n, False
         postures, done = [], False
         blend_s = self.layout.operator.reach_blend_s
         held = None  # not walking: the posture depends only on whether it reaches and how far into the blend
@@ -644,10 +663,10 @@ class Cell:
         last = self._batches.get(("human", j))
         if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
             return last[1]
-        orn = np.array([(0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures])
+        rows = np.array([(*pz.pelvis, 0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2), *pz.joints)
+                         for pz in postures])
         # The avatar's joints are its links' (one revolute joint each): JOINTS order -> joint index order.
-        joints = np.array([pz.joints for pz in postures])[:, self._joint_order[j]]
-        batch = np.array([pz.pelvis for pz in postures]), orn, joints
+        batch = rows[:, :3].copy(), rows[:, 3:7].copy(), rows[:, 7:].take(self._joint_order[j], axis=1)
         self._batches[("human", j)] = (postures, batch)
         return batch
 
@@ -712,8 +731,9 @@ class Cell:
 
     def _apply_human(self, j: int, posture: Posture) -> None:
         o = self.operators[j]
-        if self._shown.get(o.name) != posture:
-            o.apply(posture)
+        shown = self._shown.get(o.name)
+        if shown is not posture and shown != posture:
+            o.apply(posture, shown)
             self._shown[o.name] = posture
 
     def _apply_poses(self) -> None:
@@ -741,36 +761,28 @@ class Cell:
     def _observation(self, robots: list[RobotStatus], human_done: list[bool],
                      closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
         pelvis = self.layout.operator.pelvis_height
-        humans = tuple([HumanStatus(hu.station, hu.walking, hu.busy and not hu.walking, human_done[j],
-                                    (hu.xy[0], hu.xy[1], pelvis)) for j, hu in enumerate(self._hs)])
+        humans = []
+        for j, hu in enumerate(self._hs):
+            walking = hu.walking
+            humans.append(_human_status(hu.station, walking, hu.busy and not walking, human_done[j],
+                                        (hu.xy[0], hu.xy[1], pelvis)))
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
-        return CellObservation(
-            time_s=self.time_s,
-            robot_station=r0.station,
-            robot_active=r0.active,
-            robot_moving=r0.moving,
-            robot_done=r0.done,
-            human_station=h0.station,
-            human_walking=h0.walking,
-            human_working=h0.working,
-            human_done=h0.done,
-            robot_tool=r0.tool,
-            human_position=h0.position,
-            speed_scale=r0.speed_scale,
-            min_distance=best.distance,
-            closest_region=self._region(best, j, posture),
-            closest_human_link=self.operators[j].link_names[best.human_link],
-            closest_robot_link=self._arms[i].robot.link_names[best.robot_link],
-            protective_distance=max(r.protective_distance for r in robots),
-            stop_distance=r0.stop_distance,
-            slowdown_distance=r0.slowdown_distance,
-            cycle_class=min((r.cycle_class for r in robots), key=SEVERITY.index),
-            robot_energy_j=sum(r.energy_j for r in robots),
-            substeps_measured=measured,
-            robots=tuple(robots),
-            humans=humans,
-        )
+        one = len(robots) == 1
+        # Field order of CellObservation.
+        return _cell_observation(
+            self.time_s, r0.station, r0.active, r0.moving, r0.done,
+            h0.station, h0.walking, h0.working, h0.done,
+            r0.tool, h0.position, r0.speed_scale,
+            best.distance,
+            self._region(best, j, posture),
+            self.operators[j].link_names[best.human_link],
+            self._arms[i].robot.link_names[best.robot_link],
+            r0.protective_distance if one else max(r.protective_distance for r in robots),
+            r0.stop_distance, r0.slowdown_distance,
+            r0.cycle_class if one else min((r.cycle_class for r in robots), key=SEVERITY.index),
+            sum([r.energy_j for r in robots]),
+            measured, tuple(robots), tuple(humans))
 
     # -- pictures -------------------------------------------------------------------------------------
     def _draw_semaphores(self, colours: Sequence[str | None]) -> None:

@@ -44,6 +44,10 @@ JOINTS = (
     "l_hip_flex", "l_hip_abd", "l_hip_rot", "l_knee", "l_ankle",
 )
 J = {name: i for i, name in enumerate(JOINTS)}
+# The joints the gait swings (looked up once: a walking operator makes a posture per sub-step).
+_R_HIP, _L_HIP, _R_KNEE, _L_KNEE, _R_ANKLE, _L_ANKLE, _R_SHOULDER, _L_SHOULDER = (
+    J[name] for name in ("r_hip_flex", "l_hip_flex", "r_knee", "l_knee", "r_ankle", "l_ankle", "r_shoulder_flex",
+                         "l_shoulder_flex"))
 
 
 def _standing_joints() -> tuple[float, ...]:
@@ -159,10 +163,13 @@ class Operator:
         self._blended: tuple[Posture, Posture, Posture] | None = None  # (a, b, blend(a, b, 1)), the last
 
     # -- poses ----------------------------------------------------------------------------------------
-    def apply(self, posture: Posture) -> None:
-        """Put the avatar into ``posture``: one base reset and one multi-joint reset."""
-        self.sim.set_base_pose(self.name, posture.pelvis, _quat_yaw(posture.yaw))
-        self.sim.set_joints(self.name, self.joint_links, [[v] for v in posture.joints])
+    def apply(self, posture: Posture, shown: Posture | None = None) -> None:
+        """Put the avatar into ``posture``: one base reset and one multi-joint reset, each skipped where
+        ``shown`` (the posture the avatar is in now, if known) already has the same values."""
+        if shown is None or shown.pelvis != posture.pelvis or shown.yaw != posture.yaw:
+            self.sim.set_base_pose(self.name, posture.pelvis, _quat_yaw(posture.yaw))
+        if shown is None or shown.joints != posture.joints:
+            self.sim.set_joints(self.name, self.joint_links, [[v] for v in posture.joints])
 
     def standing(self, xy: Vec2, yaw: float) -> Posture:
         # The operator mostly stands still: the last standing posture is kept and returned again.
@@ -176,10 +183,10 @@ class Operator:
         phase = 2 * math.pi * distance / self.body.stride
         s, c = math.sin(phase), math.cos(phase)
         q = list(STANDING_JOINTS)
-        q[J["r_hip_flex"]], q[J["l_hip_flex"]] = HIP_SWING * s, -HIP_SWING * s
-        q[J["r_knee"]], q[J["l_knee"]] = KNEE_SWING * max(0.0, c), KNEE_SWING * max(0.0, -c)
-        q[J["r_ankle"]], q[J["l_ankle"]] = -ANKLE_SWING * s, ANKLE_SWING * s
-        q[J["r_shoulder_flex"]], q[J["l_shoulder_flex"]] = -ARM_SWING * s, ARM_SWING * s
+        q[_R_HIP], q[_L_HIP] = HIP_SWING * s, -HIP_SWING * s
+        q[_R_KNEE], q[_L_KNEE] = KNEE_SWING * max(0.0, c), KNEE_SWING * max(0.0, -c)
+        q[_R_ANKLE], q[_L_ANKLE] = -ANKLE_SWING * s, ANKLE_SWING * s
+        q[_R_SHOULDER], q[_L_SHOULDER] = -ARM_SWING * s, ARM_SWING * s
         bob = 0.02 * (1 - math.cos(2 * phase)) / 2
         return Posture((xy[0], xy[1], self.body.pelvis_height - bob), yaw, tuple(q))
 

@@ -12,7 +12,8 @@ over all pairs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Callable
 
 import numba
 import numpy as np
@@ -201,6 +202,20 @@ def classify(contact: bool, min_distance: float, stop: float, robot_moved: bool,
     return "safe"
 
 
+def positional(cls: type) -> Callable[..., object]:
+    """A constructor of frozen dataclass ``cls`` from its field values in order, without the generated
+    ``__init__``'s one ``object.__setattr__`` per field (the cell builds several of these every step; the
+    instances are the same)."""
+    names, new = tuple(f.name for f in fields(cls)), object.__new__
+
+    def make(*values: object) -> object:
+        obj = new(cls)
+        obj.__dict__.update(zip(names, values))
+        return obj
+
+    return make
+
+
 @dataclass(frozen=True)
 class Proximity:
     """The closest robot-human pair at one instant."""
@@ -213,6 +228,9 @@ class Proximity:
     @property
     def contact(self) -> bool:
         return self.distance <= CONTACT_TOLERANCE_M
+
+
+_proximity = positional(Proximity)
 
 
 def _rotations(q: np.ndarray) -> np.ndarray:
@@ -720,7 +738,7 @@ class DistanceMonitor:
         robot_link, human_link = self._r.links[i], self._h.links[j]
         hit = self.sim.closest(self.robot, robot_link, self.human, human_link, limit)
         self.queries += 1
-        return None if hit is None else Proximity(hit[0], robot_link, human_link, hit[2])
+        return None if hit is None else _proximity(hit[0], robot_link, human_link, hit[2])
 
     def current_pose(self, body: str) -> Poses:
         position, orientation = self.sim.base_pose(body)
