@@ -49,7 +49,6 @@ from twin.safety import (
     Proximity,
     SafetyParams,
     classify,
-    positional,
     protective_distance,
     slowdown_distance,
     speed_scale,
@@ -154,10 +153,6 @@ class CellObservation:
     substeps_measured: int  # exact (instant, robot-operator pair) measurements made
     robots: tuple[RobotStatus, ...]
     humans: tuple[HumanStatus, ...]
-
-
-_robot_status, _human_status, _cell_observation = (positional(c) for c in (RobotStatus, HumanStatus,
-                                                                              CellObservation))
 
 
 class _RobotState:
@@ -577,8 +572,8 @@ class Cell:
                     energy += r.energy_at(motion_before, end) - r.energy_at(motion_before, t_before)
             moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
-            status.append(_robot_status(r.station, was_busy or r.busy, moved, done, scale, energy,
-                                        tools[i], best.distance, j_best, protective, stop, slow, verdict))
+            status.append(RobotStatus(r.station, was_busy or r.busy, moved, done, scale, energy,
+                                      tools[i], best.distance, j_best, protective, stop, slow, verdict))
         self._last = [[e.distance for e in row] for row in ends]
         self._end_prox = ends
         self._end_q = [q[-1] for q in qs]
@@ -764,25 +759,37 @@ class Cell:
         humans = []
         for j, hu in enumerate(self._hs):
             walking = hu.walking
-            humans.append(_human_status(hu.station, walking, hu.busy and not walking, human_done[j],
-                                        (hu.xy[0], hu.xy[1], pelvis)))
+            humans.append(HumanStatus(hu.station, walking, hu.busy and not walking, human_done[j],
+                                      (hu.xy[0], hu.xy[1], pelvis)))
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
-        one = len(robots) == 1
-        # Field order of CellObservation.
-        return _cell_observation(
-            self.time_s, r0.station, r0.active, r0.moving, r0.done,
-            h0.station, h0.walking, h0.working, h0.done,
-            r0.tool, h0.position, r0.speed_scale,
-            best.distance,
-            self._region(best, j, posture),
-            self.operators[j].link_names[best.human_link],
-            self._arms[i].robot.link_names[best.robot_link],
-            r0.protective_distance if one else max(r.protective_distance for r in robots),
-            r0.stop_distance, r0.slowdown_distance,
-            r0.cycle_class if one else min((r.cycle_class for r in robots), key=SEVERITY.index),
-            sum([r.energy_j for r in robots]),
-            measured, tuple(robots), tuple(humans))
+        one = len(robots) == 1  # (the single-robot cell: its own values, no reductions)
+        return CellObservation(
+            time_s=self.time_s,
+            robot_station=r0.station,
+            robot_active=r0.active,
+            robot_moving=r0.moving,
+            robot_done=r0.done,
+            human_station=h0.station,
+            human_walking=h0.walking,
+            human_working=h0.working,
+            human_done=h0.done,
+            robot_tool=r0.tool,
+            human_position=h0.position,
+            speed_scale=r0.speed_scale,
+            min_distance=best.distance,
+            closest_region=self._region(best, j, posture),
+            closest_human_link=self.operators[j].link_names[best.human_link],
+            closest_robot_link=self._arms[i].robot.link_names[best.robot_link],
+            protective_distance=r0.protective_distance if one else max(r.protective_distance for r in robots),
+            stop_distance=r0.stop_distance,
+            slowdown_distance=r0.slowdown_distance,
+            cycle_class=r0.cycle_class if one else min((r.cycle_class for r in robots), key=SEVERITY.index),
+            robot_energy_j=sum([r.energy_j for r in robots]),
+            substeps_measured=measured,
+            robots=tuple(robots),
+            humans=tuple(humans),
+        )
 
     # -- pictures -------------------------------------------------------------------------------------
     def _draw_semaphores(self, colours: Sequence[str | None]) -> None:

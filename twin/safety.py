@@ -12,8 +12,7 @@ over all pairs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-from typing import Callable
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -202,20 +201,6 @@ def classify(contact: bool, min_distance: float, stop: float, robot_moved: bool,
     return "safe"
 
 
-def positional(cls: type) -> Callable[..., object]:
-    """A constructor of frozen dataclass ``cls`` from its field values in order, without the generated
-    ``__init__``'s one ``object.__setattr__`` per field (the cell builds several of these every step; the
-    instances are the same)."""
-    names, new = tuple(f.name for f in fields(cls)), object.__new__
-
-    def make(*values: object) -> object:
-        obj = new(cls)
-        obj.__dict__.update(zip(names, values))
-        return obj
-
-    return make
-
-
 @dataclass(frozen=True)
 class Proximity:
     """The closest robot-human pair at one instant."""
@@ -228,9 +213,6 @@ class Proximity:
     @property
     def contact(self) -> bool:
         return self.distance <= CONTACT_TOLERANCE_M
-
-
-_proximity = positional(Proximity)
 
 
 def _rotations(q: np.ndarray) -> np.ndarray:
@@ -424,9 +406,10 @@ def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertia
         if half[i, 0] > 0.0:
             _apply(m, p, box_pos[i], bp[i])
             _mul(m, box_rot[i], br[i])
-        frames[i, :3] = p
-        for r in range(3):
-            frames[i, 3 + 3 * r: 6 + 3 * r] = m[r]
+        for r in range(3):  # (element by element: no slice views in the loop)
+            frames[i, r] = p[r]
+            for c in range(3):
+                frames[i, 3 + 3 * r + c] = m[r, c]
     return w0, w1, bp, br, frames
 
 
@@ -463,9 +446,11 @@ def _box_refined(i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, b
 @numba.njit(cache=True)
 def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centres and radii of spheres around capsules (end points w0, w1, radii rad)."""
-    c = 0.5 * (w0 + w1)
+    c = np.empty((len(rad), 3))
     r = np.empty(len(rad))
     for i in range(len(rad)):
+        for k in range(3):
+            c[i, k] = 0.5 * (w0[i, k] + w1[i, k])
         d0, d1, d2 = w1[i, 0] - w0[i, 0], w1[i, 1] - w0[i, 1], w1[i, 2] - w0[i, 2]
         r[i] = 0.5 * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + rad[i]
     return c, r
@@ -738,7 +723,7 @@ class DistanceMonitor:
         robot_link, human_link = self._r.links[i], self._h.links[j]
         hit = self.sim.closest(self.robot, robot_link, self.human, human_link, limit)
         self.queries += 1
-        return None if hit is None else _proximity(hit[0], robot_link, human_link, hit[2])
+        return None if hit is None else Proximity(hit[0], robot_link, human_link, hit[2])
 
     def current_pose(self, body: str) -> Poses:
         position, orientation = self.sim.base_pose(body)
