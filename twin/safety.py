@@ -406,9 +406,10 @@ def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertia
         if half[i, 0] > 0.0:
             _apply(m, p, box_pos[i], bp[i])
             _mul(m, box_rot[i], br[i])
-        frames[i, :3] = p
-        for r in range(3):
-            frames[i, 3 + 3 * r: 6 + 3 * r] = m[r]
+        for r in range(3):  # (element by element: no slice views in the loop)
+            frames[i, r] = p[r]
+            for c in range(3):
+                frames[i, 3 + 3 * r + c] = m[r, c]
     return w0, w1, bp, br, frames
 
 
@@ -445,9 +446,11 @@ def _box_refined(i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, b
 @numba.njit(cache=True)
 def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centres and radii of spheres around capsules (end points w0, w1, radii rad)."""
-    c = 0.5 * (w0 + w1)
+    c = np.empty((len(rad), 3))
     r = np.empty(len(rad))
     for i in range(len(rad)):
+        for k in range(3):
+            c[i, k] = 0.5 * (w0[i, k] + w1[i, k])
         d0, d1, d2 = w1[i, 0] - w0[i, 0], w1[i, 1] - w0[i, 1], w1[i, 2] - w0[i, 2]
         r[i] = 0.5 * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + rad[i]
     return c, r
