@@ -159,7 +159,7 @@ class RoundBuilder:
                pricing: Pricing) -> RoundInstance | None:
         config, weights, structure = self.config, self.weights, self._structure
         values = config.task_values(now, structure.ready_t)
-        kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid, with its bid and duration
+        kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid; their bids and durations:
         bids: list[PricedBid] = []
         durations: list[float] = []
         for b, bundles in structure.humans:
