@@ -337,16 +337,19 @@ def segment_box_distance(p0: np.ndarray, p1: np.ndarray, e: np.ndarray, ts: np.n
 
 
 @numba.njit(cache=True)
-def _mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+def _apply_at(m, im, origin, io, v, iv, out, iout) -> None:  # pragma: no cover - jitted
+    """``out[iout] = origin[io] + m[im] @ v[iv]`` element by element and by index (no array views in the
+    loops)."""
     for r in range(3):
-        for c in range(3):
-            out[r, c] = a[r, 0] * b[0, c] + a[r, 1] * b[1, c] + a[r, 2] * b[2, c]
+        out[iout, r] = origin[io, r] + m[im, r, 0] * v[iv, 0] + m[im, r, 1] * v[iv, 1] + m[im, r, 2] * v[iv, 2]
 
 
 @numba.njit(cache=True)
-def _apply(m: np.ndarray, origin: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+def _mul_at(a, ia, b, ib, out, io) -> None:  # pragma: no cover - jitted
+    """``out[io] = a[ia] @ b[ib]`` element by element and by index."""
     for r in range(3):
-        out[r] = origin[r] + m[r, 0] * v[0] + m[r, 1] * v[1] + m[r, 2] * v[2]
+        for c in range(3):
+            out[io, r, c] = a[ia, r, 0] * b[ib, 0, c] + a[ia, r, 1] * b[ib, 1, c] + a[ia, r, 2] * b[ib, 2, c]
 
 
 @numba.njit(cache=True)
@@ -354,63 +357,70 @@ def forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis
                        inertial_rot):  # pragma: no cover - jitted
     """World inertial frames (positions (n, 3), rotations (n, 3, 3)) of every link; see KinematicTree."""
     n = len(parent)
-    pos = np.empty((n, 3))
-    rot = np.empty((n, 3, 3))
-    base_rot = np.empty((3, 3))
-    _quat_matrix(base_orn, base_rot)
-    rj = np.empty((3, 3))
-    rq = np.empty((3, 3))
-    rl = np.empty((3, 3))
-    pj = np.empty(3)
+    pos, rot, scratch = _fk_buffers(n)
+    _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot,
+             scratch)
+    return pos[:n], rot[:n], rot[n]
+
+
+@numba.njit(cache=True)
+def _fk_buffers(n: int):  # pragma: no cover - jitted
+    """Forward kinematics work space for a tree of ``n`` links: positions and rotations of the links and,
+    last, the base (n + 1 each), and three 3x3 matrices plus a vector (see _fk_into)."""
+    return np.empty((n + 1, 3)), np.empty((n + 1, 3, 3)), (np.empty((3, 3, 3)), np.empty((1, 3)))
+
+
+@numba.njit(cache=True)
+def _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot,
+             scratch):  # pragma: no cover - jitted
+    """forward_kinematics into ``pos`` and ``rot`` (see _fk_buffers: entry n is the base's). The monitor poses
+    every instant in the same buffers, by index: no allocation and no array view per link."""
+    n = len(parent)
+    for r in range(3):
+        pos[n, r] = base_pos[r]
+    _quat_matrix(base_orn, rot[n])
+    m3, pj = scratch  # m3: the joint frame, the joint's rotation and the link frame (rj, rq, rl)
     for j in range(n):
-        p_pos = base_pos if parent[j] < 0 else pos[parent[j]]
-        p_rot = base_rot if parent[j] < 0 else rot[parent[j]]
-        _apply(p_rot, p_pos, joint_pos[j], pj)
-        _mul(p_rot, joint_rot[j], rj)
+        pi = n if parent[j] < 0 else parent[j]
+        _apply_at(rot, pi, pos, pi, joint_pos, j, pj, 0)
+        _mul_at(rot, pi, joint_rot, j, m3, 0)
         # Rodrigues: rotation by q about the unit axis (identity for fixed joints, whose axis is zero).
         x, y, z = axis[j, 0], axis[j, 1], axis[j, 2]
         c, s_ = np.cos(q[j]), np.sin(q[j])
         t = 1.0 - c
-        rq[0, 0], rq[0, 1], rq[0, 2] = c + x * x * t, x * y * t - z * s_, x * z * t + y * s_
-        rq[1, 0], rq[1, 1], rq[1, 2] = y * x * t + z * s_, c + y * y * t, y * z * t - x * s_
-        rq[2, 0], rq[2, 1], rq[2, 2] = z * x * t - y * s_, z * y * t + x * s_, c + z * z * t
+        m3[1, 0, 0], m3[1, 0, 1], m3[1, 0, 2] = c + x * x * t, x * y * t - z * s_, x * z * t + y * s_
+        m3[1, 1, 0], m3[1, 1, 1], m3[1, 1, 2] = y * x * t + z * s_, c + y * y * t, y * z * t - x * s_
+        m3[1, 2, 0], m3[1, 2, 1], m3[1, 2, 2] = z * x * t - y * s_, z * y * t + x * s_, c + z * z * t
         if x == 0.0 and y == 0.0 and z == 0.0:
             for r in range(3):
                 for cc in range(3):
-                    rq[r, cc] = 1.0 if r == cc else 0.0
-        _mul(rj, rq, rl)
-        _apply(rl, pj, inertial_pos[j], pos[j])
-        _mul(rl, inertial_rot[j], rot[j])
-    return pos, rot, base_rot
+                    m3[1, r, cc] = 1.0 if r == cc else 0.0
+        _mul_at(m3, 0, m3, 1, m3, 2)
+        _apply_at(m3, 2, pj, 0, inertial_pos, j, pos, j)
+        _mul_at(m3, 2, inertial_rot, j, rot, j)
 
 
 @numba.njit(cache=True)
 def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot,
-              links, c0, c1, box_pos, box_rot, half):  # pragma: no cover - jitted
-    """World end points of every link's capsule, world frames of the boxes (zero for the other links) and
-    every link's world frame (position, rotation row by row)."""
-    pos, rot, base_rot = forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis,
-                                            inertial_pos, inertial_rot)
-    n = len(links)
-    w0 = np.empty((n, 3))
-    w1 = np.empty((n, 3))
-    bp = np.zeros((n, 3))
-    br = np.zeros((n, 3, 3))
-    frames = np.empty((n, 12))
-    for i in range(n):
-        link = links[i]
-        p = base_pos if link < 0 else pos[link]
-        m = base_rot if link < 0 else rot[link]
-        _apply(m, p, c0[i], w0[i])
-        _apply(m, p, c1[i], w1[i])
+              links, c0, c1, box_pos, box_rot, half, fk, w0, w1, bp, br, frames):  # pragma: no cover - jitted
+    """World end points of every link's capsule (into ``w0``, ``w1``), world frames of the boxes (into
+    ``bp``, ``br``; the other links' entries are left alone) and every link's world frame (position,
+    rotation row by row, into ``frames``). ``fk``: forward kinematics buffers (see _fk_buffers)."""
+    pos, rot, scratch = fk
+    _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot,
+             scratch)
+    n = len(parent)
+    for i in range(len(links)):
+        li = n if links[i] < 0 else links[i]
+        _apply_at(rot, li, pos, li, c0, i, w0, i)
+        _apply_at(rot, li, pos, li, c1, i, w1, i)
         if half[i, 0] > 0.0:
-            _apply(m, p, box_pos[i], bp[i])
-            _mul(m, box_rot[i], br[i])
-        for r in range(3):  # (element by element: no slice views in the loop)
-            frames[i, r] = p[r]
+            _apply_at(rot, li, pos, li, box_pos, i, bp, i)
+            _mul_at(rot, li, box_rot, i, br, i)
+        for r in range(3):
+            frames[i, r] = pos[li, r]
             for c in range(3):
-                frames[i, 3 + 3 * r + c] = m[r, c]
-    return w0, w1, bp, br, frames
+                frames[i, 3 + 3 * r + c] = rot[li, r, c]
 
 
 @numba.njit(cache=True)
@@ -444,36 +454,31 @@ def _box_refined(i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, b
 
 
 @numba.njit(cache=True)
-def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centres and radii of spheres around capsules (end points w0, w1, radii rad)."""
-    c = np.empty((len(rad), 3))
-    r = np.empty(len(rad))
+def _spheres(w0: np.ndarray, w1: np.ndarray, rad: np.ndarray, c: np.ndarray, r: np.ndarray) -> None:
+    """Centres (into ``c``) and radii (into ``r``) of spheres around capsules (end points w0, w1, radii rad)."""
     for i in range(len(rad)):
         for k in range(3):
             c[i, k] = 0.5 * (w0[i, k] + w1[i, k])
         d0, d1, d2 = w1[i, 0] - w0[i, 0], w1[i, 1] - w0[i, 1], w1[i, 2] - w0[i, 2]
         r[i] = 0.5 * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + rad[i]
-    return c, r
 
 
 @numba.njit(cache=True)
-def _displacement(w0, w1, e0, e1) -> np.ndarray:  # pragma: no cover - jitted
-    """Per capsule, the farther of its two end points' moves from (e0, e1) to (w0, w1): no point of the
-    segment moved more, so a distance between segments changes by at most the two capsules' sum."""
-    n = len(w0)
-    out = np.empty(n)
-    for i in range(n):
+def _displacement(w0, w1, e0, e1, out) -> None:  # pragma: no cover - jitted
+    """Per capsule (into ``out``), the farther of its two end points' moves from (e0, e1) to (w0, w1): no
+    point of the segment moved more, so a distance between segments changes by at most the two capsules' sum."""
+    for i in range(len(w0)):
         d0, d1, d2 = w0[i, 0] - e0[i, 0], w0[i, 1] - e0[i, 1], w0[i, 2] - e0[i, 2]
         f0, f1, f2 = w1[i, 0] - e1[i, 0], w1[i, 1] - e1[i, 1], w1[i, 2] - e1[i, 2]
         out[i] = np.sqrt(max(d0 * d0 + d1 * d1 + d2 * d2, f0 * f0 + f1 * f1 + f2 * f2))
-    return out
 
 
 @numba.njit(cache=True)
-def _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out, loose, l0, l1,
-         ts) -> float:  # pragma: no cover - jitted
+def _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior, out, loose,
+         l0, l1, ts) -> float:  # pragma: no cover - jitted
     """One instant's pair bounds into ``out`` (and the capsule or sphere distances before any box is
-    refined into ``loose``); returns their minimum. ``prior`` holds lower bounds known beforehand (or -inf).
+    refined into ``loose``); returns their minimum. ``prior`` holds lower bounds known beforehand (or -inf);
+    ``ac``, ``ar`` and ``bc``, ``br`` the bounding spheres of a's and b's capsules (see _spheres).
 
     A pair whose known bound or bounding spheres are more than CULL_M beyond the smallest bound found keeps
     that cheaper bound; the others get their capsules' distance (exact for capsules and spheres, a lower
@@ -481,8 +486,6 @@ def _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior
     a separate capsule or sphere (two boxes: each box against the other's capsule, the larger). The
     minimum is the same as with no pair culled."""
     na, nb = len(a0), len(b0)
-    ac, ar = _spheres(a0, a1, a_rad)
-    bc, br = _spheres(b0, b1, b_rad)
     first = 0
     for i in range(na):
         for j in range(nb):
@@ -535,6 +538,15 @@ def _same_frames(f: np.ndarray, g: np.ndarray, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
+def _link_buffers(n: int):  # pragma: no cover - jitted
+    """Per-link work space of one body in _pair_bounds: capsule end points (current and spare), box frames
+    (zero for links without a box), link frames (this instant's and the last instant's), bounding spheres
+    (centres, radii) and displacements."""
+    return (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.zeros((n, 3)),
+            np.zeros((n, 3, 3)), np.empty((n, 12)), np.empty((n, 12)), np.empty((n, 3)), np.empty(n), np.zeros(n))
+
+
+@numba.njit(cache=True)
 def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0, a_c1,
                  a_rad, a_bpos, a_brot, a_half, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos,
                  b_irot, b_links, b_c0, b_c1, b_rad, b_bpos, b_brot, b_half):  # pragma: no cover - jitted
@@ -556,14 +568,18 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
     l0 = np.empty(3)
     l1 = np.empty(3)
     ts = np.empty(8)
-    da, db = np.zeros(na), np.zeros(nb)
+    fa, fb = _fk_buffers(len(a_parent)), _fk_buffers(len(b_parent))
+    a0, a1, an0, an1, abp, abr, a_frames, a_end, ac, ar, da = _link_buffers(na)
+    b0, b1, bn0, bn1, bbp, bbr, b_frames, b_end, bc, br, db = _link_buffers(nb)
     a_still, b_still = np.ones(na, dtype=np.bool_), np.ones(nb, dtype=np.bool_)
-    a0, a1, abp, abr, a_end = _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot,
-                                        a_axis, a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
-    b0, b1, bbp, bbr, b_end = _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot,
-                                        b_axis, b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
-    lowest[m - 1] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[m - 1],
-                         loose, l0, l1, ts)
+    _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links,
+              a_c0, a_c1, a_bpos, a_brot, a_half, fa, a0, a1, abp, abr, a_end)
+    _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot, b_links,
+              b_c0, b_c1, b_bpos, b_brot, b_half, fb, b0, b1, bbp, bbr, b_end)
+    _spheres(a0, a1, a_rad, ac, ar)
+    _spheres(b0, b1, b_rad, bc, br)
+    lowest[m - 1] = _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior,
+                         out[m - 1], loose, l0, l1, ts)
     for k in range(m - 2, -1, -1):
         a_same = _same_pose(a_pos, a_orn, a_q, k, k + 1)
         b_same = _same_pose(b_pos, b_orn, b_q, k, k + 1)
@@ -575,26 +591,28 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
         loose_next[:] = loose
         if a_same:
             da[:] = 0.0
-        else:
-            n0, n1, abp, abr, frames = _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis,
-                                                 a_ipos, a_irot, a_links, a_c0, a_c1, a_bpos, a_brot, a_half)
-            da = _displacement(n0, n1, a0, a1)
-            a0, a1 = n0, n1
-            _same_frames(frames, a_end, a_still)
+        else:  # this instant's capsules into the spare buffers, then those are the current ones
+            _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0,
+                      a_c1, a_bpos, a_brot, a_half, fa, an0, an1, abp, abr, a_frames)
+            _displacement(an0, an1, a0, a1, da)
+            a0, a1, an0, an1 = an0, an1, a0, a1
+            _spheres(a0, a1, a_rad, ac, ar)
+            _same_frames(a_frames, a_end, a_still)
         if b_same:
             db[:] = 0.0
         else:
-            n0, n1, bbp, bbr, frames = _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis,
-                                                 b_ipos, b_irot, b_links, b_c0, b_c1, b_bpos, b_brot, b_half)
-            db = _displacement(n0, n1, b0, b1)
-            b0, b1 = n0, n1
-            _same_frames(frames, b_end, b_still)
+            _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot, b_links, b_c0,
+                      b_c1, b_bpos, b_brot, b_half, fb, bn0, bn1, bbp, bbr, b_frames)
+            _displacement(bn0, bn1, b0, b1, db)
+            b0, b1, bn0, bn1 = bn0, bn1, b0, b1
+            _spheres(b0, b1, b_rad, bc, br)
+            _same_frames(b_frames, b_end, b_still)
         for i in range(na):
             for j in range(nb):
                 prior[i * nb + j] = loose_next[i * nb + j] - da[i] - db[j]
                 still[k, i * nb + j] = a_still[i] and b_still[j]
-        lowest[k] = _row(a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, prior, out[k],
-                         loose, l0, l1, ts)
+        lowest[k] = _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior,
+                         out[k], loose, l0, l1, ts)
     return out, lowest, still
 
 
