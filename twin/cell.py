@@ -658,10 +658,10 @@ class Cell:
         last = self._batches.get(("human", j))
         if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
             return last[1]
-        rows = np.array([(*pz.pelvis, 0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2), *pz.joints)
-                         for pz in postures])
         # The avatar's joints are its links' (one revolute joint each): JOINTS order -> joint index order.
-        batch = rows[:, :3].copy(), rows[:, 3:7].copy(), rows[:, 7:].take(self._joint_order[j], axis=1)
+        batch = (np.array([pz.pelvis for pz in postures], dtype=float),
+                 np.array([(0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]),
+                 np.array([pz.joints for pz in postures], dtype=float).take(self._joint_order[j], axis=1))
         self._batches[("human", j)] = (postures, batch)
         return batch
 
