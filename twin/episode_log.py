@@ -30,6 +30,7 @@ CYCLE_COLUMNS: dict[str, object] = {
     "auction": bool, "n_bids": np.int32,
 }
 _CLASS_CODE = {name: code for code, name in enumerate(CYCLE_CLASSES)}
+_VALUE_COLUMNS = tuple((name, f"value_{name}") for name in ("paper", "los", "local_search"))  # every greedy's welfare
 
 
 class CycleTimer:
@@ -109,13 +110,13 @@ class EpisodeLog:
         """One auction round; the instance's task positions are ``task_ids`` (workflow task ids)."""
         r = self.rounds
         r["cycle"].append(cycle)
-        r["task_ids"].append(np.asarray(task_ids, dtype=np.int64))
+        r["task_ids"].append(list(task_ids))
         r["n_tasks"].append(inst.n_tasks)
         r["n_bids"].append(inst.n_bids)
         r["allocator"].append(method)
         r["welfare"].append(float(chosen.welfare))
-        for name in ("paper", "los", "local_search"):
-            r[f"value_{name}"].append(float(others[name]))
+        for name, column in _VALUE_COLUMNS:
+            r[column].append(float(others[name]))
         if result is not None:
             opt = float(result.objective)
             r["optimum"].append(opt)

@@ -268,12 +268,7 @@ class Episode:
                 t_end = (cycle + 1) * self.h  # not t + h: the same float as the next cycle's t
                 freed = self._complete(obs, t_end)
                 # 5. log (the state after the step)
-                # (several operators: the most tired one's fatigue, and per region the largest value)
-                regions: dict[str, float] = {}
-                for op in self.operators.values():
-                    for r, v in op.region_fatigue().items():
-                        regions[r] = max(v, regions.get(r, 0.0))
-                after = max(op.fatigue for op in self.operators.values())
+                regions, after = self._logged_fatigue()
                 self.log.cycle(cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow,
                                n_bids > 0, n_bids, regions)
                 self._check_conservation(cycle)
@@ -283,6 +278,18 @@ class Episode:
             raise
         self.close()
         return self.log
+
+    def _logged_fatigue(self) -> tuple[dict[str, float], float]:
+        """Per region and overall, the fatigue the cycle log records: with several operators, the most tired
+        one's fatigue and per region the largest value."""
+        if len(self.operators) == 1:
+            (op,) = self.operators.values()
+            return op.region_fatigue(), op.fatigue
+        regions: dict[str, float] = {}
+        for op in self.operators.values():
+            for r, v in op.region_fatigue().items():
+                regions[r] = max(v, regions.get(r, 0.0))
+        return regions, max(op.fatigue for op in self.operators.values())
 
     # ------------------------------------------------------------------ auction
     def _task_views(self, pending: list[int]) -> list[TaskView]:
