@@ -259,6 +259,24 @@ def test_checked_extraction_is_shared_until_the_file_changes(tmp_path):
         assert c._checked.model_description.modelName != a._checked.model_description.modelName
 
 
+def _extraction_folder_of_a_unit(path: str) -> str:
+    with FatigueUnit(path) as unit:
+        return str(unit._checked.unzipdir.parent)
+
+
+def test_a_pool_worker_removes_its_extractions_when_it_ends():
+    # Pool workers end through os._exit, past atexit: the folder must go with multiprocessing's finalizers.
+    import concurrent.futures
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
+                                      else "spawn")
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        folder = Path(pool.submit(_extraction_folder_of_a_unit, str(fmu_path("ma"))).result())
+        assert folder.is_dir()
+    assert not folder.exists()
+
+
 def test_parse_fmu_map():
     m = parse_fmu_map("load=u, fatigue=y,rest=idle")
     assert (m.load, m.fatigue, m.rest) == ("u", "y", "idle")

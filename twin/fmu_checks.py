@@ -10,6 +10,7 @@ this platform is rejected.
 from __future__ import annotations
 
 import hashlib
+import multiprocessing.util
 import shutil
 import stat
 import tempfile
@@ -235,7 +236,11 @@ def checked_fmu(
     with _CHECKED_LOCK:
         if key not in _CHECKED:
             if not _EXTRACTED:
-                _EXTRACTED.append(tempfile.TemporaryDirectory(prefix="fatigue-fmu-"))
+                folder = tempfile.TemporaryDirectory(prefix="fatigue-fmu-")
+                # Removed at exit also in a pool's worker, which ends through os._exit (no atexit handlers)
+                # after running multiprocessing's own finalizers.
+                multiprocessing.util.Finalize(None, folder.cleanup, exitpriority=0)
+                _EXTRACTED.append(folder)
             folder = Path(tempfile.mkdtemp(dir=_EXTRACTED[0].name))  # a fresh one even after a failed check
             _CHECKED[key] = open_checked(path, folder, variable_map, max_bytes)
         return _CHECKED[key]
