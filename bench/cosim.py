@@ -56,7 +56,7 @@ def timed_campaign(episodes: int, cycles: int, workers: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=PAPER_CYCLES)
-    parser.add_argument("--repeats", type=int, default=2, help="episodes per setting (median taken)")
+    parser.add_argument("--repeats", type=int, default=3, help="episodes per setting (median taken)")
     parser.add_argument("--campaign-episodes", type=int, default=6, help="episodes per method of the real campaign")
     args = parser.parse_args()
     timed_episode("paper", "highs", args.cycles, 0)  # a worker's steady state: caches warm, moves planned
