@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import random
 
 import numpy as np
 import pytest
@@ -36,6 +37,7 @@ def scripted(cell: Cell, full_path: bool) -> list:
     human_cmds = {j: HumanCommand(humans[j], 1.2, reach=True) for j in range(cell.n_humans)}
     for k in range(160):
         if full_path:
+            cell._advance_still = lambda h, colours: None
             cell._end_q = [None] * cell.n_robots
             cell._end_posture = [None] * cell.n_humans
         colours = ["green" if (k // 40) % 2 == 0 else "red"] * cell.n_humans
@@ -70,6 +72,48 @@ def test_still_agents_and_known_pairs_give_the_full_paths_observations(overrides
     assert sum(o.substeps_measured == 0 for o in fast) > 20
     assert sum(o.substeps_measured for o in fast) < sum(o.substeps_measured for o in full)
     assert {o.cycle_class for o in fast} >= {"safe", "throttled"}
+
+
+def random_run(cell: Cell, seed: int, steps: int = 300) -> tuple[list[str], list[str]]:
+    """Random commands (dwells ending at any sub-step, reaching or not), steps and colours; every observation
+    and every agent's timers after each step, as text (bit for bit: repr of floats is exact)."""
+    rng = random.Random(seed)
+    robots, humans = ["pick", "place", "fasten"], ["part_transfer", "quality_inspection", "tray_loading"]
+    dwells = [0.0, 0.013, 0.05, 0.137, 0.6, 1.1]
+    obs, timers = [repr(cell.reset(0))], []
+    o = None
+    for k in range(steps):
+        robot_cmds = {i: RobotCommand(rng.choice(robots), rng.choice(dwells)) for i in range(cell.n_robots)
+                      if (o is None or not o.robots[i].active) and rng.random() < 0.06}
+        robot_cmds = {i: c for i, c in robot_cmds.items() if cell.robot_can_reach(i, c.station)}
+        human_cmds = {j: HumanCommand(rng.choice(humans), rng.choice(dwells), reach=rng.random() < 0.5)
+                      for j in range(cell.n_humans) if (o is None or not o.humans[j].working) and rng.random() < 0.06}
+        colours = [rng.choice(["green", "orange", "red"]) if k % 30 == 0 else "green"] * cell.n_humans
+        o = cell.advance(rng.choice([0.1, 0.1, 0.05, 0.13]), robots=robot_cmds, humans=human_cmds,
+                         semaphores=colours)
+        obs.append(repr(o))
+        timers.append(repr([(r.t, r.dwell_left, r.busy) for r in cell._rs] +
+                           [(hu.s, hu.worked, hu.dwell_left, hu.busy) for hu in cell._hs]))
+    return obs, timers
+
+
+@pytest.mark.parametrize("overrides", [{}, TWO_BY_TWO], ids=["1x1", "2x2"])
+def test_still_steps_give_the_long_ways_observations_and_timers(overrides, monkeypatch):
+    scenario = load_scenario().with_overrides(overrides)
+    taken = []
+    still = Cell._advance_still
+    with monkeypatch.context() as m:
+        m.setattr(Cell, "_advance_still", lambda self, h, colours: taken.append(still(self, h, colours)) or taken[-1])
+        with Cell(scenario) as cell:
+            runs = [random_run(cell, seed) for seed in (1, 2, 3)]
+    with monkeypatch.context() as m:
+        m.setattr(Cell, "_advance_still", lambda self, h, colours: None)
+        with Cell(scenario) as cell:
+            assert [random_run(cell, seed) for seed in (1, 2, 3)] == runs
+    # The still path was taken often, and for robots and operators whose work ended during the step.
+    kept = [o for o in taken if o is not None]
+    assert len(kept) > 60
+    assert any(r.done for o in kept for r in o.robots) and any(hu.done for o in kept for hu in o.humans)
 
 
 def box_distance_sampled(p0, p1, half, n=4001):

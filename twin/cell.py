@@ -355,6 +355,10 @@ class Cell:
         self._hs = [_HumanState(starts[j], self.layout.station(starts[j])) for j in range(self.n_humans)]
         self._shown.clear()
         self._region_memo: tuple[Proximity, Posture, str] | None = None  # the last closest pair's region
+        # Per agent, the last status record of a still step (robots) or of any step (operators), with what it
+        # was made of (see _advance_still and _observation).
+        self._still_status: list[tuple | None] = [None] * self.n_robots
+        self._human_status: list[tuple | None] = [None] * self.n_humans
         self._elbows: dict[tuple[int, int], tuple[Posture, Vec3]] = {}  # (operator, forearm) -> posture, elbow
         for i in range(self.n_robots):
             self._apply_robot(i, self._rs[i].q)
@@ -468,6 +472,10 @@ class Cell:
         colours = self._colours(semaphore, semaphores)
         robot_cmds = self._commands("robot", robot, robots, self.n_robots)
         human_cmds = self._commands("human", human, humans, self.n_humans)
+        if not robot_cmds and not human_cmds:
+            obs = self._advance_still(h, colours)
+            if obs is not None:
+                return obs
         # Every command is checked before any is carried out: a bad one leaves the cell as it was.
         for kind, cmds in (("robot", robot_cmds), ("human", human_cmds)):
             for index, cmd in cmds.items():
@@ -500,12 +508,7 @@ class Cell:
             bind = 0 if nh == 1 else min(range(nh), key=lambda j: (limits[j], last[j]))
             scale = limits[bind]
             v_r *= scale
-            key = (v_r, colours[bind])
-            if self._zones[i][0] != key:
-                stop = stop_distance(v_r, p)
-                zones = (stop, slowdown_distance(stop, colours[bind], p), protective_distance(v_r, p))
-                self._zones[i] = (key, zones)
-            plans.append((travelling, scale, v_r, self._zones[i][1], r.t, r.motion, r.busy))
+            plans.append((travelling, scale, v_r, self._zones_at(i, v_r, colours[bind]), r.t, r.motion, r.busy))
 
         n = p.substeps
         dt = h / n
@@ -585,6 +588,91 @@ class Cell:
         if self.sim.gui:
             self._draw_semaphores(colours)
         return self._observation(status, [walk[1] for walk in walks], (best, i, j, postures[j][k]), measured)
+
+    def _zones_at(self, i: int, v_r: float, colour: str) -> tuple[float, float, float]:
+        """Robot ``i``'s (stop, slow-down, protective) distances at scaled peak speed ``v_r`` and the binding
+        operator's ``colour``, remembered for the last pair asked (they change only when the speed does)."""
+        key = (v_r, colour)
+        if self._zones[i][0] != key:
+            p = self.safety
+            stop = stop_distance(v_r, p)
+            self._zones[i] = (key, (stop, slowdown_distance(stop, colour, p), protective_distance(v_r, p)))
+        return self._zones[i][1]
+
+    def _advance_still(self, h: float, colours: list[str]) -> CellObservation | None:
+        """:meth:`advance` without commands for a step in which, as known before it starts, no agent moves:
+        every robot idle or dwelling at its station, every operator idle or working in the posture it ended
+        the last step in (not reaching, or the reach blend complete and the dwell not ending in this step,
+        where the arm would drop). The same timer arithmetic, sub-step by sub-step, and the same observation
+        as the long way, whose still-cell branch this is; None (nothing changed) if some agent may move."""
+        n = self.safety.substeps
+        dt = h / n
+        rs, hs = self._rs, self._hs
+        for r, q in zip(rs, self._end_q):
+            if r.travelling or r.q is not q:
+                return None
+        blend_s = self.layout.operator.reach_blend_s
+        work = []  # per operator at work: worked and dwell left after the step, whether it finished
+        for hu in hs:
+            if not hu.busy:
+                work.append(None)
+                continue
+            if hu.walking or (hu.reach and hu.worked / blend_s < 1.0):
+                return None
+            worked, left, done = hu.worked, hu.dwell_left, False
+            for _ in range(n):  # _HumanState.step at the station (min(dt, left) written out)
+                used = left if left < dt else dt
+                worked += used
+                left -= used
+                if left <= 1e-12:
+                    left, done = 0.0, True
+                    break
+            if done and hu.reach:
+                return None
+            work.append((worked, left, done))
+        human_done = [False] * len(hs)
+        for hu, w, j in zip(hs, work, range(len(hs))):
+            if w is not None:
+                hu.worked, hu.dwell_left, done = w
+                hu.busy, human_done[j] = not done, done
+        energy = self.layout.standby_power_w * h
+        ends, nh = self._end_prox, len(hs)
+        status, overall = [], None
+        for i, r in enumerate(rs):
+            was_busy, done = r.busy, False
+            if was_busy:
+                left = r.dwell_left
+                for _ in range(n):  # _RobotState.step at the station
+                    left -= dt
+                    if left <= 1e-12:
+                        left, done = 0.0, True
+                        break
+                r.dwell_left, r.busy = left, not done
+            # Not travelling: no operator limits the speed; the closest one sets the slow-down band.
+            bind = 0 if nh == 1 else min(range(nh), key=self._last[i].__getitem__)
+            zones = self._zones_at(i, 0.0, colours[bind])
+            row = ends[i]
+            j_best = 0 if nh == 1 else min(range(nh), key=lambda j: row[j].distance)
+            best = row[j_best]
+            if overall is None or best.distance < overall[0].distance:
+                overall = (best, i, j_best)
+            # A robot still step after step reports the same record: kept while what it is made of is.
+            tool, rest = self._end_tool[i], (r.station, was_busy, done, energy, j_best)
+            kept = self._still_status[i]
+            if kept is None or not (kept[0] is best and kept[1] is tool and kept[2] is zones and kept[3] == rest):
+                stop, slow, protective = zones
+                kept = self._still_status[i] = (best, tool, zones, rest, RobotStatus(
+                    r.station, was_busy, False, done, 1.0, energy, tool, best.distance, j_best, protective, stop,
+                    slow, classify(best.contact, best.distance, stop, False, False)))
+            status.append(kept[4])
+        self.time_s += h
+        best, i, j = overall
+        posture = self._end_posture[j]
+        if best.human_link in self.operators[j].forearm_links:
+            self._apply_human(j, posture)
+        if self.sim.gui:
+            self._draw_semaphores(colours)
+        return self._observation(status, human_done, (best, i, j, posture), 0)
 
     def _measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
                       ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
@@ -671,7 +759,7 @@ class Cell:
         return int(index)
 
     def _commands(self, kind: str, one, many, count: int) -> dict:
-        if many is None:
+        if not many:
             return {} if one is None else {0: one}
         commands = {self._index(kind, i, count): c for i, c in many.items() if c is not None}
         if one is not None:
@@ -759,8 +847,12 @@ class Cell:
         humans = []
         for j, hu in enumerate(self._hs):
             walking = hu.walking
-            humans.append(HumanStatus(hu.station, walking, hu.busy and not walking, human_done[j],
-                                      (hu.xy[0], hu.xy[1], pelvis)))
+            # An operator that stays where it is reports the same record again.
+            xy, rest = hu.xy, (hu.station, walking, hu.busy and not walking, human_done[j])
+            kept = self._human_status[j]
+            if kept is None or not (kept[0] is xy and kept[1] == rest):
+                kept = self._human_status[j] = (xy, rest, HumanStatus(*rest, (xy[0], xy[1], pelvis)))
+            humans.append(kept[2])
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
         one = len(robots) == 1  # (the single-robot cell: its own values, no reductions)
