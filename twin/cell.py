@@ -23,8 +23,9 @@ Timing model of one step ``h``:
   violations between samples are not missed, and a cycle usually costs one query per pair;
 - a robot and an operator that both held, at every instant, the pose they ended the last step in are exactly
   as far apart as measured then: their pair costs no bound and no query (most cycles: robots dwell or idle
-  while operators work). Likewise an earlier instant is not measured where every link pair that could
-  undercut is in the place it has at the end, whose exact distance is known.
+  while operators work; where that is known of every pair before the step, it skips the sweeps too).
+  Likewise an earlier instant is not measured where every link pair that could undercut is in the place it
+  has at the end, whose exact distance is known.
 
 Robot-robot and operator-operator contacts are not monitored: the study's safety functions (ISO/TS 15066
 speed and separation monitoring) concern people near robots; keeping arms apart is the allocation's job.
@@ -191,7 +192,7 @@ class _RobotState:
             moved = scale > 0
             if self._q_at[0] is not self.motion or self._q_at[1] != self.t:  # stopped (scale 0): q is kept
                 self.q, self._q_at = self.motion.position(self.t), (self.motion, self.t)
-        if not self.travelling:
+        if not self.travelling:  # (Cell._advance_still repeats this arithmetic)
             self.dwell_left -= dt
             if self.dwell_left <= 1e-12:
                 self.busy, self.dwell_left = False, 0.0
@@ -234,7 +235,7 @@ class _HumanState:
             self.at_station = self.station
             st = stations[self.station]
             self.xy, self.yaw = st.stand, st.facing
-        # At the station: working.
+        # At the station: working (Cell._advance_still repeats this arithmetic).
         used = min(dt, self.dwell_left)
         self.worked += used
         self.dwell_left -= used
@@ -877,7 +878,7 @@ class Cell:
             stop_distance=r0.stop_distance,
             slowdown_distance=r0.slowdown_distance,
             cycle_class=r0.cycle_class if one else min((r.cycle_class for r in robots), key=SEVERITY.index),
-            robot_energy_j=sum([r.energy_j for r in robots]),
+            robot_energy_j=0.0 + r0.energy_j if one else sum([r.energy_j for r in robots]),  # (0.0 + x: sum's)
             substeps_measured=measured,
             robots=tuple(robots),
             humans=tuple(humans),
