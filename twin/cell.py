@@ -34,7 +34,8 @@ speed and separation monitoring) concern people near robots; keeping arms apart 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from operator import is_
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -154,6 +155,9 @@ class CellObservation:
     substeps_measured: int  # exact (instant, robot-operator pair) measurements made
     robots: tuple[RobotStatus, ...]
     humans: tuple[HumanStatus, ...]
+
+
+_OBSERVED = tuple(f.name for f in fields(CellObservation))  # (its fields in order; time_s first)
 
 
 class _RobotState:
@@ -360,6 +364,7 @@ class Cell:
         # was made of (see _advance_still and _observation).
         self._still_status: list[tuple | None] = [None] * self.n_robots
         self._human_status: list[tuple | None] = [None] * self.n_humans
+        self._still_obs: tuple | None = None  # the last still step's records, closest pair and observed values
         self._elbows: dict[tuple[int, int], tuple[Posture, Vec3]] = {}  # (operator, forearm) -> posture, elbow
         for i in range(self.n_robots):
             self._apply_robot(i, self._rs[i].q)
@@ -385,8 +390,8 @@ class Cell:
             status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, self._end_tool[i], row[j].distance, j,
                                       protective_distance(0.0, p), stop, slowdown_distance(stop, "green", p),
                                       "safe"))
-        return self._observation(status, [False] * self.n_humans, (*best, self._end_posture[best[2]]),
-                                 self.n_robots * self.n_humans)
+        return self._observation(status, self._human_statuses([False] * self.n_humans),
+                                 (*best, self._end_posture[best[2]]), self.n_robots * self.n_humans)
 
     def close(self) -> None:
         self.sim.close()
@@ -588,7 +593,8 @@ class Cell:
             self._apply_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, [walk[1] for walk in walks], (best, i, j, postures[j][k]), measured)
+        return self._observation(status, self._human_statuses([walk[1] for walk in walks]),
+                                 (best, i, j, postures[j][k]), measured)
 
     def _zones_at(self, i: int, v_r: float, colour: str) -> tuple[float, float, float]:
         """Robot ``i``'s (stop, slow-down, protective) distances at scaled peak speed ``v_r`` and the binding
@@ -673,7 +679,15 @@ class Cell:
             self._apply_human(j, posture)
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, human_done, (best, i, j, posture), 0)
+        humans = self._human_statuses(human_done)
+        # The same records and closest pair as the last still step: the same observation but for the time.
+        kept = self._still_obs
+        if (kept is not None and kept[0] is best and kept[1] is posture and kept[2] == (i, j)
+                and all(map(is_, status, kept[3])) and all(map(is_, humans, kept[4]))):
+            return CellObservation(self.time_s, *kept[5])
+        obs = self._observation(status, humans, (best, i, j, posture), 0)
+        self._still_obs = (best, posture, (i, j), status, humans, tuple(getattr(obs, f) for f in _OBSERVED[1:]))
+        return obs
 
     def _measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
                       ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
@@ -842,8 +856,7 @@ class Cell:
         self._region_memo = (prox, posture, region)
         return region
 
-    def _observation(self, robots: list[RobotStatus], human_done: list[bool],
-                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
+    def _human_statuses(self, human_done: list[bool]) -> list[HumanStatus]:
         pelvis = self.layout.operator.pelvis_height
         humans = []
         for j, hu in enumerate(self._hs):
@@ -854,6 +867,10 @@ class Cell:
             if kept is None or not (kept[0] is xy and kept[1] == rest):
                 kept = self._human_status[j] = (xy, rest, HumanStatus(*rest, (xy[0], xy[1], pelvis)))
             humans.append(kept[2])
+        return humans
+
+    def _observation(self, robots: list[RobotStatus], humans: list[HumanStatus],
+                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
         one = len(robots) == 1  # (the single-robot cell: its own values, no reductions)
