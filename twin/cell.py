@@ -619,10 +619,9 @@ class Cell:
             if r.travelling or r.q is not q:
                 return None
         blend_s = self.layout.operator.reach_blend_s
-        work = []  # per operator at work: worked and dwell left after the step, whether it finished
-        for hu in hs:
+        work = []  # per operator at work: its index, worked and dwell left after the step, whether it finished
+        for j, hu in enumerate(hs):
             if not hu.busy:
-                work.append(None)
                 continue
             if hu.walking or (hu.reach and hu.worked / blend_s < 1.0):
                 return None
@@ -636,12 +635,11 @@ class Cell:
                     break
             if done and hu.reach:
                 return None
-            work.append((worked, left, done))
+            work.append((j, worked, left, done))
         human_done = [False] * len(hs)
-        for hu, w, j in zip(hs, work, range(len(hs))):
-            if w is not None:
-                hu.worked, hu.dwell_left, done = w
-                hu.busy, human_done[j] = not done, done
+        for j, worked, left, done in work:
+            hu = hs[j]
+            hu.worked, hu.dwell_left, hu.busy, human_done[j] = worked, left, not done, done
         energy = self.layout.standby_power_w * h
         ends, nh = self._end_prox, len(hs)
         status, overall = [], None
