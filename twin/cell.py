@@ -361,7 +361,7 @@ class Cell:
         self._shown.clear()
         self._region_memo: tuple[Proximity, Posture, str] | None = None  # the last closest pair's region
         # Per agent, the last status record of a still step (robots) or of any step (operators), with what it
-        # was made of (see _advance_still and _observation).
+        # was made of (see _advance_still and _human_statuses).
         self._still_status: list[tuple | None] = [None] * self.n_robots
         self._human_status: list[tuple | None] = [None] * self.n_humans
         self._still_obs: tuple | None = None  # the last still step's records, closest pair and observed values
@@ -855,6 +855,7 @@ class Cell:
         return region
 
     def _human_statuses(self, human_done: list[bool]) -> list[HumanStatus]:
+        """Every operator's status at the end of the step (``human_done``: whose command finished in it)."""
         pelvis = self.layout.operator.pelvis_height
         humans = []
         for j, hu in enumerate(self._hs):
