@@ -23,8 +23,9 @@ Timing model of one step ``h``:
   violations between samples are not missed, and a cycle usually costs one query per pair;
 - a robot and an operator that both held, at every instant, the pose they ended the last step in are exactly
   as far apart as measured then: their pair costs no bound and no query (most cycles: robots dwell or idle
-  while operators work). Likewise an earlier instant is not measured where every link pair that could
-  undercut is in the place it has at the end, whose exact distance is known.
+  while operators work; where that is known of every pair before the step, it skips the sweeps too).
+  Likewise an earlier instant is not measured where every link pair that could undercut is in the place it
+  has at the end, whose exact distance is known.
 
 Robot-robot and operator-operator contacts are not monitored: the study's safety functions (ISO/TS 15066
 speed and separation monitoring) concern people near robots; keeping arms apart is the allocation's job.
@@ -33,7 +34,8 @@ speed and separation monitoring) concern people near robots; keeping arms apart 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from operator import is_
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -155,6 +157,9 @@ class CellObservation:
     humans: tuple[HumanStatus, ...]
 
 
+_OBSERVED = tuple(f.name for f in fields(CellObservation))  # (its fields in order; time_s first)
+
+
 class _RobotState:
     def __init__(self, q: np.ndarray) -> None:
         self.q = q
@@ -191,7 +196,7 @@ class _RobotState:
             moved = scale > 0
             if self._q_at[0] is not self.motion or self._q_at[1] != self.t:  # stopped (scale 0): q is kept
                 self.q, self._q_at = self.motion.position(self.t), (self.motion, self.t)
-        if not self.travelling:
+        if not self.travelling:  # (Cell._advance_still repeats this arithmetic)
             self.dwell_left -= dt
             if self.dwell_left <= 1e-12:
                 self.busy, self.dwell_left = False, 0.0
@@ -234,7 +239,7 @@ class _HumanState:
             self.at_station = self.station
             st = stations[self.station]
             self.xy, self.yaw = st.stand, st.facing
-        # At the station: working.
+        # At the station: working (Cell._advance_still repeats this arithmetic).
         used = min(dt, self.dwell_left)
         self.worked += used
         self.dwell_left -= used
@@ -355,6 +360,11 @@ class Cell:
         self._hs = [_HumanState(starts[j], self.layout.station(starts[j])) for j in range(self.n_humans)]
         self._shown.clear()
         self._region_memo: tuple[Proximity, Posture, str] | None = None  # the last closest pair's region
+        # Per agent, the last status record of a still step (robots) or of any step (operators), with what it
+        # was made of (see _advance_still and _human_statuses).
+        self._still_status: list[tuple | None] = [None] * self.n_robots
+        self._human_status: list[tuple | None] = [None] * self.n_humans
+        self._still_obs: tuple | None = None  # the last still step's records, closest pair and observed values
         self._elbows: dict[tuple[int, int], tuple[Posture, Vec3]] = {}  # (operator, forearm) -> posture, elbow
         for i in range(self.n_robots):
             self._apply_robot(i, self._rs[i].q)
@@ -380,8 +390,8 @@ class Cell:
             status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, self._end_tool[i], row[j].distance, j,
                                       protective_distance(0.0, p), stop, slowdown_distance(stop, "green", p),
                                       "safe"))
-        return self._observation(status, [False] * self.n_humans, (*best, self._end_posture[best[2]]),
-                                 self.n_robots * self.n_humans)
+        return self._observation(status, self._human_statuses([False] * self.n_humans),
+                                 (*best, self._end_posture[best[2]]), self.n_robots * self.n_humans)
 
     def close(self) -> None:
         self.sim.close()
@@ -468,6 +478,10 @@ class Cell:
         colours = self._colours(semaphore, semaphores)
         robot_cmds = self._commands("robot", robot, robots, self.n_robots)
         human_cmds = self._commands("human", human, humans, self.n_humans)
+        if not robot_cmds and not human_cmds:
+            obs = self._advance_still(h, colours)
+            if obs is not None:
+                return obs
         # Every command is checked before any is carried out: a bad one leaves the cell as it was.
         for kind, cmds in (("robot", robot_cmds), ("human", human_cmds)):
             for index, cmd in cmds.items():
@@ -500,12 +514,7 @@ class Cell:
             bind = 0 if nh == 1 else min(range(nh), key=lambda j: (limits[j], last[j]))
             scale = limits[bind]
             v_r *= scale
-            key = (v_r, colours[bind])
-            if self._zones[i][0] != key:
-                stop = stop_distance(v_r, p)
-                zones = (stop, slowdown_distance(stop, colours[bind], p), protective_distance(v_r, p))
-                self._zones[i] = (key, zones)
-            plans.append((travelling, scale, v_r, self._zones[i][1], r.t, r.motion, r.busy))
+            plans.append((travelling, scale, v_r, self._zones_at(i, v_r, colours[bind]), r.t, r.motion, r.busy))
 
         n = p.substeps
         dt = h / n
@@ -584,7 +593,99 @@ class Cell:
             self._apply_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, [walk[1] for walk in walks], (best, i, j, postures[j][k]), measured)
+        return self._observation(status, self._human_statuses([walk[1] for walk in walks]),
+                                 (best, i, j, postures[j][k]), measured)
+
+    def _zones_at(self, i: int, v_r: float, colour: str) -> tuple[float, float, float]:
+        """Robot ``i``'s (stop, slow-down, protective) distances at scaled peak speed ``v_r`` and the binding
+        operator's ``colour``, remembered for the last pair asked (they change only when the speed does)."""
+        key = (v_r, colour)
+        if self._zones[i][0] != key:
+            p = self.safety
+            stop = stop_distance(v_r, p)
+            self._zones[i] = (key, (stop, slowdown_distance(stop, colour, p), protective_distance(v_r, p)))
+        return self._zones[i][1]
+
+    def _advance_still(self, h: float, colours: list[str]) -> CellObservation | None:
+        """:meth:`advance` without commands for a step in which, as known before it starts, no agent moves:
+        every robot idle or dwelling at its station, every operator idle or working in the posture it ended
+        the last step in (not reaching, or the reach blend complete and the dwell not ending in this step,
+        where the arm would drop). The same timer arithmetic, sub-step by sub-step, and the same observation
+        as the long way, whose still-cell branch this is; None (nothing changed) if some agent may move."""
+        n = self.safety.substeps
+        dt = h / n
+        rs, hs = self._rs, self._hs
+        for r, q in zip(rs, self._end_q):
+            if r.travelling or r.q is not q:
+                return None
+        blend_s = self.layout.operator.reach_blend_s
+        work = []  # per operator at work: its index, worked and dwell left after the step, whether it finished
+        for j, hu in enumerate(hs):
+            if not hu.busy:
+                continue
+            if hu.walking or (hu.reach and hu.worked / blend_s < 1.0):
+                return None
+            worked, left, done = hu.worked, hu.dwell_left, False
+            for _ in range(n):  # _HumanState.step at the station (min(dt, left) written out)
+                used = left if left < dt else dt
+                worked += used
+                left -= used
+                if left <= 1e-12:
+                    left, done = 0.0, True
+                    break
+            if done and hu.reach:
+                return None
+            work.append((j, worked, left, done))
+        human_done = [False] * len(hs)
+        for j, worked, left, done in work:
+            hu = hs[j]
+            hu.worked, hu.dwell_left, hu.busy, human_done[j] = worked, left, not done, done
+        energy = self.layout.standby_power_w * h
+        ends, nh = self._end_prox, len(hs)
+        status, overall = [], None
+        for i, r in enumerate(rs):
+            was_busy, done = r.busy, False
+            if was_busy:
+                left = r.dwell_left
+                for _ in range(n):  # _RobotState.step at the station
+                    left -= dt
+                    if left <= 1e-12:
+                        left, done = 0.0, True
+                        break
+                r.dwell_left, r.busy = left, not done
+            # Not travelling: no operator limits the speed; the closest one sets the slow-down band.
+            bind = 0 if nh == 1 else min(range(nh), key=self._last[i].__getitem__)
+            zones = self._zones_at(i, 0.0, colours[bind])
+            row = ends[i]
+            j_best = 0 if nh == 1 else min(range(nh), key=lambda j: row[j].distance)
+            best = row[j_best]
+            if overall is None or best.distance < overall[0].distance:
+                overall = (best, i, j_best)
+            # A robot still step after step reports the same record: kept while what it is made of is.
+            tool, rest = self._end_tool[i], (r.station, was_busy, done, energy, j_best)
+            kept = self._still_status[i]
+            if kept is None or not (kept[0] is best and kept[1] is tool and kept[2] is zones and kept[3] == rest):
+                stop, slow, protective = zones
+                kept = self._still_status[i] = (best, tool, zones, rest, RobotStatus(
+                    r.station, was_busy, False, done, 1.0, energy, tool, best.distance, j_best, protective, stop,
+                    slow, classify(best.contact, best.distance, stop, False, False)))
+            status.append(kept[4])
+        self.time_s += h
+        best, i, j = overall
+        posture = self._end_posture[j]
+        if best.human_link in self.operators[j].forearm_links:
+            self._apply_human(j, posture)
+        if self.sim.gui:
+            self._draw_semaphores(colours)
+        humans = self._human_statuses(human_done)
+        # The same records and closest pair as the last still step: the same observation but for the time.
+        kept = self._still_obs
+        if (kept is not None and kept[0] is best and kept[1] is posture and kept[2] == (i, j)
+                and all(map(is_, status, kept[3])) and all(map(is_, humans, kept[4]))):
+            return CellObservation(self.time_s, *kept[5])
+        obs = self._observation(status, humans, (best, i, j, posture), 0)
+        self._still_obs = (best, posture, (i, j), status, humans, tuple(getattr(obs, f) for f in _OBSERVED[1:]))
+        return obs
 
     def _measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
                       ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
@@ -671,7 +772,7 @@ class Cell:
         return int(index)
 
     def _commands(self, kind: str, one, many, count: int) -> dict:
-        if many is None:
+        if not many:
             return {} if one is None else {0: one}
         commands = {self._index(kind, i, count): c for i, c in many.items() if c is not None}
         if one is not None:
@@ -753,14 +854,22 @@ class Cell:
         self._region_memo = (prox, posture, region)
         return region
 
-    def _observation(self, robots: list[RobotStatus], human_done: list[bool],
-                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
+    def _human_statuses(self, human_done: list[bool]) -> list[HumanStatus]:
+        """Every operator's status at the end of the step (``human_done``: whose command finished in it)."""
         pelvis = self.layout.operator.pelvis_height
         humans = []
         for j, hu in enumerate(self._hs):
             walking = hu.walking
-            humans.append(HumanStatus(hu.station, walking, hu.busy and not walking, human_done[j],
-                                      (hu.xy[0], hu.xy[1], pelvis)))
+            # An operator that stays where it is reports the same record again.
+            xy, rest = hu.xy, (hu.station, walking, hu.busy and not walking, human_done[j])
+            kept = self._human_status[j]
+            if kept is None or not (kept[0] is xy and kept[1] == rest):
+                kept = self._human_status[j] = (xy, rest, HumanStatus(*rest, (xy[0], xy[1], pelvis)))
+            humans.append(kept[2])
+        return humans
+
+    def _observation(self, robots: list[RobotStatus], humans: list[HumanStatus],
+                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
         one = len(robots) == 1  # (the single-robot cell: its own values, no reductions)
@@ -785,7 +894,7 @@ class Cell:
             stop_distance=r0.stop_distance,
             slowdown_distance=r0.slowdown_distance,
             cycle_class=r0.cycle_class if one else min((r.cycle_class for r in robots), key=SEVERITY.index),
-            robot_energy_j=sum([r.energy_j for r in robots]),
+            robot_energy_j=0.0 + r0.energy_j if one else sum([r.energy_j for r in robots]),  # (0.0 + x: sum's)
             substeps_measured=measured,
             robots=tuple(robots),
             humans=tuple(humans),
