@@ -368,26 +368,74 @@ class FatigueUnit:
                     for plan in plans]
         if self._dirty:
             self._push_inputs()
-        saved_load = self._load_val[0]
-        saved_rest = self._rest_val[0] if self._rest_val is not None else None
         if self._predict_state is None:
             self._bind_look_ahead()
-        state = self._predict_state
+        load_val, rest_val = self._load_val, self._rest_val
+        saved_load = load_val[0]
+        saved_rest = rest_val[0] if rest_val is not None else None
+        set_state, state = self._set_state_c, self._predict_state
         status = self._get_state_c(self._c, self._predict_ref)  # into the same buffer: no allocation per call
         if status > _OK_OR_WARNING:
             self._status_error("GetFMUState", status, None, None)
-        unrest = bool(saved_rest)
         out: list[list[float]] = []
         try:
+            # Per plan from the saved state: per task, walking under no load, then working under its load, one
+            # FMU step each. Written out with the C calls' arguments bound once per batch: it is the hot path.
+            set_float, set_load_args = self._set_float, self._set_load_args
+            set_bool, unrest_args = self._set_bool, self._unrest_args if saved_rest else None
+            do_step, c, t_arg, h_arg, tail = self._do_step_c, self._c, self._t_arg, self._h_arg, self._step_tail
+            get_float, get_fatigue_args, fatigue_val = self._get_float, self._get_fatigue_args, self._fatigue_val
+            fmi3 = self.fmi == 3
             for k, plan in enumerate(plans):
                 if k:
-                    self._set_state(state)
-                out.append(self._ahead(plan, unrest))
+                    status = set_state(c, state)
+                    if status > _OK_OR_WARNING:
+                        self._status_error("SetFMUState", status, None, None)
+                if unrest_args is not None:  # the operator is resting now; the plan's walking is no rest
+                    rest_val[0] = False
+                    set_bool(*unrest_args)
+                t, f = self.time, self.fatigue
+                after = []
+                for walk, tl, work in plan:
+                    if not (walk >= 0.0 and work >= 0.0 and 0.0 <= tl <= 1.0):
+                        raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
+                                              variable=self.variable_map.load, time=t, value=(walk, tl, work))
+                    if walk > 0.0:
+                        load_val[0] = 0.0
+                        status = set_float(*set_load_args)
+                        if status > _OK_OR_WARNING:
+                            self._status_error("SetReal (predict)", status, self.variable_map.load, 0.0, t)
+                        t_arg.value = t
+                        h_arg.value = walk
+                        status = do_step(c, t_arg, h_arg, *tail)
+                        if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
+                            self._step_failed(status, t, walk)
+                        t = t + walk
+                    if work > 0.0:
+                        load_val[0] = tl
+                        status = set_float(*set_load_args)
+                        if status > _OK_OR_WARNING:
+                            self._status_error("SetReal (predict)", status, self.variable_map.load, tl, t)
+                        t_arg.value = t
+                        h_arg.value = work
+                        status = do_step(c, t_arg, h_arg, *tail)
+                        if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
+                            self._step_failed(status, t, work)
+                        t = t + work
+                    if walk > 0.0 or work > 0.0:
+                        status = get_float(*get_fatigue_args)
+                        f = fatigue_val[0]
+                        if status > _OK_OR_WARNING or not (0.0 <= f <= 1.0):
+                            raise FatigueFMUError(self.path, "predict: fatigue output is NaN or outside [0, 1]",
+                                                  variable=self.variable_map.fatigue, time=self.time, value=f,
+                                                  fmu_log=self._fmu_log)
+                    after.append(f)
+                out.append(after)
         finally:
             self._set_state(state)
-            self._load_val[0] = saved_load
+            load_val[0] = saved_load
             if saved_rest is not None:
-                self._rest_val[0] = saved_rest
+                rest_val[0] = saved_rest
             # FMU states need not hold input values: send the current ones again before the next step.
             self._dirty = True
         return out
@@ -403,46 +451,6 @@ class FatigueUnit:
                              else (self._c, self._rest_vr, self._one, self._rest_val, *n1))
         self._get_fatigue_args = (self._c, self._fatigue_vr, self._one, self._fatigue_val, *n1)
         self._step_tail = (self._no_set_prior, *self._step_args)
-
-    def _ahead(self, plan: Sequence[tuple[float, float, float]], unrest: bool) -> list[float]:
-        """Step one plan ahead from the current state (the caller saves and restores it): per task, walking
-        under no load, then working under its load, one FMU step each (written out: it is the hot path)."""
-        if unrest:  # the operator is resting now; the plan's walking is no rest
-            self._rest_val[0] = False
-            self._set_bool(*self._unrest_args)
-        set_float, set_load_args, load_val = self._set_float, self._set_load_args, self._load_val
-        do_step, c, t_arg, h_arg, tail = self._do_step_c, self._c, self._t_arg, self._h_arg, self._step_tail
-        fmi3 = self.fmi == 3
-        t, f = self.time, self.fatigue
-        out = []
-        for walk, tl, work in plan:
-            if not (walk >= 0.0 and work >= 0.0 and 0.0 <= tl <= 1.0):
-                raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
-                                      variable=self.variable_map.load, time=t, value=(walk, tl, work))
-            for load, duration in ((0.0, walk), (tl, work)):
-                if duration > 0.0:
-                    load_val[0] = load
-                    status = set_float(*set_load_args)
-                    if status > _OK_OR_WARNING:
-                        self._status_error("SetReal (predict)", status, self.variable_map.load, load, t)
-                    t_arg.value = t
-                    h_arg.value = duration
-                    status = do_step(c, t_arg, h_arg, *tail)
-                    if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
-                        self._step_failed(status, t, duration)
-                    t = t + duration
-            if walk > 0.0 or work > 0.0:
-                f = self._get_predicted()
-            out.append(f)
-        return out
-
-    def _get_predicted(self) -> float:
-        status = self._get_float(*self._get_fatigue_args)
-        f = self._fatigue_val[0]
-        if status > _OK_OR_WARNING or not (0.0 <= f <= 1.0):
-            raise FatigueFMUError(self.path, "predict: fatigue output is NaN or outside [0, 1]",
-                                  variable=self.variable_map.fatigue, time=self.time, value=f, fmu_log=self._fmu_log)
-        return f
 
     def _observe(self, before: float, after: float, h: float) -> None:
         if math.isnan(before):
