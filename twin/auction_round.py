@@ -89,6 +89,7 @@ class _HumanBundle(NamedTuple):
     ids: tuple[int, ...]
     walks: tuple[float, ...]     # walking seconds before each task
     complexity: tuple[int, ...]
+    loads: tuple[dict[str, float], ...]  # the tasks' loads, for the look-ahead
 
 
 class _RobotBundle(NamedTuple):
@@ -116,7 +117,7 @@ class _Structure:
 
     humans: list[tuple[int, list[_HumanBundle]]]
     robots: list[tuple[int, list[_RobotBundle]]]
-    human_tasks: list[int]  # positions of the tasks an operator may do
+    human_drawn: list[tuple[int, float]]  # (position, drawn work seconds) of the tasks an operator may do
     task_ids: list[int]
     ready_t: list[float]
     # per sequence of kept bundles (by identity: they live as long as the structure), its layout
@@ -162,27 +163,30 @@ class RoundBuilder:
         kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid; their bids and durations:
         bids: list[PricedBid] = []
         durations: list[float] = []
+        literal = config.model == "paper_literal"  # it prices the current fatigue only: no look-ahead to pay for
         for b, bundles in structure.humans:
             bidder = bidders[b]
+            index = bidder.index
             limit = bidder.capacity_s + 1e-9
-            work = {p: pricing.human_work(bidder.index, tasks[p].human_s) for p in structure.human_tasks}
-            fitting = []
+            human_work = pricing.human_work
+            work = {p: human_work(index, drawn) for p, drawn in structure.human_drawn}
+            fitting, plans = [], []  # the bundles that fit with their durations, and their look-ahead plans
             for bundle in bundles:
                 duration = 0.0
                 for p, walk in zip(bundle.positions, bundle.walks):
                     duration += walk + work[p]
                 if duration <= limit:  # a bundle that does not fit needs no look-ahead
                     fitting.append((bundle, duration))
+                    if not literal:
+                        plans.append([(walk, loads, work[p])
+                                      for p, walk, loads in zip(bundle.positions, bundle.walks, bundle.loads)])
             if not fitting:
                 continue
-            # The literal model prices the current fatigue only: no look-ahead to pay for.
-            if config.model == "paper_literal":
+            if literal:
                 after = [[0.0] * len(bundle.positions) for bundle, _ in fitting]
             else:
-                after = pricing.predict_fatigue(bidder.index, [
-                    [(walk, tasks[p].loads, work[p]) for p, walk in zip(bundle.positions, bundle.walks)]
-                    for bundle, _ in fitting])
-            f_now = pricing.fatigue_now(bidder.index)
+                after = pricing.predict_fatigue(index, plans)
+            f_now = pricing.fatigue_now(index)
             for (bundle, duration), predicted in zip(fitting, after):
                 bid = human_bid_valued(_value(values, bundle.positions), bundle.complexity, f_now, predicted,
                                        weights, config)
@@ -227,8 +231,8 @@ def build_round(
 def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
-    out = _Structure([], [], [p for p, t in enumerate(tasks) if t.human_station], [t.id for t in tasks],
-                     [t.ready_t for t in tasks])
+    out = _Structure([], [], [(p, t.human_s) for p, t in enumerate(tasks) if t.human_station],
+                     [t.id for t in tasks], [t.ready_t for t in tasks])
     for kind in ("human", "robot"):
         # Bundles share a station of the agent kind that would do them: the operator's station for the
         # operator, the robot's pose for the robot.
@@ -288,7 +292,7 @@ def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
         walks.append(pricing.walk_time(bidder.slot, t.human_station, at))
         at = t.human_station
     return _HumanBundle(bidder.index, positions, tuple(t.id for t in bundle), tuple(walks),
-                        tuple(t.complexity for t in bundle))
+                        tuple(t.complexity for t in bundle), tuple(t.loads for t in bundle))
 
 
 def _layout(kept: Sequence[_HumanBundle | _RobotBundle]) -> _Layout:
