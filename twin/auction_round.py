@@ -136,6 +136,8 @@ class RoundBuilder:
         self.weights, self.config = weights, config
         self._key: tuple | None = None
         self._structure: _Structure | None = None
+        # Per candidate_bundles input, its candidates: a new structure mostly regroups tasks seen before.
+        self._candidates: dict[tuple, list[tuple[int, ...]]] = {}
 
     def build(
         self,
@@ -151,7 +153,10 @@ class RoundBuilder:
             return None
         key = (tuple(tasks), tuple(b[:4] for b in bidders), tuple(operator_stations))  # all but capacity
         if self._structure is None or key != self._key:
-            self._structure = _structure(tasks, bidders, operator_stations, self.weights, self.config, pricing)
+            if len(self._candidates) >= 4096:  # the tasks of an episode come and go
+                self._candidates.clear()
+            self._structure = _structure(tasks, bidders, operator_stations, self.weights, self.config, pricing,
+                                         self._candidates)
             cacheable = all(b.start_station is not None for b in bidders)
             self._key = key if cacheable else None
         return self._price(now, tasks, bidders, pricing)
@@ -228,7 +233,7 @@ def build_round(
     return RoundBuilder(weights, config).build(now, tasks, bidders, operator_stations, pricing)
 
 
-def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _Structure:
+def _structure(tasks, bidders, operator_stations, weights, config, pricing, candidates) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
     out = _Structure([], [], [(p, t.human_s) for p, t in enumerate(tasks) if t.human_station],
@@ -240,10 +245,11 @@ def _structure(tasks, bidders, operator_stations, weights, config, pricing) -> _
         if not eligible:
             continue
         stations = sorted({_station(tasks[p], kind) for p in eligible})
-        combos = candidate_bundles(
-            [stations.index(_station(tasks[p], kind)) for p in eligible], [tasks[p].product for p in eligible],
-            [tasks[p].order for p in eligible], config.bundle_size, config.group_limit,
-        )
+        groups = (tuple(stations.index(_station(tasks[p], kind)) for p in eligible),
+                  tuple(tasks[p].product for p in eligible), tuple(tasks[p].order for p in eligible))
+        combos = candidates.get(groups)
+        if combos is None:
+            combos = candidates[groups] = candidate_bundles(*groups, config.bundle_size, config.group_limit)
         combos = [tuple(eligible[i] for i in combo) for combo in combos]
         for b, bidder in enumerate(bidders):
             if bidder.kind != kind:
