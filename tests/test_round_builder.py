@@ -280,3 +280,38 @@ def test_pending_is_every_ready_task_in_release_order():
         if running and rng.random() < 0.5:
             wf.finish(running.pop(int(rng.integers(len(running)))), t)
     assert wf.products_done > 3
+
+
+@settings(max_examples=60, deadline=None)
+@given(task_specs, st.lists(st.lists(st.booleans(), min_size=6, max_size=6), min_size=2, max_size=5))
+def test_a_builder_over_changing_tasks_prices_like_fresh_rounds(specs, pending_masks):
+    """One builder over rounds whose pending tasks come and go (a structure rebuilt from kept candidate bundles
+    and regroupings seen before) prices as a round built from scratch."""
+    tasks = _tasks(specs)
+    builder, cell = RoundBuilder(W, CFG), FakeCell(reach=("a", "b"))
+    pricing = cell.pricing({0: 0.2})
+    bidders = [BidderView(0, "human", 0, "a", 30.0), BidderView(1, "robot", 0, "b", 30.0)]
+    for k, mask in enumerate(pending_masks + pending_masks):  # twice: the second pass meets every grouping again
+        pending = [t for t, keep in zip(tasks, mask) if keep] or tasks
+        kept = builder.build(3.0 + 0.1 * k, pending, bidders, ["a"], pricing)
+        fresh = build_round(pending, bidders, ["a"], W, CFG, pricing, 3.0 + 0.1 * k)
+        if fresh is None:
+            assert kept is None
+            continue
+        assert (kept.task_ids, kept.bid_agent, kept.bid_tasks, kept.bids, kept.durations) == (
+            fresh.task_ids, fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations)
+        assert _arrays(kept.instance) == _arrays(fresh.instance)
+
+
+def test_regrouped_tasks_get_their_own_candidate_bundles():
+    """Two rounds whose tasks fall on the same stations but into other products get other bundles."""
+    # (human station, robot station, product, complexity, human s, robot s, ready)
+    t0, t1, t2 = _tasks([(0, 0, 0, 0, 2.0, 3.0, 0.0), (1, 1, 0, 0, 2.0, 3.0, 0.0), (1, 1, 1, 0, 2.0, 3.0, 0.0)])
+    builder, pricing = RoundBuilder(W, CFG), FakeCell().pricing({0: 0.2})
+    bidders = [BidderView(0, "human", 0, "a", 30.0), BidderView(1, "robot", 0, "a", 30.0)]
+    for pending in ([t0, t1], [t0, t2], [t0, t1]):
+        kept = builder.build(3.0, pending, bidders, [], pricing)
+        fresh = build_round(pending, bidders, [], W, CFG, pricing, 3.0)
+        assert (kept.bid_agent, kept.bid_tasks, kept.bids) == (fresh.bid_agent, fresh.bid_tasks, fresh.bids)
+    assert (10, 11) in fresh.bid_tasks and (10, 12) not in build_round([t0, t2], bidders, [], W, CFG, pricing,
+                                                                        3.0).bid_tasks
