@@ -380,7 +380,7 @@ class FatigueUnit:
         out: list[list[float]] = []
         try:
             # Per plan from the saved state: per task, walking under no load, then working under its load, one
-            # FMU step each. Written out with the C calls' arguments bound once per batch: it is the hot path.
+            # FMU step each. Written out with the C calls' arguments bound once per batch (the hot path).
             set_float, set_load_args = self._set_float, self._set_load_args
             set_bool, unrest_args = self._set_bool, self._unrest_args if saved_rest else None
             do_step, c, t_arg, h_arg, tail = self._do_step_c, self._c, self._t_arg, self._h_arg, self._step_tail
@@ -400,28 +400,18 @@ class FatigueUnit:
                     if not (walk >= 0.0 and work >= 0.0 and 0.0 <= tl <= 1.0):
                         raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
                                               variable=self.variable_map.load, time=t, value=(walk, tl, work))
-                    if walk > 0.0:
-                        load_val[0] = 0.0
-                        status = set_float(*set_load_args)
-                        if status > _OK_OR_WARNING:
-                            self._status_error("SetReal (predict)", status, self.variable_map.load, 0.0, t)
-                        t_arg.value = t
-                        h_arg.value = walk
-                        status = do_step(c, t_arg, h_arg, *tail)
-                        if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
-                            self._step_failed(status, t, walk)
-                        t = t + walk
-                    if work > 0.0:
-                        load_val[0] = tl
-                        status = set_float(*set_load_args)
-                        if status > _OK_OR_WARNING:
-                            self._status_error("SetReal (predict)", status, self.variable_map.load, tl, t)
-                        t_arg.value = t
-                        h_arg.value = work
-                        status = do_step(c, t_arg, h_arg, *tail)
-                        if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
-                            self._step_failed(status, t, work)
-                        t = t + work
+                    for load, duration in ((0.0, walk), (tl, work)):
+                        if duration > 0.0:
+                            load_val[0] = load
+                            status = set_float(*set_load_args)
+                            if status > _OK_OR_WARNING:
+                                self._status_error("SetReal (predict)", status, self.variable_map.load, load, t)
+                            t_arg.value = t
+                            h_arg.value = duration
+                            status = do_step(c, t_arg, h_arg, *tail)
+                            if status > _OK_OR_WARNING or (fmi3 and (self._terminate.value or self._early.value)):
+                                self._step_failed(status, t, duration)
+                            t = t + duration
                     if walk > 0.0 or work > 0.0:
                         status = get_float(*get_fatigue_args)
                         f = fatigue_val[0]
