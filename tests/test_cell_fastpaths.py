@@ -207,3 +207,18 @@ def test_operator_keeps_its_standing_and_full_blend_postures(cell):
     assert full.joints == tuple(x + (y - x) * 1.0 for x, y in zip(b.joints, reach.joints))
     half = o.blend(b, reach, 0.5)
     assert half.joints == tuple(x + (y - x) * 0.5 for x, y in zip(b.joints, reach.joints))
+
+
+def test_moves_planned_ahead_are_the_moves_planned_on_demand(monkeypatch):
+    from twin import robot
+
+    with Cell() as ahead:
+        ahead.plan_moves()
+        arm = ahead._arms[0]
+        stations = list(arm.q_station)
+        assert len(stations) > 2 and set(arm.motions) == {(a, b) for a in stations for b in stations}
+        monkeypatch.setattr(robot, "_MOTIONS", {})  # plan afresh, not from the process's moves
+        with Cell() as fresh:
+            for a, b in [(stations[0], stations[1]), (stations[-1], stations[1]), (stations[1], stations[1])]:
+                planned, on_demand = ahead.plan_robot_task(b, 3.0, a), fresh.plan_robot_task(b, 3.0, a)
+                assert planned == on_demand and fresh._arms[0].motions[(a, b)] is not arm.motions[(a, b)]

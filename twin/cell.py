@@ -436,6 +436,14 @@ class Cell:
             self._shown.pop(arm.robot.name, None)  # planning poses the arm: the scene no longer shows its state
         return arm.motions[key]
 
+    def plan_moves(self) -> None:
+        """Plan every station-to-station move of every robot now (the cell keeps each one), so that a
+        campaign worker pays for them once, when it builds its cell, not inside the cycles of its episodes."""
+        for arm in self._arms:
+            for start in arm.q_station:
+                for station in arm.q_station:
+                    self._motion(arm, start, station)
+
     def plan_robot_task(self, station: str, dwell_s: float, start: str | None = None, robot: int = 0) -> RobotPlan:
         """Time and energy of robot ``robot`` going from ``start`` (default: its current target) to
         ``station`` and working there for ``dwell_s``; the travel part is computed once per (start, station).

@@ -132,8 +132,9 @@ class AgentState:
 
 class _IdleCell(threading.local):
     """The cell of this thread's last finished episode, for the next one: a campaign worker builds the
-    PyBullet scene once, not per episode (``Cell.reset`` returns it to its start). One with another layout
-    or safety section is closed and replaced; a failed episode's cell is not kept."""
+    PyBullet scene and plans the robots' moves once, not per episode (``Cell.reset`` returns it to its
+    start). One with another layout or safety section is closed and replaced; a failed episode's cell is not
+    kept."""
 
     cell = None
 
@@ -148,7 +149,9 @@ class _IdleCell(threading.local):
             return cell
         if cell is not None:
             cell.close()
-        return Cell(scenario)
+        cell = Cell(scenario)
+        cell.plan_moves()
+        return cell
 
     def give_back(self, cell) -> None:
         if self.cell is not None:
