@@ -222,3 +222,22 @@ def test_moves_planned_ahead_are_the_moves_planned_on_demand(monkeypatch):
             for a, b in [(stations[0], stations[1]), (stations[-1], stations[1]), (stations[1], stations[1])]:
                 planned, on_demand = ahead.plan_robot_task(b, 3.0, a), fresh.plan_robot_task(b, 3.0, a)
                 assert planned == on_demand and fresh._arms[0].motions[(a, b)] is not arm.motions[(a, b)]
+
+
+def test_the_single_pair_measures_as_every_pair(monkeypatch):
+    with Cell() as cell:
+        runs = [random_run(cell, seed) for seed in (1, 2)]
+    with monkeypatch.context() as m:
+        m.setattr(Cell, "_measure_pair_ends", lambda self, qs, postures: Cell._measure_ends(self, [[0]], qs, postures))
+        with Cell() as cell:
+            assert [random_run(cell, seed) for seed in (1, 2)] == runs
+
+
+def test_records_filled_in_one_step_are_the_dataclasses_own(cell):
+    cell.reset(0)
+    still = cell.advance(H)
+    moving = cell.advance(H, robot=RobotCommand("pick", 0.5), human=HumanCommand("tray_loading", 1.0))
+    assert moving.substeps_measured > 0 and still.substeps_measured == 0
+    for record in (still, moving, *moving.robots, *moving.humans):
+        assert list(vars(record)) == [f.name for f in dataclasses.fields(record)]
+        assert dataclasses.replace(record) == record  # (replace builds one through __init__)

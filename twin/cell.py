@@ -160,6 +160,15 @@ class CellObservation:
 _OBSERVED = tuple(f.name for f in fields(CellObservation))  # (its fields in order; time_s first)
 
 
+def _record(cls: type, **values: object) -> object:
+    """``cls(**values)`` for one of the frozen records above (every field given; no __post_init__), filled in
+    one step: a frozen dataclass's __init__ sets its fields one by one through object.__setattr__, which
+    costs microseconds a cycle for an observation's 24."""
+    record = object.__new__(cls)
+    record.__dict__.update(values)
+    return record
+
+
 class _RobotState:
     def __init__(self, q: np.ndarray) -> None:
         self.q = q
@@ -186,17 +195,17 @@ class _RobotState:
         """Advance ``dt`` seconds; returns (moved, finished)."""
         if not self.busy:
             return False, False
-        moved = False
-        if self.travelling:
-            need = (self.motion.duration_s - self.t) / scale if scale > 0 else math.inf
+        moved, motion = False, self.motion
+        if motion is not None and self.t < motion.duration_s:  # travelling
+            need = (motion.duration_s - self.t) / scale if scale > 0 else math.inf
             if need <= dt:
-                self.t, dt = self.motion.duration_s, dt - need
+                self.t, dt = motion.duration_s, dt - need
             else:
                 self.t, dt = self.t + dt * scale, 0.0
             moved = scale > 0
-            if self._q_at[0] is not self.motion or self._q_at[1] != self.t:  # stopped (scale 0): q is kept
-                self.q, self._q_at = self.motion.position(self.t), (self.motion, self.t)
-        if not self.travelling:  # (Cell._advance_still repeats this arithmetic)
+            if self._q_at[0] is not motion or self._q_at[1] != self.t:  # stopped (scale 0): q is kept
+                self.q, self._q_at = motion.position(self.t), (motion, self.t)
+        if motion is None or self.t >= motion.duration_s:  # at the station (Cell._advance_still repeats this)
             self.dwell_left -= dt
             if self.dwell_left <= 1e-12:
                 self.busy, self.dwell_left = False, 0.0
@@ -543,7 +552,9 @@ class Cell:
         # the step is measured exactly in PyBullet for every pair that moved; so is any earlier sub-step and
         # operator whose bound could undercut the robot's smallest exact distance found so far, so each
         # robot's minimum distance, contacts and violations are exact.
-        if any(moving):
+        if nr == 1 and nh == 1 and moving[0]:
+            bounds, known, ends = self._measure_pair_ends(qs, postures)
+        elif any(moving):
             bounds, known, ends = self._measure_ends(moving, qs, postures)
         else:  # a still cell: every distance is the last step's
             bounds, known, ends = [{}] * nr, [{}] * nr, self._end_prox
@@ -567,8 +578,10 @@ class Cell:
                 # to this robot.
                 parts = [earlier[j][1] for j in moving[i]]
                 lowest = parts[0] if len(parts) == 1 else np.concatenate(parts)
-                for c in np.argsort(lowest).tolist():
-                    if lowest[c] >= best.distance:
+                lows = lowest.tolist()
+                # (Usually no earlier instant can undercut the end: then there is nothing to sort.)
+                for c in np.argsort(lowest).tolist() if min(lows) < best.distance else ():
+                    if lows[c] >= best.distance:
                         break
                     m, k = divmod(c, n - 1)
                     j = moving[i][m]
@@ -589,8 +602,10 @@ class Cell:
                     energy += r.energy_at(motion_before, end) - r.energy_at(motion_before, t_before)
             moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
-            status.append(RobotStatus(r.station, was_busy or r.busy, moved, done, scale, energy,
-                                      tools[i], best.distance, j_best, protective, stop, slow, verdict))
+            status.append(_record(RobotStatus, station=r.station, active=was_busy or r.busy, moving=moved, done=done,
+                                  speed_scale=scale, energy_j=energy, tool=tools[i], min_distance=best.distance,
+                                  closest_human=j_best, protective_distance=protective, stop_distance=stop,
+                                  slowdown_distance=slow, cycle_class=verdict))
         self._last = [[e.distance for e in row] for row in ends]
         self._end_prox = ends
         self._end_q = [q[-1] for q in qs]
@@ -690,9 +705,9 @@ class Cell:
         kept = self._still_obs
         if (kept is not None and kept[0] is best and kept[1] is posture and kept[2] == (i, j)
                 and all(map(is_, status, kept[3])) and all(map(is_, humans, kept[4]))):
-            return CellObservation(self.time_s, *kept[5])
+            return _record(CellObservation, time_s=self.time_s, **kept[5])
         obs = self._observation(status, humans, (best, i, j, posture), 0)
-        self._still_obs = (best, posture, (i, j), status, humans, tuple(getattr(obs, f) for f in _OBSERVED[1:]))
+        self._still_obs = (best, posture, (i, j), status, humans, {f: getattr(obs, f) for f in _OBSERVED[1:]})
         return obs
 
     def _measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
@@ -714,6 +729,17 @@ class Cell:
         ends = [[self._end_prox[i][j] if j not in bounds[i] else
                  self._monitors[i][j].exact(bounds[i][j][0][-1], known[i][j]) for j in range(nh)] for i in range(nr)]
         return bounds, known, ends
+
+    def _measure_pair_ends(self, qs: list[list[np.ndarray]], postures: list[list[Posture]]
+                           ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
+        """:meth:`_measure_ends` of the single-agent cell, whose one pair moved: the same steps, without
+        the comprehensions over pairs."""
+        monitor = self._monitors[0][0]
+        bound = monitor.bounds(self._robot_batch(0, qs[0]), self._human_batch(0, postures[0]))
+        self._apply_robot(0, qs[0][-1])
+        self._apply_human(0, postures[0][-1])
+        known = np.empty(bound[0].shape[1])
+        return [{0: bound}], [{0: known}], [[monitor.exact(bound[0][-1], known)]]
 
     def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], bool, bool]:
         """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
@@ -750,10 +776,11 @@ class Cell:
         postures, done = [], False
         blend_s = self.layout.operator.reach_blend_s
         held = None  # not walking: the posture depends only on whether it reaches and how far into the blend
+        walking = self.operators[j].walking
         for _ in range(n):
             done |= hu.step(dt, speed, stations)
-            if hu.walking:
-                postures.append(self._posture(j))
+            if hu.walking:  # (what _posture gives)
+                postures.append(walking(hu.xy, hu.yaw, hu.odometer))
                 continue
             key = (hu.busy and hu.reach, hu.station, min(hu.worked / blend_s, 1.0) if hu.busy and hu.reach else 0.0)
             if held is None or held[0] != key:
@@ -881,7 +908,8 @@ class Cell:
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
         one = len(robots) == 1  # (the single-robot cell: its own values, no reductions)
-        return CellObservation(
+        return _record(
+            CellObservation,
             time_s=self.time_s,
             robot_station=r0.station,
             robot_active=r0.active,
