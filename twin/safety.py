@@ -83,19 +83,17 @@ class SafetyParams:
         return (scenario or load_scenario()).section("safety", cls)
 
 
-def _stop_data(robot_speed: float, values: list[float], speeds: list[float]) -> float:
-    # Piecewise linear; beyond the table the last segment extends (a faster robot never stops sooner).
+def stopping(robot_speed: float, p: SafetyParams) -> tuple[float, float]:
+    """(T_s, B) at ``robot_speed`` from the stop-data table: piecewise linear in the speed, the last segment
+    extended beyond the table (a faster robot never stops sooner)."""
+    speeds = p.stop_speeds
     i = 1
     while i < len(speeds) - 1 and robot_speed > speeds[i]:
         i += 1
-    w = (robot_speed - speeds[i - 1]) / (speeds[i] - speeds[i - 1])
-    return values[i - 1] + (values[i] - values[i - 1]) * w
-
-
-def stopping(robot_speed: float, p: SafetyParams) -> tuple[float, float]:
-    """(T_s, B) at ``robot_speed`` from the stop-data table."""
-    return (_stop_data(robot_speed, p.stop_times_s, p.stop_speeds),
-            _stop_data(robot_speed, p.stop_distances_m, p.stop_speeds))
+    w = (robot_speed - speeds[i - 1]) / (speeds[i] - speeds[i - 1])  # (both columns share the segment)
+    times, distances = p.stop_times_s, p.stop_distances_m
+    return (times[i - 1] + (times[i] - times[i - 1]) * w,
+            distances[i - 1] + (distances[i] - distances[i - 1]) * w)
 
 
 def protective_distance(robot_speed: float, p: SafetyParams) -> float:
@@ -151,16 +149,18 @@ def speed_scale(distance: float, robot_speed: float, semaphore: str, p: SafetyPa
         stop = stop_distance(s * robot_speed, p)
         return ramp(distance, stop, slowdown_distance(stop, semaphore, p))
 
-    if allowed(1.0) >= 1.0:
+    at_full = allowed(1.0)
+    if at_full >= 1.0:
         return 1.0
-    if allowed(0.0) <= 0.0:
+    at_rest = allowed(0.0)
+    if at_rest <= 0.0:
         return 0.0
     if robot_speed <= 0.0:
-        return allowed(0.0)  # S_p does not depend on s
+        return at_rest  # S_p does not depend on s
     # g(s) = allowed(s) - s falls from > 0 to < 0 and is piecewise linear. Bracket the root between the
     # kinks of the stop-data table, then regula falsi (Illinois) finds it exactly within a linear piece.
     lo, hi = 0.0, 1.0
-    g_lo, g_hi = allowed(lo) - lo, allowed(hi) - hi
+    g_lo, g_hi = at_rest - lo, at_full - hi
     for u in p.stop_speeds[1:]:
         s = u / robot_speed
         if s >= 1.0:
