@@ -224,15 +224,6 @@ def test_moves_planned_ahead_are_the_moves_planned_on_demand(monkeypatch):
                 assert planned == on_demand and fresh._arms[0].motions[(a, b)] is not arm.motions[(a, b)]
 
 
-def test_the_single_pair_measures_as_every_pair(monkeypatch):
-    with Cell() as cell:
-        runs = [random_run(cell, seed) for seed in (1, 2)]
-    with monkeypatch.context() as m:
-        m.setattr(Cell, "_measure_pair_ends", lambda self, qs, postures: Cell._measure_ends(self, [[0]], qs, postures))
-        with Cell() as cell:
-            assert [random_run(cell, seed) for seed in (1, 2)] == runs
-
-
 def test_records_filled_in_one_step_are_the_dataclasses_own(cell):
     cell.reset(0)
     still = cell.advance(H)

@@ -552,9 +552,7 @@ class Cell:
         # the step is measured exactly in PyBullet for every pair that moved; so is any earlier sub-step and
         # operator whose bound could undercut the robot's smallest exact distance found so far, so each
         # robot's minimum distance, contacts and violations are exact.
-        if nr == 1 and nh == 1 and moving[0]:
-            bounds, known, ends = self._measure_pair_ends(qs, postures)
-        elif any(moving):
+        if any(moving):
             bounds, known, ends = self._measure_ends(moving, qs, postures)
         else:  # a still cell: every distance is the last step's
             bounds, known, ends = [{}] * nr, [{}] * nr, self._end_prox
@@ -730,17 +728,6 @@ class Cell:
                  self._monitors[i][j].exact(bounds[i][j][0][-1], known[i][j]) for j in range(nh)] for i in range(nr)]
         return bounds, known, ends
 
-    def _measure_pair_ends(self, qs: list[list[np.ndarray]], postures: list[list[Posture]]
-                           ) -> tuple[list[dict], list[dict], list[list[Proximity]]]:
-        """:meth:`_measure_ends` of the single-agent cell, whose one pair moved: the same steps, without
-        the comprehensions over pairs."""
-        monitor = self._monitors[0][0]
-        bound = monitor.bounds(self._robot_batch(0, qs[0]), self._human_batch(0, postures[0]))
-        self._apply_robot(0, qs[0][-1])
-        self._apply_human(0, postures[0][-1])
-        known = np.empty(bound[0].shape[1])
-        return [{0: bound}], [{0: known}], [[monitor.exact(bound[0][-1], known)]]
-
     def _sweep_robot(self, i: int, n: int, dt: float, scale: float) -> tuple[list[np.ndarray], bool, bool]:
         """Robot ``i`` through the step's ``n`` instants: its joint vectors, whether it moved and whether
         its command finished."""
@@ -907,7 +894,6 @@ class Cell:
                      closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
         best, i, j, posture = closest
         r0, h0 = robots[0], humans[0]
-        one = len(robots) == 1  # (the single-robot cell: its own values, no reductions)
         return _record(
             CellObservation,
             time_s=self.time_s,
@@ -926,11 +912,11 @@ class Cell:
             closest_region=self._region(best, j, posture),
             closest_human_link=self.operators[j].link_names[best.human_link],
             closest_robot_link=self._arms[i].robot.link_names[best.robot_link],
-            protective_distance=r0.protective_distance if one else max(r.protective_distance for r in robots),
+            protective_distance=max(r.protective_distance for r in robots),
             stop_distance=r0.stop_distance,
             slowdown_distance=r0.slowdown_distance,
-            cycle_class=r0.cycle_class if one else min((r.cycle_class for r in robots), key=SEVERITY.index),
-            robot_energy_j=0.0 + r0.energy_j if one else sum([r.energy_j for r in robots]),  # (0.0 + x: sum's)
+            cycle_class=min((r.cycle_class for r in robots), key=SEVERITY.index),
+            robot_energy_j=sum(r.energy_j for r in robots),
             substeps_measured=measured,
             robots=tuple(robots),
             humans=tuple(humans),

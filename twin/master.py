@@ -396,8 +396,7 @@ class Episode:
         # An agent works through its winning bundles in stage order, each bundle in its own order.
         tasks = self.workflow.tasks
         winners = chosen.winners.tolist()
-        if len(winners) > 1:
-            winners.sort(key=lambda j: (tasks[rnd.bid_tasks[j][0]].stage, rnd.bid_tasks[j][0]))
+        winners.sort(key=lambda j: (tasks[rnd.bid_tasks[j][0]].stage, rnd.bid_tasks[j][0]))
         for j in winners:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 

@@ -263,7 +263,7 @@ class Simulator:
                                      physicsClientId=self._cid)
         if not points:
             return None
-        best = points[0] if len(points) == 1 else min(points, key=lambda c: c[8])
+        best = min(points, key=lambda c: c[8])
         return best[8], best[5], best[6]
 
     def inverse_dynamics(self, name: str, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float]
