@@ -49,13 +49,17 @@ class TaskView:
 
 
 class BidderView(NamedTuple):
-    """An agent as a bidder: where its current work ends, how much more it may take on."""
+    """An agent as a bidder: where its current work ends, how much more it may take on.
+
+    An idle agent may bid for a single task longer than its capacity: such a bid uses the whole capacity, so
+    the agent takes it alone (without this, a task longer than the commitment horizon would never be done)."""
 
     index: int            # agent index in the instance (the bidders are agents 0..n-1)
     kind: AgentKind
     slot: int             # index among the agents of its kind (the cell's robot / human number)
     start_station: str | None
     capacity_s: float
+    idle: bool = False    # runs no task
 
 
 @dataclass
@@ -183,8 +187,9 @@ class RoundBuilder:
                 duration = 0.0
                 for p, walk in zip(bundle.positions, bundle.walks):
                     duration += walk + work[p]
-                if duration <= limit:  # a bundle that does not fit needs no look-ahead
-                    fitting.append((bundle, duration))
+                charged = _charged(duration, limit, bidder, bundle)
+                if charged is not None:  # a bundle that does not fit needs no look-ahead
+                    fitting.append((bundle, charged))
                     if not literal:
                         plans.append([(walk, loads, work[p])
                                       for p, walk, loads in zip(bundle.positions, bundle.walks, bundle.loads)])
@@ -203,14 +208,16 @@ class RoundBuilder:
                     bids.append(bid)
                     durations.append(duration)
         for b, bundles in structure.robots:
-            limit = bidders[b].capacity_s + 1e-9
+            bidder = bidders[b]
+            limit = bidder.capacity_s + 1e-9
             for bundle in bundles:
-                if bundle.time_s <= limit:
+                charged = _charged(bundle.time_s, limit, bidder, bundle)
+                if charged is not None:
                     bid = robot_bid_valued(_value(values, bundle.positions), bundle.costs, config)
                     if bid.bid > 0 and math.isfinite(bid.bid):
                         kept.append(bundle)
                         bids.append(bid)
-                        durations.append(bundle.time_s)
+                        durations.append(charged)
         if not kept:
             return None
         key = tuple(map(id, kept))
@@ -221,6 +228,16 @@ class RoundBuilder:
         # Fresh lists: a caller may keep or change a round's lists without touching the next round's.
         return RoundInstance(instance, list(structure.task_ids), list(layout.bid_agent), list(layout.bid_tasks),
                              bids, durations)
+
+
+def _charged(duration: float, limit: float, bidder: BidderView, bundle) -> float | None:
+    """The capacity a bundle of ``duration`` uses, None if it does not fit: a lone task too long for an idle
+    bidder uses all of its capacity."""
+    if duration <= limit:
+        return duration
+    if bidder.idle and len(bundle.positions) == 1:
+        return bidder.capacity_s
+    return None
 
 
 def _structure(tasks, bidders, human_stations, weights, config, pricing, candidates) -> _Structure:

@@ -316,7 +316,9 @@ class Episode:
         return out
 
     def _bidders(self, t: float) -> list[BidderView]:
-        return [BidderView(a.index, a.kind, a.slot, a.station, self.agents_cfg.horizon(a.kind) - a.remaining(t))
+        # A task longer than the horizon, taken when idle, leaves no capacity until it nears its end.
+        return [BidderView(a.index, a.kind, a.slot, a.station,
+                           max(0.0, self.agents_cfg.horizon(a.kind) - a.remaining(t)), a.current is None)
                 for a in self.agents]
 
     def _human_stations(self) -> list[str]:
@@ -422,8 +424,9 @@ class Episode:
                     plan = self._price.robot_plan(a.slot, v.robot_station, v.robot_work_s, a.station)
                     if plan is not None:  # None: out of this robot's reach
                         durations[a.index][j] = plan[0]
-        queues = baseline_assign(rule, [v.order for v in views], durations, kinds,
-                                 [b.capacity_s for b in self._bidders(t)])
+        bidders = self._bidders(t)
+        queues = baseline_assign(rule, [v.order for v in views], durations, kinds, [b.capacity_s for b in bidders],
+                                 [b.idle for b in bidders])
         for index, positions in queues.items():
             self.agents[index].queue = [views[p].id for p in positions]
 
@@ -433,15 +436,14 @@ class Episode:
         commands per robot and per human (by their number in the cell)."""
         robots: dict[int, object] = {}
         humans: dict[int, object] = {}
-        waiting: list[str] = []  # stations humans wait for
+        waiting: dict[AgentKind, list[str]] = {AgentKind.HUMAN: [], AgentKind.ROBOT: []}  # stations waited for
         for a in self.agents:
             if a.current is not None or not a.queue:
                 continue
             stations = (self._station_of(i, a.kind) for i in a.queue)
             free = next(((k, st) for k, st in enumerate(stations) if not self._blocked(a, st)), None)
             if free is None:
-                if a.kind is AgentKind.HUMAN:
-                    waiting.append(self._station_of(a.queue[0], a.kind))
+                waiting[a.kind].append(self._station_of(a.queue[0], a.kind))
                 continue
             from fatigue_auction.twin.cell import HumanCommand, RobotCommand
 
@@ -456,8 +458,10 @@ class Episode:
                 a.expected_s = self.cell.plan_human_path(station, a.station, human=a.slot) + work
                 humans[a.slot] = HumanCommand(station, work)
             a.current, a.came_from, a.station, a.started_t = task.id, a.station, station, t
-        for station in waiting:  # robots left idle in a human's way clear it
+        for station in waiting[AgentKind.HUMAN]:  # robots left idle in a human's way clear it
             robots.update(self._park_robots(station))
+        for station in waiting[AgentKind.ROBOT]:  # and idle humans in a robot's way step aside
+            humans.update(self._step_aside(station))
         return robots, humans
 
     def _station_of(self, task_id: int, kind: AgentKind) -> str:
@@ -485,11 +489,11 @@ class Episode:
         # Where an agent works or last worked is occupied (an idle agent stays where it finished); a robot
         # running a task also occupies where its travel began, since SSM may freeze the arm on the way out.
         def occupied(o: AgentState) -> tuple[str | None, ...]:
-            return (o.station, o.came_from) if o.current is not None else (o.station,)
+            return (o.station, o.came_from) if o.current is not None else (self._place(o),)
 
         others = [a for a in self.agents if a is not agent]
         if agent.kind is AgentKind.ROBOT:
-            return any(self._conflict(station, o.station) if o.kind is AgentKind.HUMAN
+            return any(self._conflict(station, self._place(o)) if o.kind is AgentKind.HUMAN
                        else any(self._robots_clash(station, place) for place in occupied(o)) for o in others)
         return any(self._conflict(place, station) for o in others if o.kind is AgentKind.ROBOT
                    for place in occupied(o))
@@ -503,6 +507,34 @@ class Episode:
             if r.kind is AgentKind.ROBOT and r.current is None and self._conflict(r.station, human_station):
                 commands[r.slot] = RobotCommand(HOME, 0.0)
                 r.station = HOME
+        return commands
+
+    def _place(self, agent: AgentState) -> str | None:
+        """Where an agent is: its last station, or where a human starts before its first task."""
+        if agent.station is None and agent.kind is AgentKind.HUMAN:
+            return self.cell.layout.human_starts[agent.slot]
+        return agent.station
+
+    def _step_aside(self, robot_station: str) -> dict[int, object]:
+        """Send idle humans with nothing queued that stand in a robot's way to the nearest human station clear
+        of every robot's work and of the other humans (without this, a robot whose queue the idle human blocks
+        would wait for good)."""
+        from fatigue_auction.twin.cell import HumanCommand
+
+        commands: dict[int, object] = {}
+        robots = [r for r in self.agents if r.kind is AgentKind.ROBOT]
+        for h in self.agents:
+            if (h.kind is not AgentKind.HUMAN or h.current is not None or h.queue
+                    or not self._conflict(robot_station, self._place(h))):
+                continue
+            taken = {self._place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
+            robot_places = {robot_station, *(p for r in robots for p in (r.station, r.came_from))}
+            clear = [s for s in self.cell.layout.stations
+                     if s not in taken and not any(self._conflict(p, s) for p in robot_places)]
+            if clear:
+                target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self._place(h), human=h.slot), s))
+                commands[h.slot] = HumanCommand(target, 0.0, reach=False)
+                h.station = target
         return commands
 
     def _set_loads(self) -> None:

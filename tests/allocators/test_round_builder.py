@@ -173,23 +173,29 @@ def _reference_round(tasks, bidders, human_stations, weights, config, pricing, n
                              else pricing.predict_fatigue(bidder.index, [plan])[0])
                     bid = human_bid_by_hand(waited, [t.complexity for t in bundle], pricing.fatigue_now(bidder.index),
                                             after, weights, config)
-                if bid.bid > 0 and np.isfinite(bid.bid) and duration <= bidder.capacity_s + 1e-9:
+                if not (bid.bid > 0 and np.isfinite(bid.bid)):
+                    continue
+                if duration <= bidder.capacity_s + 1e-9:
                     out.append((bidder.index, tuple(t.id for t in bundle), bid, duration))
+                elif bidder.idle and len(bundle) == 1:  # a lone long task takes an idle bidder's whole capacity
+                    out.append((bidder.index, tuple(t.id for t in bundle), bid, bidder.capacity_s))
     return out
 
 
 @settings(max_examples=100, deadline=None)
 @given(task_specs, st.sampled_from(["a", "b", "c"]), st.sampled_from(["a", "b", "c"]),
-       st.lists(st.sampled_from(["a", "b"]), max_size=1), st.sampled_from(["fatigue_aware", "paper_literal"]))
-def test_kept_structure_prices_like_a_fresh_round(specs, human_at, robot_at, human_stations, model):
-    """Rounds priced by one builder over changing time, fatigue and capacity equal rounds priced afresh, and
-    their instances pass the validating constructor unchanged."""
+       st.lists(st.sampled_from(["a", "b"]), max_size=1), st.sampled_from(["fatigue_aware", "paper_literal"]),
+       st.tuples(st.booleans(), st.booleans()))
+def test_kept_structure_prices_like_a_fresh_round(specs, human_at, robot_at, human_stations, model, idle):
+    """Rounds priced by one builder over changing time, fatigue, capacity and idleness equal rounds priced
+    afresh, and their instances pass the validating constructor unchanged."""
     config = BidConfig(model, 3, 4, 1.5, 0.01, 10.0, 1000.0, 0.3, 1.5)
     tasks = _tasks(specs)
     builder, cell = RoundBuilder(W, config), FakeCell(reach=("a", "b"))
     for k, (now, f, caps) in enumerate([(3.0, 0.2, (12.0, 30.0)), (3.1, 0.25, (11.0, 28.0)),
                                         (3.2, 0.3, (4.0, 9.0)), (3.3, 0.3, (30.0, 2.0))]):
-        bidders = [BidderView(0, HUMAN, 0, human_at, caps[0]), BidderView(1, ROBOT, 0, robot_at, caps[1])]
+        bidders = [BidderView(0, HUMAN, 0, human_at, caps[0], idle[0] != (k == 2)),
+                   BidderView(1, ROBOT, 0, robot_at, caps[1], idle[1])]
         pricing = cell.pricing({0: f})
         kept = builder.build(now, tasks, bidders, human_stations, pricing)
         fresh = fresh_round(tasks, bidders, human_stations, config, pricing, now)
@@ -261,19 +267,21 @@ def test_bad_capacity_from_the_twin_is_named():
         fresh_round(tasks, [bidders[0], bidders[1]._replace(index=3)], [], CFG, FakeCell().pricing({3: 0.2}), 1.0)
 
 
-def _baseline_reference(task_kind, order, durations, agent_kind, capacity):
-    """The rule on numpy arrays, as first written."""
+def _baseline_reference(task_kind, order, durations, agent_kind, capacity, idle):
+    """The rule on numpy arrays, as first written (with the idle agents' lone long task)."""
     durations = np.asarray(durations, float)
     left = np.asarray(capacity, float).copy()
     kinds = np.asarray(agent_kind)
     queues = {a: [] for a in range(len(kinds))}
     for i in np.argsort(np.asarray(order, float), kind="stable"):
-        candidates = [a for a in np.flatnonzero(kinds == task_kind[i]) if durations[a, i] <= left[a] + 1e-12]
+        own = np.flatnonzero(kinds == task_kind[i])
+        candidates = [a for a in own if durations[a, i] <= left[a] + 1e-12] or [
+            a for a in own if idle[a] and not queues[int(a)] and np.isfinite(durations[a, i])]
         if not candidates:
             continue
         a = max(candidates, key=lambda c: (left[c], -c))
         queues[int(a)].append(int(i))
-        left[a] -= durations[a, i]
+        left[a] = max(0.0, left[a] - durations[a, i])
     return queues
 
 
@@ -282,12 +290,27 @@ def _baseline_reference(task_kind, order, durations, agent_kind, capacity):
     st.lists(st.integers(0, 1), min_size=n, max_size=n), st.lists(st.integers(0, 5), min_size=n, max_size=n),
     st.lists(st.lists(st.one_of(st.just(math.inf), st.floats(0.1, 20.0)), min_size=n, max_size=n),
              min_size=3, max_size=3),
-    st.lists(st.floats(0.0, 40.0), min_size=3, max_size=3))))
+    st.lists(st.floats(0.0, 40.0), min_size=3, max_size=3), st.lists(st.booleans(), min_size=3, max_size=3))))
 def test_baseline_rule_equals_the_numpy_reference(args):
-    task_kind, order, durations, capacity = args
+    task_kind, order, durations, capacity, idle = args
     agent_kind = [0, 1, 1]
-    assert baseline_assign(task_kind, order, durations, agent_kind, capacity) == _baseline_reference(
-        task_kind, order, durations, agent_kind, capacity)
+    assert baseline_assign(task_kind, order, durations, agent_kind, capacity, idle) == _baseline_reference(
+        task_kind, order, durations, agent_kind, capacity, idle)
+    if not any(idle):
+        assert baseline_assign(task_kind, order, durations, agent_kind, capacity) == _baseline_reference(
+            task_kind, order, durations, agent_kind, capacity, idle)
+
+
+def test_a_task_longer_than_the_horizon_goes_alone_to_an_idle_agent():
+    # 20 s of work against a 15 s horizon: a busy agent never gets it, an idle one gets it and nothing else.
+    tasks = [TaskView(0, "a", "", 0, 0.0, 0.0, 0, 20.0, 0.0, {}), TaskView(1, "a", "", 1, 1.0, 0.0, 0, 2.0, 0.0, {})]
+    pricing = FakeCell().pricing({0: 0.0})
+    busy = fresh_round(tasks, [BidderView(0, HUMAN, 0, "a", 15.0, False)], [], CFG, pricing, 5.0)
+    assert busy.bid_tasks == [(1,)]
+    idle = fresh_round(tasks, [BidderView(0, HUMAN, 0, "a", 15.0, True)], [], CFG, pricing, 5.0)
+    assert idle.bid_tasks == [(0,), (1,)] and idle.durations == [15.0, 2.0]
+    assert baseline_assign([0, 0], [0, 1], [[20.0, 2.0]], [0], [15.0], [False]) == {0: [1]}
+    assert baseline_assign([0, 0], [0, 1], [[20.0, 2.0]], [0], [15.0], [True]) == {0: [0]}
 
 
 def test_candidate_bundles_in_positions_of_the_kind():

@@ -297,3 +297,29 @@ def test_two_humans_and_two_robots_share_the_work():
     checked = r[r["status"] == "optimal"]
     assert len(checked) == len(r) and (checked["optimum"] >= checked["welfare"] - 1e-9).all()
     assert log.columns["humans_working"].max() == 2
+
+
+@pytest.mark.parametrize("method", ["paper", "baseline"])
+def test_a_task_longer_than_the_horizon_is_still_done(method):
+    """With a human horizon shorter than every human task, the human-only first stage (material delivery)
+    is still done: an idle agent may take one task longer than its horizon, alone."""
+    scenario = SCENARIO.with_overrides({"agents.human_horizon_s": 3.0})
+    ep, log = episode(method, cycles=1200, scenario=scenario, cadence="event", oracle="off")
+    tasks = pd.DataFrame(log.task_rows)
+    delivered = tasks[tasks["type"] == "material_delivery"]
+    assert len(delivered) >= 2 and (delivered["agent"] == "human").all()
+    human = tasks[tasks["agent"] == "human"].sort_values("start_t")
+    assert (human["start_t"].to_numpy()[1:] >= human["done_t"].to_numpy()[:-1]).all()
+
+
+def test_an_idle_human_steps_out_of_a_robots_way():
+    """The human starts idle at the only station where there is work, a robot-only task whose pose the
+    station interlock keeps clear of the human: the human walks aside and the robot does the task."""
+    scenario = SCENARIO.with_overrides({
+        "cell.human_starts": ["tray_loading"], "workflow.tasks.material_delivery.human_station": "",
+        "workflow.tasks.material_delivery.robot_station": "tray_loading",
+        "workflow.tasks.material_delivery.robot_s": 4.0, "workflow.tasks.material_delivery.baseline": "robot"})
+    ep, log = episode("paper", cycles=300, scenario=scenario, cadence="event", oracle="off")
+    tasks = pd.DataFrame(log.task_rows)
+    first = tasks[tasks["type"] == "material_delivery"].iloc[0]
+    assert first["agent"] == "robot" and first["start_t"] < 5.0 and first["done_t"] < 20.0
