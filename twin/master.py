@@ -485,18 +485,18 @@ class Episode:
         layout = self.cell.layout
         return math.dist(layout.robot_station(a).tool, layout.robot_station(b).tool) < self.agents_cfg.station_interlock_m
 
-    def _blocked(self, agent: AgentState, station: str) -> bool:
+    def _occupied(self, o: AgentState) -> tuple[str | None, ...]:
         # Where an agent works or last worked is occupied (an idle agent stays where it finished); a robot
         # running a task also occupies where its travel began, since SSM may freeze the arm on the way out.
-        def occupied(o: AgentState) -> tuple[str | None, ...]:
-            return (o.station, o.came_from) if o.current is not None else (self._place(o),)
+        return (o.station, o.came_from) if o.current is not None else (self._place(o),)
 
+    def _blocked(self, agent: AgentState, station: str) -> bool:
         others = [a for a in self.agents if a is not agent]
         if agent.kind is AgentKind.ROBOT:
             return any(self._conflict(station, self._place(o)) if o.kind is AgentKind.HUMAN
-                       else any(self._robots_clash(station, place) for place in occupied(o)) for o in others)
+                       else any(self._robots_clash(station, place) for place in self._occupied(o)) for o in others)
         return any(self._conflict(place, station) for o in others if o.kind is AgentKind.ROBOT
-                   for place in occupied(o))
+                   for place in self._occupied(o))
 
     def _park_robots(self, human_station: str) -> dict[int, object]:
         """Send idle robots that stand in the human's way to their home pose."""
@@ -522,13 +522,13 @@ class Episode:
         from fatigue_auction.twin.cell import HumanCommand
 
         commands: dict[int, object] = {}
-        robots = [r for r in self.agents if r.kind is AgentKind.ROBOT]
+        robot_places = {robot_station,
+                        *(p for r in self.agents if r.kind is AgentKind.ROBOT for p in self._occupied(r))}
         for h in self.agents:
             if (h.kind is not AgentKind.HUMAN or h.current is not None or h.queue
                     or not self._conflict(robot_station, self._place(h))):
                 continue
             taken = {self._place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
-            robot_places = {robot_station, *(p for r in robots for p in (r.station, r.came_from))}
             clear = [s for s in self.cell.layout.stations
                      if s not in taken and not any(self._conflict(p, s) for p in robot_places)]
             if clear:
