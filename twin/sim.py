@@ -7,12 +7,36 @@ integrated, so nothing here calls ``stepSimulation``.
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Sequence
 
 import numpy as np
-import pybullet as pb
+
+
+def _import_pybullet() -> ModuleType:
+    """PyBullet writes its build time to stderr (from C) when imported, once per campaign worker: muted, so
+    that a command's error output holds only what concerns the user."""
+    sys.stderr.flush()
+    try:
+        saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    except OSError:  # no stderr to mute
+        import pybullet
+        return pybullet
+    try:
+        os.dup2(devnull, 2)
+        import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    return pybullet
+
+
+pb = _import_pybullet()
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

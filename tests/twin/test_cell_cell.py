@@ -243,3 +243,10 @@ def test_observation_fields_are_cell_wide_and_per_agent(cell):
         "time_s", "min_distance", "closest_region", "closest_human_link", "closest_robot_link",
         "protective_distance", "cycle_class", "robot_energy_j", "substeps_measured", "robots", "humans"]
     assert len(obs.robots) == cell.n_robots and len(obs.humans) == cell.n_humans
+
+
+def test_importing_the_cell_prints_nothing():
+    """PyBullet's build-time banner is muted; the process's own stderr works afterwards."""
+    code = "import sys, fatigue_auction.twin.sim; print('after', file=sys.stderr)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert (done.stdout, done.stderr) == ("", "after\n")

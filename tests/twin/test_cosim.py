@@ -232,6 +232,18 @@ def test_run_command_rejects_bad_input_before_any_work(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_run_command_hours_ask_for_cycles_at_the_scenarios_frequency(tmp_path, capsys):
+    out = tmp_path / "h"
+    assert main(["run", "--episodes", "1", "--hours", "0.005", "--methods", "paper", "--workers", "1",
+                 "--out", str(out), "--no-progress", "--no-report", "--oracle", "off"]) == 0
+    assert read_episodes(out)["cycles"].tolist() == [180]  # 18 s at 10 Hz
+    assert main(["run", "--hours", "0", "--out", str(tmp_path / "o")]) == 2
+    assert "--hours: must be > 0, got 0.0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse: the two ways to give the length exclude each other
+        main(["run", "--hours", "1", "--cycles", "10", "--out", str(tmp_path / "o")])
+    assert not (tmp_path / "o").exists()
+
+
 def test_run_command_end_to_end(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["run", "--episodes", "1", "--cycles", "120", "--workers", "1", "--out", str(out),

@@ -24,7 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a co-simulation campaign (default: the study's scenario, small)")
     p.add_argument("scenario", nargs="?", help="scenario TOML laid over the study's defaults")
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per method")
-    p.add_argument("--cycles", type=int, help="cycles per episode (default: the scenario's episode.cycles)")
+    length = p.add_mutually_exclusive_group()
+    length.add_argument("--cycles", type=int, help="cycles per episode (default: the scenario's episode.cycles)")
+    length.add_argument("--hours", type=float,
+                        help="simulated hours per episode, e.g. 8 for a shift (cycles = hours x 3600 x frequency)")
     p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                    help=f"comma-separated, from {', '.join(METHODS)}")
     p.add_argument("--seed", type=int, default=1, help="campaign seed (episode seeds derive from it)")
@@ -60,6 +63,12 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
                         ("--oracle-every", args.oracle_every), ("--workers", args.workers)):
         if value is not None and value < 1:
             raise UserError(f"{flag}: must be >= 1, got {value}")
+    if args.hours is not None:
+        if not args.hours > 0:
+            raise UserError(f"--hours: must be > 0, got {args.hours}")
+        from fatigue_auction.twin.master import EpisodeConfig
+
+        args.cycles = max(1, round(args.hours * 3600 * scenario.section("episode", EpisodeConfig).frequency_hz))
     if bool(args.fatigue_fmu) != bool(args.fmu_map):
         raise UserError("--fatigue-fmu and --fmu-map go together")
     options = {
