@@ -1,10 +1,11 @@
 """Safety and fitness checks for a fatigue FMU, ours or a third party's, before any native code runs.
 
 Order matters: the archive is checked before anything is extracted (paths that escape the extraction folder,
-links, archives over the size limit, files outside the FMU layout), then the model description is validated
-and every problem with it and with the variable map is collected, so the user sees all of them at once. A
-source-only FMU is compiled through fmpy's build path; a Model-Exchange-only FMU or one without a binary for
-this platform is rejected.
+links, archives over the size limit), then the model description is validated and every finding about it
+and the variable map is collected, so the user sees all of them at once. Each finding is blocking or advisory
+(the table in ``fmus.findings``): blocking ones (or, with ``strict``, any) raise :class:`FMUCheckError`,
+advisory ones travel with the :class:`CheckedFMU`. A source-only FMU is compiled through fmpy's build path. An
+FMU with both interfaces runs as Co-Simulation unless ``interface="me"`` asks for Model Exchange.
 """
 
 from __future__ import annotations
@@ -18,12 +19,14 @@ import threading
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping, Sequence
 
 import fmpy
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 from fmpy.validation import validate_fmu
+
+from fatigue_auction.fmus.findings import Finding, blocking, classify_fmpy, finding
 
 # Generous for a physiology model (ours are ~80 kB); stops zip bombs before extraction.
 DEFAULT_MAX_BYTES = 64 * 2**20
@@ -34,19 +37,24 @@ FMU_LAYOUT = frozenset(
 )
 FLOAT_TYPES = ("Real", "Float64")
 MAP_ROLES = ("load", "fatigue", "rest")
+Interface = Literal["cs", "me"]
+INTERFACES: tuple[Interface, ...] = ("cs", "me")
+INTERFACE_NAMES = {"cs": "Co-Simulation", "me": "Model Exchange"}
 
 
 class FMUCheckError(RuntimeError):
-    """An FMU that cannot be used; lists every problem found, with the FMU's path."""
+    """An FMU that cannot be used; lists every finding that stops it (``findings``; their messages in
+    ``problems``), with the FMU's path and, per finding, its class, code and clause of the standard."""
 
-    def __init__(self, path: str | Path, problems: list[str]):
+    def __init__(self, path: str | Path, findings: Sequence[Finding | str]):
         self.path = str(path)
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
+        self.findings = [f if isinstance(f, Finding) else finding("unclassified", f) for f in findings]
+        self.problems = [f.message for f in self.findings]
+        lines = "\n".join(f"  - {f.severity}: {f}" for f in self.findings)
         super().__init__(f"{self.path}: unusable fatigue FMU ({len(self.problems)} problem(s)):\n{lines}")
 
     def __reduce__(self):
-        return (type(self), (self.path, self.problems))
+        return (type(self), (self.path, self.findings))
 
 
 @dataclass(frozen=True)
@@ -96,15 +104,21 @@ class CheckedFMU:
     model_description: ModelDescription
     variable_map: VariableMap
     built_from_source: bool = False
+    interface: Interface = "cs"
+    advisories: tuple[Finding, ...] = ()  # the findings that did not stop it, to be reported
 
     @property
     def fmi_major(self) -> int:
         return int(self.model_description.fmiVersion.split(".")[0])
 
     @property
+    def kind(self) -> Any:
+        """The model description's element of the interface in use (``coSimulation`` or ``modelExchange``)."""
+        return interface_element(self.model_description, self.interface)
+
+    @property
     def can_save_state(self) -> bool:
-        cs = self.model_description.coSimulation
-        return bool(cs.canGetAndSetFMUstate)
+        return bool(self.kind.canGetAndSetFMUstate)
 
     def variable(self, name: str):
         return _variables(self.model_description)[name]
@@ -114,15 +128,24 @@ def check_archive(path: str | Path, max_bytes: int = DEFAULT_MAX_BYTES) -> list[
     """The archive's entries, if it is a zip that is safe to extract; raises :class:`FMUCheckError` if not."""
     path = Path(path)
     if not path.is_file():
-        raise FMUCheckError(path, ["no such file"])
+        raise FMUCheckError(path, [finding("archive-unsafe", "no such file")])
     if path.stat().st_size > max_bytes:
-        raise FMUCheckError(path, [f"archive is {path.stat().st_size} bytes, over the limit of {max_bytes} bytes"])
+        raise FMUCheckError(path, [finding("archive-unsafe", f"archive is {path.stat().st_size} bytes, over the "
+                                           f"limit of {max_bytes} bytes")])
     try:
         with zipfile.ZipFile(path) as zf:
             infos = zf.infolist()
     except zipfile.BadZipFile as exc:
-        raise FMUCheckError(path, [f"not a zip archive: {exc}"]) from None
-    problems = []
+        raise FMUCheckError(path, [finding("archive-unsafe", f"not a zip archive: {exc}")]) from None
+    found = archive_findings(infos, max_bytes)
+    if blocking(found):
+        raise FMUCheckError(path, blocking(found))
+    return infos
+
+
+def archive_findings(infos: Sequence[zipfile.ZipInfo], max_bytes: int = DEFAULT_MAX_BYTES) -> list[Finding]:
+    """Findings about a zip archive's entries: unsafe ones (blocking) and files outside the FMU layout."""
+    found = []
     total = 0
     names = set()
     for info in infos:
@@ -130,22 +153,21 @@ def check_archive(path: str | Path, max_bytes: int = DEFAULT_MAX_BYTES) -> list[
         total += info.file_size
         parts = PurePosixPath(name).parts
         if "\\" in name or name.startswith("/") or (len(name) > 1 and name[1] == ":") or ".." in parts:
-            problems.append(f"zip entry {name!r} escapes the extraction folder")
+            found.append(finding("archive-unsafe", f"zip entry {name!r} escapes the extraction folder"))
             continue
         if stat.S_ISLNK(info.external_attr >> 16):
-            problems.append(f"zip entry {name!r} is a symbolic link")
+            found.append(finding("archive-unsafe", f"zip entry {name!r} is a symbolic link"))
             continue
         if parts:
             names.add(parts[0])
             if parts[0] not in FMU_LAYOUT:
-                problems.append(f"extra file {name!r}: not part of the FMU layout ({', '.join(sorted(FMU_LAYOUT))})")
+                found.append(finding("archive-extra-file", f"extra file {name!r}: not part of the FMU layout "
+                                     f"({', '.join(sorted(FMU_LAYOUT))})"))
     if total > max_bytes:
-        problems.append(f"archive expands to {total} bytes, over the limit of {max_bytes} bytes")
+        found.append(finding("archive-unsafe", f"archive expands to {total} bytes, over the limit of {max_bytes} bytes"))
     if "modelDescription.xml" not in names:
-        problems.append("missing file modelDescription.xml")
-    if problems:
-        raise FMUCheckError(path, problems)
-    return infos
+        found.append(finding("archive-no-model-description", "missing file modelDescription.xml"))
+    return found
 
 
 def extract_safely(path: str | Path, dest: str | Path, max_bytes: int = DEFAULT_MAX_BYTES) -> Path:
@@ -157,7 +179,8 @@ def extract_safely(path: str | Path, dest: str | Path, max_bytes: int = DEFAULT_
         for info in infos:
             target = (dest / info.filename).resolve()
             if not target.is_relative_to(dest):
-                raise FMUCheckError(path, [f"zip entry {info.filename!r} escapes the extraction folder"])
+                raise FMUCheckError(path, [finding("archive-unsafe",
+                                                   f"zip entry {info.filename!r} escapes the extraction folder")])
             if info.is_dir():
                 target.mkdir(parents=True, exist_ok=True)
                 continue
@@ -167,7 +190,8 @@ def extract_safely(path: str | Path, dest: str | Path, max_bytes: int = DEFAULT_
                 while chunk := src.read(1 << 16):
                     written += len(chunk)
                     if written > max_bytes:
-                        raise FMUCheckError(path, [f"archive expands beyond the limit of {max_bytes} bytes"])
+                        raise FMUCheckError(path, [finding("archive-unsafe",
+                                                           f"archive expands beyond the limit of {max_bytes} bytes")])
                     out.write(chunk)
     return dest
 
@@ -177,38 +201,68 @@ def open_checked(
     unzipdir: str | Path,
     variable_map: VariableMap | Mapping[str, Any] | str | None = None,
     max_bytes: int = DEFAULT_MAX_BYTES,
+    *,
+    interface: Interface | None = None,
+    strict: bool = False,
 ) -> CheckedFMU:
-    """Run every check on the FMU at ``path``, extracting it into ``unzipdir``; raise with all problems found."""
+    """Run every check on the FMU at ``path``, extracting it into ``unzipdir``; raise with every blocking finding
+    (with ``strict``: every finding). ``interface`` ("cs" or "me") picks one of an FMU's interfaces; by default
+    Co-Simulation where the FMU has it, else Model Exchange."""
     path = Path(path)
+    found = archive_findings(check_archive(path, max_bytes), max_bytes)  # advisory ones: the rest raised
     unzipdir = extract_safely(path, unzipdir, max_bytes)
-    problems = [f"model description: {p}" for p in validate_fmu(str(unzipdir))]
+    found += [classify_fmpy(p) for p in validate_fmu(str(unzipdir))]
     try:
         md = read_model_description(str(unzipdir), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for unreadable XML
-        raise FMUCheckError(path, problems or [f"model description cannot be read: {exc}"]) from None
-    major = md.fmiVersion.split(".")[0]
-    if major not in ("2", "3"):
-        problems.append(f"FMI version {md.fmiVersion} is not supported (FMI 2.0 or 3.0 Co-Simulation)")
-    if md.coSimulation is None:
-        kind = "Model-Exchange-only" if md.modelExchange is not None else "neither Co-Simulation nor Model-Exchange"
-        problems.append(f"{kind} FMU: the fatigue unit needs a Co-Simulation FMU (it steps the FMU, it does not "
-                        "integrate it)")
-        raise FMUCheckError(path, problems)
+        raise FMUCheckError(path, blocking(found) or [finding("model-description-unreadable",
+                                                              f"model description cannot be read: {exc}")]) from None
+    if md.fmiVersion.split(".")[0] not in ("2", "3"):
+        found.append(finding("fmi-version", f"FMI version {md.fmiVersion} is not supported (FMI 2.0 or 3.0)"))
+        raise FMUCheckError(path, blocking(found))
+    chosen = choose_interface(md, interface)
+    if isinstance(chosen, Finding):
+        raise FMUCheckError(path, blocking(found) + [chosen])
     vmap = VariableMap.coerce(variable_map) or _default_map(md)
-    problems += check_variable_map(md, vmap)
+    found += check_variable_map(md, vmap)
     built = False
-    if not problems and not binary_path(unzipdir, md).is_file():
+    if not blocking(found) and not binary_path(unzipdir, md, chosen).is_file():
         if (unzipdir / "sources").is_dir():
-            problems += _build_from_source(unzipdir, md)
-            built = not problems
+            found += _build_from_source(unzipdir, md, chosen)
+            built = not blocking(found)
         else:
-            problems.append(
-                f"missing binary {binary_path(unzipdir, md).relative_to(unzipdir)} for this platform and no "
-                "sources/ to build it from"
-            )
-    if problems:
-        raise FMUCheckError(path, problems)
-    return CheckedFMU(path, unzipdir, md, vmap, built)
+            found.append(finding("binary-missing", f"missing binary {binary_path(unzipdir, md, chosen).relative_to(unzipdir)} "
+                                 "for this platform and no sources/ to build it from"))
+    if blocking(found, strict):
+        raise FMUCheckError(path, blocking(found, strict))
+    return CheckedFMU(path, unzipdir, md, vmap, built, chosen, tuple(found))
+
+
+def check_path(path: Path, max_bytes: int) -> Path:
+    """``path`` if it is a file within the size limit (raises naming the problem before the file is read)."""
+    if not path.is_file() or path.stat().st_size > max_bytes:
+        check_archive(path, max_bytes)
+    return path
+
+
+def interface_element(md: ModelDescription, interface: Interface) -> Any:
+    """The model description's ``coSimulation`` or ``modelExchange`` element (None if it has none)."""
+    return md.coSimulation if interface == "cs" else md.modelExchange
+
+
+def choose_interface(md: ModelDescription, interface: Interface | None) -> Interface | Finding:
+    """The interface to run: the one asked for, else Co-Simulation where there is one; a finding if impossible."""
+    offered = [i for i in INTERFACES if interface_element(md, i) is not None]
+    if interface is not None and interface not in INTERFACES:
+        raise ValueError(f"FMI interface must be one of {', '.join(INTERFACES)}, got {interface!r}")
+    if not offered:
+        return finding("no-interface", "neither a Co-Simulation nor a Model Exchange interface")
+    if interface is None:
+        return offered[0]
+    if interface not in offered:
+        return finding("no-interface", f"no {INTERFACE_NAMES[interface]} interface (--fmi-interface {interface}); "
+                       f"this FMU has {' and '.join(INTERFACE_NAMES[i] for i in offered)}")
+    return interface
 
 
 # Checked FMUs of this process by (path, content, map, limit), extracted under one temporary folder removed
@@ -223,16 +277,17 @@ def checked_fmu(
     path: str | Path,
     variable_map: VariableMap | Mapping[str, Any] | str | None = None,
     max_bytes: int = DEFAULT_MAX_BYTES,
+    *,
+    interface: Interface | None = None,
+    strict: bool = False,
 ) -> CheckedFMU:
-    """:func:`open_checked` once per FMU file content (and map and limit) in this process; the extraction is
-    shared by every unit opened from it and kept until the process ends. A file changed in place is checked
-    and extracted again; a failed check is not remembered."""
-    path = Path(path)
-    if not path.is_file() or path.stat().st_size > max_bytes:
-        check_archive(path, max_bytes)  # raises, naming the problem, before the file is read
+    """:func:`open_checked` once per FMU file content (and map, limit, interface and strictness) in this
+    process; the extraction is shared by every unit opened from it and kept until the process ends. A file
+    changed in place is checked and extracted again; a failed check is not remembered."""
+    path = check_path(Path(path), max_bytes)
     vmap = variable_map if variable_map is None or isinstance(variable_map, (str, VariableMap)) \
         else tuple(sorted(variable_map.items()))
-    key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), vmap, max_bytes)
+    key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), vmap, max_bytes, interface, strict)
     with _CHECKED_LOCK:
         if key not in _CHECKED:
             if not _EXTRACTED:
@@ -242,33 +297,40 @@ def checked_fmu(
                 multiprocessing.util.Finalize(None, folder.cleanup, exitpriority=0)
                 _EXTRACTED.append(folder)
             folder = Path(tempfile.mkdtemp(dir=_EXTRACTED[0].name))  # a fresh one even after a failed check
-            _CHECKED[key] = open_checked(path, folder, variable_map, max_bytes)
+            _CHECKED[key] = open_checked(path, folder, variable_map, max_bytes, interface=interface, strict=strict)
         return _CHECKED[key]
 
 
-def check_variable_map(md: ModelDescription, vmap: VariableMap) -> list[str]:
-    """Problems with the mapped variables: missing, or of the wrong causality or type."""
+def check_variable_map(md: ModelDescription, vmap: VariableMap) -> list[Finding]:
+    """Blocking findings about the mapped variables: missing, or of the wrong causality, type or variability."""
     variables = _variables(md)
     wanted = [("load", vmap.load, "input", FLOAT_TYPES), ("fatigue", vmap.fatigue, "output", FLOAT_TYPES)]
     if vmap.rest:
         wanted.append(("rest", vmap.rest, "input", ("Boolean",)))
-    problems = []
+    found = []
     for role, name, causality, types in wanted:
         var = variables.get(name)
         if var is None:
             near = ", ".join(v.name for v in md.modelVariables if v.causality == causality) or "none"
-            problems.append(f"{role} variable {name!r} does not exist (variables with causality {causality}: {near})")
+            found.append(finding("map-variable-missing", f"{role} variable {name!r} does not exist (variables with "
+                                 f"causality {causality}: {near})"))
             continue
         if var.causality != causality:
-            problems.append(f"{role} variable {name!r} has causality {var.causality!r}, needs {causality!r}")
+            found.append(finding("map-variable-kind",
+                                 f"{role} variable {name!r} has causality {var.causality!r}, needs {causality!r}"))
         if var.type not in types:
-            problems.append(f"{role} variable {name!r} is of type {var.type}, needs {' or '.join(types)}")
-    return problems
+            found.append(finding("map-variable-kind",
+                                 f"{role} variable {name!r} is of type {var.type}, needs {' or '.join(types)}"))
+        if var.variability in ("constant", "fixed", "tunable"):  # a load or fatigue that cannot change over time
+            found.append(finding("map-variable-kind", f"{role} variable {name!r} has variability "
+                                 f"{var.variability!r}, needs 'continuous' or 'discrete'"))
+    return found
 
 
-def binary_path(unzipdir: Path, md: ModelDescription) -> Path:
+def binary_path(unzipdir: Path, md: ModelDescription, interface: Interface = "cs") -> Path:
     platform = fmpy.platform if md.fmiVersion.startswith("2") else fmpy.platform_tuple
-    return unzipdir / "binaries" / platform / f"{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    identifier = interface_element(md, interface).modelIdentifier
+    return unzipdir / "binaries" / platform / f"{identifier}{fmpy.sharedLibraryExtension}"
 
 
 def _default_map(md: ModelDescription) -> VariableMap:
@@ -282,19 +344,21 @@ def _variables(md: ModelDescription) -> dict:
     return {v.name: v for v in md.modelVariables}
 
 
-def _build_from_source(unzipdir: Path, md: ModelDescription) -> list[str]:
-    """Compile a source FMU in place through fmpy's build path; problems instead of a binary if it fails."""
+def _build_from_source(unzipdir: Path, md: ModelDescription, interface: Interface) -> list[Finding]:
+    """Compile a source FMU in place through fmpy's build path; findings instead of a binary if it fails."""
     from fmpy.build import build_platform_binary
 
     if shutil.which("cmake") is None:
-        return ["source-only FMU, but cmake is not on PATH to build it"]
+        return [finding("source-build-failed", "source-only FMU, but cmake is not on PATH to build it")]
     options = {"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"}
     if md.fmiVersion.startswith("3"):
         options["CMAKE_C_FLAGS:STRING"] = "-DFMI3_OVERRIDE_FUNCTION_PREFIX"
     try:
         build_platform_binary(unzipdir, cmake_options=options)
     except Exception as exc:  # cmake/compiler failures surface as CalledProcessError or plain exceptions
-        return [f"source-only FMU could not be built for this platform: {exc}"]
-    if not binary_path(unzipdir, md).is_file():
-        return [f"source-only FMU built, but {binary_path(unzipdir, md).relative_to(unzipdir)} is still missing"]
+        return [finding("source-build-failed", f"source-only FMU could not be built for this platform: {exc}")]
+    binary = binary_path(unzipdir, md, interface)
+    if not binary.is_file():
+        return [finding("source-build-failed", f"source-only FMU built, but {binary.relative_to(unzipdir)} is still "
+                        "missing")]
     return []

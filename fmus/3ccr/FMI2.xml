@@ -2,6 +2,14 @@
 <fmiModelDescription fmiVersion="2.0" modelName="fatigue_3ccr" guid="{6d0f3f6e-0b7c-4c8e-9a52-1f0a6c1b0002}"
   description="Three-Compartment Controller fatigue model with rest recovery (Xia &amp; Frey-Law 2008, Looft 2018)"
   generationTool="fatigue-auction fmus/build.py" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="fatigue_3ccr" completedIntegratorStepNotNeeded="true"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="shell.c"/>
+      <File name="fmi2.c"/>
+      <File name="model.c"/>
+    </SourceFiles>
+  </ModelExchange>
   <CoSimulation modelIdentifier="fatigue_3ccr" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
     <SourceFiles>
@@ -106,6 +114,12 @@
     <!-- 22 --><ScalarVariable name="rate_scale" valueReference="22" causality="parameter" variability="fixed" description="multiplies the fatigue rate F (recovery unchanged); must be &gt; 0">
       <Real unit="1" start="1"/>
     </ScalarVariable>
+    <!-- 23 --><ScalarVariable name="der(MA)" valueReference="23" causality="local" variability="continuous" initial="calculated" description="time derivative of MA (active motor units), for Model Exchange">
+      <Real unit="1/s" derivative="7"/>
+    </ScalarVariable>
+    <!-- 24 --><ScalarVariable name="der(MF)" valueReference="24" causality="local" variability="continuous" initial="calculated" description="time derivative of MF (fatigued motor units), for Model Exchange">
+      <Real unit="1/s" derivative="9"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -117,6 +131,10 @@
       <Unknown index="8"/>
       <Unknown index="9"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="23"/>
+      <Unknown index="24"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="3"/>
       <Unknown index="4"/>
@@ -128,6 +146,8 @@
       <Unknown index="19"/>
       <Unknown index="20"/>
       <Unknown index="21"/>
+      <Unknown index="23"/>
+      <Unknown index="24"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

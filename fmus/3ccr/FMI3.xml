@@ -2,6 +2,8 @@
 <fmiModelDescription fmiVersion="3.0" modelName="fatigue_3ccr" instantiationToken="{6d0f3f6e-0b7c-4c8e-9a52-1f0a6c1b0002}"
   description="Three-Compartment Controller fatigue model with rest recovery (Xia &amp; Frey-Law 2008, Looft 2018)"
   generationTool="fatigue-auction fmus/build.py" variableNamingConvention="flat">
+  <ModelExchange modelIdentifier="fatigue_3ccr" needsCompletedIntegratorStep="false"
+    canGetAndSetFMUState="true" canSerializeFMUState="true"/>
   <CoSimulation modelIdentifier="fatigue_3ccr" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUState="true" canSerializeFMUState="true" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
@@ -56,6 +58,10 @@
     <Float64 name="R_effective" valueReference="20" causality="calculatedParameter" variability="fixed" initial="calculated" unit="1/s" description="recovery rate in use"/>
     <Float64 name="r_effective" valueReference="21" causality="calculatedParameter" variability="fixed" initial="calculated" unit="1" description="rest multiplier in use"/>
     <Float64 name="rate_scale" valueReference="22" causality="parameter" variability="fixed" unit="1" start="1" description="multiplies the fatigue rate F (recovery unchanged); must be &gt; 0"/>
+    <Float64 name="der(MA)" valueReference="23" causality="local" variability="continuous" initial="calculated" derivative="7" unit="1/s"
+      description="time derivative of MA (active motor units), for Model Exchange"/>
+    <Float64 name="der(MF)" valueReference="24" causality="local" variability="continuous" initial="calculated" derivative="9" unit="1/s"
+      description="time derivative of MF (fatigued motor units), for Model Exchange"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="3"/>
@@ -65,6 +71,8 @@
     <Output valueReference="7"/>
     <Output valueReference="8"/>
     <Output valueReference="9"/>
+    <ContinuousStateDerivative valueReference="23"/>
+    <ContinuousStateDerivative valueReference="24"/>
     <InitialUnknown valueReference="3"/>
     <InitialUnknown valueReference="4"/>
     <InitialUnknown valueReference="5"/>
@@ -75,5 +83,7 @@
     <InitialUnknown valueReference="19"/>
     <InitialUnknown valueReference="20"/>
     <InitialUnknown valueReference="21"/>
+    <InitialUnknown valueReference="23"/>
+    <InitialUnknown valueReference="24"/>
   </ModelStructure>
 </fmiModelDescription>

@@ -29,7 +29,11 @@ enum {
     VR_R_effective,
     VR_r_effective,
     VR_rate_scale,
+    VR_der_MA,
+    VR_der_MF,
     N_VARS
 };
+
+#define N_STATES 2
 
 #endif

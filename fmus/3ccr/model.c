@@ -1,6 +1,7 @@
 /* Three-Compartment Controller model with rest recovery (3CC-r): Xia & Frey-Law 2008, Frey-Law et al. 2012
  * (region presets), Looft et al. 2018 (rest multiplier r). States: active MA, resting MR, fatigued MF. */
 #include <math.h>
+#include <stdio.h>
 
 #include "shell.h"
 
@@ -13,16 +14,17 @@
 /* Frey-Law 2012 Table 1 (F, R in 1/s); r from Looft 2018 / Looft & Frey-Law 2020 (trunk: no published r). */
 typedef struct {
     double F, R, r;
+    const char *name; /* the item of the Region enumeration */
 } Preset;
 static const Preset presets[] = {
-    /* 0 custom: the F, R, r parameters */ {0.0, 0.0, 0.0},
-    /* 1 shoulder */ {0.01820, 0.00168, 15.0},
-    /* 2 elbow    */ {0.00912, 0.00094, 15.0},
-    /* 3 grip     */ {0.00980, 0.00064, 30.0},
-    /* 4 trunk    */ {0.00755, 0.00075, 15.0},
-    /* 5 knee     */ {0.01500, 0.00149, 15.0},
-    /* 6 ankle    */ {0.00589, 0.00058, 15.0},
-    /* 7 general  */ {0.00970, 0.00091, 15.0},
+    /* 0: the F, R, r parameters */ {0.0, 0.0, 0.0, "custom"},
+    {0.01820, 0.00168, 15.0, "shoulder"},
+    {0.00912, 0.00094, 15.0, "elbow"},
+    {0.00980, 0.00064, 30.0, "grip"},
+    {0.00755, 0.00075, 15.0, "trunk"},
+    {0.01500, 0.00149, 15.0, "knee"},
+    {0.00589, 0.00058, 15.0, "ankle"},
+    {0.00970, 0.00091, 15.0, "general"},
 };
 #define N_REGIONS ((int)(sizeof presets / sizeof presets[0]))
 
@@ -50,7 +52,12 @@ const VarInfo model_vars[N_VARS] = {
     [VR_R_effective] = {"R_effective", T_FLOAT, C_CALCULATED, 0.0, INFINITY},
     [VR_r_effective] = {"r_effective", T_FLOAT, C_CALCULATED, 0.0, INFINITY},
     [VR_rate_scale] = {"rate_scale", T_FLOAT, C_PARAMETER, 0.0, INFINITY},
+    [VR_der_MA] = {"der(MA)", T_FLOAT, C_LOCAL, -INFINITY, INFINITY},
+    [VR_der_MF] = {"der(MF)", T_FLOAT, C_LOCAL, -INFINITY, INFINITY},
 };
+
+const unsigned model_states[N_STATES] = {VR_MA, VR_MF};
+const unsigned model_derivatives[N_STATES] = {VR_der_MA, VR_der_MF};
 
 void model_set_defaults(double v[N_VARS]) {
     for (int i = 0; i < N_VARS; i++) v[i] = 0.0;
@@ -106,9 +113,17 @@ static void outputs(double v[N_VARS]) {
     }
 }
 
-const char *model_initialize(double v[N_VARS]) {
+/* A preset overrides F, R and r: setting them without region = custom changes nothing, so say so. */
+static void warn_overridden(const bool set[N_VARS], int region, char *warning, size_t size) {
+    if (region == 0 || !(set[VR_F] || set[VR_R] || set[VR_r])) return;
+    snprintf(warning, size, "%s%s%s set but ignored: region = %s uses its preset F, R, r; set region = custom "
+             "to use the values given", set[VR_F] ? "F " : "", set[VR_R] ? "R " : "", set[VR_r] ? "r " : "",
+             presets[region].name);
+}
+
+const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
     int region = (int)v[VR_region];
-    const Preset *p = region == 0 ? &(Preset){v[VR_F], v[VR_R], v[VR_r]} : &presets[region];
+    const Preset *p = region == 0 ? &(Preset){v[VR_F], v[VR_R], v[VR_r], "custom"} : &presets[region];
     if (!(p->F > 0.0)) return "F must be > 0";
     if (!(p->R > 0.0)) return "R must be > 0";
     if (!(p->r >= 1.0)) return "r must be >= 1 (rest cannot slow recovery)";
@@ -122,13 +137,24 @@ const char *model_initialize(double v[N_VARS]) {
     v[VR_MA] = 0.0;
     v[VR_MF] = v[VR_MF_start];
     outputs(v);
+    warn_overridden(set, region, warning, size);
     return NULL;
 }
 
-const char *model_do_step(double v[N_VARS], double h) {
+static Rates rates(const double v[N_VARS]) {
     int rest = resting(v);
-    Rates p = {rest ? 0.0 : v[VR_TL], v[VR_F_effective], v[VR_R_effective] * (rest ? v[VR_r_effective] : 1.0),
-               v[VR_LD], v[VR_LR]};
+    return (Rates){rest ? 0.0 : v[VR_TL], v[VR_F_effective], v[VR_R_effective] * (rest ? v[VR_r_effective] : 1.0),
+                   v[VR_LD], v[VR_LR]};
+}
+
+void model_evaluate(double v[N_VARS]) {
+    Rates p = rates(v);
+    rhs(&p, v[VR_MA], v[VR_MF], &v[VR_der_MA], &v[VR_der_MF]);
+    outputs(v);
+}
+
+const char *model_do_step(double v[N_VARS], double h) {
+    Rates p = rates(v);
     double fastest = fmax(fmax(p.LD, p.LR), p.F + p.Rr);
     double n = ceil(h * fastest / RATE_TIMES_DT - 1e-9);
     if (n < 1.0) n = 1.0;

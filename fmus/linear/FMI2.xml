@@ -2,6 +2,14 @@
 <fmiModelDescription fmiVersion="2.0" modelName="fatigue_linear" guid="{6d0f3f6e-0b7c-4c8e-9a52-1f0a6c1b0001}"
   description="linear fatigue (Urrea 2025): f = min(1, f0 + k * working time)"
   generationTool="fatigue-auction fmus/build.py" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="fatigue_linear" completedIntegratorStepNotNeeded="true"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="shell.c"/>
+      <File name="fmi2.c"/>
+      <File name="model.c"/>
+    </SourceFiles>
+  </ModelExchange>
   <CoSimulation modelIdentifier="fatigue_linear" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
     <SourceFiles>
@@ -59,6 +67,9 @@
     <!-- 11 --><ScalarVariable name="rate_scale" valueReference="11" causality="parameter" variability="fixed" description="multiplies the fatigue rate k (recovery unchanged); must be &gt; 0">
       <Real unit="1" start="1"/>
     </ScalarVariable>
+    <!-- 12 --><ScalarVariable name="der(working_time)" valueReference="12" causality="local" variability="continuous" initial="calculated" description="time derivative of working_time (accumulated time under load), for Model Exchange">
+      <Real unit="1" derivative="7"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -68,12 +79,16 @@
       <Unknown index="6"/>
       <Unknown index="7"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="12"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="3"/>
       <Unknown index="4"/>
       <Unknown index="5"/>
       <Unknown index="6"/>
       <Unknown index="7"/>
+      <Unknown index="12"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

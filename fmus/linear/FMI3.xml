@@ -2,6 +2,8 @@
 <fmiModelDescription fmiVersion="3.0" modelName="fatigue_linear" instantiationToken="{6d0f3f6e-0b7c-4c8e-9a52-1f0a6c1b0001}"
   description="linear fatigue (Urrea 2025): f = min(1, f0 + k * working time)"
   generationTool="fatigue-auction fmus/build.py" variableNamingConvention="flat">
+  <ModelExchange modelIdentifier="fatigue_linear" needsCompletedIntegratorStep="false"
+    canGetAndSetFMUState="true" canSerializeFMUState="true"/>
   <CoSimulation modelIdentifier="fatigue_linear" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUState="true" canSerializeFMUState="true" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
@@ -33,6 +35,8 @@
     <Float64 name="fatigue_start" valueReference="9" causality="parameter" variability="fixed" unit="1" start="0.2" description="initial fatigue f0"/>
     <Float64 name="rest_threshold" valueReference="10" causality="parameter" variability="fixed" unit="1" start="0" description="TL at or below this counts as rest"/>
     <Float64 name="rate_scale" valueReference="11" causality="parameter" variability="fixed" unit="1" start="1" description="multiplies the fatigue rate k (recovery unchanged); must be &gt; 0"/>
+    <Float64 name="der(working_time)" valueReference="12" causality="local" variability="continuous" initial="calculated" derivative="7" unit="1"
+      description="time derivative of working_time (accumulated time under load), for Model Exchange"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="3"/>
@@ -40,10 +44,12 @@
     <Output valueReference="5"/>
     <Output valueReference="6"/>
     <Output valueReference="7"/>
+    <ContinuousStateDerivative valueReference="12"/>
     <InitialUnknown valueReference="3"/>
     <InitialUnknown valueReference="4"/>
     <InitialUnknown valueReference="5"/>
     <InitialUnknown valueReference="6"/>
     <InitialUnknown valueReference="7"/>
+    <InitialUnknown valueReference="12"/>
   </ModelStructure>
 </fmiModelDescription>

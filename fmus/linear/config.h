@@ -18,7 +18,10 @@ enum {
     VR_fatigue_start,
     VR_rest_threshold,
     VR_rate_scale,
+    VR_der_working_time,
     N_VARS
 };
+
+#define N_STATES 1
 
 #endif

@@ -19,7 +19,11 @@ const VarInfo model_vars[N_VARS] = {
     [VR_fatigue_start] = {"fatigue_start", T_FLOAT, C_PARAMETER, 0.0, 1.0},
     [VR_rest_threshold] = {"rest_threshold", T_FLOAT, C_PARAMETER, 0.0, 1.0},
     [VR_rate_scale] = {"rate_scale", T_FLOAT, C_PARAMETER, 0.0, INFINITY},
+    [VR_der_working_time] = {"der(working_time)", T_FLOAT, C_LOCAL, -INFINITY, INFINITY},
 };
+
+const unsigned model_states[N_STATES] = {VR_working_time};
+const unsigned model_derivatives[N_STATES] = {VR_der_working_time};
 
 void model_set_defaults(double v[N_VARS]) {
     for (int i = 0; i < N_VARS; i++) v[i] = 0.0;
@@ -49,11 +53,19 @@ static void outputs(double v[N_VARS]) {
         v[VR_endurance_time_remaining] = ENDURANCE_UNBOUNDED;
 }
 
-const char *model_initialize(double v[N_VARS]) {
+const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
+    (void)set;
+    (void)warning;
+    (void)size;
     if (!(v[VR_rate_scale] > 0.0)) return "rate_scale must be > 0";
     v[VR_working_time] = 0.0;
     outputs(v);
     return NULL;
+}
+
+void model_evaluate(double v[N_VARS]) {
+    v[VR_der_working_time] = working(v) ? 1.0 : 0.0;
+    outputs(v);
 }
 
 const char *model_do_step(double v[N_VARS], double h) {

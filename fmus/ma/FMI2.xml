@@ -2,6 +2,14 @@
 <fmiModelDescription fmiVersion="2.0" modelName="fatigue_ma" guid="{6d0f3f6e-0b7c-4c8e-9a52-1f0a6c1b0003}"
   description="dynamic muscle fatigue model of Ma et al. 2009 with recovery (Ma 2010 form)"
   generationTool="fatigue-auction fmus/build.py" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <ModelExchange modelIdentifier="fatigue_ma" completedIntegratorStepNotNeeded="true"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="shell.c"/>
+      <File name="fmi2.c"/>
+      <File name="model.c"/>
+    </SourceFiles>
+  </ModelExchange>
   <CoSimulation modelIdentifier="fatigue_ma" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
     <SourceFiles>
@@ -62,6 +70,9 @@
     <!-- 12 --><ScalarVariable name="rate_scale" valueReference="12" causality="parameter" variability="fixed" description="multiplies the fatigue rate k (recovery unchanged); must be &gt; 0">
       <Real unit="1" start="1"/>
     </ScalarVariable>
+    <!-- 13 --><ScalarVariable name="der(residual_capacity)" valueReference="13" causality="local" variability="continuous" initial="calculated" description="time derivative of residual_capacity (residual capacity), for Model Exchange">
+      <Real unit="1/s" derivative="4"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -70,11 +81,15 @@
       <Unknown index="5"/>
       <Unknown index="6"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="13"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="3"/>
       <Unknown index="4"/>
       <Unknown index="5"/>
       <Unknown index="6"/>
+      <Unknown index="13"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -2,6 +2,8 @@
 <fmiModelDescription fmiVersion="3.0" modelName="fatigue_ma" instantiationToken="{6d0f3f6e-0b7c-4c8e-9a52-1f0a6c1b0003}"
   description="dynamic muscle fatigue model of Ma et al. 2009 with recovery (Ma 2010 form)"
   generationTool="fatigue-auction fmus/build.py" variableNamingConvention="flat">
+  <ModelExchange modelIdentifier="fatigue_ma" needsCompletedIntegratorStep="false"
+    canGetAndSetFMUState="true" canSerializeFMUState="true"/>
   <CoSimulation modelIdentifier="fatigue_ma" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUState="true" canSerializeFMUState="true" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
@@ -34,15 +36,19 @@
     <Float64 name="rest_threshold" valueReference="10" causality="parameter" variability="fixed" unit="1" start="0" description="TL at or below this counts as rest"/>
     <Float64 name="fatigue_offset" valueReference="11" causality="parameter" variability="fixed" unit="1" start="0" description="persistent fatigue: fatigue = offset + (1 - offset) * (1 - Fcem/MVC)"/>
     <Float64 name="rate_scale" valueReference="12" causality="parameter" variability="fixed" unit="1" start="1" description="multiplies the fatigue rate k (recovery unchanged); must be &gt; 0"/>
+    <Float64 name="der(residual_capacity)" valueReference="13" causality="local" variability="continuous" initial="calculated" derivative="4" unit="1/s"
+      description="time derivative of residual_capacity (residual capacity), for Model Exchange"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="3"/>
     <Output valueReference="4"/>
     <Output valueReference="5"/>
     <Output valueReference="6"/>
+    <ContinuousStateDerivative valueReference="13"/>
     <InitialUnknown valueReference="3"/>
     <InitialUnknown valueReference="4"/>
     <InitialUnknown valueReference="5"/>
     <InitialUnknown valueReference="6"/>
+    <InitialUnknown valueReference="13"/>
   </ModelStructure>
 </fmiModelDescription>

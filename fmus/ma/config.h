@@ -19,7 +19,10 @@ enum {
     VR_rest_threshold,
     VR_fatigue_offset,
     VR_rate_scale,
+    VR_der_residual_capacity,
     N_VARS
 };
+
+#define N_STATES 1
 
 #endif

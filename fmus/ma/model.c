@@ -23,7 +23,11 @@ const VarInfo model_vars[N_VARS] = {
     [VR_rest_threshold] = {"rest_threshold", T_FLOAT, C_PARAMETER, 0.0, 1.0},
     [VR_fatigue_offset] = {"fatigue_offset", T_FLOAT, C_PARAMETER, 0.0, 1.0},
     [VR_rate_scale] = {"rate_scale", T_FLOAT, C_PARAMETER, 0.0, INFINITY},
+    [VR_der_residual_capacity] = {"der(residual_capacity)", T_FLOAT, C_LOCAL, -INFINITY, INFINITY},
 };
+
+const unsigned model_states[N_STATES] = {VR_residual_capacity};
+const unsigned model_derivatives[N_STATES] = {VR_der_residual_capacity};
 
 void model_set_defaults(double v[N_VARS]) {
     for (int i = 0; i < N_VARS; i++) v[i] = 0.0;
@@ -49,12 +53,21 @@ static void outputs(double v[N_VARS]) {
         v[VR_endurance_time_remaining] = ENDURANCE_UNBOUNDED;
 }
 
-const char *model_initialize(double v[N_VARS]) {
+const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
+    (void)set;
+    (void)warning;
+    (void)size;
     if (!(v[VR_rate_scale] > 0.0)) return "rate_scale must be > 0";
     if (!(v[VR_fatigue_offset] < 1.0)) return "fatigue_offset must be < 1";
     v[VR_residual_capacity] = 1.0 - v[VR_fatigue_start];
     outputs(v);
     return NULL;
+}
+
+void model_evaluate(double v[N_VARS]) {
+    double x = v[VR_residual_capacity];
+    v[VR_der_residual_capacity] = resting(v) ? v[VR_R_recovery] * (1.0 - x) : -rate(v) * v[VR_TL] * x;
+    outputs(v);
 }
 
 const char *model_do_step(double v[N_VARS], double h) {

@@ -1,4 +1,4 @@
-/* FMI 2.0 Co-Simulation entry points over the shared shell. */
+/* FMI 2.0 Co-Simulation and Model Exchange entry points over the shared shell. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -36,8 +36,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     Instance probe = {.name = (char *)(instanceName ? instanceName : "?"), .sink = sink2,
                       .callback = (void *)functions, .env = functions ? functions->componentEnvironment : NULL};
-    if (fmuType != fmi2CoSimulation) {
-        shell_log(&probe, S_ERROR, "fmi2Instantiate: this FMU supports Co-Simulation only.");
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        shell_log(&probe, S_ERROR, "fmi2Instantiate: unknown fmuType %d.", (int)fmuType);
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, INSTANTIATION_TOKEN) != 0) {
@@ -45,7 +45,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                   INSTANTIATION_TOKEN);
         return NULL;
     }
-    return shell_new(instanceName, sink2, probe.env, (void *)functions, loggingOn);
+    return shell_new(instanceName, sink2, probe.env, (void *)functions, loggingOn, fmuType == fmi2ModelExchange);
 }
 
 void fmi2FreeInstance(fmi2Component c) { shell_free(c); }
@@ -77,6 +77,7 @@ fmi2Status fmi2Reset(fmi2Component c) { return (fmi2Status)shell_reset(c); }
         Instance *inst = c;                                                                                   \
         if (!shell_allowed(inst, #fn, PHASE_ANY)) return fmi2Error;                                          \
         if (nvr > 0 && (!vr || !value)) return (fmi2Status)shell_unsupported(inst, #fn " with NULL arrays"); \
+        shell_refresh(inst);                                                                                  \
         for (size_t i = 0; i < nvr; i++) {                                                                    \
             if (shell_check_get(inst, #fn, vr[i], vtype) != S_OK) return fmi2Error;                           \
             value[i] = convert(inst->v[vr[i]]);                                                               \
@@ -212,4 +213,59 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     (void)s;
     (void)value;
     return (fmi2Status)shell_unsupported(c, "fmi2GetStringStatus");
+}
+
+/* --- Model Exchange --------------------------------------------------------------------------------- */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    return shell_model_exchange(c, "fmi2EnterEventMode") ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    if (!shell_model_exchange(c, "fmi2NewDiscreteStates")) return fmi2Error;
+    if (!info) return (fmi2Status)shell_unsupported(c, "fmi2NewDiscreteStates with a NULL event info");
+    /* No discrete states, no time events: one pass settles everything. */
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    return shell_model_exchange(c, "fmi2EnterContinuousTimeMode") ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!shell_model_exchange(c, "fmi2CompletedIntegratorStep")) return fmi2Error;
+    if (enterEventMode) *enterEventMode = fmi2False;
+    if (terminateSimulation) *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) { return (fmi2Status)shell_set_time(c, time); }
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    return (fmi2Status)shell_set_states(c, x, nx);
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    return (fmi2Status)shell_get_derivatives(c, derivatives, nx);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    (void)eventIndicators;
+    return ni == 0 ? fmi2OK : (fmi2Status)shell_unsupported(c, "fmi2GetEventIndicators (the model has none)");
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    return (fmi2Status)shell_get_states(c, x, nx);
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    return (fmi2Status)shell_get_nominals(c, x_nominal, nx);
 }

@@ -1,4 +1,4 @@
-/* FMI 3.0 Co-Simulation entry points over the shared shell. Every one of the standard's functions exists
+/* FMI 3.0 Co-Simulation and Model Exchange entry points over the shared shell. Every one of the standard's functions exists
  * (importers such as fmpy bind all of them); those a fatigue model has no use for report an error. */
 #include <string.h>
 
@@ -26,15 +26,16 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
-    (void)instanceName;
-    (void)instantiationToken;
     (void)resourcePath;
     (void)visible;
-    (void)loggingOn;
-    if (logMessage)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                   "this FMU supports Co-Simulation only");
-    return NULL;
+    Instance probe = {.name = (char *)(instanceName ? instanceName : "?"), .sink = sink3,
+                      .callback = (void *)logMessage, .env = instanceEnvironment};
+    if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
+        shell_log(&probe, S_ERROR, "fmi3InstantiateModelExchange: instantiation token \"%s\" does not match \"%s\".",
+                  instantiationToken ? instantiationToken : "", INSTANTIATION_TOKEN);
+        return NULL;
+    }
+    return shell_new(instanceName, sink3, instanceEnvironment, (void *)logMessage, loggingOn, true);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -62,7 +63,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         shell_log(&probe, S_ERROR, "fmi3InstantiateCoSimulation: event mode is not supported.");
         return NULL;
     }
-    return shell_new(instanceName, sink3, instanceEnvironment, (void *)logMessage, loggingOn);
+    return shell_new(instanceName, sink3, instanceEnvironment, (void *)logMessage, loggingOn, false);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -81,7 +82,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     (void)lockPreemption;
     (void)unlockPreemption;
     if (logMessage)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError", "this FMU supports Co-Simulation only");
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", "this FMU supports Co-Simulation and Model Exchange only");
     return NULL;
 }
 
@@ -112,6 +113,7 @@ fmi3Status fmi3Reset(fmi3Instance instance) { return (fmi3Status)shell_reset(ins
                       nvr);                                                                                    \
             return fmi3Error;                                                                                  \
         }                                                                                                      \
+        shell_refresh(inst);                                                                                   \
         for (size_t i = 0; i < nvr; i++) {                                                                     \
             if (shell_check_get(inst, #fn, vr[i], vtype) != S_OK) return fmi3Error;                            \
             values[i] = convert(inst->v[vr[i]]);                                                               \
@@ -276,11 +278,17 @@ DERIVATIVE(fmi3GetAdjointDerivative)
 NO_ARGS(fmi3EnterConfigurationMode)
 NO_ARGS(fmi3ExitConfigurationMode)
 NO_ARGS(fmi3EvaluateDiscreteStates)
-NO_ARGS(fmi3EnterContinuousTimeMode)
-NO_ARGS(fmi3EnterEventMode)
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    return shell_model_exchange(instance, "fmi3EnterContinuousTimeMode") ? fmi3OK : fmi3Error;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+    return shell_model_exchange(instance, "fmi3EnterEventMode") ? fmi3OK : fmi3Error;
+}
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
-    /* Only reachable from event mode, which this FMU never enters. */
+    /* Only reachable from Co-Simulation's event mode, which this FMU does not offer. */
     return (fmi3Status)shell_unsupported(instance, "fmi3EnterStepMode");
 }
 
@@ -360,48 +368,59 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate;
-    (void)terminateSimulation;
-    (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged;
-    (void)nextEventTimeDefined;
-    (void)nextEventTime;
-    return (fmi3Status)shell_unsupported(instance, "fmi3UpdateDiscreteStates");
+    if (!shell_model_exchange(instance, "fmi3UpdateDiscreteStates")) return fmi3Error;
+    /* No discrete states, no time events: one pass settles everything. */
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
+    if (nextEventTime) *nextEventTime = 0.0;
+    return fmi3OK;
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    (void)enterEventMode;
-    (void)terminateSimulation;
-    return (fmi3Status)shell_unsupported(instance, "fmi3CompletedIntegratorStep");
+    if (!shell_model_exchange(instance, "fmi3CompletedIntegratorStep")) return fmi3Error;
+    if (enterEventMode) *enterEventMode = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    return fmi3OK;
 }
 
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    return (fmi3Status)shell_unsupported(instance, "fmi3SetTime");
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { return (fmi3Status)shell_set_time(instance, time); }
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 values[], size_t n) {
+    return (fmi3Status)shell_set_states(instance, values, n);
 }
 
-#define STATES(fn, qualifier)                                                                                  \
-    fmi3Status fn(fmi3Instance instance, qualifier fmi3Float64 values[], size_t n) {                          \
-        (void)values;                                                                                          \
-        (void)n;                                                                                               \
-        return (fmi3Status)shell_unsupported(instance, #fn);                                                   \
-    }
-STATES(fmi3SetContinuousStates, const)
-STATES(fmi3GetContinuousStateDerivatives, )
-STATES(fmi3GetEventIndicators, )
-STATES(fmi3GetContinuousStates, )
-STATES(fmi3GetNominalsOfContinuousStates, )
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 values[], size_t n) {
+    return (fmi3Status)shell_get_derivatives(instance, values, n);
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 values[], size_t n) {
+    (void)values;
+    return n == 0 ? fmi3OK : (fmi3Status)shell_unsupported(instance, "fmi3GetEventIndicators (the model has none)");
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 values[], size_t n) {
+    return (fmi3Status)shell_get_states(instance, values, n);
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 values[], size_t n) {
+    return (fmi3Status)shell_get_nominals(instance, values, n);
+}
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    return (fmi3Status)shell_unsupported(instance, "fmi3GetNumberOfEventIndicators");
+    if (!instance || !nEventIndicators) return fmi3Error;
+    *nEventIndicators = 0;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    return (fmi3Status)shell_unsupported(instance, "fmi3GetNumberOfContinuousStates");
+    if (!instance || !nContinuousStates) return fmi3Error;
+    *nContinuousStates = N_STATES;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,

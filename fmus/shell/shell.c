@@ -19,7 +19,7 @@ static const char *phase_name(Phase phase) {
     return "unknown";
 }
 
-Instance *shell_new(const char *name, LogSink sink, void *env, void *callback, bool logging_on) {
+Instance *shell_new(const char *name, LogSink sink, void *env, void *callback, bool logging_on, bool model_exchange) {
     Instance *inst = calloc(1, sizeof(Instance));
     if (!inst) return NULL;
     size_t n = strlen(name ? name : "") + 1;
@@ -33,6 +33,7 @@ Instance *shell_new(const char *name, LogSink sink, void *env, void *callback, b
     inst->env = env;
     inst->callback = callback;
     inst->logging_on = logging_on;
+    inst->model_exchange = model_exchange;
     inst->phase = PHASE_INSTANTIATED;
     model_set_defaults(inst->v);
     return inst;
@@ -103,6 +104,7 @@ Status shell_set(Instance *inst, const char *function, unsigned vr, VarType type
         return S_ERROR;
     }
     inst->v[vr] = value;
+    inst->set[vr] = true;
     return S_OK;
 }
 
@@ -120,17 +122,26 @@ Status shell_enter_initialization(Instance *inst, double start_time) {
 
 Status shell_exit_initialization(Instance *inst) {
     if (!shell_allowed(inst, "ExitInitializationMode", PHASE_INIT)) return S_ERROR;
-    const char *problem = model_initialize(inst->v);
+    char warning[256] = "";
+    const char *problem = model_initialize(inst->v, inst->set, warning, sizeof warning);
     if (problem) {
         shell_log(inst, S_ERROR, "ExitInitializationMode: %s", problem);
         return S_ERROR;
     }
     inst->phase = PHASE_STEP;
+    if (warning[0]) {
+        shell_log(inst, S_WARNING, "ExitInitializationMode: %s", warning);
+        return S_WARNING;
+    }
     return S_OK;
 }
 
 Status shell_do_step(Instance *inst, double current_time, double h) {
     if (!shell_allowed(inst, "DoStep", PHASE_STEP)) return S_ERROR;
+    if (inst->model_exchange) {
+        shell_log(inst, S_ERROR, "DoStep: this instance was instantiated for Model Exchange.");
+        return S_ERROR;
+    }
     if (!(h >= 0.0) || !isfinite(h)) {
         shell_log(inst, S_ERROR, "DoStep: communication step size %g must be finite and >= 0.", h);
         return S_ERROR;
@@ -162,6 +173,7 @@ Status shell_terminate(Instance *inst) {
 Status shell_reset(Instance *inst) {
     if (!shell_allowed(inst, "Reset", PHASE_ANY)) return S_ERROR;
     model_set_defaults(inst->v);
+    memset(inst->set, 0, sizeof inst->set);
     inst->time = 0.0;
     inst->phase = PHASE_INSTANTIATED;
     return S_OK;
@@ -237,6 +249,74 @@ Status shell_deserialize(Instance *inst, const unsigned char *bytes, size_t size
 }
 
 Status shell_unsupported(Instance *inst, const char *function) {
-    shell_log(inst, S_ERROR, "%s is not supported by this Co-Simulation FMU.", function);
+    shell_log(inst, S_ERROR, "%s is not supported by this FMU.", function);
     return S_ERROR;
+}
+
+/* --- Model Exchange --------------------------------------------------------------------------------- */
+
+void shell_refresh(Instance *inst) {
+    if (inst && inst->model_exchange && inst->phase == PHASE_STEP) model_evaluate(inst->v);
+}
+
+bool shell_model_exchange(Instance *inst, const char *function) {
+    if (!shell_allowed(inst, function, PHASE_STEP)) return false;
+    if (inst->model_exchange) return true;
+    shell_log(inst, S_ERROR, "%s: this instance was instantiated for Co-Simulation.", function);
+    return false;
+}
+
+static bool check_n(Instance *inst, const char *function, const void *array, size_t n) {
+    if (n == N_STATES && array) return true;
+    shell_log(inst, S_ERROR, "%s: the model has %d continuous state(s), got %zu%s.", function, N_STATES, n,
+              array ? "" : " and a NULL array");
+    return false;
+}
+
+Status shell_set_time(Instance *inst, double time) {
+    if (!shell_model_exchange(inst, "SetTime")) return S_ERROR;
+    if (!isfinite(time)) {
+        shell_log(inst, S_ERROR, "SetTime: time %g is not finite.", time);
+        return S_ERROR;
+    }
+    inst->time = time;
+    inst->v[0] = time;
+    return S_OK;
+}
+
+Status shell_set_states(Instance *inst, const double x[], size_t n) {
+    if (!shell_model_exchange(inst, "SetContinuousStates") || !check_n(inst, "SetContinuousStates", x, n))
+        return S_ERROR;
+    for (size_t i = 0; i < n; i++) {
+        if (!isfinite(x[i])) {
+            shell_log(inst, S_ERROR, "SetContinuousStates: %s = %g is not finite.", model_vars[model_states[i]].name,
+                      x[i]);
+            return S_ERROR;
+        }
+        inst->v[model_states[i]] = x[i];
+    }
+    return S_OK;
+}
+
+Status shell_get_states(Instance *inst, double x[], size_t n) {
+    if (!shell_model_exchange(inst, "GetContinuousStates") || !check_n(inst, "GetContinuousStates", x, n))
+        return S_ERROR;
+    for (size_t i = 0; i < n; i++) x[i] = inst->v[model_states[i]];
+    return S_OK;
+}
+
+Status shell_get_derivatives(Instance *inst, double dx[], size_t n) {
+    if (!shell_model_exchange(inst, "GetDerivatives") || !check_n(inst, "GetDerivatives", dx, n)) return S_ERROR;
+    model_evaluate(inst->v);
+    for (size_t i = 0; i < n; i++) dx[i] = inst->v[model_derivatives[i]];
+    return S_OK;
+}
+
+Status shell_get_nominals(Instance *inst, double x[], size_t n) {
+    /* Allowed from instantiation on; every state of these models is a fraction or a time of order one. */
+    if (!shell_allowed(inst, "GetNominalsOfContinuousStates", PHASE_ANY) ||
+        !check_n(inst, "GetNominalsOfContinuousStates", x, n))
+        return S_ERROR;
+    for (size_t i = 0; i < n; i++) x[i] = 1.0;
+    return S_OK;
 }

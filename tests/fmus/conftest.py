@@ -12,7 +12,8 @@ import pytest
 from fatigue_auction.fmus.build import build_fmu, model_dir
 
 # A deliberately broken model for the error paths. It reuses the linear model's variables; its `k`
-# parameter selects the fault, which strikes once TL > 0.5: 1 NaN, 2 fatigue 1.5, 3 error status, 4 segfault.
+# parameter selects the fault, which strikes once TL > 0.5: 1 NaN, 2 fatigue 1.5, 3 error status, 4 segfault;
+# 5: an error status from the 51st step on, whatever the load (working_time counts the steps).
 FAULTY_MODEL_C = r"""
 #include <math.h>
 #include <signal.h>
@@ -30,17 +31,32 @@ const VarInfo model_vars[N_VARS] = {
     [VR_k] = {"k", T_FLOAT, C_PARAMETER, 0.0, INFINITY},
     [VR_fatigue_start] = {"fatigue_start", T_FLOAT, C_PARAMETER, 0.0, 1.0},
     [VR_rest_threshold] = {"rest_threshold", T_FLOAT, C_PARAMETER, 0.0, 1.0},
+    [VR_rate_scale] = {"rate_scale", T_FLOAT, C_PARAMETER, 0.0, INFINITY},
+    [VR_der_working_time] = {"der(working_time)", T_FLOAT, C_LOCAL, -INFINITY, INFINITY},
 };
+
+const unsigned model_states[N_STATES] = {VR_working_time};
+const unsigned model_derivatives[N_STATES] = {VR_der_working_time};
 
 void model_set_defaults(double v[N_VARS]) {
     for (int i = 0; i < N_VARS; i++) v[i] = 0.0;
 }
 
-const char *model_initialize(double v[N_VARS]) { return NULL; (void)v; }
+const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
+    (void)v;
+    (void)set;
+    (void)warning;
+    (void)size;
+    return NULL;
+}
+
+void model_evaluate(double v[N_VARS]) { v[VR_der_working_time] = 0.0; }
 
 const char *model_do_step(double v[N_VARS], double h) {
     (void)h;
+    v[VR_working_time] += 1.0;
     v[VR_fatigue] = v[VR_TL] * 0.5;
+    if ((int)v[VR_k] == 5 && v[VR_working_time] > 50.0) return "deliberate failure after 50 steps";
     if (v[VR_TL] <= 0.5) return NULL;
     switch ((int)v[VR_k]) {
     case 1: v[VR_fatigue] = NAN; break;

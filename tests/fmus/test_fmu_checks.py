@@ -29,13 +29,22 @@ def test_project_fmus_pass(tmp_path):
             "TL", "fatigue", "rest")
 
 
-def test_model_exchange_only_is_rejected(tmp_path, craft):
-    def to_me(xml: str) -> str:
-        return re.sub(r"<CoSimulation.*?</CoSimulation>", '<ModelExchange modelIdentifier="fatigue_linear"/>', xml,
-                      flags=re.S)
+def without_co_simulation(xml: str) -> str:
+    """A model description with the Co-Simulation interface removed: a Model-Exchange-only FMU."""
+    return re.sub(r"\s*<CoSimulation\b[^>]*?(/>|>.*?</CoSimulation>)", "", xml, count=1, flags=re.S)
 
-    path = craft("me.fmu", fmu_path("linear"), edit_xml=to_me)
-    assert any("Model-Exchange-only FMU" in p for p in problems(path, tmp_path))
+
+def test_model_exchange_only_is_accepted_and_cs_is_then_refused(tmp_path, craft):
+    path = craft("me.fmu", fmu_path("linear"), edit_xml=without_co_simulation)
+    checked = open_checked(path, tmp_path / "me")
+    assert checked.interface == "me" and checked.advisories == ()
+    (p,) = problems(path, tmp_path, interface="cs")
+    assert "no Co-Simulation interface (--fmi-interface cs); this FMU has Model Exchange" in p
+
+
+def test_both_interfaces_default_to_co_simulation(tmp_path):
+    assert open_checked(fmu_path("ma"), tmp_path / "a").interface == "cs"
+    assert open_checked(fmu_path("ma"), tmp_path / "b", interface="me").interface == "me"
 
 
 def test_missing_binary_without_sources(tmp_path, craft):
@@ -74,10 +83,13 @@ def test_archive_size_limits(tmp_path, craft):
 
 def test_missing_and_extra_files(tmp_path, craft):
     src = fmu_path("linear")
-    assert "missing file modelDescription.xml" in problems(
-        craft("noxml.fmu", src, drop=("modelDescription.xml",)), tmp_path)
-    extra = problems(craft("extra.fmu", src, add=[("notes.txt", b"hi")]), tmp_path)
-    assert any(p.startswith("extra file 'notes.txt'") for p in extra)
+    assert problems(craft("noxml.fmu", src, drop=("modelDescription.xml",)), tmp_path) == [
+        "missing file modelDescription.xml"]
+    # A file outside the layout is extracted safely and never read: advisory, an error only with strict.
+    extra = craft("extra.fmu", src, add=[("notes.txt", b"hi")])
+    (advisory,) = open_checked(extra, tmp_path / "lenient").advisories
+    assert advisory.code == "archive-extra-file" and advisory.message.startswith("extra file 'notes.txt'")
+    assert any(p.startswith("extra file 'notes.txt'") for p in problems(extra, tmp_path, strict=True))
 
 
 def test_not_a_zip_and_no_file(tmp_path):
