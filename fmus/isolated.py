@@ -17,9 +17,9 @@ import struct
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from fatigue_auction.fmus.checks import DEFAULT_MAX_BYTES, VariableMap
+from fatigue_auction.fmus.checks import VariableMap
 from fatigue_auction.fmus.interface import FatigueFMUError
-from fatigue_auction.fmus.unit import FatigueUnit
+from fatigue_auction.fmus.local import open_in_process
 
 _STEP = struct.Struct("<cddB")  # b"S", h, load, rest
 _STEPPED = struct.Struct("<cd")  # b"K", fatigue
@@ -37,7 +37,8 @@ class IsolatedSnapshot:
 
 
 class IsolatedFatigueUnit:
-    """A :class:`~fatigue_auction.fmus.unit.FatigueUnit` in a child process (same constructor and methods)."""
+    """A fatigue unit in a child process (the constructor of ``fmus.local.open_in_process``, the methods of
+    :class:`~fatigue_auction.fmus.unit.FatigueUnit`)."""
 
     def __init__(
         self,
@@ -45,13 +46,11 @@ class IsolatedFatigueUnit:
         variable_map: VariableMap | Mapping[str, str] | str | None = None,
         parameters: Mapping[str, Any] | None = None,
         name: str = "fatigue",
-        *,
-        start_time: float = 0.0,
-        max_bytes: int = DEFAULT_MAX_BYTES,
+        **options: Any,
     ):
         self.path = Path(path)
         self.name = name
-        self.time = float(start_time)
+        self.time = float(options.get("start_time", 0.0))
         self.fatigue = math.nan
         self._load, self._rest = 0.0, False
         ctx = multiprocessing.get_context("spawn")  # no fork: the parent may hold threads (dask, pybullet)
@@ -59,14 +58,14 @@ class IsolatedFatigueUnit:
         vmap = VariableMap.coerce(variable_map)
         self._proc = ctx.Process(
             target=_serve,
-            args=(child, str(path), vmap, dict(parameters or {}), name, self.time, max_bytes),
+            args=(child, str(path), vmap, dict(parameters or {}), name, options),
             name=f"fatigue-fmu-{name}",
             daemon=True,
         )
         self._proc.start()
         child.close()
         try:
-            self.fmi, self.can_save_state, self.variable_map, self.fatigue = self._call(None)
+            self.fmi, self.can_save_state, self.variable_map, self.fatigue, self.advisories = self._call(None)
         except BaseException:
             self.close()
             raise
@@ -166,14 +165,14 @@ class IsolatedFatigueUnit:
         self.close()
 
 
-def _serve(conn: Any, path: str, vmap: Any, parameters: dict, name: str, start_time: float, max_bytes: int) -> None:
-    """Child process: own one FatigueUnit and answer the parent until told to close."""
+def _serve(conn: Any, path: str, vmap: Any, parameters: dict, name: str, options: dict) -> None:
+    """Child process: own one fatigue unit and answer the parent until told to close."""
     try:
-        unit = FatigueUnit(path, vmap, parameters, name, start_time=start_time, max_bytes=max_bytes)
+        unit = open_in_process(path, vmap, parameters, name, **options)
     except Exception as exc:  # sent back to be raised in the parent, whatever it is
         conn.send(("error", _portable(exc)))
         return
-    conn.send(("ok", (unit.fmi, unit.can_save_state, unit.variable_map, unit.fatigue)))
+    conn.send(("ok", (unit.fmi, unit.can_save_state, unit.variable_map, unit.fatigue, unit.advisories)))
     snapshots: dict[int, Any] = {}
     try:
         while True:

@@ -1,4 +1,5 @@
-"""One fatigue FMU instance behind a small, fast interface (FMI 2.0 and 3.0 Co-Simulation alike).
+"""One fatigue FMU instance behind a small, fast interface (FMI 2.0 and 3.0 Co-Simulation alike; the Model
+Exchange unit in ``fmus.exchange`` is this class with an integrator in place of doStep).
 
 The co-simulation master steps one :class:`FatigueUnit` per body region and human ~25,000 times an
 episode and asks :meth:`FatigueUnit.predict` for the fatigue at the end of candidate bundles several times a
@@ -24,8 +25,10 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
 from fmpy.fmi3 import FMU3Slave
 
-from fatigue_auction.fmus.checks import DEFAULT_MAX_BYTES, VariableMap, checked_fmu
+from fatigue_auction.fmus.checks import DEFAULT_MAX_BYTES, Interface, VariableMap, checked_fmu
+from fatigue_auction.fmus.findings import Finding
 from fatigue_auction.fmus.interface import FatigueFMUError
+from fatigue_auction.fmus.parameters import ParameterError, checked_parameters
 
 __all__ = ["FatigueUnit", "Snapshot"]
 
@@ -55,7 +58,11 @@ class FatigueUnit:
     keys ``load``, ``fatigue``, ``rest``, a :class:`VariableMap`, or the ``load=..,fatigue=..`` text);
     the default fits the project's FMUs (``TL``, ``fatigue``, ``rest``). ``parameters`` are set by name
     before initialisation; an enumeration takes its item name (``{"region": "shoulder"}``) or its value.
+    ``strict`` refuses an FMU with advisory findings too; those of an accepted FMU are in ``advisories``.
     """
+
+    interface: Interface = "cs"
+    _CLASSES: dict[int, type] = {2: FMU2Slave, 3: FMU3Slave}
 
     def __init__(
         self,
@@ -66,6 +73,7 @@ class FatigueUnit:
         *,
         start_time: float = 0.0,
         max_bytes: int = DEFAULT_MAX_BYTES,
+        strict: bool = False,
     ):
         self.path = Path(path)
         self.name = name
@@ -75,7 +83,7 @@ class FatigueUnit:
         self._snapshots: list[Snapshot] = []
         self._fmu_log: deque[str] = deque(maxlen=8)
         try:
-            self._checked = checked_fmu(self.path, variable_map, max_bytes)
+            self._checked = checked_fmu(self.path, variable_map, max_bytes, interface=self.interface, strict=strict)
             self._open(parameters or {})
         except BaseException:
             self.close()
@@ -89,11 +97,13 @@ class FatigueUnit:
         self.fmi = checked.fmi_major
         self.variable_map = checked.variable_map
         self.can_save_state = checked.can_save_state
+        self.advisories: tuple[Finding, ...] = checked.advisories
         self._vars = {v.name: v for v in md.modelVariables}
         common = dict(guid=md.guid, unzipDirectory=str(checked.unzipdir),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+                      modelIdentifier=checked.kind.modelIdentifier, instanceName=self.name)
+        # fmpy binds every function of the interface here: a missing one raises (an AttributeError).
+        self._fmu = self._guard("loading the binary", lambda: self._CLASSES[self.fmi](**common))
         if self.fmi == 2:
-            self._fmu = FMU2Slave(**common)
             self._callbacks = fmi2CallbackFunctions()
             self._logger_ref = fmi2CallbackLoggerTYPE(self._log_fmi2)
             self._callbacks.logger = self._logger_ref
@@ -104,13 +114,16 @@ class FatigueUnit:
             self._set_parameters(parameters)
             self._guard("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
         else:
-            self._fmu = FMU3Slave(**common)
-            self._guard("fmi3InstantiateCoSimulation", lambda: self._fmu.instantiate(logMessage=self._log_fmi3))
+            self._guard("fmi3Instantiate", lambda: self._fmu.instantiate(logMessage=self._log_fmi3))
             self._set_parameters(parameters)
             self._guard("fmi3EnterInitializationMode", lambda: self._fmu.enterInitializationMode(startTime=self.time))
         self._guard("ExitInitializationMode", self._fmu.exitInitializationMode)
+        self._after_initialization()
         self._bind_hot_path()
         self.fatigue = self._read_fatigue()
+
+    def _after_initialization(self) -> None:
+        """What the interface needs between initialisation and the first step (nothing for Co-Simulation)."""
 
     def close(self) -> None:
         """Terminate and free the instance (idempotent); the unit is unusable afterwards."""
@@ -459,37 +472,19 @@ class FatigueUnit:
     # --- set-up helpers -------------------------------------------------------------------------------
 
     def _set_parameters(self, parameters: Mapping[str, Any]) -> None:
-        settable = {"parameter", "input", "structuralParameter"}
-        unknown = [n for n in parameters if n not in self._vars or self._vars[n].causality not in settable]
-        if unknown:
-            names = ", ".join(sorted(n for n, v in self._vars.items() if v.causality == "parameter")) or "none"
-            raise FatigueFMUError(self.path, f"no settable parameter(s) {', '.join(map(repr, unknown))} "
-                                  f"(parameters: {names})", variable=unknown[0], time=self.time,
-                                  value=parameters[unknown[0]])
-        for name, value in parameters.items():
-            var = self._vars[name]
-            setter, converted = self._setter_for(var, value)
-            self._guard(f"set {name}", lambda: getattr(self._fmu, setter)([var.valueReference], [converted]),
-                        variable=name, value=value)
-
-    def _setter_for(self, var: Any, value: Any) -> tuple[str, Any]:
-        t = var.type
-        if t in _FLOAT:
-            return ("setReal" if self.fmi == 2 else "setFloat64"), float(value)
-        if t == "Boolean":
-            return "setBoolean", bool(value)
-        if t == "Enumeration" and isinstance(value, str):
-            items = {item.name: int(item.value) for item in var.declaredType.items}
-            if value not in items:
-                raise FatigueFMUError(self.path, f"unknown item for enumeration (items: {', '.join(items)})",
-                                      variable=var.name, time=self.time, value=value)
-            value = items[value]
-        if t in ("Integer", "Enumeration"):
-            return ("setInteger" if self.fmi == 2 else "setInt64"), int(value)
-        if t in ("Int32", "Int64"):
-            return f"set{t}", int(value)
-        raise FatigueFMUError(self.path, f"parameters of type {t} are not supported", variable=var.name,
-                              time=self.time, value=value)
+        try:
+            settings = checked_parameters(self._checked.model_description, parameters)
+        except ParameterError as exc:
+            raise FatigueFMUError(self.path, str(exc), variable=exc.variable, time=self.time, value=exc.value) from None
+        for s in settings:
+            if s.kind == "float":
+                setter = "setReal" if self.fmi == 2 else f"set{s.type}"
+            elif s.kind == "bool":
+                setter = "setBoolean"
+            else:
+                setter = "setInteger" if self.fmi == 2 else f"set{'Int64' if s.type == 'Enumeration' else s.type}"
+            self._guard(f"set {s.name}", lambda: getattr(self._fmu, setter)([s.value_reference], [s.value]),
+                        variable=s.name, value=s.value)
 
     def _start(self, name: str, default: float) -> float:
         start = self._vars[name].start
