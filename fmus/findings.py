@@ -55,13 +55,14 @@ class Finding:
         return {"code": self.code, "severity": self.severity, "clause": self.clause, "message": self.message}
 
 
-_MD = "FMI 2.0 §2.2 / FMI 3.0 §2.4 (modelDescription.xml)"
-_VARS = "FMI 2.0 §2.2.7 / FMI 3.0 §2.4.7 (ModelVariables)"
-_STRUCT = "FMI 2.0 §2.2.8 / FMI 3.0 §2.4.8 (ModelStructure)"
-_UNITS = "FMI 2.0 §2.2.2 / FMI 3.0 §2.4.3 (UnitDefinitions)"
-_NAMES = "FMI 2.0 §2.2.9 / FMI 3.0 §2.4.7.5 (variable naming conventions)"
-_ARCHIVE = "FMI 2.0 §2.3 / FMI 3.0 §2.5 (FMU distribution)"
-_API = "FMI 2.0 §2.1 / FMI 3.0 §2.3 (application programming interface)"
+# FMI 2.0 by section number; FMI 3.0 by the title of its section.
+_MD = "FMI 2.0 §2.2; FMI 3.0 FMI Description Schema"
+_VARS = "FMI 2.0 §2.2.7; FMI 3.0 Model Variables"
+_STRUCT = "FMI 2.0 §2.2.8; FMI 3.0 Model Structure"
+_UNITS = "FMI 2.0 §2.2.2; FMI 3.0 Unit Definitions"
+_NAMES = "FMI 2.0 §2.2.9; FMI 3.0 Variable Naming Conventions"
+_ARCHIVE = "FMI 2.0 §2.3; FMI 3.0 FMU Distribution"
+_API = "FMI 2.0 §2.1; FMI 3.0 Application Programming Interface"
 
 # The classification. Blocking first where a message could match two patterns; the tests have one case per entry
 # and the README lists the table (tests/fmus/test_findings.py checks that it lists every code).
@@ -157,3 +158,14 @@ def classify_fmpy(message: str) -> Finding:
 def blocking(findings: Sequence[Finding], strict: bool = False) -> list[Finding]:
     """The findings that stop a run: the blocking ones, and with ``strict`` the advisory ones too."""
     return [f for f in findings if strict or f.severity == BLOCKING]
+
+
+def markdown_table() -> str:
+    """The classification as the README's table (``python -m fatigue_auction.fmus.findings`` prints it)."""
+    lines = ["| finding | class | clause of the standard | what it is |", "|---|---|---|---|"]
+    lines += [f"| `{r.code}` | {r.severity} | {r.clause} | {r.why} |" for r in RULES]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

@@ -65,7 +65,8 @@ class IsolatedFatigueUnit:
         self._proc.start()
         child.close()
         try:
-            self.fmi, self.can_save_state, self.variable_map, self.fatigue, self.advisories = self._call(None)
+            (self.fmi, self.can_save_state, self.variable_map, self.fatigue, self.advisories, self.interface,
+             self.solver) = self._call(None)
         except BaseException:
             self.close()
             raise
@@ -172,7 +173,8 @@ def _serve(conn: Any, path: str, vmap: Any, parameters: dict, name: str, options
     except Exception as exc:  # sent back to be raised in the parent, whatever it is
         conn.send(("error", _portable(exc)))
         return
-    conn.send(("ok", (unit.fmi, unit.can_save_state, unit.variable_map, unit.fatigue, unit.advisories)))
+    conn.send(("ok", (unit.fmi, unit.can_save_state, unit.variable_map, unit.fatigue, unit.advisories, unit.interface,
+                      getattr(unit, "solver", None))))
     snapshots: dict[int, Any] = {}
     try:
         while True:

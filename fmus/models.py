@@ -30,6 +30,7 @@ class ModelSpec:
     per_region: bool
     region_parameter: str | None
     presets: tuple[str, ...]
+    custom_parameters: tuple[str, ...]
     start_parameter: str
     rate_parameter: str
     parameters: Mapping[str, ParameterType]
@@ -41,6 +42,19 @@ class ModelSpec:
         out[self.start_parameter] = fatigue_start
         out[self.rate_parameter] = rate_scale
         return out
+
+    def overridden(self, parameters: Mapping[str, Any]) -> str | None:
+        """Why some of ``parameters`` (the user's, by name) would change nothing, naming the fix; None if all
+        count. A preset overrides the custom parameters (3ccr: F, R, r without region = "custom")."""
+        custom = [p for p in self.custom_parameters if p in parameters]
+        if not custom or parameters.get(self.region_parameter) == self.presets[0]:
+            return None
+        region = parameters.get(self.region_parameter)
+        preset = (f"{self.region_parameter} = {region!r} uses its preset's values" if region is not None
+                  else "without it each body region uses its preset's values")
+        return (f"{', '.join(custom)} of model {self.name!r} count only with {self.region_parameter} = "
+                f"{self.presets[0]!r}; {preset} and yours would be ignored: also set {self.region_parameter} = "
+                f"{self.presets[0]!r} (every body region then uses your {', '.join(self.custom_parameters)})")
 
 
 def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
@@ -62,9 +76,12 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
             raise ValueError(f"{where}: {', '.join(missing)} not among its parameters")
         if bool(region) != bool(entry["presets"]):
             raise ValueError(f"{where}: presets need a region_parameter and a region_parameter needs presets")
+        stray = [p for p in entry["custom_parameters"] if p not in params]
+        if stray or (entry["custom_parameters"] and not region):
+            raise ValueError(f"{where}: custom_parameters need a region_parameter and must be among its parameters")
         models[name] = ModelSpec(name, HERE / entry["folder"], tuple(entry["fmi"]), bool(entry["per_region"]),
-                                 region, tuple(entry["presets"]), entry["start_parameter"], entry["rate_parameter"],
-                                 params)
+                                 region, tuple(entry["presets"]), tuple(entry["custom_parameters"]),
+                                 entry["start_parameter"], entry["rate_parameter"], params)
     return models
 
 

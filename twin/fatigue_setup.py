@@ -5,13 +5,16 @@ instance per body region a task loads (3CC-r with the region's Frey-Law preset, 
 receives the largest load of the current task (the study's linear model, like a third-party FMU), and which
 parameters start an instance at the scenario's f_h0 and scale its fatigue rate by the scenario's
 ``fatigue.rate_scale`` (for sensitivity analysis); a third-party FMU has no such parameter and ignores it, with
-a warning when it is not 1.
+a warning when it is not 1. Any FMU takes the user's parameters (``[fatigue.parameters]``, ``--fmu-param`` over
+them), checked before any episode runs: here against the model table (a parameter a preset would override), in
+the preflight against the FMU's model description; the preflight also reports the FMU's advisory findings.
 """
 
 from __future__ import annotations
 
 import hashlib
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -44,6 +47,27 @@ def rate_scale(scenario: Scenario, fatigue_fmu: str | None = None) -> float:
     return scale
 
 
+def fmu_parameters(scenario: Scenario, fatigue_fmu: str | None = None,
+                   fmu_params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The user's FMU parameters: the scenario's ``[fatigue.parameters]`` with ``--fmu-param`` over them, checked
+    for kind and, for the project's model, against the model table (a parameter its preset would override)."""
+    own = {k: v for k, v in scenario.data["fatigue"]["parameters"].items() if k != "_open"}
+    for key, value in own.items():
+        if isinstance(value, (list, dict)):
+            raise ScenarioError(f"{scenario.source}: fatigue.parameters.{key}: must be a number, true/false or an "
+                                f"enumeration item, got {value!r}")
+    params = {**own, **(fmu_params or {})}
+    if not fatigue_fmu:
+        spec, _ = fatigue_model(scenario)
+        why = spec.overridden(params)
+        if why:
+            given = [p for p in spec.custom_parameters if p in params]
+            where = ("--fmu-param" if any(p in (fmu_params or {}) for p in given)
+                     else f"{scenario.source}: fatigue.parameters")
+            raise ScenarioError(f"{where}: {why}")
+    return params
+
+
 def fmu_files(scenario: Scenario, fatigue_fmu: str | None) -> list[Path]:
     """The FMU files an episode loads (building the project's on first use, into the hashed cache)."""
     if fatigue_fmu:
@@ -55,30 +79,54 @@ def fmu_files(scenario: Scenario, fatigue_fmu: str | None) -> list[Path]:
 
 
 def human_fatigue(scenario: Scenario, regions: Sequence[str], f0: float, fatigue_fmu: str | None,
-                     fmu_map: str | None, isolate: bool, name: str) -> HumanFatigue:
+                  fmu_map: str | None, isolate: bool, name: str, *, fmu_params: Mapping[str, Any] | None = None,
+                  interface: str | None = None, strict: bool = False) -> HumanFatigue:
+    """The human's fatigue units: ``interface`` ("cs", "me"; None: the FMU's Co-Simulation if it has one) and
+    ``strict`` (refuse advisory findings) as ``--fmi-interface`` and ``--strict`` say."""
     from fatigue_auction.fmus.runtime import open_fatigue_unit
 
     (path,) = fmu_files(scenario, fatigue_fmu)
     scale = rate_scale(scenario, fatigue_fmu)
+    user = fmu_parameters(scenario, fatigue_fmu, fmu_params)
+    opts = dict(isolate=isolate, interface=interface, strict=strict)
     if fatigue_fmu:
         return HumanFatigue([ALL_REGIONS], lambda r: open_fatigue_unit(
-            path, fmu_map, None, f"{name}:{path.name}", isolate=isolate))
+            path, fmu_map, user, f"{name}:{path.name}", **opts))
     spec, _ = fatigue_model(scenario)
     per_region = list(regions) if spec.per_region else [ALL_REGIONS]
     return HumanFatigue(per_region, lambda r: open_fatigue_unit(
-        path, None, spec.unit_parameters(r, f0, scale), f"{name}:{spec.name}:{r}", isolate=isolate))
+        path, None, {**spec.unit_parameters(r, f0, scale), **user}, f"{name}:{spec.name}:{r}", **opts))
 
 
-def preflight(scenario: Scenario, options: Mapping[str, Any]) -> list[Path]:
-    """Build the project's FMU once (not in every worker) and open a third-party FMU once, so that a bad FMU
-    fails before the campaign with the checks' full report."""
-    paths = fmu_files(scenario, options.get("fatigue_fmu"))
-    rate_scale(scenario, options.get("fatigue_fmu"))
-    if options.get("fatigue_fmu"):
-        from fatigue_auction.fmus.unit import FatigueUnit
+@dataclass(frozen=True)
+class Preflight:
+    """What the preflight found: the FMU files an episode loads and the advisory findings about them."""
 
-        FatigueUnit(paths[0], options.get("fmu_map")).close()
-    return paths
+    paths: list[Path]
+    advisories: dict[str, list[dict[str, str]]]  # FMU file name -> findings as plain records (for the manifest)
+
+
+def preflight(scenario: Scenario, options: Mapping[str, Any]) -> Preflight:
+    """Build the project's FMU once (not in every worker) and open the FMU once with the run's parameters,
+    interface and strictness, so that a bad FMU or parameter fails before the campaign with the checks' full
+    report; warns once per advisory finding."""
+    from fatigue_auction.fmus.runtime import open_fatigue_unit
+
+    fatigue_fmu = options.get("fatigue_fmu")
+    paths = fmu_files(scenario, fatigue_fmu)
+    rate_scale(scenario, fatigue_fmu)
+    user = fmu_parameters(scenario, fatigue_fmu, options.get("fmu_params"))
+    if not fatigue_fmu:
+        spec, _ = fatigue_model(scenario)
+        region = spec.presets[-1] if spec.presets else ""
+        user = {**spec.unit_parameters(region, 0.0, 1.0), **user}
+    with open_fatigue_unit(paths[0], options.get("fmu_map"), user, "preflight",
+                           interface=options.get("fmi_interface"), strict=bool(options.get("strict_fmu"))) as unit:
+        advisories = [f.as_record() for f in unit.advisories]
+    for record in advisories:
+        warnings.warn(f"{paths[0].name}: advisory: {record['message']} [{record['code']}; {record['clause']}]",
+                      stacklevel=2)
+    return Preflight(paths, {paths[0].name: advisories} if advisories else {})
 
 
 def fmu_hashes(paths: Sequence[Path]) -> dict[str, str]:

@@ -20,7 +20,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -109,6 +109,9 @@ class EpisodeOptions:
     fatigue_fmu: str | None = None
     fmu_map: str | None = None
     isolate_fmu: bool = False
+    fmu_params: dict[str, Any] | None = None  # --fmu-param, over the scenario's [fatigue.parameters]
+    fmi_interface: Literal["cs", "me"] | None = None  # None: the FMU's Co-Simulation interface if it has one
+    strict_fmu: bool = False             # --strict: refuse an FMU with advisory findings too
     gui: bool = False
 
     def __post_init__(self) -> None:
@@ -116,6 +119,8 @@ class EpisodeOptions:
             raise ValueError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
         if self.oracle not in ("highs", "cvxpy", "off"):
             raise ValueError(f"oracle must be highs, cvxpy or off, got {self.oracle!r}")
+        if self.fmi_interface not in (None, "cs", "me"):
+            raise ValueError(f"fmi_interface must be cs or me, got {self.fmi_interface!r}")
 
 
 @dataclass
@@ -220,7 +225,8 @@ class Episode:
             if agent.kind is AgentKind.HUMAN:
                 self.humans[agent.index] = human_fatigue(
                     self.scenario, self.workflow_cfg.regions, self.human_cfg.fatigue_start, o.fatigue_fmu,
-                    o.fmu_map, o.isolate_fmu, name=agent.id)
+                    o.fmu_map, o.isolate_fmu, name=agent.id, fmu_params=o.fmu_params, interface=o.fmi_interface,
+                    strict=o.strict_fmu)
         if self.options.oracle != "off" or self.options.method == "exact":
             from fatigue_auction.oracle import CvxpyOracle, EnumerationLimits, HighsOracle
 

@@ -10,7 +10,7 @@ and the safety parameters are plain data. ``fatigue-auction scenario``, ``run`` 
 from __future__ import annotations
 
 from fatigue_auction.allocators.bids import BidConfig, BidWeights
-from fatigue_auction.twin.fatigue_setup import fatigue_model, rate_scale
+from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale
 from fatigue_auction.twin.layout import CellLayout
 from fatigue_auction.twin.master import AgentsConfig, EpisodeConfig, EpisodeOptions, HumanConfig, OracleConfig
 from fatigue_auction.twin.safety import SafetyParams
@@ -42,6 +42,8 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     if not options.fatigue_fmu:  # a third-party FMU replaces the project's model
         fatigue_model(scenario)
     rate_scale(scenario)  # (without the FMU: the campaign's preflight warns once that one ignores it)
+    # Against the model table here; against the FMU's model description in the campaign's preflight.
+    fmu_parameters(scenario, options.fatigue_fmu, options.fmu_params)
     for task, tt in workflow.tasks.items():
         # The cell raises on an unknown station only when a task is dispatched there, mid-episode.
         if tt.human_station and tt.human_station not in layout.stations:

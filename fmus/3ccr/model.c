@@ -2,6 +2,7 @@
  * (region presets), Looft et al. 2018 (rest multiplier r). States: active MA, resting MR, fatigued MF. */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "shell.h"
 
@@ -115,10 +116,18 @@ static void outputs(double v[N_VARS]) {
 
 /* A preset overrides F, R and r: setting them without region = custom changes nothing, so say so. */
 static void warn_overridden(const bool set[N_VARS], int region, char *warning, size_t size) {
-    if (region == 0 || !(set[VR_F] || set[VR_R] || set[VR_r])) return;
-    snprintf(warning, size, "%s%s%s set but ignored: region = %s uses its preset F, R, r; set region = custom "
-             "to use the values given", set[VR_F] ? "F " : "", set[VR_R] ? "R " : "", set[VR_r] ? "r " : "",
-             presets[region].name);
+    static const struct {
+        unsigned vr;
+        const char *name;
+    } custom[] = {{VR_F, "F"}, {VR_R, "R"}, {VR_r, "r"}};
+    char names[16] = "";
+    for (size_t i = 0; i < sizeof custom / sizeof custom[0]; i++)
+        if (set[custom[i].vr])
+            snprintf(names + strlen(names), sizeof names - strlen(names), "%s%s", names[0] ? ", " : "",
+                     custom[i].name);
+    if (region == 0 || !names[0]) return;
+    snprintf(warning, size, "%s set but ignored: region = %s uses its preset F, R, r; set region = custom to use "
+             "the values given", names, presets[region].name);
 }
 
 const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {

@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
 import zipfile
 from pathlib import Path
 from typing import Callable
 
 import pytest
 
-from fatigue_auction.fmus.build import build_fmu, model_dir
+from fatigue_auction.fmus.build import CFLAGS, FMI_HEADERS, build_fmu, model_dir
 
 # A deliberately broken model for the error paths. It reuses the linear model's variables; its `k`
-# parameter selects the fault, which strikes once TL > 0.5: 1 NaN, 2 fatigue 1.5, 3 error status, 4 segfault;
-# 5: an error status from the 51st step on, whatever the load (working_time counts the steps).
+# parameter selects the fault, which strikes once TL > rest_threshold (0.5 unless set): 1 NaN, 2 fatigue 1.5,
+# 3 error status, 4 segfault; 5: an error status from the 51st step on, whatever the load (working_time counts
+# the steps).
 FAULTY_MODEL_C = r"""
 #include <math.h>
 #include <signal.h>
@@ -40,6 +43,7 @@ const unsigned model_derivatives[N_STATES] = {VR_der_working_time};
 
 void model_set_defaults(double v[N_VARS]) {
     for (int i = 0; i < N_VARS; i++) v[i] = 0.0;
+    v[VR_rest_threshold] = 0.5;
 }
 
 const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
@@ -57,7 +61,7 @@ const char *model_do_step(double v[N_VARS], double h) {
     v[VR_working_time] += 1.0;
     v[VR_fatigue] = v[VR_TL] * 0.5;
     if ((int)v[VR_k] == 5 && v[VR_working_time] > 50.0) return "deliberate failure after 50 steps";
-    if (v[VR_TL] <= 0.5) return NULL;
+    if (v[VR_TL] <= v[VR_rest_threshold]) return NULL;
     switch ((int)v[VR_k]) {
     case 1: v[VR_fatigue] = NAN; break;
     case 2: v[VR_fatigue] = 1.5; break;
@@ -78,6 +82,28 @@ def faulty(tmp_path_factory) -> Path:
     shutil.copytree(model_dir("linear"), folder)
     (folder / "model.c").write_text(FAULTY_MODEL_C)
     return build_fmu(folder, 2, tmp / "faulty-fmi2.fmu")
+
+
+@pytest.fixture(scope="session")
+def missing_symbol(tmp_path_factory) -> Path:
+    """The linear model as an FMI 2 FMU whose binary does not export fmi2GetRealStatus: rebuilt from the FMU's
+    own sources with a linker version script that keeps that one symbol local."""
+    tmp = tmp_path_factory.mktemp("missing-symbol")
+    unpacked = tmp / "unpacked"
+    with zipfile.ZipFile(build_fmu(model_dir("linear"), 2, tmp / "complete.fmu")) as zf:
+        zf.extractall(unpacked)
+    (tmp / "hide.map").write_text("{ global: *; local: fmi2GetRealStatus; };\n")
+    sources = unpacked / "sources"
+    binary = next((unpacked / "binaries").glob("*/fatigue_linear.so"))
+    subprocess.run([os.environ.get("CC") or "cc", *CFLAGS, f"-I{sources}", f"-I{FMI_HEADERS}",
+                    *(str(sources / n) for n in ("shell.c", "fmi2.c", "model.c")), "-o", str(binary), "-lm",
+                    f"-Wl,--version-script={tmp / 'hide.map'}"], check=True)
+    out = tmp / "missing-symbol.fmu"
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(unpacked.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(unpacked).as_posix())
+    return out
 
 
 @pytest.fixture

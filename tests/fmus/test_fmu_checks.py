@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import stat
 import zipfile
 from pathlib import Path
@@ -29,13 +28,8 @@ def test_project_fmus_pass(tmp_path):
             "TL", "fatigue", "rest")
 
 
-def without_co_simulation(xml: str) -> str:
-    """A model description with the Co-Simulation interface removed: a Model-Exchange-only FMU."""
-    return re.sub(r"\s*<CoSimulation\b[^>]*?(/>|>.*?</CoSimulation>)", "", xml, count=1, flags=re.S)
-
-
-def test_model_exchange_only_is_accepted_and_cs_is_then_refused(tmp_path, craft):
-    path = craft("me.fmu", fmu_path("linear"), edit_xml=without_co_simulation)
+def test_model_exchange_only_is_accepted_and_cs_is_then_refused(tmp_path, me_only_fmu):
+    path = me_only_fmu
     checked = open_checked(path, tmp_path / "me")
     assert checked.interface == "me" and checked.advisories == ()
     (p,) = problems(path, tmp_path, interface="cs")

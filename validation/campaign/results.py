@@ -152,12 +152,14 @@ class Manifest:
     """What the caller knows about a campaign; :meth:`ResultsWriter.write_manifest` adds methods, episodes,
     seeds and package versions. ``scenario`` is the merged scenario data, ``options`` the settings that shape
     results (cycles, oracle, cadence...), ``fmu_hashes`` maps an FMU to its SHA-256, ``command`` defaults to
-    ``sys.argv``, ``pseudonym_key`` is the fingerprint of the key that pseudonymised the humans ("" when
+    ``sys.argv``, ``fmu_findings`` maps an FMU to its advisory findings (code, severity, clause, message),
+    ``pseudonym_key`` is the fingerprint of the key that pseudonymised the humans ("" when
     none did; never the key itself)."""
 
     scenario: Mapping[str, Any] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
     fmu_hashes: Mapping[str, str] = field(default_factory=dict)
+    fmu_findings: Mapping[str, Sequence[Mapping[str, str]]] = field(default_factory=dict)
     command: Sequence[str] | None = None
     pseudonym_key: str = ""
 
@@ -406,6 +408,7 @@ class ResultsWriter:
             "scenario": manifest.scenario,
             "options": manifest.options,
             "fmu_hashes": manifest.fmu_hashes,
+            "fmu_findings": manifest.fmu_findings,
             "packages": package_versions(),
             "command": list(sys.argv if manifest.command is None else manifest.command),
             "pseudonym_key": manifest.pseudonym_key,

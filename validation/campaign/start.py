@@ -3,7 +3,8 @@
 ``fatigue-auction run`` calls :func:`start_campaign` once, the sensitivity analysis once per setting; a script
 can call it the same way. Every input is checked before any episode starts: the scenario by the twin's
 :func:`~fatigue_auction.twin.scenario_check.check_scenario`, the FMUs by the preflight (the project's are
-built once, here, not in every worker; a third-party one is opened once).
+built once, here, not in every worker; the FMU is opened once with the run's parameters, and its advisory
+findings go into the manifest).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def start_campaign(scenario: Scenario, methods: Sequence[str], episodes: int, se
     one); the manifest records its fingerprint only."""
     check_campaign(scenario, methods, options)
     try:
-        fmus = preflight(scenario, options)
+        checked = preflight(scenario, options)
     except (ValueError, RuntimeError) as exc:
         raise CampaignError(str(exc)) from None
     key = None
@@ -55,7 +56,8 @@ def start_campaign(scenario: Scenario, methods: Sequence[str], episodes: int, se
         except (OSError, ValueError) as exc:
             raise CampaignError(f"pseudonym key: {exc}") from None
     specs = plan_campaign(methods, episodes, seed, episode_config(scenario, options, key))
-    manifest = Manifest(scenario=scenario.data, options=dict(options), fmu_hashes=fmu_hashes(fmus),
+    manifest = Manifest(scenario=scenario.data, options=dict(options), fmu_hashes=fmu_hashes(checked.paths),
+                        fmu_findings=checked.advisories,
                         command=list(sys.argv if command is None else command),
                         pseudonym_key=fingerprint(key) if key is not None else "")
     return run_campaign(run_episode, specs, out, workers=workers, scheduler=scheduler, manifest=manifest,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -22,11 +23,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--out", default="out/fmus", help="output folder (default: out/fmus)")
     b.set_defaults(func=run_build)
 
-    c = fmu_sub.add_parser("check", help="validate an FMU, its variable map, and simulate 60 s at TL = 0.3")
+    c = fmu_sub.add_parser("check", help="validate an FMU, its variable map, and simulate 60 s at TL = 0.3",
+                           description="Checks an FMU as a campaign would: blocking findings stop it, advisory "
+                           "ones (a deviation from the standard this use does not depend on) are printed as "
+                           "warnings with the clause of the standard; --strict refuses those too.")
     c.add_argument("path", help="the .fmu file, or a project model name (linear, 3ccr, ma)")
     add_fmu_map_option(c)
-    c.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a parameter before initialisation (repeatable)")
+    add_fmu_options(c, param_flags=("--fmu-param", "--param"))
     c.add_argument("--isolate-fmu", action="store_true", help="run the FMU in a child process")
     c.set_defaults(func=run_check)
 
@@ -34,6 +37,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 def add_fmu_map_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fmu-map", metavar="load=NAME,fatigue=NAME[,rest=NAME]",
                         help="which FMU variables are the load input, the fatigue output and the rest flag")
+
+
+def add_fmu_options(parser: argparse.ArgumentParser, param_flags: tuple[str, ...] = ("--fmu-param",)) -> None:
+    """The options ``run`` and ``fmu check`` share: parameters, the interface, strictness."""
+    parser.add_argument(*param_flags, dest="fmu_param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set an FMU parameter before initialisation (repeatable; over the scenario's "
+                        "[fatigue.parameters])")
+    parser.add_argument("--fmi-interface", choices=("cs", "me"),
+                        help="Co-Simulation or Model Exchange, for an FMU that has both (default: cs)")
+    parser.add_argument("--strict", action="store_true",
+                        help="refuse an FMU with advisory findings too (deviations from the standard that this "
+                        "use does not depend on)")
+
+
+def fmu_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The shared options as the fields of ``EpisodeOptions`` (``fmu_params``, ``fmi_interface``, ``strict_fmu``)."""
+    from fatigue_auction.fmus.parameters import parse_parameter
+
+    try:
+        params = dict(parse_parameter(p) for p in args.fmu_param)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    return {"fmu_params": params or None, "fmi_interface": args.fmi_interface, "strict_fmu": args.strict}
 
 
 def run_build(args: argparse.Namespace) -> int:
@@ -54,11 +80,15 @@ def run_check(args: argparse.Namespace) -> int:
     from fatigue_auction.fmus.interface import FatigueFMUError
     from fatigue_auction.fmus.runtime import open_fatigue_unit
 
+    options = fmu_options(args)
+    params = options["fmu_params"] or {}
+    if args.path in MODELS and MODELS[args.path].overridden(params):
+        raise UserError(f"--param: {MODELS[args.path].overridden(params)}")
     try:
         path = fmu_path(args.path) if args.path in MODELS else Path(args.path)
         vmap = parse_fmu_map(args.fmu_map) if args.fmu_map else None
-        params = dict(_parse_param(p) for p in args.param)
-        with open_fatigue_unit(path, vmap, params, "check", isolate=args.isolate_fmu) as unit:
+        with open_fatigue_unit(path, vmap, params, "check", isolate=args.isolate_fmu,
+                               interface=options["fmi_interface"], strict=options["strict_fmu"]) as unit:
             _print_description(unit, path)
             unit.set_load(CHECK_LOAD)
             for _ in range(round(CHECK_SECONDS / CHECK_STEP)):
@@ -66,39 +96,33 @@ def run_check(args: argparse.Namespace) -> int:
             print(f"\nafter {CHECK_SECONDS:g} s at {unit.variable_map.load} = {CHECK_LOAD}:")
             for name, value in unit.outputs().items():
                 print(f"  {name:28s} {value:.6g}")
+            advisories = unit.advisories
     except (FMUCheckError, FatigueFMUError, FMUBuildError, ValueError) as exc:
         raise UserError(str(exc)) from None
-    print(f"\n{path}: OK")
+    for finding in advisories:
+        print(f"warning: advisory: {finding}", file=sys.stderr)
+    verdict = f"OK with {len(advisories)} advisory warning(s) (--strict refuses them)" if advisories else "OK"
+    print(f"\n{path}: {verdict}")
     return 0
 
 
 def _print_description(unit: Any, path: Path) -> None:
     from fmpy import read_model_description
 
+    from fatigue_auction.fmus.checks import INTERFACE_NAMES, interface_element
+
     md = read_model_description(str(path))
-    cs = md.coSimulation
-    print(f"{path}: FMI {md.fmiVersion} Co-Simulation, model {md.modelName!r}, "
+    kind = interface_element(md, unit.interface)
+    print(f"{path}: FMI {md.fmiVersion} {INTERFACE_NAMES[unit.interface]}, model {md.modelName!r}, "
           f"generated by {md.generationTool or 'unknown tool'}")
     print(f"  variable map: load={unit.variable_map.load}, fatigue={unit.variable_map.fatigue}, "
           f"rest={unit.variable_map.rest or '-'}")
-    print(f"  canHandleVariableCommunicationStepSize={cs.canHandleVariableCommunicationStepSize}, "
-          f"canGetAndSetFMUstate={cs.canGetAndSetFMUstate}"
-          + ("" if cs.canGetAndSetFMUstate else " (predictions will extrapolate)"))
+    step = (f"canHandleVariableCommunicationStepSize={kind.canHandleVariableCommunicationStepSize}, "
+            if unit.interface == "cs" else f"{md.numberOfContinuousStates} continuous state(s), integrated by "
+            f"{unit.solver}, ")
+    print(f"  {step}canGetAndSetFMUstate={kind.canGetAndSetFMUstate}"
+          + ("" if kind.canGetAndSetFMUstate else " (predictions will extrapolate)"))
     print("  variables:")
     for v in md.modelVariables:
         start = "" if v.start is None else f" start={v.start}"
         print(f"    {v.name:28s} {v.causality:20s} {v.type:12s}{start}")
-
-
-def _parse_param(text: str) -> tuple[str, Any]:
-    name, sep, value = text.partition("=")
-    if not sep or not name:
-        raise ValueError(f"--param {text!r}: expected NAME=VALUE")
-    for convert in (int, float):
-        try:
-            return name.strip(), convert(value)
-        except ValueError:
-            pass
-    if value.lower() in ("true", "false"):
-        return name.strip(), value.lower() == "true"
-    return name.strip(), value.strip()

@@ -12,6 +12,7 @@ import pandas as pd
 
 from fatigue_auction.twin.master import METHODS
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
+from fatigue_auction.validation.cli.cmd_fmu import add_fmu_options, fmu_options
 from fatigue_auction.validation.cli.errors import UserError
 
 DEFAULT_METHODS = ("baseline", "paper")
@@ -37,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fatigue-fmu", help="a third-party fatigue FMU (needs --fmu-map)")
     p.add_argument("--fmu-map", help="load=NAME,fatigue=NAME[,rest=NAME]: the FMU's variables")
     p.add_argument("--isolate-fmu", action="store_true", help="run each FMU in a child process")
+    add_fmu_options(p)
     p.add_argument("--gui", action="store_true", help="show the cell (one worker)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true", help="do not write RESULTS/report.html at the end")
@@ -65,7 +67,7 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
     options = {
         "cycles": args.cycles, "oracle": args.oracle, "oracle_every": args.oracle_every,
         "cadence": args.cadence, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
-        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, "gui": args.gui,
+        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui,
     }
     return scenario, methods, options
 
