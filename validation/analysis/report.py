@@ -591,6 +591,11 @@ def manifest_section(res: _Results) -> Section:
     s.blocks.append(pairs("Versions", "package", "version", m.get("packages", {})))
     hashes = m.get("fmu_hashes", {})
     s.blocks.append(pairs("FMUs (SHA-256)", "FMU", "sha256", hashes) if hashes else Text("No FMU hashes recorded."))
+    advisories = [{"FMU": fmu, "finding": f["code"], "clause": f["clause"], "message": f["message"]}
+                  for fmu, found in m.get("fmu_findings", {}).items() for f in found]
+    if advisories:
+        s.blocks.append(Table("FMU findings", pd.DataFrame(advisories),
+                              note="advisory: deviations from the FMI standard that this run does not depend on"))
     s.blocks.append(pairs("Options", "option", "value", m.get("options", {})))
     episodes = pd.DataFrame(m.get("episodes", []), columns=["method", "episode", "seed"])
     s.blocks.append(Table("Episodes and seeds", _cells(episodes.head(SEED_ROWS)),
