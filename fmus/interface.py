@@ -27,11 +27,12 @@ class FatigueModel(Protocol):
 
 
 class FatigueFMUError(RuntimeError):
-    """A fatigue FMU failed or produced an impossible value; names the FMU, variable, time and value."""
+    """A fatigue FMU failed or produced an impossible value; names the FMU, variable, time and value. ``code``
+    is the finding's kind where the raiser knows it (``fmus.findings``: ``parameter``, ...)."""
 
     def __init__(self, path: str | Path, what: str, *, variable: str | None = None, time: float | None = None,
-                 value: Any = None, fmu_log: Sequence[str] = ()):
-        self.path, self.variable, self.time, self.value = str(path), variable, time, value
+                 value: Any = None, fmu_log: Sequence[str] = (), code: str | None = None):
+        self.path, self.variable, self.time, self.value, self.code = str(path), variable, time, value, code
         where = []
         if variable is not None:
             where.append(f"variable {variable!r}")
@@ -45,11 +46,12 @@ class FatigueFMUError(RuntimeError):
         super().__init__(text)
 
     def __reduce__(self):  # picklable, so that an isolated FMU process can send it back unchanged
-        return (_rebuild_error, (type(self), str(self), self.path, self.variable, self.time, self.value))
+        return (_rebuild_error, (type(self), str(self), self.path, self.variable, self.time, self.value, self.code))
 
 
-def _rebuild_error(cls: type, message: str, path: str, variable: Any, time: Any, value: Any) -> "FatigueFMUError":
+def _rebuild_error(cls: type, message: str, path: str, variable: Any, time: Any, value: Any,
+                   code: str | None = None) -> "FatigueFMUError":
     err = cls.__new__(cls)
     RuntimeError.__init__(err, message)
-    err.path, err.variable, err.time, err.value = path, variable, time, value
+    err.path, err.variable, err.time, err.value, err.code = path, variable, time, value, code
     return err

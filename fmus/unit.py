@@ -475,7 +475,8 @@ class FatigueUnit:
         try:
             settings = checked_parameters(self._checked.model_description, parameters)
         except ParameterError as exc:
-            raise FatigueFMUError(self.path, str(exc), variable=exc.variable, time=self.time, value=exc.value) from None
+            raise FatigueFMUError(self.path, str(exc), variable=exc.variable, time=self.time, value=exc.value,
+                                  code="parameter") from None
         for s in settings:
             if s.kind == "float":
                 setter = "setReal" if self.fmi == 2 else f"set{s.type}"

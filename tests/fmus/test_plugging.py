@@ -41,6 +41,7 @@ def test_strict_refuses_the_pythonfmu_fmu(vendor_fmu, capsys):
 def test_pythonfmu_parameters_are_checked_against_its_description(vendor_fmu, capsys):
     code, _, err = check(capsys, vendor_fmu, "--fmu-map", VENDOR_MAP, "--fmu-param", "gian=0.02")
     assert code == 2 and "no settable parameter(s) 'gian' (parameters: gain, recovery)" in err
+    assert "blocking [parameter;" in err
     code, _, err = check(capsys, vendor_fmu, "--fmu-map", VENDOR_MAP, "--fmu-param", "gain=fast")
     assert code == 2 and "parameter 'gain' is of type Real: needs a finite number, got 'fast'" in err
 
@@ -57,17 +58,20 @@ def test_model_exchange_only_fmu_runs_and_cs_is_refused(me_only_fmu, capsys):
 def test_missing_symbol_is_refused_naming_it(missing_symbol, capsys):
     code, _, err = check(capsys, missing_symbol)
     assert code == 2 and "loading the binary failed" in err and "fmi2GetRealStatus" in err
+    assert "blocking [instantiation; FMI 2.0 §2.1" in err
 
 
 def test_do_step_error_after_n_steps(faulty, capsys):
     code, _, err = check(capsys, faulty, "--param", "k=5")
     assert code == 2
     assert re.search(r"fmi2DoStep returned Error.*t = 5 s.*deliberate failure after 50 steps", err), err
+    assert "blocking [trial-output;" in err
 
 
 def test_nan_output(faulty, capsys):
     code, _, err = check(capsys, faulty, "--param", "k=1", "--param", "rest_threshold=0.1")
     assert code == 2 and re.search(r"fatigue output is NaN.*variable 'fatigue'.*value = nan", err), err
+    assert "blocking [trial-output;" in err
 
 
 def test_native_crash_under_isolation(faulty, capsys):

@@ -77,6 +77,7 @@ def run_build(args: argparse.Namespace) -> int:
 def run_check(args: argparse.Namespace) -> int:
     from fatigue_auction.fmus.build import MODELS, FMUBuildError, fmu_path
     from fatigue_auction.fmus.checks import FMUCheckError, parse_fmu_map
+    from fatigue_auction.fmus.findings import rule
     from fatigue_auction.fmus.interface import FatigueFMUError
     from fatigue_auction.fmus.runtime import open_fatigue_unit
 
@@ -84,11 +85,13 @@ def run_check(args: argparse.Namespace) -> int:
     params = options["fmu_params"] or {}
     if args.path in MODELS and MODELS[args.path].overridden(params):
         raise UserError(f"--param: {MODELS[args.path].overridden(params)}")
+    stage = "instantiation"  # what a FatigueFMUError is, unless it says itself: set-up, then the trial
     try:
         path = fmu_path(args.path) if args.path in MODELS else Path(args.path)
         vmap = parse_fmu_map(args.fmu_map) if args.fmu_map else None
         with open_fatigue_unit(path, vmap, params, "check", isolate=args.isolate_fmu,
                                interface=options["fmi_interface"], strict=options["strict_fmu"]) as unit:
+            stage = "trial-output"
             _print_description(unit, path)
             unit.set_load(CHECK_LOAD)
             for _ in range(round(CHECK_SECONDS / CHECK_STEP)):
@@ -97,7 +100,10 @@ def run_check(args: argparse.Namespace) -> int:
             for name, value in unit.outputs().items():
                 print(f"  {name:28s} {value:.6g}")
             advisories = unit.advisories
-    except (FMUCheckError, FatigueFMUError, FMUBuildError, ValueError) as exc:
+    except FatigueFMUError as exc:
+        found = rule(exc.code or stage)
+        raise UserError(f"{exc}\n  - {found.severity} [{found.code}; {found.clause}]: {found.why}") from None
+    except (FMUCheckError, FMUBuildError, ValueError) as exc:
         raise UserError(str(exc)) from None
     for finding in advisories:
         print(f"warning: advisory: {finding}", file=sys.stderr)
