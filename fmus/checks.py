@@ -164,7 +164,8 @@ def archive_findings(infos: Sequence[zipfile.ZipInfo], max_bytes: int = DEFAULT_
                 found.append(finding("archive-extra-file", f"extra file {name!r}: not part of the FMU layout "
                                      f"({', '.join(sorted(FMU_LAYOUT))})"))
     if total > max_bytes:
-        found.append(finding("archive-unsafe", f"archive expands to {total} bytes, over the limit of {max_bytes} bytes"))
+        found.append(finding("archive-unsafe",
+                             f"archive expands to {total} bytes, over the limit of {max_bytes} bytes"))
     if "modelDescription.xml" not in names:
         found.append(finding("archive-no-model-description", "missing file modelDescription.xml"))
     return found
@@ -226,13 +227,14 @@ def open_checked(
     vmap = VariableMap.coerce(variable_map) or _default_map(md)
     found += check_variable_map(md, vmap)
     built = False
-    if not blocking(found) and not binary_path(unzipdir, md, chosen).is_file():
+    binary = binary_path(unzipdir, md, chosen)
+    if not blocking(found) and not binary.is_file():
         if (unzipdir / "sources").is_dir():
             found += _build_from_source(unzipdir, md, chosen)
             built = not blocking(found)
         else:
-            found.append(finding("binary-missing", f"missing binary {binary_path(unzipdir, md, chosen).relative_to(unzipdir)} "
-                                 "for this platform and no sources/ to build it from"))
+            found.append(finding("binary-missing", f"missing binary {binary.relative_to(unzipdir)} for this platform "
+                                 "and no sources/ to build it from"))
     if blocking(found, strict):
         raise FMUCheckError(path, blocking(found, strict))
     return CheckedFMU(path, unzipdir, md, vmap, built, chosen, tuple(found))
@@ -265,8 +267,8 @@ def choose_interface(md: ModelDescription, interface: Interface | None) -> Inter
     return interface
 
 
-# Checked FMUs of this process by (path, content, map, limit), extracted under one temporary folder removed
-# at exit: a campaign worker opens the same FMU for every region of every episode, and the checks, the
+# Checked FMUs of this process by (path, content, map, limit, interface, strictness), extracted under one
+# temporary folder removed at exit: a campaign worker opens the same FMU for every region of every episode, and the checks, the
 # extraction (and a source FMU's build) depend on nothing else.
 _CHECKED: dict[tuple, CheckedFMU] = {}
 _CHECKED_LOCK = threading.Lock()

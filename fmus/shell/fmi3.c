@@ -1,5 +1,6 @@
-/* FMI 3.0 Co-Simulation and Model Exchange entry points over the shared shell. Every one of the standard's functions exists
- * (importers such as fmpy bind all of them); those a fatigue model has no use for report an error. */
+/* FMI 3.0 Co-Simulation and Model Exchange entry points over the shared shell. Every one of the standard's
+ * functions exists (importers such as fmpy bind all of them); those a fatigue model has no use for report an
+ * error. */
 #include <string.h>
 
 #include "fmi3Functions.h"
@@ -82,7 +83,8 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     (void)lockPreemption;
     (void)unlockPreemption;
     if (logMessage)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError", "this FMU supports Co-Simulation and Model Exchange only");
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "this FMU supports Co-Simulation and Model Exchange only");
     return NULL;
 }
 
