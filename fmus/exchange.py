@@ -155,6 +155,11 @@ class ExchangeUnit(FatigueUnit):
         self._solver.reset(t0)  # from the FMU's states (a restored snapshot, a jump of the inputs)
         t = t0
         while t < t1 and not math.isclose(t, t1, rel_tol=1e-12, abs_tol=1e-12):
-            _, _, t = self._solver.step(t, t1)
+            state_event, _, t = self._solver.step(t, t1)
+            if state_event:  # an event indicator crossed zero at t: the FMU updates in event mode, as fmpy does
+                self._fmu.setTime(t)
+                self._fmu.enterEventMode()
+                self._settle()
+                self._solver.reset(t)
         if not math.isfinite(t):
             raise RuntimeError("the solver returned a non-finite time")
