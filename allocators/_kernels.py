@@ -115,14 +115,15 @@ def scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owne
 
 
 @njit(cache=True)
-def local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, cap, group, values,
+def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, agent, dur, cap, group, values,
                       task_owner, used, group_owner, chosen, eps):
     """One sweep of both move types over a maximal allocation; returns the welfare gained (0: local optimum).
 
     (a) insert a losing bid, evicting the winners it conflicts with (shared task, same xor group, and if its
         agent's capacity still overflows, that agent's cheapest other winners), then refill greedily;
     (b) drop one winner and refill greedily without it; keep the result only when welfare rises.
-    ``rank`` is the inverse of ``order``; ``inc_ptr``/``inc_bids`` list the bids containing each task (CSR).
+    ``rank`` is the inverse of ``order``; ``inc_ptr``/``inc_bids`` list the bids containing each task (CSR),
+    ``grp_ptr``/``grp_bids`` the bids of each xor group.
     A move is taken only when it gains more than ``eps``, so the search terminates.
     """
     m = order.size
@@ -130,6 +131,7 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, ca
     stamp = np.zeros(m, np.int64)
     conf = np.empty(m, np.int64)
     picked = np.empty(m, np.int64)
+    refill = np.empty(m, np.int64)
     tick = 0
     # (a) insertion moves, in score order.
     for i in range(m):
@@ -179,10 +181,36 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, ca
             freed += dur[cheapest]
         if not feasible or values[j] <= loss + eps:
             continue
+        local = True
         for c in range(nconf):
             release(conf[c], ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
+            local = local and cap[agent[conf[c]]] == np.inf
         take(j, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
-        n = scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+        if local:
+            # As in (b): only bids touching the evicted bids' tasks or groups can enter the maximal rest.
+            tick += 1
+            nc = 0
+            for c in range(nconf):
+                o = conf[c]
+                for p in range(ptr[o], ptr[o + 1]):
+                    t = tasks[p]
+                    for q in range(inc_ptr[t], inc_ptr[t + 1]):
+                        b = inc_bids[q]
+                        if stamp[b] != tick:
+                            stamp[b] = tick
+                            refill[nc] = rank[b]
+                            nc += 1
+                if group[o] >= 0:
+                    for q in range(grp_ptr[group[o]], grp_ptr[group[o] + 1]):
+                        b = grp_bids[q]
+                        if stamp[b] != tick:
+                            stamp[b] = tick
+                            refill[nc] = rank[b]
+                            nc += 1
+            n = scan(order[np.sort(refill[:nc])], ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner,
+                     chosen, -1, picked)
+        else:
+            n = scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
         for c in range(n):
             loss -= values[picked[c]]
         gained += values[j] - loss
@@ -192,15 +220,22 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, ca
         if not chosen[w]:
             continue
         release(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
-        if group[w] < 0 and cap[agent[w]] == np.inf:
-            # The allocation was maximal, and w freed only its tasks: only bids touching them can enter.
-            # Scanning those in score order gives the same refill as a full scan, in far less time.
+        if cap[agent[w]] == np.inf:
+            # The allocation was maximal, and w freed only its tasks and its group: only bids touching them
+            # can enter. Scanning those in score order gives the same refill as a full scan, in far less time.
             tick += 1
             nc = 0
             for p in range(ptr[w], ptr[w + 1]):
                 t = tasks[p]
                 for q in range(inc_ptr[t], inc_ptr[t + 1]):
                     b = inc_bids[q]
+                    if stamp[b] != tick:
+                        stamp[b] = tick
+                        conf[nc] = rank[b]
+                        nc += 1
+            if group[w] >= 0:
+                for q in range(grp_ptr[group[w]], grp_ptr[group[w] + 1]):
+                    b = grp_bids[q]
                     if stamp[b] != tick:
                         stamp[b] = tick
                         conf[nc] = rank[b]
@@ -336,15 +371,28 @@ def greedy_allocation(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, 
 
 
 @njit(cache=True)
-def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
-    """``(winners, welfare)`` of ``local_search.local_search`` without a time budget: the better greedy
-    (paper on ties), then sweeps of ``local_search_pass`` until one gains nothing."""
+def group_lists(group, n_groups):
+    """The bids of each xor group in ascending order (CSR: ``grp_bids[grp_ptr[g]:grp_ptr[g + 1]]``)."""
+    grp_ptr = np.zeros(n_groups + 1, np.int64)
+    for j in range(group.size):
+        if group[j] >= 0:
+            grp_ptr[group[j] + 1] += 1
+    for g in range(n_groups):
+        grp_ptr[g + 1] += grp_ptr[g]
+    at = grp_ptr[:-1].copy()
+    grp_bids = np.empty(grp_ptr[n_groups], np.int64)
+    for j in range(group.size):
+        if group[j] >= 0:
+            grp_bids[at[group[j]]] = j
+            at[group[j]] += 1
+    return grp_ptr, grp_bids
+
+
+@njit(cache=True)
+def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agent, dur, cap, group, values, n_tasks):
+    """Sweeps of ``local_search_pass`` (refills in ``order``) over the maximal allocation in the state arrays
+    until one gains nothing, as ``local_search.improve`` without a deadline; returns ``(winners, welfare)``."""
     m = values.size
-    best = greedy_state(False, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
-    other = greedy_state(True, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
-    if numpy_sum(values[other[4]]) > numpy_sum(values[best[4]]):
-        best = other
-    order, task_owner, used, group_owner, chosen = best
     rank = np.empty(m, np.int64)
     for i in range(m):
         rank[order[i]] = i
@@ -360,11 +408,39 @@ def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks,
         for p in range(ptr[j], ptr[j + 1]):
             inc_bids[fill_at[tasks[p]]] = j
             fill_at[tasks[p]] += 1
+    grp_ptr, grp_bids = group_lists(group, group_owner.size)
     eps = 1e-12 * max(1.0, numpy_sum(values))
-    while local_search_pass(order, rank, inc_ptr, inc_bids, ptr, tasks, agent, dur, cap, group, values,
-                            task_owner, used, group_owner, chosen, eps) > 0.0:
+    while local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, agent, dur, cap, group,
+                            values, task_owner, used, group_owner, chosen, eps) > 0.0:
         pass
     return winners_and_welfare(chosen, values)
+
+
+@njit(cache=True)
+def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``(winners, welfare)`` of ``local_search.local_search`` without a time budget: the better greedy
+    (paper on ties), then sweeps of ``local_search_pass`` until one gains nothing."""
+    best = greedy_state(False, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
+    other = greedy_state(True, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
+    if numpy_sum(values[other[4]]) > numpy_sum(values[best[4]]):
+        best = other
+    order, task_owner, used, group_owner, chosen = best
+    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agent, dur, cap, group, values,
+                         n_tasks)
+
+
+@njit(cache=True)
+def ordered_local_search(order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``(winners, welfare)``: the greedy scan of ``order``, then local search to a local optimum (refills in
+    ``order``), as ``greedy.fill`` and ``local_search.improve`` compute it."""
+    m = values.size
+    task_owner = np.full(n_tasks, -1, np.int64)
+    used = np.zeros(cap.size)
+    group_owner = np.full(n_groups, -1, np.int64)
+    chosen = np.zeros(m, np.bool_)
+    scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, np.empty(m, np.int64))
+    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agent, dur, cap, group, values,
+                         n_tasks)
 
 
 @njit(cache=True)

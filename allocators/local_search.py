@@ -47,9 +47,11 @@ def improve(inst: WDPInstance, order: np.ndarray, state: State, backend: str = D
     rank[order] = np.arange(inst.n_bids)
     inc_bids = np.repeat(np.arange(inst.n_bids), inst.bundle_sizes)[np.argsort(inst.bid_tasks, kind="stable")]
     inc_ptr = np.concatenate([[0], np.cumsum(np.bincount(inst.bid_tasks, minlength=inst.n_tasks))])
+    lists = _kernels.group_lists if backend == "numba" else _kernels.group_lists.py_func
+    grp_ptr, grp_bids = lists(inst.xor_group, inst.n_groups)
     eps = 1e-12 * max(1.0, float(inst.values.sum()))
     while deadline is None or time.perf_counter() < deadline:
-        gained = sweep(order, rank, inc_ptr, inc_bids, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
+        gained = sweep(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
                        inst.durations, inst.capacities, inst.xor_group, inst.values,
                        state.task_owner, state.used, state.group_owner, state.chosen, eps)
         if gained <= 0.0:
