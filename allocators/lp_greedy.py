@@ -1,32 +1,61 @@
-"""LP-guided greedy (Zurel & Nisan, EC 2001): solve the LP relaxation, take bids in the order of their LP values,
-then improve by local search.
+"""LP-guided greedy (Zurel & Nisan, EC 2001): solve the LP relaxation approximately, take bids in the order of
+their LP values, then improve by local search.
 
-The LP relaxation (x in [0, 1]^m, each task in at most one bundle, capacities, one bid per xor group) is
-solved by HiGHS's dual simplex through scipy (``linprog``; the allocators import nothing of the oracle, so
-the oracle's own HiGHS model is not used here; a test checks both give the same LP value). Bids are ordered
-by x*_j, ties by b/sqrt(|S|), then by index; the greedy scan takes every admissible bid in that order, and the
-local search of ``allocators.local_search`` (insertions with evictions, drop-and-refill, refills in the same
-order) runs to a local optimum. Bids at x*_j = 1 are pairwise compatible and come first, so they all win: an
-integral LP optimum is returned as it is, and the welfare is never below the LP's integral part.
+The LP relaxation (x in [0, 1]^m, each task in at most one bundle, capacities, one bid per xor group) is a
+packing LP. Like Zurel and Nisan, who used an approximate positive-LP solver, ``lp_relaxation`` solves it
+approximately (the compiled solver of ``allocators._packing``) and stops on a certificate: a feasible x and a
+dual bound U >= LP with b.x >= (1 - ``LP_EPS``) U, so **b.x >= (1 - eps) times the LP optimum, eps = 0.02**.
+When ``MAX_SWEEPS`` sweeps do not reach that certificate (on some CATS scheduling instances), it solves the LP
+exactly with HiGHS's dual simplex through scipy (``exact_lp_relaxation``), so the guarantee always holds. On
+CATS instances whose LP is integral the exact LP cost about as much as the exact oracle's whole solve
+(bench/wdp.py measures both).
+
+Bids are ordered by x_j, ties by b/sqrt(|S|), then by index; the greedy scan takes every admissible bid in that
+order, and the local search of ``allocators.local_search`` (insertions with evictions, drop-and-refill, refills in
+the same order) runs to a local optimum. The same instance gives the same x, hence the same allocation. x is
+feasible, so two bids sharing a task or an xor group cannot both have x_j > 1/2: those bids come first, and
+without capacity rows they all win (the welfare is never below their summed value). An integral LP optimum is
+no longer returned as it is by construction: x is within eps of the LP's value, not at its vertex (the atlas,
+docs/results/gap-atlas.md, measures the resulting ratios).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
 from scipy.sparse import csr_matrix, vstack
 
+from fatigue_auction.allocators import _kernels, _packing
 from fatigue_auction.allocators.greedy import DEFAULT_BACKEND, Allocation, State, fill, los_scores
 from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.allocators.local_search import improve
 
-# LP values closer than this count as equal (HiGHS's primal feasibility tolerance is 1e-7), so that
-# round-off does not decide the order; the LOS score does.
+# The certified relative gap of the approximate LP (on the bench's CATS instances at 100x1000, 0.01 took up to
+# 1.5x the sweeps of 0.02; regions 55-70 against 35-50).
+LP_EPS = 0.02
+# Sweeps before the exact LP takes over (at 100x1000 the approximate one certified 0.02 within 0-50 sweeps on
+# random, regions, paths and matching instances; 2 of 6 scheduling instances did not within 400).
+MAX_SWEEPS = 200
+
+# LP values closer than this count as equal, so that round-off does not decide the order; the LOS score does.
 LP_VALUE_DIGITS = 6
 
 
-def lp_relaxation(inst: WDPInstance) -> np.ndarray:
-    """The LP relaxation's optimal x (one value in [0, 1] per bid)."""
+@dataclass(frozen=True)
+class LPSolution:
+    """A feasible x of the LP relaxation with its value ``lower`` = b.x and a bound ``upper`` >= the LP
+    optimum (equal when ``exact``)."""
+
+    x: np.ndarray
+    lower: float
+    upper: float
+    exact: bool
+
+
+def exact_lp_relaxation(inst: WDPInstance) -> np.ndarray:
+    """The LP relaxation's optimal x, by HiGHS's dual simplex (one value in [0, 1] per bid)."""
     m = inst.n_bids
     owner = np.repeat(np.arange(m), inst.bundle_sizes)
     rows = [csr_matrix((np.ones(owner.size), (inst.bid_tasks, owner)), shape=(inst.n_tasks, m))]
@@ -48,16 +77,37 @@ def lp_relaxation(inst: WDPInstance) -> np.ndarray:
     return np.asarray(res.x)
 
 
+def lp_relaxation(inst: WDPInstance, eps: float = LP_EPS, max_sweeps: int = MAX_SWEEPS) -> LPSolution:
+    """A feasible x with b.x >= (1 - eps) times the LP optimum: the approximate solver's, or the exact LP's
+    when ``max_sweeps`` sweeps do not certify it."""
+    if inst.n_bids == 0:
+        return LPSolution(np.zeros(0), 0.0, 0.0, True)
+    x, lower, upper, _ = _packing.packing_lp(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
+                                             inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
+                                             inst.n_groups, eps, max_sweeps)
+    if lower >= (1.0 - eps) * upper:
+        return LPSolution(x, lower, upper, False)
+    x = exact_lp_relaxation(inst)
+    value = float(inst.values @ x)
+    return LPSolution(x, value, value, True)
+
+
 def lp_order(x: np.ndarray, inst: WDPInstance) -> np.ndarray:
     """Bid indices by descending LP value (rounded to ``LP_VALUE_DIGITS``), then b/sqrt(|S|), then index."""
     return np.lexsort((np.arange(inst.n_bids), -los_scores(inst), -np.round(x, LP_VALUE_DIGITS)))
 
 
 def lp_greedy(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
-    """Zurel and Nisan's scheme: LP relaxation, greedy in LP order, local search."""
+    """Zurel and Nisan's scheme: LP relaxation (approximate, certified within ``LP_EPS``), greedy in LP order,
+    local search."""
     if inst.n_bids == 0:
         return Allocation(np.zeros(0, np.int64), 0.0)
-    order = lp_order(lp_relaxation(inst), inst)
+    order = lp_order(lp_relaxation(inst).x, inst)
+    if backend == "numba":
+        winners, welfare = _kernels.ordered_local_search(order, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
+                                                         inst.durations, inst.capacities, inst.xor_group,
+                                                         inst.values, inst.n_tasks, inst.n_groups)
+        return Allocation(winners, welfare)
     state = State(inst)
     fill(inst, order, state, backend)
     improve(inst, order, state, backend)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, local_search, los, lp_greedy, paper
 from fatigue_auction.allocators.greedy import BACKENDS, los_scores, order_by, paper_scores
-from fatigue_auction.allocators.lp_greedy import lp_relaxation
+from fatigue_auction.allocators.lp_greedy import LP_EPS, exact_lp_relaxation, lp_relaxation
 from fatigue_auction.allocators.reference import literal_greedy
 from fatigue_auction.allocators.generators import cell_instance, random_instance
 from wdp_strategies import brute_force_optimum, instances, random_instances
@@ -143,7 +143,7 @@ def test_compiled_and_pure_numpy_paths_agree(seed):
     for inst in (random_instance(200, 3000, rng, weighted=True), cell_instance(9, 50, rng, xor=True)):
         for scores in (paper_scores(inst), los_scores(inst)):
             assert np.array_equal(order_by(scores, "numba"), order_by(scores, "python"))
-        for allocate in (paper, los, local_search):
+        for allocate in (paper, los, local_search, lp_greedy):
             a, b = allocate(inst, backend="numba"), allocate(inst, backend="python")
             assert a.winners.tolist() == b.winners.tolist() and a.welfare == b.welfare
 
@@ -215,7 +215,7 @@ def test_local_search_respects_a_zero_time_budget():
 def test_one_call_allocators_equal_the_step_by_step_path(inst):
     # The compiled paper/los/local search against the numpy set-up around the scan and sweep kernels (the
     # python backend, and local search with a time budget that never runs out): same winners, same welfare.
-    for allocate in (paper, los, local_search):
+    for allocate in (paper, los, local_search, lp_greedy):
         a, b = allocate(inst, backend="numba"), allocate(inst, backend="python")
         assert a.winners.tolist() == b.winners.tolist() and a.welfare == b.welfare
     a, b = local_search(inst), local_search(inst, time_budget=1e9)
@@ -264,21 +264,59 @@ def test_lp_greedy_on_a_fractional_lp_orders_by_lp_value():
     # A triangle of pairwise-overlapping bids {0,1}, {1,2}, {0,2} at 1.0 each: the LP puts 1/2 on each
     # (value 1.5); any one bid is optimal (1.0). Adding the singleton {3} at 0.1 (x = 1) it comes first.
     inst = WDPInstance.from_bids(4, [(0, [0, 1], 1.0), (0, [1, 2], 1.0), (0, [0, 2], 1.0), (0, [3], 0.1)])
-    x = lp_relaxation(inst)
+    x = exact_lp_relaxation(inst)
     assert inst.values @ x == pytest.approx(1.6) and x == pytest.approx([0.5, 0.5, 0.5, 1.0])
+    sol = lp_relaxation(inst)
+    assert sol.lower >= (1 - LP_EPS) * 1.6 and sol.upper >= 1.6 - 1e-9
     a = lp_greedy(inst)
-    assert a.winners.tolist() == [0, 3] and a.welfare == pytest.approx(1.1)
+    assert 3 in a.winners.tolist() and len(a.winners) == 2 and a.welfare == pytest.approx(1.1)
 
 
 @settings(max_examples=60, deadline=None)
 @given(instances(max_tasks=8, max_bids=16))
-def test_lp_greedy_keeps_every_bid_the_lp_sets_to_one(inst):
+def test_approximate_lp_is_feasible_and_within_its_eps_of_the_exact_lp(inst):
     from fatigue_auction.oracle import lp_bound
 
-    x = lp_relaxation(inst) if inst.n_bids else np.zeros(0)
-    # The same LP as the oracle's bound (its own HiGHS model), so the two solvers cross-check each other.
-    assert inst.values @ x == pytest.approx(lp_bound(inst), rel=1e-7, abs=1e-7)
-    ones = np.flatnonzero(x > 1 - 1e-6)
+    if inst.n_bids == 0:
+        return
+    exact = lp_bound(inst)  # the oracle's own HiGHS model
+    assert inst.values @ exact_lp_relaxation(inst) == pytest.approx(exact, rel=1e-7, abs=1e-7)
+    sol = lp_relaxation(inst)
+    tol = 1e-7 * max(1.0, exact)
+    assert np.all(sol.x >= 0) and np.all(sol.x <= 1 + 1e-12)
+    # Feasible: every task, group and capacity row at most full.
+    owner = np.repeat(np.arange(inst.n_bids), inst.bundle_sizes)
+    assert np.all(np.bincount(inst.bid_tasks, sol.x[owner], inst.n_tasks) <= 1 + 1e-9)
+    grouped = inst.xor_group >= 0
+    assert np.all(np.bincount(inst.xor_group[grouped], sol.x[grouped], inst.n_groups) <= 1 + 1e-9)
+    used = np.bincount(inst.bid_agent, inst.durations * sol.x, inst.n_agents)
+    assert np.all(used <= inst.capacities * (1 + 1e-9) + 1e-12)
+    # The certificate brackets the exact LP, and the value is within the stated (1 - eps).
+    assert sol.lower == pytest.approx(inst.values @ sol.x, rel=1e-9, abs=1e-12)
+    assert sol.lower <= exact + tol and sol.upper >= exact - tol
+    assert sol.lower >= (1 - LP_EPS) * exact - tol
+
+
+@settings(max_examples=60, deadline=None)
+@given(instances(max_tasks=8, max_bids=16))
+def test_lp_greedy_keeps_every_bid_the_lp_sets_above_one_half(inst):
+    x = lp_relaxation(inst).x
+    # Feasible x: two bids sharing a task or an xor group cannot both exceed 1/2, so these come first and win
+    # unless a capacity stops them; local search never loses welfare.
+    top = np.flatnonzero(x > 0.5 + 1e-9)
+    if np.isfinite(inst.capacities).any():
+        return
+    assert lp_greedy(inst).welfare >= inst.values[top].sum() - 1e-9
+
+
+@pytest.mark.parametrize("kind", ["random", "regions", "paths", "scheduling", "matching"])
+def test_approximate_lp_on_cats_instances_stays_within_eps(kind):
+    from fatigue_auction.allocators.distributions import DISTRIBUTIONS
+
+    rng = np.random.default_rng(5)
+    inst = random_instance(60, 400, rng) if kind == "random" else DISTRIBUTIONS[kind](40, 400, rng).instance
+    exact = float(inst.values @ exact_lp_relaxation(inst))
+    sol = lp_relaxation(inst)
+    assert (1 - LP_EPS) * exact - 1e-9 <= sol.lower <= exact + 1e-9 <= sol.upper + 2e-9
     a = lp_greedy(inst)
-    # Those bids are pairwise compatible and first in the order, and local search never loses welfare.
-    assert a.welfare >= inst.values[ones].sum() - 1e-9
+    assert inst.is_feasible(a.winners) and a.winners.tolist() == lp_greedy(inst).winners.tolist()

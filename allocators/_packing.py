@@ -1,0 +1,221 @@
+"""Compiled approximate solver of the winner-determination LP relaxation, a packing LP.
+
+    max  b.x   s.t.  A x <= 1,  0 <= x <= 1
+
+with one row per task (coefficient 1), per xor group (1) and per capacity-limited agent (duration/capacity).
+``A`` has no negative entry, which makes every dual vector ``y >= 0`` give an upper bound and lets any ``x >= 0``
+be scaled into feasibility; the solver stops on that certificate (see :func:`packing_lp`).
+
+Method: proximal point on the LP (each step maximises b.x - rho/2 |x - z|^2 around the previous iterate z; the
+proximal point method converges on an LP for any rho), its steps solved by Gauss-Seidel ascent on their dual:
+one row at a time, y_i is set exactly to where row i's activity meets its bound (a piecewise-linear equation in
+y_i: a Newton step, checked against the next breakpoint, safeguarded by bisection). It starts from the LOS
+greedy allocation and task prices b/|S| of its winners.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fatigue_auction.allocators._kernels import greedy_state
+from fatigue_auction.allocators.jit import njit
+
+# Proximal weight in units where max b_j / |S_j| = 1 (measured on the bench's CATS families: 0.3 needs the
+# fewest sweeps over random, paths and matching instances at 100x1000).
+RHO = 0.3
+# The certificate is computed every this many sweeps (it costs about one sweep).
+CHECK_EVERY = 5
+
+
+@njit(cache=True)
+def _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups):
+    """The LP's matrix column-wise (``cptr``, ``crow``, ``ccoef``) and row-wise (``rptr``, ``rbid``, ``rcoef``),
+    its row count, and which bids the LP must set to 0 (a positive duration against a capacity of 0)."""
+    m = agent.size
+    capped = np.full(cap.size, -1, np.int64)
+    n_rows = n_tasks + n_groups
+    for a in range(cap.size):
+        if np.isfinite(cap[a]):
+            capped[a] = n_rows
+            n_rows += 1
+    cptr = np.zeros(m + 1, np.int64)
+    zero = np.zeros(m, np.bool_)
+    for j in range(m):
+        c = ptr[j + 1] - ptr[j] + (1 if group[j] >= 0 else 0)
+        if capped[agent[j]] >= 0 and dur[j] > 0.0:
+            if cap[agent[j]] == 0.0:
+                zero[j] = True
+            c += 1
+        cptr[j + 1] = cptr[j] + (0 if zero[j] else c)
+    crow = np.empty(cptr[m], np.int64)
+    ccoef = np.ones(cptr[m])
+    for j in range(m):
+        if zero[j]:
+            continue
+        p = cptr[j]
+        for q in range(ptr[j], ptr[j + 1]):
+            crow[p] = tasks[q]
+            p += 1
+        if group[j] >= 0:
+            crow[p] = n_tasks + group[j]
+            p += 1
+        if capped[agent[j]] >= 0 and dur[j] > 0.0:
+            crow[p] = capped[agent[j]]
+            ccoef[p] = dur[j] / cap[agent[j]]
+    rptr = np.zeros(n_rows + 1, np.int64)
+    for p in range(crow.size):
+        rptr[crow[p] + 1] += 1
+    for i in range(n_rows):
+        rptr[i + 1] += rptr[i]
+    at = rptr[:-1].copy()
+    rbid = np.empty(crow.size, np.int64)
+    rcoef = np.empty(crow.size)
+    for j in range(m):
+        for p in range(cptr[j], cptr[j + 1]):
+            i = crow[p]
+            rbid[at[i]] = j
+            rcoef[at[i]] = ccoef[p]
+            at[i] += 1
+    return cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero
+
+
+@njit(cache=True)
+def certificate(cptr, crow, ccoef, n_rows, b, z, y):
+    """``(x, lower, upper)``: ``z`` scaled into feasibility (each bid divided by the largest overflow of its rows,
+    so every row's activity is at most 1), its value b.x, and the dual bound sum(y) + sum_j max(0, b_j - A_j.y)
+    (valid for every y >= 0: the dual of the LP with its x <= 1 bounds). lower <= LP optimum <= upper."""
+    m = b.size
+    act = np.zeros(n_rows)
+    for j in range(m):
+        for p in range(cptr[j], cptr[j + 1]):
+            act[crow[p]] += ccoef[p] * z[j]
+    x = np.empty(m)
+    lower = 0.0
+    upper = 0.0
+    for i in range(n_rows):
+        upper += y[i]
+    for j in range(m):
+        over = 1.0
+        reduced = b[j]
+        for p in range(cptr[j], cptr[j + 1]):
+            i = crow[p]
+            if act[i] > over:
+                over = act[i]
+            reduced -= ccoef[p] * y[i]
+        x[j] = z[j] / over
+        lower += b[j] * x[j]
+        if reduced > 0.0:
+            upper += reduced
+    return x, lower, upper
+
+
+@njit(cache=True)
+def _activity(lo, hi, rbid, rcoef, rinv, q, t):
+    """Row activity sum_j a_j clip(q_j - a_j t, 0, 1), its slope's magnitude, and the steps to the nearest
+    breakpoints above and below t (``rinv`` = 1/a: no division in the loop)."""
+    g = 0.0
+    s = 0.0
+    up = np.inf
+    down = -np.inf
+    for p in range(lo, hi):
+        a = rcoef[p]
+        v = q[rbid[p]] - a * t
+        if v >= 1.0:
+            g += a
+            up = min(up, (v - 1.0) * rinv[p])
+        elif v > 0.0:
+            g += a * v
+            s += a * a
+            up = min(up, v * rinv[p])
+            down = max(down, (v - 1.0) * rinv[p])
+        else:
+            down = max(down, v * rinv[p])
+    return g, s, up, down
+
+
+@njit(cache=True)
+def _row_step(lo, hi, rbid, rcoef, rinv, q, tmin):
+    """The smallest t >= tmin with row activity at most 1 after q_j -= a_j t (activity exactly 1 unless
+    t = tmin): the exact Gauss-Seidel step of one dual variable."""
+    g, s, up, down = _activity(lo, hi, rbid, rcoef, rinv, q, 0.0)
+    if abs(g - 1.0) <= 1e-12 or (g < 1.0 and tmin == 0.0):
+        return 0.0
+    # Within one linear piece the Newton step is exact: the common case once the iterates settle.
+    if s > 0.0:
+        t = (g - 1.0) / s
+        if g > 1.0 and t <= up:
+            return t
+        if g < 1.0 and t >= down:
+            return max(t, tmin)
+    if g > 1.0:
+        left, right = 0.0, np.inf
+    else:
+        gm = _activity(lo, hi, rbid, rcoef, rinv, q, tmin)[0]
+        if gm <= 1.0:
+            return tmin
+        left, right = tmin, 0.0
+    t = 0.0
+    for _ in range(60):
+        if g > 1.0:
+            left = t
+        else:
+            right = t
+        step = (g - 1.0) / s if s > 0.0 else (np.inf if g > 1.0 else -np.inf)
+        t = t + step
+        if not left < t < right:
+            t = 0.5 * (left + right) if np.isfinite(right) else max(2.0 * left, left + 1.0)
+        g, s, up, down = _activity(lo, hi, rbid, rcoef, rinv, q, t)
+        if abs(g - 1.0) <= 1e-12:
+            return t
+    return t if g <= 1.0 else right
+
+
+@njit(cache=True)
+def packing_lp(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps):
+    """``(x, lower, upper, sweeps)``: a feasible x of the LP relaxation with lower = b.x, and a dual bound upper
+    >= the LP optimum; it stops at the first certificate with lower >= (1 - eps) upper, so then
+    b.x >= (1 - eps) LP, or after ``max_sweeps`` sweeps without that guarantee (the caller checks)."""
+    m = values.size
+    cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero = _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups)
+    scale = 0.0
+    for j in range(m):
+        scale = max(scale, values[j] / (ptr[j + 1] - ptr[j]))
+    b = values / scale
+    for j in range(m):
+        if zero[j]:
+            b[j] = 0.0
+    # Start: the LOS greedy's winners at 1, their tasks priced at b/|S|.
+    chosen = greedy_state(True, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)[4]
+    z = np.zeros(m)
+    y = np.zeros(n_rows)
+    for j in range(m):
+        if chosen[j] and not zero[j]:
+            z[j] = 1.0
+            for p in range(ptr[j], ptr[j + 1]):
+                y[tasks[p]] = b[j] / (ptr[j + 1] - ptr[j])
+    # q_j = z_j + (b_j - A_j.y) / rho: x_j of the proximal step is clip(q_j, 0, 1).
+    q = np.empty(m)
+    for j in range(m):
+        reduced = b[j]
+        for p in range(cptr[j], cptr[j + 1]):
+            reduced -= ccoef[p] * y[crow[p]]
+        q[j] = z[j] + reduced / RHO
+    rinv = 1.0 / rcoef
+    x, lower, upper = certificate(cptr, crow, ccoef, n_rows, b, z, y)
+    sweeps = 0
+    while lower < (1.0 - eps) * upper and sweeps < max_sweeps:
+        for i in range(n_rows):
+            t = _row_step(rptr[i], rptr[i + 1], rbid, rcoef, rinv, q, -y[i] / RHO)
+            if t != 0.0:
+                y[i] = max(0.0, y[i] + RHO * t)
+                for p in range(rptr[i], rptr[i + 1]):
+                    q[rbid[p]] -= rcoef[p] * t
+        sweeps += 1
+        # The proximal centre moves to the step's solution.
+        for j in range(m):
+            xj = min(1.0, max(0.0, q[j]))
+            q[j] += xj - z[j]
+            z[j] = xj
+        if sweeps % CHECK_EVERY == 0 or sweeps == max_sweeps:
+            x, lower, upper = certificate(cptr, crow, ccoef, n_rows, b, z, y)
+    return x, lower * scale, upper * scale, sweeps
