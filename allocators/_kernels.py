@@ -132,6 +132,7 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
     conf = np.empty(m, np.int64)
     picked = np.empty(m, np.int64)
     refill = np.empty(m, np.int64)
+    cand = np.empty(m, np.int64)
     tick = 0
     # (a) insertion moves, in score order.
     for i in range(m):
@@ -207,8 +208,11 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                             stamp[b] = tick
                             refill[nc] = rank[b]
                             nc += 1
-            n = scan(order[np.sort(refill[:nc])], ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner,
-                     chosen, -1, picked)
+            head = refill[:nc]
+            head.sort()
+            for k in range(nc):
+                cand[k] = order[head[k]]
+            n = scan(cand[:nc], ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
         else:
             n = scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
         for c in range(n):
@@ -222,27 +226,57 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
         release(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
         if cap[agent[w]] == np.inf:
             # The allocation was maximal, and w freed only its tasks and its group: only bids touching them
-            # can enter. Scanning those in score order gives the same refill as a full scan, in far less time.
+            # can enter, and of those only the ones admissible now. Scanning those in score order gives the same
+            # refill as a full scan, in far less time; when their values cannot outweigh w's, the move is
+            # rejected without a scan.
             tick += 1
             nc = 0
+            total = 0.0
             for p in range(ptr[w], ptr[w + 1]):
                 t = tasks[p]
                 for q in range(inc_ptr[t], inc_ptr[t + 1]):
                     b = inc_bids[q]
                     if stamp[b] != tick:
                         stamp[b] = tick
-                        conf[nc] = rank[b]
-                        nc += 1
+                        if b == w or (group[b] >= 0 and group_owner[group[b]] >= 0) \
+                                or used[agent[b]] + dur[b] > cap[agent[b]]:
+                            continue
+                        free = True
+                        for r in range(ptr[b], ptr[b + 1]):
+                            if task_owner[tasks[r]] >= 0:
+                                free = False
+                                break
+                        if free:
+                            conf[nc] = rank[b]
+                            nc += 1
+                            total += values[b]
             if group[w] >= 0:
                 for q in range(grp_ptr[group[w]], grp_ptr[group[w] + 1]):
                     b = grp_bids[q]
                     if stamp[b] != tick:
                         stamp[b] = tick
-                        conf[nc] = rank[b]
-                        nc += 1
-            candidates = order[np.sort(conf[:nc])]
+                        if b == w or (group[b] >= 0 and group_owner[group[b]] >= 0) \
+                                or used[agent[b]] + dur[b] > cap[agent[b]]:
+                            continue
+                        free = True
+                        for r in range(ptr[b], ptr[b + 1]):
+                            if task_owner[tasks[r]] >= 0:
+                                free = False
+                                break
+                        if free:
+                            conf[nc] = rank[b]
+                            nc += 1
+                            total += values[b]
+            if total <= values[w] + 0.5 * eps:
+                take(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
+                continue
+            head = conf[:nc]
+            head.sort()
+            for k in range(nc):
+                cand[k] = order[head[k]]
+            candidates = cand[:nc]
         else:
-            candidates = order
+            candidates = order[:m]
         n = scan(candidates, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, w, picked)
         gain = -values[w]
         for c in range(n):
