@@ -6,23 +6,25 @@ with one row per task (coefficient 1), per xor group (1) and per capacity-limite
 ``A`` has no negative entry, which makes every dual vector ``y >= 0`` give an upper bound and lets any ``x >= 0``
 be scaled into feasibility; the solver stops on that certificate (see :func:`packing_lp`).
 
-Method: proximal point on the LP (each step maximises b.x - rho/2 |x - z|^2 around the previous iterate z; the
-proximal point method converges on an LP for any rho), its steps solved by Gauss-Seidel ascent on their dual:
-one row at a time, y_i is set exactly to where row i's activity meets its bound (a piecewise-linear equation in
-y_i: a Newton step, checked against the next breakpoint, safeguarded by bisection). It starts from the LOS
-greedy allocation and task prices b/|S| of its winners.
+Method: proximal point on the LP (each step maximises b.x - rho/2 |x - z|^2 around the previous iterate z),
+each step approximated by one Gauss-Seidel sweep of ascent on its dual: one row at a time, y_i is set exactly to
+where row i's activity meets its bound (a piecewise-linear equation in y_i: a Newton step, checked against the
+next breakpoint, safeguarded by bisection). It starts from the LOS greedy allocation and task prices b/|S| of its
+winners. With one sweep per step nothing proves convergence, and on some instances (CATS scheduling and
+arbitrary, regions at 1000x10000) the gap stalls above a few per cent: the certificate is what the caller trusts.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fatigue_auction.allocators._kernels import greedy_state
+from fatigue_auction.allocators._kernels import RADIX_MIN_BIDS, ordered_local_search, radix_desc_order, scan
 from fatigue_auction.allocators.jit import njit
 
-# Proximal weight in units where max b_j / |S_j| = 1 (measured on the bench's CATS families: 0.3 needs the
-# fewest sweeps over random, paths and matching instances at 100x1000).
-RHO = 0.3
+# Proximal weight in units where max b_j / |S_j| = 1. Measured at eps 0.02 on the bench's 100x1000 instances:
+# 0.2, 0.3, 0.5 took 15-30, 15-25, 15-20 sweeps on matching (40-65, 35-50, 35-40 on regions); against the exact
+# LP's order the mean welfare of 16 instances per family (40x400 and 100x1000) stayed within 0.2 % for 0.3 and 0.5.
+RHO = 0.5
 # The certificate is computed every this many sweeps (it costs about one sweep).
 CHECK_EVERY = 5
 
@@ -109,7 +111,7 @@ def certificate(cptr, crow, ccoef, n_rows, b, z, y):
     return x, lower, upper
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a call per row costs as much as the row's work
 def _activity(lo, hi, rbid, rcoef, rinv, q, t):
     """Row activity sum_j a_j clip(q_j - a_j t, 0, 1), its slope's magnitude, and the steps to the nearest
     breakpoints above and below t (``rinv`` = 1/a: no division in the loop)."""
@@ -117,23 +119,21 @@ def _activity(lo, hi, rbid, rcoef, rinv, q, t):
     s = 0.0
     up = np.inf
     down = -np.inf
+    # Branch-free: which piece a bid is on is unpredictable, and mispredictions dominated the sweep.
     for p in range(lo, hi):
         a = rcoef[p]
         v = q[rbid[p]] - a * t
-        if v >= 1.0:
-            g += a
-            up = min(up, (v - 1.0) * rinv[p])
-        elif v > 0.0:
-            g += a * v
-            s += a * a
-            up = min(up, v * rinv[p])
-            down = max(down, (v - 1.0) * rinv[p])
-        else:
-            down = max(down, v * rinv[p])
+        inside = 0.0 < v < 1.0
+        g += a * min(1.0, max(0.0, v))
+        s += a * a if inside else 0.0
+        w = v - 1.0 if v >= 1.0 else v  # distance to the breakpoint above (scaled by a)
+        up = min(up, w * rinv[p] if v > 0.0 else np.inf)
+        u = v - 1.0 if inside else v  # the breakpoint below
+        down = max(down, u * rinv[p] if v < 1.0 else -np.inf)
     return g, s, up, down
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row_step(lo, hi, rbid, rcoef, rinv, q, tmin):
     """The smallest t >= tmin with row activity at most 1 after q_j -= a_j t (activity exactly 1 unless
     t = tmin): the exact Gauss-Seidel step of one dual variable."""
@@ -171,10 +171,11 @@ def _row_step(lo, hi, rbid, rcoef, rinv, q, tmin):
 
 
 @njit(cache=True)
-def packing_lp(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps):
+def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps):
     """``(x, lower, upper, sweeps)``: a feasible x of the LP relaxation with lower = b.x, and a dual bound upper
     >= the LP optimum; it stops at the first certificate with lower >= (1 - eps) upper, so then
-    b.x >= (1 - eps) LP, or after ``max_sweeps`` sweeps without that guarantee (the caller checks)."""
+    b.x >= (1 - eps) LP, or after ``max_sweeps`` sweeps without that guarantee (the caller checks).
+    ``los_order``: the bids by descending b/sqrt(|S|), ties by index (the start is its greedy allocation)."""
     m = values.size
     cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero = _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups)
     scale = 0.0
@@ -185,7 +186,9 @@ def packing_lp(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, ep
         if zero[j]:
             b[j] = 0.0
     # Start: the LOS greedy's winners at 1, their tasks priced at b/|S|.
-    chosen = greedy_state(True, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)[4]
+    chosen = np.zeros(m, np.bool_)
+    scan(los_order, ptr, tasks, agent, dur, cap, group, np.full(n_tasks, -1, np.int64), np.zeros(cap.size),
+         np.full(n_groups, -1, np.int64), chosen, -1, np.empty(m, np.int64))
     z = np.zeros(m)
     y = np.zeros(n_rows)
     for j in range(m):
@@ -219,3 +222,36 @@ def packing_lp(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, ep
         if sweeps % CHECK_EVERY == 0 or sweeps == max_sweeps:
             x, lower, upper = certificate(cptr, crow, ccoef, n_rows, b, z, y)
     return x, lower * scale, upper * scale, sweeps
+
+
+@njit(cache=True)
+def los_order(ptr, values):
+    """Bids by descending b/sqrt(|S|), ties by ascending index (as ``greedy.order_by(los_scores)``)."""
+    m = values.size
+    scores = np.empty(m)
+    for j in range(m):
+        scores[j] = values[j] / np.sqrt(np.float64(ptr[j + 1] - ptr[j]))
+    return radix_desc_order(scores) if m >= RADIX_MIN_BIDS else np.argsort(-scores, kind="mergesort")
+
+
+@njit(cache=True)
+def lp_order(x, los, digits):
+    """Bids by descending x rounded to ``digits``, then by ``los`` (as ``lp_greedy.lp_order``)."""
+    keys = np.empty(los.size)
+    for k in range(los.size):
+        keys[k] = -np.round(x[los[k]], digits)
+    return los[np.argsort(keys, kind="mergesort")]
+
+
+@njit(cache=True)
+def lp_greedy_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps, digits):
+    """``(certified, winners, welfare)``: ``lp_greedy`` in one call (the approximate LP, the LP order, greedy and
+    local search); ``certified`` false when the LP was not certified within ``max_sweeps`` (no allocation then)."""
+    los = los_order(ptr, values)
+    x, lower, upper, _ = packing_lp(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps,
+                                    max_sweeps)
+    if lower < (1.0 - eps) * upper:
+        return False, np.zeros(0, np.int64), 0.0
+    winners, welfare = ordered_local_search(lp_order(x, los, digits), ptr, tasks, agent, dur, cap, group, values,
+                                            n_tasks, n_groups)
+    return True, winners, welfare

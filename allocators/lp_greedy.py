@@ -28,15 +28,16 @@ from scipy.optimize import linprog
 from scipy.sparse import csr_matrix, vstack
 
 from fatigue_auction.allocators import _kernels, _packing
-from fatigue_auction.allocators.greedy import DEFAULT_BACKEND, Allocation, State, fill, los_scores
+from fatigue_auction.allocators.greedy import DEFAULT_BACKEND, Allocation, State, fill, los_scores, order_by
 from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.allocators.local_search import improve
 
-# The certified relative gap of the approximate LP (on the bench's CATS instances at 100x1000, 0.01 took up to
-# 1.5x the sweeps of 0.02; regions 55-70 against 35-50).
+# The certified relative gap of the approximate LP. On the bench's instances at 100x1000, 0.01 took 1.3-1.8x the
+# sweeps of 0.02 (regions, matching); at 0.02 the mean welfare of 16 instances per family (40x400, 100x1000) was
+# within 0.4 % of what the exact LP's order gives (above it on regions and scheduling, below on the others).
 LP_EPS = 0.02
-# Sweeps before the exact LP takes over (at 100x1000 the approximate one certified 0.02 within 0-50 sweeps on
-# random, regions, paths and matching instances; 2 of 6 scheduling instances did not within 400).
+# Sweeps before the exact LP takes over (at 100x1000 the approximate one certified 0.02 within 0-40 sweeps on
+# the bench's random, regions, paths and matching instances; 2 of 6 scheduling instances did not within 400).
 MAX_SWEEPS = 200
 
 # LP values closer than this count as equal, so that round-off does not decide the order; the LOS score does.
@@ -82,9 +83,9 @@ def lp_relaxation(inst: WDPInstance, eps: float = LP_EPS, max_sweeps: int = MAX_
     when ``max_sweeps`` sweeps do not certify it."""
     if inst.n_bids == 0:
         return LPSolution(np.zeros(0), 0.0, 0.0, True)
-    x, lower, upper, _ = _packing.packing_lp(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
-                                             inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
-                                             inst.n_groups, eps, max_sweeps)
+    x, lower, upper, _ = _packing.packing_lp(order_by(los_scores(inst)), inst.bid_ptr, inst.bid_tasks,
+                                             inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
+                                             inst.values, inst.n_tasks, inst.n_groups, eps, max_sweeps)
     if lower >= (1.0 - eps) * upper:
         return LPSolution(x, lower, upper, False)
     x = exact_lp_relaxation(inst)
@@ -102,12 +103,14 @@ def lp_greedy(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     local search."""
     if inst.n_bids == 0:
         return Allocation(np.zeros(0, np.int64), 0.0)
-    order = lp_order(lp_relaxation(inst).x, inst)
+    arrays = (inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
+              inst.values, inst.n_tasks, inst.n_groups)
     if backend == "numba":
-        winners, welfare = _kernels.ordered_local_search(order, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
-                                                         inst.durations, inst.capacities, inst.xor_group,
-                                                         inst.values, inst.n_tasks, inst.n_groups)
+        certified, winners, welfare = _packing.lp_greedy_allocation(*arrays, LP_EPS, MAX_SWEEPS, LP_VALUE_DIGITS)
+        if not certified:
+            winners, welfare = _kernels.ordered_local_search(lp_order(exact_lp_relaxation(inst), inst), *arrays)
         return Allocation(winners, welfare)
+    order = lp_order(lp_relaxation(inst).x, inst)
     state = State(inst)
     fill(inst, order, state, backend)
     improve(inst, order, state, backend)
