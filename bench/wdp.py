@@ -51,9 +51,9 @@ def per_call_us(f, inst, repeat: int) -> float:
 
 
 def cold_us(f, insts, passes: int = 3) -> list[float]:
-    """Per-call time of ``f`` on instances met for the first time: lp_greedy keeps its LP model while the
-    structure repeats (the co-simulation's consecutive rounds), so a one-bid instance runs in between and
-    each timed call builds and solves the LP afresh, as on a new CATS instance."""
+    """Per-call time of ``f`` on instances met for the first time, as on a new CATS instance: a one-bid instance
+    runs in between, so no timed call follows a call on the same instance (lp_greedy keeps nothing between
+    calls; this keeps the measurement honest should it ever cache by structure)."""
     other = WDPInstance.from_bids(1, [(0, [0], 1.0)])
     times = []
     for _ in range(passes):
