@@ -25,7 +25,8 @@ from fatigue_auction.allocators.jit import njit
 # 0.2, 0.3, 0.5 took 15-30, 15-25, 15-20 sweeps on matching (40-65, 35-50, 35-40 on regions); against the exact
 # LP's order the mean welfare of 16 instances per family (40x400 and 100x1000) stayed within 0.2 % for 0.3 and 0.5.
 RHO = 0.5
-# The certificate is computed every this many sweeps (it costs about one sweep).
+# The certificate is computed every this many sweeps (it costs about one sweep), and after every sweep once the
+# gap is within 3 eps.
 CHECK_EVERY = 5
 
 
@@ -206,6 +207,7 @@ def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n
     rinv = 1.0 / rcoef
     x, lower, upper = certificate(cptr, crow, ccoef, n_rows, b, z, y)
     sweeps = 0
+    check = CHECK_EVERY
     while lower < (1.0 - eps) * upper and sweeps < max_sweeps:
         for i in range(n_rows):
             t = _row_step(rptr[i], rptr[i + 1], rbid, rcoef, rinv, q, -y[i] / RHO)
@@ -219,8 +221,10 @@ def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n
             xj = min(1.0, max(0.0, q[j]))
             q[j] += xj - z[j]
             z[j] = xj
-        if sweeps % CHECK_EVERY == 0 or sweeps == max_sweeps:
+        if sweeps % check == 0 or sweeps == max_sweeps:
             x, lower, upper = certificate(cptr, crow, ccoef, n_rows, b, z, y)
+            if lower >= (1.0 - 3.0 * eps) * upper:
+                check = 1  # close: a certificate per sweep stops at the first one that passes
     return x, lower * scale, upper * scale, sweeps
 
 
