@@ -134,20 +134,11 @@ def _activity(lo, hi, rbid, rcoef, rinv, q, t):
     return g, s, up, down
 
 
-@njit(cache=True, inline="always")
-def _row_step(lo, hi, rbid, rcoef, rinv, q, tmin):
+@njit(cache=True)
+def _row_solve(lo, hi, rbid, rcoef, rinv, q, tmin, g, s):
     """The smallest t >= tmin with row activity at most 1 after q_j -= a_j t (activity exactly 1 unless
-    t = tmin): the exact Gauss-Seidel step of one dual variable."""
-    g, s, up, down = _activity(lo, hi, rbid, rcoef, rinv, q, 0.0)
-    if abs(g - 1.0) <= 1e-12 or (g < 1.0 and tmin == 0.0):
-        return 0.0
-    # Within one linear piece the Newton step is exact: the common case once the iterates settle.
-    if s > 0.0:
-        t = (g - 1.0) / s
-        if g > 1.0 and t <= up:
-            return t
-        if g < 1.0 and t >= down:
-            return max(t, tmin)
+    t = tmin), given the activity ``g`` and slope ``s`` at t = 0 where one Newton step does not settle it:
+    Newton steps safeguarded by bisection."""
     if g > 1.0:
         left, right = 0.0, np.inf
     else:
@@ -165,7 +156,7 @@ def _row_step(lo, hi, rbid, rcoef, rinv, q, tmin):
         t = t + step
         if not left < t < right:
             t = 0.5 * (left + right) if np.isfinite(right) else max(2.0 * left, left + 1.0)
-        g, s, up, down = _activity(lo, hi, rbid, rcoef, rinv, q, t)
+        g, s, _, _ = _activity(lo, hi, rbid, rcoef, rinv, q, t)
         if abs(g - 1.0) <= 1e-12:
             return t
     return t if g <= 1.0 else right
@@ -210,7 +201,20 @@ def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n
     check = CHECK_EVERY
     while lower < (1.0 - eps) * upper and sweeps < max_sweeps:
         for i in range(n_rows):
-            t = _row_step(rptr[i], rptr[i + 1], rbid, rcoef, rinv, q, -y[i] / RHO)
+            # The exact step of y_i: the row's activity brought to 1 (or y_i to 0). Within one linear piece
+            # the Newton step is exact, the common case once the iterates settle; otherwise _row_solve.
+            lo, hi = rptr[i], rptr[i + 1]
+            tmin = -y[i] / RHO
+            g, s, up, down = _activity(lo, hi, rbid, rcoef, rinv, q, 0.0)
+            if abs(g - 1.0) <= 1e-12 or (g < 1.0 and tmin == 0.0):
+                continue
+            t = (g - 1.0) / s if s > 0.0 else 0.0
+            if s > 0.0 and g > 1.0 and t <= up:
+                pass
+            elif s > 0.0 and g < 1.0 and t >= down:
+                t = max(t, tmin)
+            else:
+                t = _row_solve(lo, hi, rbid, rcoef, rinv, q, tmin, g, s)
             if t != 0.0:
                 y[i] = max(0.0, y[i] + RHO * t)
                 for p in range(rptr[i], rptr[i + 1]):
