@@ -205,6 +205,14 @@ def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n
             # the Newton step is exact, the common case once the iterates settle; otherwise _row_solve.
             lo, hi = rptr[i], rptr[i + 1]
             tmin = -y[i] / RHO
+            if tmin == 0.0:
+                # y_i = 0 stays 0 unless the row is over-full; most such rows are slack, and the activity alone
+                # costs half the full pass.
+                g = 0.0
+                for p in range(lo, hi):
+                    g += rcoef[p] * min(1.0, max(0.0, q[rbid[p]]))
+                if g <= 1.0 + 1e-12:
+                    continue
             g, s, up, down = _activity(lo, hi, rbid, rcoef, rinv, q, 0.0)
             if abs(g - 1.0) <= 1e-12 or (g < 1.0 and tmin == 0.0):
                 continue
