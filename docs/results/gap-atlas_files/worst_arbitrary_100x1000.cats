@@ -7,7 +7,7 @@
 % max_substitutable = 5
 % budget_factor = 1.5
 % resale_factor = 0.5
-% instance 1; lowest ratio 0.6000152709951625 (los); regenerate: fatigue-auction gap --generate arbitrary:100x1000 --instances 2 --seed 2026
+% instance 1; lowest ratio 0.60013601071141 (los); regenerate: fatigue-auction gap --generate arbitrary:100x1000 --instances 2 --seed 2026
 goods 100
 bids 1000
 dummy 186

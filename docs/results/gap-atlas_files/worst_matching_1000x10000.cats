@@ -7,7 +7,7 @@
 % late_land_deviation = 2
 % delay_coeff = 0.9
 % amount_late_coeff = 0.75
-% instance 0; lowest ratio 0.9089230744701485 (paper); regenerate: fatigue-auction gap --generate matching:1000x10000 --instances 1 --seed 2026
+% instance 0; lowest ratio 0.9089231777021783 (paper); regenerate: fatigue-auction gap --generate matching:1000x10000 --instances 1 --seed 2026
 goods 1000
 bids 10000
 dummy 1005

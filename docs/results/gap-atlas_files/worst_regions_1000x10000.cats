@@ -10,7 +10,7 @@
 % max_substitutable = 5
 % budget_factor = 1.5
 % resale_factor = 0.5
-% instance 2; lowest ratio 0.7561187503195537 (los); regenerate: fatigue-auction gap --generate regions:1000x10000 --instances 3 --seed 2026
+% instance 2; lowest ratio 0.7568737341823193 (los); regenerate: fatigue-auction gap --generate regions:1000x10000 --instances 3 --seed 2026
 goods 1000
 bids 10000
 dummy 1846

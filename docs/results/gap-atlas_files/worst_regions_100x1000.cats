@@ -10,7 +10,7 @@
 % max_substitutable = 5
 % budget_factor = 1.5
 % resale_factor = 0.5
-% instance 1; lowest ratio 0.6527938429493618 (paper); regenerate: fatigue-auction gap --generate regions:100x1000 --instances 2 --seed 2026
+% instance 1; lowest ratio 0.6718433914937665 (paper); regenerate: fatigue-auction gap --generate regions:100x1000 --instances 2 --seed 2026
 goods 100
 bids 1000
 dummy 180
