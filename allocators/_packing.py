@@ -21,9 +21,10 @@ import numpy as np
 from fatigue_auction.allocators._kernels import RADIX_MIN_BIDS, ordered_local_search, radix_desc_order, scan
 from fatigue_auction.allocators.jit import njit
 
-# Proximal weight in units where max b_j / |S_j| = 1. Measured at eps 0.02 on the bench's 100x1000 instances:
+# Proximal weight in units where max b_j / |S_j| = 1. Measured at eps 0.02 on instances drawn as bench/wdp.py
+# draws them (100x1000, another seed):
 # 0.2, 0.3, 0.5 took 15-30, 15-25, 15-20 sweeps on matching (40-65, 35-50, 35-40 on regions); against the exact
-# LP's order the mean welfare of 16 instances per family (40x400 and 100x1000) stayed within 0.2 % for 0.3 and 0.5.
+# LP's order the mean welfare of 16 instances per family (40x400 and 100x1000) stayed within 0.5 % for 0.3 and 0.5.
 RHO = 0.5
 # The certificate is computed every this many sweeps (it costs about one sweep), and after every sweep once the
 # gap is within 3 eps.

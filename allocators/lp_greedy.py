@@ -32,12 +32,14 @@ from fatigue_auction.allocators.greedy import DEFAULT_BACKEND, Allocation, State
 from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.allocators.local_search import improve
 
-# The certified relative gap of the approximate LP. On the bench's instances at 100x1000, 0.01 took 1.3-1.8x the
-# sweeps of 0.02 (regions, matching); at 0.02 the mean welfare of 16 instances per family (40x400, 100x1000) was
-# within 0.4 % of what the exact LP's order gives (above it on regions and scheduling, below on the others).
+# The certified relative gap of the approximate LP. On instances drawn as bench/wdp.py draws them (100x1000, another
+# seed), 0.01 took 1.3-1.8x the sweeps of 0.02 (regions, matching), too many for the bench's target on matching;
+# at 0.02 the mean welfare of 16 instances per family (40x400, 100x1000) was within 0.4 % of what the exact LP's
+# order gives (above it on regions and scheduling, below on the others).
 LP_EPS = 0.02
-# Sweeps before the exact LP takes over (at 100x1000 the approximate one certified 0.02 within 0-40 sweeps on
-# the bench's random, regions, paths and matching instances; 2 of 6 scheduling instances did not within 400).
+# Sweeps before the exact LP takes over. On bench/wdp.py's 100x1000 instances the approximate LP certified 0.02
+# within 0-57 sweeps on random, regions, paths and matching; on scheduling within 151-239 on four of six, and
+# not within 400 on two (there the exact LP took 10-20 ms, the oracle's median 1.2-2.1 s in the bench runs).
 MAX_SWEEPS = 200
 
 # LP values closer than this count as equal, so that round-off does not decide the order; the LOS score does.
