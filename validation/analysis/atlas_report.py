@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from fatigue_auction.allocators.lp_greedy import LP_EPS
 from fatigue_auction.validation.analysis.atlas import (GREEDY_BOUND, PUBLISHED_ERROR, Atlas, cell_summary,
                                               published_comparison, utc_now)
 from fatigue_auction.validation.analysis.figures import colour, plt, png
@@ -136,8 +137,9 @@ def markdown(atlas: Atlas, command: str, machine: str, worst_files: dict, cell: 
             "## Against the published claim",
             "",
             "Zurel and Nisan (EC 2001) report an average error below 1 % for LP relaxation + greedy + hill "
-            "climbing on CATS instances, against CPLEX optima. Here, `lp_greedy` (same scheme: HiGHS LP, greedy "
-            "in LP order, this project's local search) on the instances whose optimum was proven:",
+            "climbing on CATS instances, against CPLEX optima. Here, `lp_greedy` (same scheme: the LP relaxation "
+            f"solved approximately and certified within {LP_EPS * 100:g} % of its optimum, as Zurel and Nisan's was, "
+            "greedy in LP order, this project's local search) on the instances whose optimum was proven:",
             "",
             "| distribution | proven instances | mean error | max error | below 1 %? |",
             "|---|---|---|---|---|",
