@@ -9,6 +9,7 @@ import re
 import warnings
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pytest
 
@@ -307,3 +308,18 @@ def test_the_manifest_command_names_no_folder_of_the_machine():
                 "--fatigue-fmu=/home/u/models/my.fmu", "scenarios/shift.toml"]
     assert portable_command(recorded) == ("fatigue-auction run --episodes 3 --out study --fatigue-fmu=my.fmu "
                                           "scenarios/shift.toml")
+
+
+def test_a_campaign_without_the_oracle_says_so_instead_of_empty_tables():
+    rounds = pd.DataFrame({"method": ["paper"] * 3, "episode": [0] * 3, "cycle": [1, 2, 3], "welfare": [1.0] * 3,
+                           "optimum": [math.nan] * 3, "ratio": [math.nan] * 3, "lp_bound": [math.nan] * 3,
+                           "status": ["unchecked"] * 3})
+    section = report.optimality_section(None, rounds, None)
+    titles = [b.title for b in section.blocks if isinstance(b, report.Table)]
+    assert titles == ["Rounds by oracle status"]
+    assert any("`--oracle off`" in b.text for b in section.blocks if isinstance(b, report.Text))
+    # One checked round brings the tables back (without cycles: no worst rounds to read from a results folder).
+    rounds.loc[0, ["optimum", "ratio", "lp_bound"]] = [1.0, 1.0, 1.1]
+    section = report.optimality_section(None, rounds.drop(columns="cycle"), None)
+    titles = [b.title for b in section.blocks if isinstance(b, report.Table)]
+    assert "Welfare / optimum per round" in titles

@@ -379,6 +379,12 @@ def _optimality_tables(s: Section, res: _Results, rounds: pd.DataFrame) -> None:
         counts = rounds.groupby(["method", "status"]).size().rename("rounds").reset_index()
         s.blocks.append(Table("Rounds by oracle status", _cells(counts),
                               note="`unchecked` rounds were not given to the oracle (their optimum is NaN)."))
+    checked = "ratio" in have and bool(rounds["ratio"].notna().any())
+    bounded = "lp_bound" in have and bool((rounds["lp_bound"] > 0).any())
+    if not (checked or bounded):  # e.g. --oracle off: tables of empty rows would say nothing
+        s.blocks.append(Text("No round was checked against the oracle and none has an LP bound (the campaign "
+                             "ran with `--oracle off`): these results hold no optimality gap."))
+        return
     if {"ratio"} <= have:
         rows = [_ratio_row(m, g["ratio"]) for m, g in rounds.groupby("method")]
         s.blocks.append(Text(f"The ratio is the allocator's welfare over the exact optimum, per checked round. "
