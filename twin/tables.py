@@ -96,7 +96,8 @@ ROUNDS = Table("rounds", "auction round", (
     Column("bid_ptr", _LI, "CSR offsets of each bid's tasks"),
     Column("bid_tasks", _LI, "task positions of the bids (CSR)"),
     Column("bid_values", _LF, "bid values"),
-    Column("bid_durations", _LF, "bid durations (s)"),
+    Column("bid_durations", _LF, "capacity each bid uses (s): its duration; a lone task too long for an idle "
+                                    "agent uses its whole capacity"),
     Column("capacities", _LF, "agent capacities (s)"),
 ))
 DECISIONS = Table("decisions", "winning bid", (

@@ -10,7 +10,7 @@ from typing import Any, Sequence
 
 import pandas as pd
 
-from fatigue_auction.twin.master import METHODS
+from fatigue_auction.twin.master import METHODS, EpisodeConfig
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
 from fatigue_auction.validation.cli.cmd_fmu import add_fmu_options, fmu_options
 from fatigue_auction.validation.cli.errors import UserError
@@ -68,8 +68,6 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
     if args.hours is not None:
         if not args.hours > 0:
             raise UserError(f"--hours: must be > 0, got {args.hours}")
-        from fatigue_auction.twin.master import EpisodeConfig
-
         args.cycles = max(1, round(args.hours * 3600 * scenario.section("episode", EpisodeConfig).frequency_hz))
     if bool(args.fatigue_fmu) != bool(args.fmu_map):
         raise UserError("--fatigue-fmu and --fmu-map go together")
