@@ -20,7 +20,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 
@@ -250,7 +250,10 @@ class Episode:
             self.cell = None
 
     # ------------------------------------------------------------------ the loop
-    def run(self) -> EpisodeLog:
+    def run(self, progress: Callable[[float], None] | None = None) -> EpisodeLog:
+        """Run the episode; ``progress`` (if given) is called with the simulated seconds done, once per
+        simulated minute and at the end (for a progress bar over a long episode)."""
+        report_every = max(1, round(60.0 / self.h))
         try:
             self._open()
             colours_before, freed = None, True
@@ -287,6 +290,8 @@ class Episode:
                                n_bids > 0, n_bids, regions)
                 self._check_conservation(cycle)
                 timer.lap("logging")
+                if progress is not None and ((cycle + 1) % report_every == 0 or cycle + 1 == self.cycles):
+                    progress(t_end)
         except BaseException:
             self.close(failed=True)
             raise
