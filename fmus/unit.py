@@ -254,10 +254,14 @@ class FatigueUnit:
 
     def _read_fatigue(self) -> float:
         status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n_values())
+        return self._checked_fatigue(status, self._fatigue_val[0])
+
+    def _checked_fatigue(self, status: int, f: float) -> float:
+        """The fatigue read with ``status``, or the error of a failed read or of a value outside [0, 1] (the
+        span stepper of ``fmus.span`` reports its reads through this too)."""
         if status > _OK_OR_WARNING:
             self._status_error(f"fmi{self.fmi}Get{'Real' if self.fmi == 2 else 'Float64'}", status,
                                self.variable_map.fatigue, None)
-        f = self._fatigue_val[0]
         if not (0.0 <= f <= 1.0):  # NaN fails too
             raise FatigueFMUError(self.path, "fatigue output is NaN or outside [0, 1]",
                                   variable=self.variable_map.fatigue, time=self.time, value=f, fmu_log=self._fmu_log)

@@ -43,7 +43,10 @@ class CycleTimer:
 class EpisodeLog:
     def __init__(self, cycles: int) -> None:
         self._n = n = cycles
-        self._rows: list[tuple] = []  # one tuple per logged cycle, in CYCLE_COLUMNS order
+        self._rows: list[tuple] = []  # one tuple per cycle logged alone, in CYCLE_COLUMNS order
+        self._row_cycles: list[int] = []  # the cycle of each of them
+        self._spans: list[tuple] = []  # still spans logged at once: (first, count, row, t, fatigue, colour)
+        self._logged = 0  # cycles logged so far
         self._laps = {part: [0.0] * n for part in TIMING_PARTS}
         self.rounds: dict[str, list] = {k: [] for k in ROUNDS.names}
         self.round_timings: dict[str, list] = {k: [] for k in ROUND_TIMINGS.names}
@@ -64,35 +67,66 @@ class EpisodeLog:
     def timer(self, cycle: int) -> CycleTimer:
         return CycleTimer(self, cycle)
 
+    def add_wall(self, cycle: int, **seconds: float) -> None:
+        """Wall-clock seconds spent per part on a span of cycles, booked on its first ``cycle``."""
+        for part, s in seconds.items():
+            self._laps[part][cycle] += s * 1e6
+
     def cycle(self, i: int, t: float, fatigue: float, colour: int, obs, workflow, auction: bool, n_bids: int,
               regions: dict[str, float] | None = None) -> None:
         """Log the state after cycle ``i``. With several agents: ``robot_active`` is any robot,
         ``human_state`` and ``human_station`` are human 0's, ``speed_scale`` robot 0's, and the counts say how many."""
-        if i != len(self._rows):
-            raise ValueError(f"cycle {i} logged out of order (expected cycle {len(self._rows)})")
+        self._check_order(i)
+        self._rows.append(self._row(t, fatigue, colour, obs, workflow, auction, n_bids))
+        self._row_cycles.append(i)
+        self._logged += 1
+        for region, value in (regions or {}).items():
+            self._region_column(region)[i] = value
+
+    def still_cycles(self, first: int, t: np.ndarray, fatigue: np.ndarray, colour: np.ndarray, obs, workflow,
+                     regions: dict[str, np.ndarray]) -> None:
+        """Log the cycles of a still span at once, from ``first`` on, one per value of ``t``: in each, all but
+        the time and the fatigue columns are as after the span (``obs``, ``workflow``), with no auction."""
+        self._check_order(first)
+        n = len(t)
+        self._spans.append((first, n, self._row(math.nan, math.nan, 0, obs, workflow, False, 0), t, fatigue, colour))
+        self._logged += n
+        for region, values in regions.items():
+            self._region_column(region)[first:first + n] = values
+
+    def _check_order(self, i: int) -> None:
+        if i != self._logged:
+            raise ValueError(f"cycle {i} logged out of order (expected cycle {self._logged})")
+
+    def _region_column(self, region: str) -> np.ndarray:
+        column = self.region_fatigue.get(region)
+        if column is None:  # (not setdefault: that would build a whole column every cycle)
+            column = self.region_fatigue[region] = np.full(self._n, math.nan)
+        return column
+
+    def _row(self, t: float, fatigue: float, colour: int, obs, workflow, auction: bool, n_bids: int) -> tuple:
         robots, humans = obs.robots, obs.humans
         h0 = humans[0]
-        self._rows.append((
+        return (
             t, fatigue, colour, any(r.active for r in robots), sum(r.active for r in robots),
             sum(h.working for h in humans), 1 if h0.walking else (2 if h0.working else 0),
             robots[0].speed_scale, obs.min_distance, obs.protective_distance, _CLASS_CODE[obs.cycle_class],
             obs.closest_region or "", h0.station or "", obs.robot_energy_j, len(workflow.pending()),
             len(self.task_rows["task"]), workflow.products_done, auction, n_bids,
-        ))
-        for region, value in (regions or {}).items():
-            column = self.region_fatigue.get(region)
-            if column is None:  # (not setdefault: that would build a whole column every cycle)
-                column = self.region_fatigue[region] = np.full(self._n, math.nan)
-            column[i] = value
+        )
 
     @property
     def columns(self) -> dict[str, np.ndarray]:
         """The per-cycle table: one array per column, a row per cycle of the episode (zero before logging)."""
         n, rows = self._n, self._rows
+        at = np.asarray(self._row_cycles, dtype=np.int64)
         out: dict[str, np.ndarray] = {"cycle": np.arange(n, dtype=np.int32)}
         for k, (name, dtype) in enumerate(CYCLE_COLUMNS.items()):
             column = np.zeros(n, dtype) if dtype is not object else np.empty(n, object)
-            column[: len(rows)] = [row[k] for row in rows]
+            if rows:
+                column[at] = [row[k] for row in rows]
+            for first, count, template, *varying in self._spans:  # t, fatigue and colour vary in a span
+                column[first:first + count] = varying[k] if k < len(varying) else template[k]
             out[name] = column
         return out
 

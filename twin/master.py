@@ -106,6 +106,7 @@ class EpisodeOptions:
     oracle: Literal["highs", "cvxpy", "off"] = "highs"
     oracle_every: int | None = None     # overrides oracle.every
     cadence: Literal["cycle", "event"] | None = None
+    engine: Literal["step", "event"] | None = None  # None: "event" for the event cadence, else "step"
     fatigue_fmu: str | None = None
     fmu_map: str | None = None
     isolate_fmu: bool = False
@@ -119,6 +120,8 @@ class EpisodeOptions:
             raise ValueError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
         if self.oracle not in ("highs", "cvxpy", "off"):
             raise ValueError(f"oracle must be highs, cvxpy or off, got {self.oracle!r}")
+        if self.engine not in (None, "step", "event"):
+            raise ValueError(f"engine must be step or event, got {self.engine!r}")
         if self.fmi_interface not in (None, "cs", "me"):
             raise ValueError(f"fmi_interface must be cs or me, got {self.fmi_interface!r}")
 
@@ -189,6 +192,10 @@ class Episode:
         self.cycles = options.cycles or self.episode.cycles
         self.cadence = options.cadence or self.episode.cadence
         self.oracle_every = options.oracle_every or self.oracle_cfg.every
+        self.engine = options.engine or ("event" if self.cadence == "event" else "step")
+        if self.engine == "event" and self.cadence != "event":
+            raise ValueError("the event engine needs the event cadence (--cadence event): with an auction every "
+                             "cycle no step is still")
         self.agents: list[AgentState] = []
         for kind, count in ((AgentKind.HUMAN, self.agents_cfg.humans), (AgentKind.ROBOT, self.agents_cfg.robots)):
             for slot in range(count):
@@ -204,6 +211,10 @@ class Episode:
         self._fatigue: dict[int, float] = {}   # the humans' fatigue observed this cycle (for the pricing)
         self._checked_revision = -1  # the workflow revision the conservation check last saw
         self._loads_of: dict[int, int | None] = {}  # per human: the task whose loads its FMUs have (None: rest)
+        self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
+        self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
+        self._stepper = None  # the event engine's FMU span stepper
+        self.cycles_spanned = 0  # cycles the event engine crossed in still spans
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -227,6 +238,14 @@ class Episode:
                     self.scenario, self.workflow_cfg.regions, self.human_cfg.fatigue_start, o.fatigue_fmu,
                     o.fmu_map, o.isolate_fmu, name=agent.id, fmu_params=o.fmu_params, interface=o.fmi_interface,
                     strict=o.strict_fmu)
+        if self.engine == "event":
+            from fatigue_auction.fmus.span import SpanStepper
+
+            self._stepper = SpanStepper([list(op.units.values()) for op in self.humans.values()],
+                                        self.semaphore.green_max, self.semaphore.red_min)
+            regions = list(next(iter(self.humans.values())).units)
+            n = len(regions)
+            self._region_units = {r: [k * n + i for k in range(len(self.humans))] for i, r in enumerate(regions)}
         if self.options.oracle != "off" or self.options.method == "exact":
             from fatigue_auction.oracle import CvxpyOracle, EnumerationLimits, HighsOracle
 
@@ -256,47 +275,91 @@ class Episode:
         report_every = max(1, round(60.0 / self.h))
         try:
             self._open()
-            colours_before, freed = None, True
-            for cycle in range(self.cycles):
-                t = cycle * self.h
-                timer = self.log.timer(cycle)
-                # 1. observe
-                newly_ready = self.workflow.release_due(t)
-                fatigue = {i: op.fatigue for i, op in self.humans.items()}
-                colours = [self.semaphore.colour(f) for f in fatigue.values()]
-                timer.lap("fmu")
-                # 2. auction
-                due = self.cadence == "cycle" or bool(newly_ready) or freed or colours != colours_before
-                pending = self.workflow.pending() if due else []
-                n_bids = self._auction(cycle, t, fatigue, pending, timer) if pending else 0
-                colours_before = colours
-                # 3. act
-                robots, humans = self._dispatch(t, fatigue)
-                self._set_loads()
-                timer.lap("bidding")
-                # 4. step
-                for op in self.humans.values():
-                    op.step(self.h)
-                timer.lap("fmu")
-                obs = self.cell.advance(self.h, robots=robots, humans=humans,
-                                        semaphores=[COLOURS[c] for c in colours])
-                self._last_obs = obs
-                timer.lap("cell")
-                t_end = (cycle + 1) * self.h  # not t + h: the same float as the next cycle's t
-                freed = self._complete(obs, t_end)
-                # 5. log (the state after the step)
-                regions, after = self._logged_fatigue()
-                self.log.cycle(cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow,
-                               n_bids > 0, n_bids, regions)
-                self._check_conservation(cycle)
-                timer.lap("logging")
-                if progress is not None and ((cycle + 1) % report_every == 0 or cycle + 1 == self.cycles):
-                    progress(t_end)
+            cycle, next_report = 0, report_every
+            while cycle < self.cycles:
+                quiet = self._cycle(cycle)
+                cycle += 1
+                if quiet and self._stepper is not None and cycle < self.cycles:
+                    cycle += self._span(cycle)
+                if progress is not None and (cycle >= next_report or cycle == self.cycles):
+                    progress(cycle * self.h)
+                    next_report = (cycle // report_every + 1) * report_every
         except BaseException:
             self.close(failed=True)
             raise
         self.close()
         return self.log
+
+    def _cycle(self, cycle: int) -> bool:
+        """One cycle, step by step; True when it was quiet: no command, no load change, a still step in the
+        cell in which nothing finished. Then the next cycles are still until a release, a completion or a
+        colour change (the event engine's span)."""
+        t = cycle * self.h
+        timer = self.log.timer(cycle)
+        # 1. observe
+        newly_ready = self.workflow.release_due(t)
+        fatigue = {i: op.fatigue for i, op in self.humans.items()}
+        colours = [self.semaphore.colour(f) for f in fatigue.values()]
+        timer.lap("fmu")
+        # 2. auction
+        due = self.cadence == "cycle" or bool(newly_ready) or self._freed or colours != self._colours_before
+        pending = self.workflow.pending() if due else []
+        n_bids = self._auction(cycle, t, fatigue, pending, timer) if pending else 0
+        self._colours_before = colours
+        # 3. act
+        robots, humans = self._dispatch(t, fatigue)
+        loads_changed = self._set_loads()
+        timer.lap("bidding")
+        # 4. step
+        for op in self.humans.values():
+            op.step(self.h)
+        timer.lap("fmu")
+        still_before = self.cell.still_steps_taken
+        obs = self.cell.advance(self.h, robots=robots, humans=humans, semaphores=[COLOURS[c] for c in colours])
+        self._last_obs = obs
+        timer.lap("cell")
+        t_end = (cycle + 1) * self.h  # not t + h: the same float as the next cycle's t
+        self._freed = self._complete(obs, t_end)
+        # 5. log (the state after the step)
+        regions, after = self._logged_fatigue()
+        self.log.cycle(cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow, n_bids > 0, n_bids,
+                       regions)
+        self._check_conservation(cycle)
+        timer.lap("logging")
+        return not (robots or humans or loads_changed or self._freed) and self.cell.still_steps_taken > still_before
+
+    def _span(self, first: int) -> int:
+        """Cross the still span that begins at cycle ``first`` (the cycle before it was quiet) at once: the
+        cycles in which, step by step, nothing would be released, no auction would be due, no agent would
+        start, move or finish. Returns the number of cycles crossed (0: cycle ``first`` is not still).
+
+        Step by step, each such cycle observes the fatigue, finds no auction due and nothing to dispatch,
+        steps the FMUs and the cell's timers, and logs a row whose only changing columns are the time and the
+        fatigue. Here the FMUs are stepped in one compiled loop that stops at the first colour change (the
+        next cycle auctions), the cell's timers in one call, and the rows are logged as arrays.
+        """
+        h, started = self.h, time.perf_counter()
+        colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
+        if colours != self._colours_before:  # cycle `first` auctions
+            return 0
+        limit = self.cell.still_steps_ahead(h, self.workflow.first_release_cycle(first, self.cycles, h) - first)
+        if limit <= 0:
+            return 0
+        values = self._stepper.step(h, limit, colours)  # steps x units, human after human
+        steps = len(values)
+        fmu_done = time.perf_counter()
+        obs = self._last_obs = self.cell.skip_still(h, steps)
+        cell_done = time.perf_counter()
+        regions = {r: values[:, cols].max(axis=1) for r, cols in self._region_units.items()}
+        after = values.max(axis=1)  # the most tired human's fatigue (the largest of all units)
+        sem = self.semaphore
+        colour = np.where(after <= sem.green_max, 0, np.where(after >= sem.red_min, 2, 1)).astype(np.int8)
+        t_end = np.arange(first + 1, first + steps + 1) * h  # (cycle + 1) * h, as step by step
+        self.log.still_cycles(first, t_end, after, colour, obs, self.workflow, regions)
+        self.cycles_spanned += steps
+        self.log.add_wall(first, fmu=fmu_done - started, cell=cell_done - fmu_done,
+                          logging=time.perf_counter() - cell_done)
+        return steps
 
     def _logged_fatigue(self) -> tuple[dict[str, float], float]:
         """Per region and overall, the fatigue the cycle log records: with several humans, the most tired
@@ -548,8 +611,10 @@ class Episode:
                 h.station = target
         return commands
 
-    def _set_loads(self) -> None:
-        """Each human's FMU load: the task's loads while the cell reported it working, else rest."""
+    def _set_loads(self) -> bool:
+        """Each human's FMU load: the task's loads while the cell reported it working, else rest; True if a
+        load changed."""
+        changed = False
         for a in self.agents:
             if a.kind is not AgentKind.HUMAN:
                 continue
@@ -557,12 +622,14 @@ class Episode:
             if a.index in self._loads_of and self._loads_of[a.index] == task_id:
                 continue  # as in the last cycle: setting the same loads again would change nothing
             self._loads_of[a.index] = task_id
+            changed = True
             if task_id is not None:
                 task = self.workflow.tasks[task_id]
                 loads = self.workflow_cfg.tasks[task.type].loads
                 self.humans[a.index].set_loads({r: v[task.complexity] for r, v in loads.items()})
             else:
                 self.humans[a.index].set_loads({})
+        return changed
 
     def _complete(self, obs, t: float) -> bool:
         """Finish the tasks the cell reports done; True when an agent freed up."""

@@ -149,6 +149,19 @@ class Workflow:
         # A product blocked by the WIP cap waits at the door and enters as soon as a place frees.
         return ready
 
+    def first_release_cycle(self, first: int, last: int, h: float) -> int:
+        """The first cycle from ``first`` on (at most ``last``) whose start ``cycle * h`` would release a
+        product, if no task changes state before: ``last`` while the WIP cap holds the next one back."""
+        if len(self._open_tasks) >= self.config.max_products_in_flow:
+            return last
+        due = self._next_release_t
+        cycle = max(first, min(last, math.floor((due - 1e-9) / h)))  # near it; the test itself decides
+        while cycle > first and due <= (cycle - 1) * h + 1e-9:
+            cycle -= 1
+        while cycle < last and not due <= cycle * h + 1e-9:
+            cycle += 1
+        return cycle
+
     def _release_product(self, t: float) -> list[int]:
         cfg = self.config
         product = self.products_released

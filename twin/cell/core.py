@@ -37,6 +37,7 @@ from fatigue_auction.twin.cell.records import (
 )
 from fatigue_auction.twin.cell.scene import Scene
 from fatigue_auction.twin.cell.separation import Separation, sweep_human, sweep_robot
+from fatigue_auction.twin.cell.span_timers import clock_span, dwell_span, work_span
 from fatigue_auction.twin.cycle_class import SEVERITY
 from fatigue_auction.twin.human_body import HumanState, HumanAvatar, Posture, WalkPath, posture
 from fatigue_auction.twin.layout import HOME, CellLayout, agent_name, path_length
@@ -181,6 +182,7 @@ class Cell:
         self._still_status: list[tuple | None] = [None] * self.n_robots
         self._human_status: list[tuple | None] = [None] * self.n_humans
         self._still_obs: tuple | None = None  # the last still step's records, closest pair and observed values
+        self._repeatable = False  # the last step was a still step that the next still steps repeat
         for i in range(self.n_robots):
             self.scene.show_robot(i, self._rs[i].q)
         postures = [self._posture(j) for j in range(self.n_humans)]
@@ -293,10 +295,13 @@ class Cell:
         colours = self._colours(semaphores)
         robot_cmds = self._commands("robot", robots, self.n_robots)
         human_cmds = self._commands("human", humans, self.n_humans)
+        self._repeatable = False
         if not robot_cmds and not human_cmds and self.fast_paths.still_steps:
             obs = self._advance_still(h, colours)
             if obs is not None:
                 self.still_steps_taken += 1
+                # The next still steps report this observation again, unless an agent finished in this one.
+                self._repeatable = not any(r.done for r in obs.robots) and not any(hu.done for hu in obs.humans)
                 return obs
         # Every command is checked before any is carried out: a bad one leaves the cell as it was.
         for kind, cmds in ((AgentKind.ROBOT, robot_cmds), (AgentKind.HUMAN, human_cmds)):
@@ -461,6 +466,46 @@ class Cell:
         obs = self._observation(status, humans, (best, i, j, posture), 0)
         self._still_obs = (best, posture, (i, j), status, humans, {f: getattr(obs, f) for f in OBSERVED[1:]})
         return obs
+
+    def still_steps_ahead(self, h: float, limit: int) -> int:
+        """How many of the next steps, at most ``limit``, are still steps in which no agent finishes, if no
+        command comes: the steps that :meth:`skip_still` may cross at once. 0 unless the last step was a
+        still step in which nothing finished (its observation is the one such steps repeat)."""
+        if not self._repeatable or limit <= 0:
+            return 0
+        n = self.safety.substeps
+        dt = h / n
+        blend_s = self.layout.human_body.reach_blend_s
+        steps = limit
+        for r, q in zip(self._rs, self.separation.end_q):
+            if r.travelling or r.q is not q:
+                return 0
+            if r.busy:
+                steps = min(steps, dwell_span(r.dwell_left, dt, n, steps)[0])
+        for hu in self._hs:
+            if hu.busy:
+                if hu.walking or (hu.reach and hu.worked / blend_s < 1.0):
+                    return 0
+                steps = min(steps, work_span(hu.worked, hu.dwell_left, dt, n, steps)[0])
+        return steps
+
+    def skip_still(self, h: float, steps: int) -> CellObservation:
+        """Cross ``steps`` still steps at once, as many as :meth:`still_steps_ahead` allows or fewer: the same
+        timers and clock as ``steps`` calls of :meth:`advance` without commands, and the observation of the
+        last one. The scene is not redrawn (nothing in it moves)."""
+        if not 0 < steps <= self.still_steps_ahead(h, steps):
+            raise ValueError(f"cannot skip {steps} still steps from t = {self.time_s} s")
+        n = self.safety.substeps
+        dt = h / n
+        for r in self._rs:
+            if r.busy:
+                _, r.dwell_left = dwell_span(r.dwell_left, dt, n, steps)
+        for hu in self._hs:
+            if hu.busy:
+                _, hu.worked, hu.dwell_left = work_span(hu.worked, hu.dwell_left, dt, n, steps)
+        self.time_s = clock_span(self.time_s, h, steps)
+        self.still_steps_taken += steps
+        return record(CellObservation, time_s=self.time_s, **self._still_obs[5])
 
     def _index(self, kind: str, index: int, count: int) -> int:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < count:

@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--oracle", choices=("highs", "cvxpy", "off"), default="highs")
     p.add_argument("--oracle-every", type=int, help="check every n-th auction round (default: scenario)")
     p.add_argument("--cadence", choices=("cycle", "event"), help="auction cadence (default: scenario)")
+    p.add_argument("--engine", choices=("step", "event"),
+                   help="step: visit every cycle; event: cross the still spans between events at once (the same "
+                        "files, faster; needs the event cadence). Default: event for the event cadence, else step")
     p.add_argument("--fatigue-fmu", help="a third-party fatigue FMU (needs --fmu-map)")
     p.add_argument("--fmu-map", help="load=NAME,fatigue=NAME[,rest=NAME]: the FMU's variables")
     p.add_argument("--isolate-fmu", action="store_true", help="run each FMU in a child process")
@@ -69,11 +72,14 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
         if not args.hours > 0:
             raise UserError(f"--hours: must be > 0, got {args.hours}")
         args.cycles = max(1, round(args.hours * 3600 * scenario.section("episode", EpisodeConfig).frequency_hz))
+    cadence = args.cadence or scenario.section("episode", EpisodeConfig).cadence
+    if args.engine == "event" and cadence != "event":
+        raise UserError(f"--engine event needs the event cadence (--cadence event); this run's cadence is {cadence}")
     if bool(args.fatigue_fmu) != bool(args.fmu_map):
         raise UserError("--fatigue-fmu and --fmu-map go together")
     options = {
         "cycles": args.cycles, "oracle": args.oracle, "oracle_every": args.oracle_every,
-        "cadence": args.cadence, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
+        "cadence": args.cadence, "engine": args.engine, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
         "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui,
     }
     return scenario, methods, options

@@ -1,0 +1,74 @@
+/* Steps many Co-Simulation FMU instances over a span of communication steps in one call, without a Python
+ * round trip per step (the co-simulation's event engine, fmus/span.py). Per step and instance it does what
+ * FatigueUnit.step does: doStep(t, h), t += h, read the fatigue output, check its status and range; per human
+ * it takes the largest output of its instances (the scalar the semaphore uses) and stops after the first step
+ * at which a human's semaphore colour changes. Instances of any FMU go through it: the FMI functions are
+ * called through the pointers the caller resolved from each FMU's own binary. */
+#include <stdbool.h>
+#include <stddef.h>
+
+typedef int (*DoStep2)(void *c, double t, double h, int no_set_prior);
+typedef int (*DoStep3)(void *c, double t, double h, bool no_set_prior, bool *event, bool *terminate, bool *early,
+                       double *last);
+typedef int (*GetReal2)(void *c, const unsigned int *vr, size_t nvr, double *values);
+typedef int (*GetFloat64)(void *c, const unsigned int *vr, size_t nvr, double *values, size_t n_values);
+
+enum { FAIL_NONE = 0, FAIL_STEP_STATUS = 1, FAIL_STEP_EARLY = 2, FAIL_GET_STATUS = 3, FAIL_RANGE = 4 };
+#define OK_OR_WARNING 1
+
+static int colour(double f, double green_max, double red_min) {
+    return f <= green_max ? 0 : (f >= red_min ? 2 : 1);
+}
+
+/* Returns the number of steps done (at most max_steps; the last one is the step of a colour change, if any).
+ * On a failure, failure[] = {step, unit, kind, status} and the steps before it are done; out[step][unit] holds
+ * the failing value for FAIL_RANGE. */
+int step_span(int n_units, void *const *components, const int *fmi, void *const *do_step, void *const *get,
+              const unsigned int *fatigue_vr, double *times, double h, int max_steps, const int *human_of,
+              int n_humans, double green_max, double red_min, const int *colours, double *out, double *scratch,
+              int *failure) {
+    failure[2] = FAIL_NONE;
+    for (int s = 0; s < max_steps; ++s) {
+        double *row = out + (size_t)s * (size_t)n_units;
+        for (int u = 0; u < n_units; ++u) {
+            int status;
+            if (fmi[u] == 2) {
+                status = ((DoStep2)do_step[u])(components[u], times[u], h, 0);
+            } else {
+                bool event = false, terminate = false, early = false;
+                double last = 0.0;
+                status = ((DoStep3)do_step[u])(components[u], times[u], h, false, &event, &terminate, &early, &last);
+                if (status <= OK_OR_WARNING && (terminate || early)) {
+                    failure[0] = s, failure[1] = u, failure[2] = FAIL_STEP_EARLY, failure[3] = status;
+                    return s;
+                }
+            }
+            if (status > OK_OR_WARNING) {
+                failure[0] = s, failure[1] = u, failure[2] = FAIL_STEP_STATUS, failure[3] = status;
+                return s;
+            }
+            times[u] += h;
+            double value = 0.0;
+            status = fmi[u] == 2 ? ((GetReal2)get[u])(components[u], &fatigue_vr[u], 1, &value)
+                                 : ((GetFloat64)get[u])(components[u], &fatigue_vr[u], 1, &value, 1);
+            if (status > OK_OR_WARNING) {
+                failure[0] = s, failure[1] = u, failure[2] = FAIL_GET_STATUS, failure[3] = status;
+                return s;
+            }
+            row[u] = value;
+            if (!(value >= 0.0 && value <= 1.0)) { /* NaN fails too */
+                failure[0] = s, failure[1] = u, failure[2] = FAIL_RANGE, failure[3] = 0;
+                return s;
+            }
+        }
+        for (int k = 0; k < n_humans; ++k)
+            scratch[k] = -1.0;
+        for (int u = 0; u < n_units; ++u) /* Python's max over the human's units: a later one wins if larger */
+            if (row[u] > scratch[human_of[u]])
+                scratch[human_of[u]] = row[u];
+        for (int k = 0; k < n_humans; ++k)
+            if (colour(scratch[k], green_max, red_min) != colours[k])
+                return s + 1;
+    }
+    return max_steps;
+}
