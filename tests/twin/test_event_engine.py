@@ -114,3 +114,18 @@ def test_progress_is_reported_once_a_simulated_minute_across_spans():
     # Once per simulated minute (a span may carry a report past the minute's end) and at the end.
     assert len(seen) == 4 and seen[-1] == pytest.approx(190.0)
     assert all(60.0 * (k + 1) <= t < 60.0 * (k + 2) for k, t in enumerate(seen[:3]))
+
+
+def test_run_command_takes_the_engine_and_refuses_it_without_the_event_cadence(tmp_path, capsys):
+    from fatigue_auction.validation.campaign.results import read_table
+    from fatigue_auction.validation.cli.main import main
+
+    assert main(["run", "--engine", "event", "--out", str(tmp_path / "o")]) == 2  # the study's cadence: cycle
+    assert "--engine event needs the event cadence" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+    common = ["--episodes", "1", "--cycles", "600", "--methods", "paper", "--workers", "1", "--no-progress",
+              "--no-report", "--cadence", "event"]
+    for engine in ("step", "event"):
+        assert main(["run", *common, "--engine", engine, "--out", str(tmp_path / engine)]) == 0
+    step, event = (read_table(tmp_path / e, "cycles") for e in ("step", "event"))
+    assert step.equals(event)

@@ -72,9 +72,8 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
         if not args.hours > 0:
             raise UserError(f"--hours: must be > 0, got {args.hours}")
         args.cycles = max(1, round(args.hours * 3600 * scenario.section("episode", EpisodeConfig).frequency_hz))
-    cadence = args.cadence or scenario.section("episode", EpisodeConfig).cadence
-    if args.engine == "event" and cadence != "event":
-        raise UserError(f"--engine event needs the event cadence (--cadence event); this run's cadence is {cadence}")
+    if args.engine == "event" and (args.cadence or scenario.data.get("episode", {}).get("cadence")) == "cycle":
+        raise UserError("--engine event needs the event cadence (--cadence event); this run's cadence is cycle")
     if bool(args.fatigue_fmu) != bool(args.fmu_map):
         raise UserError("--fatigue-fmu and --fmu-map go together")
     options = {
