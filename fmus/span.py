@@ -96,6 +96,7 @@ class SpanStepper:
         self._scratch = (ctypes.c_double * self.n_humans)()
         self._failure = (ctypes.c_int * 4)()
         self._out = np.empty((CHUNK, n))
+        self._out_arg = self._out.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
     def colour(self, f: float) -> int:
         """The semaphore's colour code of ``f`` (as ``SemaphoreConfig.colour``)."""
@@ -111,31 +112,33 @@ class SpanStepper:
         if not self.compiled:
             return self._step_python(h, max_steps, colours)
         blocks, done = [], 0
-        self._colours[:] = list(colours)
-        c_double_p = ctypes.POINTER(ctypes.c_double)
+        self._colours[:] = colours
         while done < max_steps:
             want = min(CHUNK, max_steps - done)
-            for i, u in enumerate(self.units):
-                self._times[i] = u.time
+            self._times[:] = [u.time for u in self.units]
             steps = self._lib.step_span(
                 len(self.units), self._components, self._fmi, self._do_step, self._get, self._vr, self._times, h,
-                want, self._human_of, self.n_humans, self.green_max, self.red_min, self._colours,
-                self._out.ctypes.data_as(c_double_p), self._scratch, self._failure)
-            self._sync(steps)
+                want, self._human_of, self.n_humans, self.green_max, self.red_min, self._colours, self._out_arg,
+                self._scratch, self._failure)
             if self._failure[2]:
+                self._sync_failed(steps)
                 self._raise(h)
+            if steps:
+                for u, t, f in zip(self.units, self._times, self._out[steps - 1].tolist()):
+                    u.time, u.fatigue = t, f
             blocks.append(self._out[:steps].copy())
             done += steps
             if steps < want:  # a colour changed
                 break
-        return np.concatenate(blocks) if len(blocks) != 1 else blocks[0]
+        return blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
 
-    def _sync(self, steps: int) -> None:
-        """The Python units' time and fatigue after the compiled steps (a failing step's done units included)."""
-        failed_step, failed_unit = (self._failure[0], self._failure[1]) if self._failure[2] else (steps, 0)
+    def _sync_failed(self, steps: int) -> None:
+        """The Python units' time and fatigue after a failing compiled call: its failing step's units before
+        the failing one did that step too."""
+        failed_step, failed_unit = self._failure[0], self._failure[1]
         for i, u in enumerate(self.units):
             u.time = self._times[i]
-            last = failed_step if (self._failure[2] and i < failed_unit) else steps - 1
+            last = failed_step if i < failed_unit else steps - 1
             if last >= 0:
                 u.fatigue = float(self._out[last, i])
 
