@@ -129,3 +129,21 @@ def test_run_command_takes_the_engine_and_refuses_it_without_the_event_cadence(t
         assert main(["run", *common, "--engine", engine, "--out", str(tmp_path / engine)]) == 0
     step, event = (read_table(tmp_path / e, "cycles") for e in ("step", "event"))
     assert step.equals(event)
+
+
+@pytest.mark.parametrize("options, compiled", [
+    # a user's Co-Simulation FMU (here the project's 3CC-r built for FMI 3, given by path): the compiled loop
+    ({"fatigue_fmu": "3ccr-fmi3", "fmu_map": "load=TL,fatigue=fatigue,rest=rest"}, True),
+    # Model Exchange units integrate in Python: the span steps them in Python
+    ({"fmi_interface": "me"}, False),
+])
+def test_other_fmus_and_interfaces_give_the_same_episode(options, compiled):
+    from fatigue_auction.fmus.build import fmu_path
+
+    if options.get("fatigue_fmu") == "3ccr-fmi3":
+        options = {**options, "fatigue_fmu": str(fmu_path("3ccr", 3))}
+    scenario = SCENARIOS["paper"]
+    _, step = run(scenario, "step", cycles=1200, **options)
+    ep, event = run(scenario, "event", cycles=1200, **options)
+    assert ep._stepper.compiled is compiled and ep.cycles_spanned > 0
+    assert differences(step, event) == []
