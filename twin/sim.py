@@ -305,6 +305,30 @@ class Simulator:
     def set_color(self, name: str, rgba: Sequence[float], link: int = -1) -> None:
         pb.changeVisualShape(self._ids[name], link, rgbaColor=rgba, physicsClientId=self._cid)
 
+    # -- the window -----------------------------------------------------------------------------------
+    # What the GUI window adds over the bodies (camera, side panels, debug texts). Without a window (DIRECT)
+    # PyBullet accepts these calls and does nothing: the texts come back with id -1 and the camera stays unset.
+    def set_camera(self, distance: float, yaw_deg: float, pitch_deg: float, target: Vec3) -> None:
+        """Point the window's camera at ``target`` from ``distance`` metres (PyBullet's yaw and pitch)."""
+        pb.resetDebugVisualizerCamera(distance, yaw_deg, pitch_deg, target, physicsClientId=self._cid)
+
+    def show_panels(self, visible: bool) -> None:
+        """PyBullet's side panels (parameter sliders, synthetic camera views) on or off."""
+        pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, int(visible), physicsClientId=self._cid)
+
+    def draw_text(self, text: str, position: Vec3, rgb: Sequence[float] = (0.0, 0.0, 0.0), size: float = 1.0,
+                  replace: int = -1) -> int:
+        """A text in the window at ``position`` (world frame, facing the camera); ``replace``: the id of an
+        earlier text to overwrite in place (no flicker, no growing list). Returns the text's id (-1 without
+        a window)."""
+        return pb.addUserDebugText(text, position, textColorRGB=list(rgb[:3]), textSize=size,
+                                   replaceItemUniqueId=replace, physicsClientId=self._cid)
+
+    def erase(self, item: int) -> None:
+        """Remove a text drawn by :meth:`draw_text`."""
+        if item >= 0:
+            pb.removeUserDebugItem(item, physicsClientId=self._cid)
+
     def render(self, width: int, height: int, eye: Vec3, target: Vec3, fov_deg: float = 55.0) -> np.ndarray:
         """An RGB image (height x width x 3, uint8) from PyBullet's software renderer (works in DIRECT)."""
         view = pb.computeViewMatrix(eye, target, (0, 0, 1), physicsClientId=self._cid)
