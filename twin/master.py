@@ -113,6 +113,7 @@ class EpisodeOptions:
     fmi_interface: Literal["cs", "me"] | None = None  # None: the FMU's Co-Simulation interface if it has one
     strict_fmu: bool = False             # --strict: refuse an FMU with advisory findings too
     gui: bool = False
+    gui_speed: float = 1.0               # --gui-speed: x real time (inf: as fast as possible)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -121,6 +122,8 @@ class EpisodeOptions:
             raise ValueError(f"oracle must be highs, cvxpy or off, got {self.oracle!r}")
         if self.fmi_interface not in (None, "cs", "me"):
             raise ValueError(f"fmi_interface must be cs or me, got {self.fmi_interface!r}")
+        if not self.gui_speed > 0:  # (NaN too)
+            raise ValueError(f"gui_speed must be > 0 (or inf: as fast as possible), got {self.gui_speed!r}")
 
 
 @dataclass
@@ -216,6 +219,12 @@ class Episode:
             from fatigue_auction.twin.cell import Cell
 
             self.cell = Cell(self.scenario, gui=True)
+            # --gui: the window's camera, labels and texts, and the pace a person can follow (see _watch).
+            from fatigue_auction.twin.cell.viewer import Viewer
+            from fatigue_auction.twin.pacer import Pacer
+
+            self._viewer, self._pacer = Viewer(self.cell.sim, self.cell.layout), Pacer(self.options.gui_speed)
+            self._viewer.start()
         else:
             self.cell = _IDLE_CELL.take(self.scenario)
         self._last_obs = self.cell.reset(self.options.seed)
@@ -290,6 +299,8 @@ class Episode:
                                n_bids > 0, n_bids, regions)
                 self._check_conservation(cycle)
                 timer.lap("logging")
+                if self.options.gui:  # --gui: show the cycle, wait for the wall clock
+                    self._watch(t_end)
                 if progress is not None and ((cycle + 1) % report_every == 0 or cycle + 1 == self.cycles):
                     progress(t_end)
         except BaseException:
@@ -587,3 +598,28 @@ class Episode:
         counts = self.workflow.counts()
         if counts[State.RUNNING] != len(running) or len(set(running)) != len(running):
             raise RuntimeError(f"cycle {cycle}: task conservation broken ({counts}, running {running})")
+
+    # ------------------------------------------------------------------ watching (--gui only)
+    def _watch(self, t: float) -> None:
+        """Hand the viewer what every agent does at simulated time ``t`` (the end of a cycle), then let the
+        pacer hold the run until the wall clock reaches ``t``."""
+        from fatigue_auction.twin.cell.viewer import AgentView
+
+        obs, views = self._last_obs, []
+        for a in self.agents:
+            human = a.kind is AgentKind.HUMAN
+            status = obs.humans[a.slot] if human else obs.robots[a.slot]
+            if human:
+                travelling, position = status.walking, status.position
+                fatigue = self.humans[a.index].fatigue
+                colour = COLOURS[self.semaphore.colour(fatigue)]
+            else:
+                travelling = self.cell.robot_states[a.slot].travelling  # (moving: False while SSM holds it)
+                position, fatigue, colour = self.cell.layout.robot_bases[a.slot], None, None
+            task = self.workflow.tasks[a.current] if a.current is not None else None
+            activity = "travelling" if travelling else ("working" if task is not None else "idle")
+            views.append(AgentView(a.id, a.kind.value, activity, status.station or a.station, a.current,
+                                   task.type if task is not None else None, fatigue, colour, tuple(position),
+                                   len(a.queue)))
+        self._viewer.show(views)
+        self._pacer.pace(t)

@@ -1,0 +1,337 @@
+"""Watching a run (--gui): the viewer's camera, labels and texts, and the pacer.
+
+PyBullet draws nothing without a window (in DIRECT its debug texts come back with id -1 and the camera call
+does nothing), so the viewer draws on a recording canvas here; the camera's geometry is checked against
+PyBullet's own view matrix.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from fatigue_auction.twin.cell.viewer import (
+    AgentView,
+    CameraView,
+    Viewer,
+    ViewerStyle,
+    cell_points,
+    fatigue_text,
+    frame_cell,
+    station_labels,
+    task_text,
+)
+from fatigue_auction.twin.layout import CellLayout
+from fatigue_auction.twin.master import Episode, EpisodeOptions
+from fatigue_auction.twin.pacer import Pacer
+from fatigue_auction.twin.scenario import load_scenario
+from fatigue_auction.twin.semaphore import COLOURS
+
+
+class Recorder:
+    """A canvas that records the window calls; texts get ids 1, 2, ... (a re-draw keeps its id)."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple] = []
+        self._ids = 0
+
+    def set_camera(self, distance, yaw_deg, pitch_deg, target) -> None:
+        self.calls.append(("camera", distance, yaw_deg, pitch_deg, tuple(target)))
+
+    def show_panels(self, visible) -> None:
+        self.calls.append(("panels", visible))
+
+    def draw_text(self, text, position, rgb=(0.0, 0.0, 0.0), size=1.0, replace=-1) -> int:
+        self.calls.append(("text", text, tuple(position), tuple(rgb), replace))
+        if replace >= 0:
+            return replace
+        self._ids += 1
+        return self._ids
+
+    def texts(self) -> list[tuple]:
+        return [c for c in self.calls if c[0] == "text"]
+
+
+@pytest.fixture(scope="module", params=["paper", "cell_2x2"])
+def layout(request) -> CellLayout:
+    return CellLayout.from_scenario(load_scenario(None if request.param == "paper" else request.param))
+
+
+# ---------------------------------------------------------------------------------------------- the camera
+
+
+def _camera_coordinates(view: CameraView, points) -> tuple[np.ndarray, np.ndarray]:
+    """The points in the camera's frame as PyBullet computes it (OpenGL: the camera looks along -z), and the
+    eye."""
+    cid = pb.connect(pb.DIRECT)
+    try:
+        matrix = pb.computeViewMatrixFromYawPitchRoll(view.target, view.distance, view.yaw_deg, view.pitch_deg,
+                                                      0, 2, physicsClientId=cid)
+    finally:
+        pb.disconnect(cid)
+    v = np.asarray(matrix).reshape(4, 4).T  # PyBullet's matrices are column-major
+    homogeneous = np.c_[np.asarray(points, dtype=float), np.ones(len(points))]
+    return (v @ homogeneous.T).T[:, :3], np.linalg.inv(v)[:3, 3]
+
+
+def test_the_camera_sees_every_station_and_robot_base(layout):
+    style = ViewerStyle()
+    view = frame_cell(layout, style)
+    points = cell_points(layout, style)
+    for st in layout.stations.values():  # the extent holds every station and every robot base
+        assert st.reach in points and (*st.stand, 0.0) in points
+    for base in layout.robot_bases[: layout.robots]:
+        assert tuple(base) in points
+    camera, eye = _camera_coordinates(view, points)
+    assert np.allclose(eye, view.eye, atol=1e-5)  # CameraView's eye follows PyBullet's convention
+    assert (camera[:, 2] < 0).all()  # all in front of the camera
+    half = math.radians(style.fov_deg) / 2
+    off_axis = np.arctan2(np.hypot(camera[:, 0], camera[:, 1]), -camera[:, 2])
+    assert (off_axis < half).all()  # inside the view cone
+    assert view.pitch_deg < 0  # looking down on the cell
+    # From the operators' side: the eye is nearer the stations than the robots.
+    stands = np.mean([st.stand for st in layout.stations.values()], axis=0)
+    bases = np.mean([b[:2] for b in layout.robot_bases[: layout.robots]], axis=0)
+    assert math.dist(view.eye[:2], stands) < math.dist(view.eye[:2], bases)
+
+
+def test_start_frames_the_camera_hides_the_panels_and_names_every_station(layout):
+    canvas = Recorder()
+    viewer = Viewer(canvas, layout)
+    viewer.start()
+    c = viewer.camera
+    assert ("panels", False) in canvas.calls
+    assert ("camera", c.distance, c.yaw_deg, c.pitch_deg, c.target) in canvas.calls
+    labels = {text: position for _, text, position, _, _ in canvas.texts()}
+    assert len(canvas.texts()) == len(labels)  # one label per name
+    for name, st in layout.stations.items():
+        x, y, z = labels[name]
+        assert (x, y) == st.reach[:2] and z > st.reach[2]  # above the station's work point
+    robot_only = set(layout.robot_stations) - set(layout.stations)
+    assert set(labels) == set(layout.stations) | robot_only
+    assert [name for name, _, _ in station_labels(layout)] == list(labels)
+
+
+# ---------------------------------------------------------------------------------------------- the texts
+
+def _view(**kw) -> AgentView:
+    base = dict(id="human0", kind="human", activity="idle", station="packaging", task_id=None, task_type=None,
+                fatigue=0.31, colour="orange", position=(1.0, 1.0, 0.95))
+    return AgentView(**(base | kw))
+
+
+def test_what_each_agent_is_doing():
+    working = _view(activity="working", task_id=12, task_type="fasten")
+    assert task_text(working) == "human0: fasten #12"
+    walking = _view(activity="travelling", station="quality_inspection", task_id=7, task_type="inspect")
+    assert task_text(walking) == "human0: walking to quality_inspection (inspect #7)"
+    idle_robot = _view(id="robot1", kind="robot", fatigue=None, colour=None, station="home")
+    assert task_text(idle_robot) == "robot1: idle"
+    assert task_text(_view(id="robot1", kind="robot", queued=2)) == "robot1: idle (2 queued)"
+    moving = _view(id="robot1", kind="robot", activity="travelling", station="pick", task_id=3, task_type="pick",
+                   fatigue=None, colour=None)
+    assert task_text(moving) == "robot1: moving to pick (pick #3)"
+    parking = _view(id="robot0", kind="robot", activity="travelling", station="home", fatigue=None, colour=None)
+    assert task_text(parking) == "robot0: moving to home"
+    text, rgb = fatigue_text(working)
+    assert text == "fatigue 0.31 (orange)" and rgb[0] > rgb[1] > rgb[2]  # orange
+    assert fatigue_text(idle_robot) is None
+
+
+def test_texts_are_drawn_again_only_when_they_change():
+    layout = CellLayout.from_scenario(load_scenario())
+    canvas = Recorder()
+    viewer = Viewer(canvas, layout)
+    viewer.start()
+    labels = len(canvas.texts())
+    human = _view(activity="working", task_id=12, task_type="fasten")
+    robot = _view(id="robot0", kind="robot", fatigue=None, colour=None, position=(0.0, 0.0, 0.75))
+    assert viewer.show([human, robot]) == 3  # human: task and fatigue; robot: task
+    first = canvas.texts()[labels:]
+    assert all(replace == -1 for *_, replace in first)  # new texts
+    for _ in range(5):
+        assert viewer.show([human, robot]) == 0  # nothing changed: no call at all
+    assert len(canvas.texts()) == labels + 3
+    # The robot starts moving: only its text is drawn again, in place.
+    robot_id = next(i + 1 for i, call in enumerate(canvas.texts()) if call[1] == "robot0: idle")
+    moving = _view(id="robot0", kind="robot", activity="travelling", station="pick", task_id=3, task_type="pick",
+                   fatigue=None, colour=None, position=(0.0, 0.0, 0.75))
+    assert viewer.show([human, moving]) == 1
+    call = canvas.texts()[-1]
+    assert call[1] == "robot0: moving to pick (pick #3)" and call[4] == robot_id
+    # The fatigue crosses into red: the fatigue text alone, in red.
+    tired = _view(activity="working", task_id=12, task_type="fasten", fatigue=0.81, colour="red")
+    assert viewer.show([tired, moving]) == 1
+    assert canvas.texts()[-1][1] == "fatigue 0.81 (red)"
+    # A walking human's texts follow it, in steps of move_m (not on every millimetre).
+    walk = [_view(activity="travelling", station="packaging", position=(1.0 + 0.001 * k, 1.0, 0.95))
+            for k in range(10)]
+    drawn = sum(viewer.show([w, moving]) for w in walk)
+    assert 2 <= drawn <= 4  # the new text and colour once, then at most one step of 5 cm in 1 cm
+    assert viewer.draws == 3 + 1 + 1 + drawn
+
+
+# ---------------------------------------------------------------------------------------------- the pacer
+
+
+class FakeClock:
+    """A wall clock that sleeps by moving on (``overshoot``: what a real sleep adds)."""
+
+    def __init__(self, overshoot: float = 0.0) -> None:
+        self.now, self.overshoot, self.sleeps = 100.0, overshoot, []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, s: float) -> None:
+        assert s > 0
+        self.sleeps.append(s)
+        self.now += s + self.overshoot
+
+
+def test_real_time_sleeps_until_the_wall_clock_catches_up():
+    clock = FakeClock()
+    pacer = Pacer(1.0, clock=clock, sleep=clock.sleep)
+    pacer.start(0.0)
+    clock.now += 0.02  # the cycle took 20 ms of wall time
+    assert pacer.pace(0.1) == pytest.approx(0.08)
+    assert clock.now == pytest.approx(100.1)
+
+
+def test_speed_ten_plays_ten_times_faster():
+    clock = FakeClock()
+    pacer = Pacer(10.0, clock=clock, sleep=clock.sleep)
+    pacer.start(0.0)
+    pacer.pace(1.0)
+    assert clock.now == pytest.approx(100.1)
+    pacer.pace(60.0)  # a still span crossed at once: the pace holds over it
+    assert clock.now == pytest.approx(106.0)
+
+
+def test_behind_schedule_it_never_sleeps():
+    clock = FakeClock()
+    pacer = Pacer(1.0, clock=clock, sleep=clock.sleep)
+    pacer.start(0.0)
+    clock.now += 0.5
+    assert pacer.pace(0.1) == 0 and pacer.pace(0.4) == 0
+    assert clock.sleeps == []
+    assert pacer.pace(0.6) == pytest.approx(0.1)  # caught up: paced again, against the start
+
+
+def test_no_drift_over_many_cycles():
+    clock = FakeClock(overshoot=0.002)  # each sleep wakes 2 ms late
+    pacer = Pacer(2.0, clock=clock, sleep=clock.sleep)
+    pacer.start(0.0)
+    h = 0.1
+    for k in range(1, 10001):
+        clock.now += 0.01  # the cycle's own work
+        pacer.pace(k * h)
+    # 1000 simulated seconds at x2: 500 s of wall time, late by one overshoot at most (not 10000 of them).
+    assert clock.now - 100.0 == pytest.approx(500.0, abs=0.0021)
+
+
+def test_the_first_pace_anchors_and_unpaced_speeds_never_sleep():
+    clock = FakeClock()
+    pacer = Pacer(1.0, clock=clock, sleep=clock.sleep)
+    assert pacer.pace(0.1) == 0  # anchors: the set-up before the first cycle is not made up for
+    clock.now += 0.01
+    assert pacer.pace(0.2) == pytest.approx(0.09)
+    for speed in (0, math.inf):
+        fast = Pacer(speed, clock=clock, sleep=clock.sleep)
+        assert not fast.paced
+        assert all(fast.pace(t) == 0 for t in (0.0, 10.0, 1e6))
+    for bad in (-1.0, math.nan):
+        with pytest.raises(ValueError, match="gui speed"):
+            Pacer(bad)
+
+
+def test_episode_options_check_the_gui_speed():
+    assert EpisodeOptions(gui=True).gui_speed == 1.0
+    assert EpisodeOptions(gui=True, gui_speed=math.inf).gui_speed == math.inf
+    for bad in (0.0, -2.0, math.nan):
+        with pytest.raises(ValueError, match="gui_speed"):
+            EpisodeOptions(gui=True, gui_speed=bad)
+
+
+# ---------------------------------------------------------------------------------------------- an episode
+
+CYCLES = 300
+
+
+def test_a_watched_episode_shows_the_masters_state(monkeypatch):
+    """An episode with ``gui`` on, its cell in DIRECT mode and its viewer on a recorder: every cycle the viewer
+    gets one record per agent that says what the master's state says, and the pacer the cycle's end."""
+    from fatigue_auction.twin import cell as cell_package, pacer as pacer_module
+    from fatigue_auction.twin.cell import viewer as viewer_module
+
+    real_cell = cell_package.Cell
+    monkeypatch.setattr(cell_package, "Cell", lambda scenario, gui: real_cell(scenario))  # no window here
+    shown: list[list[AgentView]] = []
+    canvases: list[Recorder] = []
+
+    class RecordingViewer(Viewer):
+        def __init__(self, canvas, layout):
+            assert canvas.names()  # the cell's simulator, with the bodies
+            canvases.append(Recorder())
+            super().__init__(canvases[-1], layout)
+
+        def show(self, views):
+            shown.append(list(views))
+            return super().show(views)
+
+    paced: list[float] = []
+
+    class RecordingPacer(Pacer):
+        def pace(self, simulated_t):
+            paced.append(simulated_t)
+            return super().pace(simulated_t)
+
+    monkeypatch.setattr(viewer_module, "Viewer", RecordingViewer)
+    monkeypatch.setattr(pacer_module, "Pacer", RecordingPacer)
+    seen: set[tuple[str, str]] = set()
+
+    class Checked(Episode):
+        def _watch(self, t):
+            super()._watch(t)
+            views, obs = shown[-1], self._last_obs
+            assert [v.id for v in views] == [a.id for a in self.agents]
+            for a, v in zip(self.agents, views):
+                assert v.kind == a.kind.value and v.task_id == a.current and v.queued == len(a.queue)
+                assert v.task_type == (self.workflow.tasks[a.current].type if a.current is not None else None)
+                if v.kind == "human":
+                    status = obs.humans[a.slot]
+                    assert v.position == status.position and v.station == status.station
+                    assert v.fatigue == self.humans[a.index].fatigue
+                    assert v.colour == COLOURS[self.semaphore.colour(v.fatigue)]
+                    assert (v.activity == "travelling") == status.walking
+                else:
+                    assert v.position == tuple(self.cell.layout.robot_bases[a.slot]) and v.fatigue is None
+                    assert (v.activity == "travelling") == self.cell.robot_states[a.slot].travelling
+                if v.activity == "working":
+                    assert a.current is not None
+                seen.add((v.kind, v.activity))
+
+    episode = Checked(load_scenario(), EpisodeOptions(method="paper", seed=3, cycles=CYCLES, oracle="off", gui=True,
+                                                     gui_speed=math.inf))
+    episode.run()
+    assert len(shown) == CYCLES
+    assert paced == [(k + 1) * episode.h for k in range(CYCLES)]
+    assert {("human", "working"), ("human", "travelling"), ("robot", "travelling"), ("robot", "working"),
+            ("robot", "idle")} <= seen
+    (canvas,) = canvases
+    assert canvas.calls[0] == ("panels", False) and canvas.calls[1][0] == "camera"
+    agent_texts = [c for c in canvas.texts() if c[1].startswith(("human0", "robot0", "fatigue"))]
+    assert 3 <= len(agent_texts) < 3 * CYCLES / 2  # drawn on change, not every cycle
+
+
+def test_without_gui_nothing_of_the_viewer_runs(monkeypatch):
+    monkeypatch.delitem(sys.modules, "fatigue_auction.twin.cell.viewer")
+    monkeypatch.delitem(sys.modules, "fatigue_auction.twin.pacer")
+    monkeypatch.setattr(Episode, "_watch", lambda self, t: pytest.fail("_watch ran without gui"))
+    Episode(load_scenario(), EpisodeOptions(seed=1, cycles=20, oracle="off")).run()
+    assert "fatigue_auction.twin.cell.viewer" not in sys.modules
+    assert "fatigue_auction.twin.pacer" not in sys.modules
