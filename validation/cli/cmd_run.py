@@ -43,6 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--isolate-fmu", action="store_true", help="run each FMU in a child process")
     add_fmu_options(p)
     p.add_argument("--gui", action="store_true", help="show the cell (one worker)")
+    p.add_argument("--gui-speed", type=float, metavar="X",
+                   help="with --gui: play X times faster than real time (default 1; 0 or inf: as fast as possible)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true", help="do not write RESULTS/report.html at the end")
     p.add_argument("--pseudonym-key-file", help="where to keep the campaign's generated pseudonym key (default: "
@@ -71,12 +73,25 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
         args.cycles = max(1, round(args.hours * 3600 * scenario.section("episode", EpisodeConfig).frequency_hz))
     if bool(args.fatigue_fmu) != bool(args.fmu_map):
         raise UserError("--fatigue-fmu and --fmu-map go together")
+    watch = _watch_options(args)
     options = {
         "cycles": args.cycles, "oracle": args.oracle, "oracle_every": args.oracle_every,
         "cadence": args.cadence, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
-        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui,
+        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui, **watch,
     }
     return scenario, methods, options
+
+
+def _watch_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``gui_speed`` when ``--gui-speed`` is given (0 meaning as fast as possible), checked; only then, so
+    that a run without it keeps the options (and the manifest) of earlier runs."""
+    if args.gui_speed is None:
+        return {}
+    if not args.gui:
+        raise UserError("--gui-speed: only with --gui (it paces the window)")
+    if math.isnan(args.gui_speed) or args.gui_speed < 0:
+        raise UserError(f"--gui-speed: must be > 0 (or 0 / inf: as fast as possible), got {args.gui_speed}")
+    return {"gui_speed": math.inf if args.gui_speed == 0 else args.gui_speed}
 
 
 def run(args: argparse.Namespace) -> int:
