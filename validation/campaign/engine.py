@@ -20,6 +20,10 @@ Engines:
   ``KilledWorker`` (which may strike an innocent task queued on the same worker) is rerun alone at the end
   and recorded as a failure if its worker dies again.
 
+Progress: a tqdm bar on stderr when it is a terminal, over episodes, or over simulated seconds for a single
+wave of long episodes whose function takes a ``progress`` callback (``episode_s`` given; the rule and the
+wiring are in :mod:`~fatigue_auction.validation.campaign.progress`).
+
 Workers ignore SIGINT; Ctrl-C in the driver stops the workers, keeps every finished episode and raises
 :class:`CampaignInterrupted` (a ``KeyboardInterrupt``). Running the same campaign again finishes the rest.
 """
@@ -31,7 +35,6 @@ import multiprocessing.connection
 import os
 import pickle
 import signal
-import sys
 import time
 import traceback
 import uuid
@@ -43,8 +46,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
+from fatigue_auction.validation.campaign.progress import SimulatedFeed, bar_shown, choose_bar, make_bar
 from fatigue_auction.validation.campaign.results import (
     CYCLES_KEY,
     EpisodeOutput,
@@ -125,12 +128,16 @@ def default_workers() -> int:
 
 
 def run_campaign(fn: EpisodeFn, specs: Iterable[EpisodeSpec], out_dir: str | Path, *, workers: int | None = None,
-                 scheduler: Any = None, manifest: Manifest | None = None, progress: bool = True) -> CampaignResult:
+                 scheduler: Any = None, manifest: Manifest | None = None, progress: bool = True,
+                 episode_s: float | None = None) -> CampaignResult:
     """Run ``fn`` for every spec not already finished in ``out_dir`` (see the module docstring).
 
     ``workers``: processes of the local engine (default: all cores; ignored with a scheduler). ``scheduler``:
     a Dask address, ``LocalCluster`` or ``Client``. ``manifest``: what the caller knows of the campaign
     (scenario, options, FMU hashes, command line). ``progress``: a tqdm bar on stderr when it is a terminal.
+    ``episode_s``: the simulated seconds of every episode, given when ``fn`` takes a ``progress`` keyword
+    (called with the simulated seconds done): a lone episode, or one wave of long ones, then shows a bar over
+    simulated time (see :mod:`~fatigue_auction.validation.campaign.progress`).
     Raises :class:`CampaignError` or :class:`~fatigue_auction.validation.campaign.results.ResultsError` before any work for a bad
     campaign or a directory holding a different one, :class:`CampaignInterrupted` on Ctrl-C.
     """
@@ -149,10 +156,15 @@ def run_campaign(fn: EpisodeFn, specs: Iterable[EpisodeSpec], out_dir: str | Pat
         if not pending:
             writer.write_episodes()
             return result
+        n_workers = min(workers, len(pending))
+        # Dask: no feed from its workers, so the bar over episodes.
+        kind = "episodes" if scheduler is not None else choose_bar(len(pending), n_workers, episode_s)
+        shown = bar_shown(progress)
+        bar = make_bar(kind, len(pending), episode_s, shown)
+        # The feed of the simulated-seconds bar only when that bar is seen (else: no manager, no callbacks).
+        feed = SimulatedFeed(bar, _mp_context(fn).Manager()) if kind == "simulated" and shown else None
         engine = (_run_dask(fn, pending, scheduler) if scheduler is not None
-                  else _run_local(fn, pending, min(workers, len(pending))))
-        bar = tqdm(total=len(pending), unit="episode", desc="episodes", dynamic_ncols=True,
-                   disable=not progress or not sys.stderr.isatty())
+                  else _run_local(fn, pending, n_workers, feed.queue if feed is not None else None))
         cycles, start = 0, time.monotonic()
         try:
             for spec, outcome in engine:
@@ -167,13 +179,18 @@ def run_campaign(fn: EpisodeFn, specs: Iterable[EpisodeSpec], out_dir: str | Pat
                     writer.write_failure(outcome)
                     result.failed.append(outcome)
                 elapsed = max(time.monotonic() - start, 1e-9)
-                bar.set_postfix_str(f"{cycles / elapsed:,.0f} cycles/s, {len(result.failed)} failed",
-                                    refresh=False)
-                bar.update()
+                postfix = f"{cycles / elapsed:,.0f} cycles/s, {len(result.failed)} failed"
+                if feed is not None:
+                    feed.note(f"{len(result.done)}/{len(pending)} episodes, {postfix}")
+                elif kind == "episodes":
+                    bar.set_postfix_str(postfix, refresh=False)
+                    bar.update()
         except KeyboardInterrupt:
             raise CampaignInterrupted(result) from None
         finally:
             engine.close()
+            if feed is not None:
+                feed.close()
             bar.close()
             writer.write_episodes()
     return result
@@ -203,9 +220,14 @@ def _check_campaign(fn: EpisodeFn, specs: list[EpisodeSpec]) -> None:
             raise CampaignError(f"{spec}: config cannot be sent to worker processes ({exc})") from None
 
 
-def _call_episode(fn: EpisodeFn, spec: EpisodeSpec) -> EpisodeOutput | Failure:
-    """Run one episode in a worker; an exception becomes a Failure so only a dying process breaks a pool."""
+def _call_episode(fn: EpisodeFn, spec: EpisodeSpec, reports: Any = None) -> EpisodeOutput | Failure:
+    """Run one episode in a worker; an exception becomes a Failure so only a dying process breaks a pool.
+    ``reports``: the driver's simulated-progress queue (then ``fn`` gets a ``progress`` callback)."""
     try:
+        if reports is not None:
+            from fatigue_auction.validation.campaign.progress import Reporter
+
+            return check_output(spec, fn(spec, progress=Reporter(reports, spec.key)))
         return check_output(spec, fn(spec))
     except ResultsError as exc:
         return Failure.of(spec, "invalid output", str(exc))
@@ -240,7 +262,7 @@ def _died(spec: EpisodeSpec, exitcode: int | None) -> Failure:
                                            f"its messages, if any, are on the campaign's stderr")
 
 
-def _run_local(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int
+def _run_local(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, reports: Any = None
                ) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
     ctx = _mp_context(fn)
     queue = deque(specs)
@@ -254,7 +276,7 @@ def _run_local(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int
                 while queue and len(in_flight) < workers:
                     spec = queue.popleft()
                     try:
-                        in_flight[pool.submit(_call_episode, fn, spec)] = spec
+                        in_flight[pool.submit(_call_episode, fn, spec, reports)] = spec
                     except BrokenProcessPool:
                         # Broke while idle: with nothing in flight to blame, isolate this one (progress).
                         if in_flight:
@@ -278,7 +300,7 @@ def _run_local(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int
             finished = True
         finally:
             _stop_pool(pool, kill=not finished)
-        yield from _run_isolated(fn, suspects, workers, ctx)
+        yield from _run_isolated(fn, suspects, workers, ctx, reports)
 
 
 def _stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
@@ -293,14 +315,15 @@ def _stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _isolated_main(fn: EpisodeFn, spec: EpisodeSpec, conn: multiprocessing.connection.Connection) -> None:
+def _isolated_main(fn: EpisodeFn, spec: EpisodeSpec, conn: multiprocessing.connection.Connection,
+                   reports: Any = None) -> None:
     _ignore_sigint()
-    conn.send(_call_episode(fn, spec))
+    conn.send(_call_episode(fn, spec, reports))
     conn.close()
 
 
 def _run_isolated(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int,
-                  ctx: multiprocessing.context.BaseContext
+                  ctx: multiprocessing.context.BaseContext, reports: Any = None
                   ) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
     """Each spec in a process of its own (``workers`` at a time), so a death is pinned on its episode."""
     queue = deque(specs)
@@ -310,7 +333,7 @@ def _run_isolated(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int,
             while queue and len(running) < workers:
                 spec = queue.popleft()
                 receiver, sender = ctx.Pipe(duplex=False)
-                process = ctx.Process(target=_isolated_main, args=(fn, spec, sender), daemon=True)
+                process = ctx.Process(target=_isolated_main, args=(fn, spec, sender, reports), daemon=True)
                 process.start()
                 sender.close()  # so the receiver sees EOF when the child dies
                 running[receiver] = (process, spec)

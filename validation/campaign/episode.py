@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 from dataclasses import dataclass
-from typing import Any, Literal, Mapping
+from typing import Any, Callable, Literal, Mapping
 
 import numpy as np
 import pyarrow as pa
@@ -45,11 +45,12 @@ def episode_config(scenario: Scenario, options: Mapping[str, Any], pseudonym_key
     return config
 
 
-def run_episode(spec: EpisodeSpec) -> EpisodeOutput:
+def run_episode(spec: EpisodeSpec, progress: Callable[[float], None] | None = None) -> EpisodeOutput:
+    """One episode; ``progress`` (the campaign's simulated-time bar) gets the simulated seconds done."""
     scenario = Scenario(spec.config["scenario"], spec.config.get("source", "scenario"))
     options = EpisodeOptions(method=spec.method, seed=spec.seed, **spec.config.get("options", {}))
     episode = Episode(scenario, options)
-    log = episode.run()
+    log = episode.run(progress=progress)
     key = spec.config.get("pseudonym_key")
     return episode_output(log, episode.h, scenario, bytes.fromhex(key) if key is not None else None)
 

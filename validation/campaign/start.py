@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
-from fatigue_auction.twin.master import EpisodeOptions
+from fatigue_auction.twin.master import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario
 from fatigue_auction.validation.campaign.engine import (CampaignError, CampaignResult, Manifest, plan_campaign,
@@ -61,4 +61,11 @@ def start_campaign(scenario: Scenario, methods: Sequence[str], episodes: int, se
                         command=list(sys.argv if command is None else command),
                         pseudonym_key=fingerprint(key) if key is not None else "")
     return run_campaign(run_episode, specs, out, workers=workers, scheduler=scheduler, manifest=manifest,
-                        progress=progress)
+                        progress=progress, episode_s=episode_seconds(scenario, options))
+
+
+def episode_seconds(scenario: Scenario, options: Mapping[str, Any]) -> float:
+    """Simulated seconds of each of the campaign's episodes (its cycles, the option's or the scenario's, times
+    the step), for the progress bar over simulated time."""
+    episode = scenario.section("episode", EpisodeConfig)
+    return (options.get("cycles") or episode.cycles) / episode.frequency_hz
