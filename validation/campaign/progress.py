@@ -44,7 +44,8 @@ def choose_bar(n_episodes: int, workers: int, episode_s: float | None) -> BarKin
 def make_bar(kind: BarKind, n_episodes: int, episode_s: float | None, shown: bool) -> tqdm:
     """The tqdm bar of ``kind`` (disabled unless ``shown``)."""
     if kind == "simulated":
-        return tqdm(total=n_episodes * float(episode_s), unit="s", desc="simulated", dynamic_ncols=True,
+        # Whole seconds (the feed moves it by whole seconds too): "60/28800 s", not "60.0/28800.0".
+        return tqdm(total=round(n_episodes * float(episode_s)), unit="s", desc="simulated", dynamic_ncols=True,
                     disable=not shown)
     return tqdm(total=n_episodes, unit="episode", desc="episodes", dynamic_ncols=True, disable=not shown)
 
@@ -70,7 +71,7 @@ class SimulatedFeed:
     def __init__(self, bar: tqdm, manager: Any) -> None:
         self.bar, self.manager = bar, manager
         self.queue = manager.Queue()
-        self._done: dict[Hashable, float] = {}
+        self._done: dict[Hashable, int] = {}  # whole simulated seconds per episode
         self._thread = threading.Thread(target=self._follow, name="simulated-progress", daemon=True)
         self._thread.start()
 
@@ -93,10 +94,10 @@ class SimulatedFeed:
             if key == "postfix":
                 self.bar.set_postfix_str(value, refresh=False)
                 continue
-            before = self._done.get(key, 0.0)
-            if value > before:
-                self._done[key] = value
-                self.bar.update(value - before)
+            before = self._done.get(key, 0)
+            if round(value) > before:
+                self._done[key] = round(value)
+                self.bar.update(round(value) - before)
 
     def close(self) -> None:
         """Stop the thread (after the updates already queued) and the manager."""
