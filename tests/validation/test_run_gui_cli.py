@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import pytest
 
 from fatigue_auction.validation.cli.cmd_run import campaign_inputs
 from fatigue_auction.validation.cli.errors import UserError
 from fatigue_auction.validation.cli.main import build_parser
+
+
+@pytest.fixture(autouse=True)
+def display(monkeypatch):
+    """A display to open the window on (the checks below are about the flags)."""
+    monkeypatch.setenv("DISPLAY", ":0")
 
 
 def _inputs(*argv: str):
@@ -35,3 +42,12 @@ def test_gui_speed_goes_to_the_episode_options():
     # Not given: the options (and so a results directory's manifest) are those of earlier runs.
     assert "gui_speed" not in _inputs("--gui")[2]
     assert "gui_speed" not in _inputs()[2]
+
+
+def test_gui_without_a_display_fails_before_any_episode(monkeypatch):
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(UserError, match="--gui: no display"):
+        _inputs("--gui")
+    assert "gui_speed" not in _inputs()[2]  # without --gui nothing needs one

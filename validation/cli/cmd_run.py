@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -85,6 +86,10 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
 def _watch_options(args: argparse.Namespace) -> dict[str, Any]:
     """``gui_speed`` when ``--gui-speed`` is given (0 meaning as fast as possible), checked; only then, so
     that a run without it keeps the options (and the manifest) of earlier runs."""
+    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                              or os.environ.get("WAYLAND_DISPLAY")):
+        # PyBullet's window would end the episode's process from C ("cannot connect to X server").
+        raise UserError("--gui: no display to open the window on (DISPLAY is not set)")
     if args.gui_speed is None:
         return {}
     if not args.gui:
