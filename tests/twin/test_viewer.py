@@ -116,6 +116,27 @@ def test_start_frames_the_camera_hides_the_panels_and_names_every_station(layout
     assert [name for name, _, _ in station_labels(layout)] == list(labels)
 
 
+def test_in_direct_mode_the_window_calls_do_nothing_and_the_viewer_runs():
+    """What PyBullet does without a window: texts come back with id -1, the camera and the panels are
+    accepted and ignored; the viewer runs on the real simulator all the same."""
+    from fatigue_auction.twin.sim import Simulator
+
+    sim = Simulator()
+    try:
+        assert sim.draw_text("label", (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)) == -1
+        assert sim.draw_text("again", (0.0, 0.0, 1.0), replace=-1) == -1
+        sim.set_camera(3.0, 45.0, -30.0, (0.0, 0.0, 0.5))
+        sim.show_panels(False)
+        sim.erase(-1)
+        layout = CellLayout.from_scenario(load_scenario())
+        viewer = Viewer(sim, layout)
+        viewer.start()
+        assert viewer.show([_view(activity="working", task_id=1, task_type="packaging")]) == 2
+        assert viewer.show([_view(activity="working", task_id=1, task_type="packaging")]) == 0
+    finally:
+        sim.close()
+
+
 # ---------------------------------------------------------------------------------------------- the texts
 
 def _view(**kw) -> AgentView:
