@@ -69,7 +69,9 @@ class CameraView:
 class ViewerStyle:
     """The window's look, as data."""
 
-    fov_deg: float = 60.0      # the view cone the framing fits the cell into (narrower than PyBullet's window)
+    # The view cone the framing fits the cell into: PyBullet's window sees 90 degrees high (its camera's
+    # frustum is +-near at near) and more across, so a 75-degree cone fits with room to spare.
+    fov_deg: float = 75.0
     pitch_deg: float = -35.0   # looking down on the cell
     margin: float = 1.1        # distance x this: a little room around the cell
     head_m: float = 1.9        # height of a standing operator's head, for the extent
