@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -46,6 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--isolate-fmu", action="store_true", help="run each FMU in a child process")
     add_fmu_options(p)
     p.add_argument("--gui", action="store_true", help="show the cell (one worker)")
+    p.add_argument("--gui-speed", type=float, metavar="X",
+                   help="with --gui: play X times faster than real time (default 1; 0 or inf: as fast as possible)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true", help="do not write RESULTS/report.html at the end")
     p.add_argument("--pseudonym-key-file", help="where to keep the campaign's generated pseudonym key (default: "
@@ -76,12 +79,31 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
         raise UserError("--engine event needs the event cadence (--cadence event); this run's cadence is cycle")
     if bool(args.fatigue_fmu) != bool(args.fmu_map):
         raise UserError("--fatigue-fmu and --fmu-map go together")
+    watch = _watch_options(args)
     options = {
         "cycles": args.cycles, "oracle": args.oracle, "oracle_every": args.oracle_every,
-        "cadence": args.cadence, "engine": args.engine, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
-        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui,
+        "cadence": args.cadence, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
+        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui, **watch,
+        # Only when given, like --gui-speed: an engine changes no result, and older results directories resume.
+        **({"engine": args.engine} if args.engine else {}),
     }
     return scenario, methods, options
+
+
+def _watch_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``gui_speed`` when ``--gui-speed`` is given (0 meaning as fast as possible), checked; only then, so
+    that a run without it keeps the options (and the manifest) of earlier runs."""
+    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                              or os.environ.get("WAYLAND_DISPLAY")):
+        # PyBullet's window would end the episode's process from C ("cannot connect to X server").
+        raise UserError("--gui: no display to open the window on (DISPLAY is not set)")
+    if args.gui_speed is None:
+        return {}
+    if not args.gui:
+        raise UserError("--gui-speed: only with --gui (it paces the window)")
+    if math.isnan(args.gui_speed) or args.gui_speed < 0:
+        raise UserError(f"--gui-speed: must be > 0 (or 0 / inf: as fast as possible), got {args.gui_speed}")
+    return {"gui_speed": math.inf if args.gui_speed == 0 else args.gui_speed}
 
 
 def run(args: argparse.Namespace) -> int:
