@@ -282,6 +282,19 @@ class FatigueUnit:
                 out.update(zip(names, map(float, values)))
         return out
 
+    def values(self, names: Sequence[str]) -> dict[str, float]:
+        """The current values of the named Float variables, of any causality (e.g. the 3CC-r FMU's calculated
+        parameters ``F_effective``, ``R_effective``, ``r_effective``, which the certified fatigue bound uses)."""
+        missing = [n for n in names if n not in self._vars or self._vars[n].type not in _FLOAT]
+        if missing:
+            raise FatigueFMUError(self.path, f"no Float variable(s) {', '.join(map(repr, missing))}", time=self.time)
+        vrs = (ctypes.c_uint * len(names))(*(self._vars[n].valueReference for n in names))
+        values = (ctypes.c_double * len(names))()
+        status = self._get_float(self._c, vrs, ctypes.c_size_t(len(names)), values, *self._n_values(len(names)))
+        if status > _OK_OR_WARNING:
+            self._status_error("reading values", status, ",".join(names), None)
+        return dict(zip(names, map(float, values)))
+
     def _bind_outputs(self) -> None:
         # Float, Boolean and (FMI 2) Integer/Enumeration outputs, read with one raw call per type.
         dll, fmi2 = self._fmu.dll, self.fmi == 2
