@@ -173,8 +173,10 @@ def bundle_bound(state: State3CCR | tuple[float, float], segments: Sequence[tupl
     """Upper bounds of the ``fatigue`` output over the (load, duration) ``segments`` from ``state`` (MF, MA):
     at the end and at the peak; ``then_rest`` extends the peak over the rest that follows the bundle."""
     mf, ma = state
-    if not (0.0 <= mf <= 1.0 and 0.0 <= ma <= 1.0):
+    if not (-1e-9 <= mf <= 1.0 + 1e-9 and -1e-9 <= ma <= 1.0 + 1e-9):  # NaN fails too
         raise ValueError(f"state (MF, MA) = ({mf}, {ma}) outside [0, 1]")
+    # rounding of an FMU's state: raising a lower end to 0 keeps an upper bound, and MF, MA never exceed 1
+    mf, ma = min(1.0, max(0.0, mf)), min(1.0, max(0.0, ma))
     peak = mf
     for load, duration in segments:
         seg = segment_bound(mf, ma, load, duration, params)
