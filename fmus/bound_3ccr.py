@@ -160,7 +160,8 @@ def segment_bound(mf0: float, ma0: float, load: float, duration: float, params: 
         # y' = e^{-at} (-a A + k F D/(k - a) e^{-(k - a) t}), A = mf0 - c + F D/(k - a): one root at most.
         g = params.F * d_excess / (k - a)
         big_a = mf0 - params.F * tl / a + g
-        ratio = k * g / (a * big_a) if big_a > 0.0 else math.inf  # A <= 0: y increases throughout
+        # A <= 0 (or so small that a A underflows): y increases throughout
+        ratio = k * g / (a * big_a) if a * big_a > 0.0 else math.inf
         if 1.0 < ratio < math.inf:  # y' > 0 at t = 0 and a root inside: y rises to t*, then falls
             t_star = math.log(ratio) / (k - a)
             if t_star < duration:

@@ -273,7 +273,19 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
         else:
             b = d1x * d2x + d1y * d2y + d1z * d2z
             denom = a * e - b * b
-            s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-12 * a * e else 0.0
+            if denom <= 1e-12 * a * e:
+                # (Nearly) parallel: the closest pair is not unique and the general formula cannot pick it;
+                # the minimum is at an end of one of the segments (for nearly parallel ones, to within the
+                # rounding that made them look parallel): the smallest of the four ends' distances.
+                best = np.inf
+                for s, t in ((0.0, min(max(f / e, 0.0), 1.0)), (1.0, min(max((b + f) / e, 0.0), 1.0)),
+                             (min(max(-c / a, 0.0), 1.0), 0.0), (min(max((b - c) / a, 0.0), 1.0), 1.0)):
+                    gx = rx + d1x * s - d2x * t
+                    gy = ry + d1y * s - d2y * t
+                    gz = rz + d1z * s - d2z * t
+                    best = min(best, gx * gx + gy * gy + gz * gz)
+                return np.sqrt(best)
+            s = min(max((b * f - c * e) / denom, 0.0), 1.0)
             t = (b * s + f) / e
             if t < 0.0:
                 t, s = 0.0, min(max(-c / a, 0.0), 1.0)

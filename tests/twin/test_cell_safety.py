@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fatigue_auction.twin.safety import (
@@ -153,6 +153,9 @@ point = st.tuples(coord, coord, coord)
 
 @settings(max_examples=200, deadline=None)
 @given(p0=point, p1=point, q0=point, q1=point, degenerate=st.sampled_from(["none", "p", "q", "both"]))
+# Nearly antiparallel segments touching end to end (found by hypothesis: the parallel case once took the wrong end).
+@example(p0=(0.0, 0.0, 0.0), p1=(1.0, 0.0, 0.0), q0=(1.0, 0.0, 0.0), q1=(0.0, 0.0, 1.1920928955078125e-07),
+         degenerate="none")
 def test_segment_distance_matches_dense_sampling(p0, p1, q0, q1, degenerate):
     p0, p1, q0, q1 = map(np.array, (p0, p1, q0, q1))
     if degenerate in ("p", "both"):
