@@ -18,9 +18,10 @@ Ctrl-C is held back during the moves. This protects against a killed process, no
 fsync).
 
 Reproducibility: every episode file except those under a path containing ``timings`` is a function of the
-episode's output alone, and ``episodes.parquet`` of the set of finished episodes. Parquet files are written with fixed settings (below), chunking and schema metadata normalised
-away; nothing time- or host-dependent is embedded (the footer's ``created_by`` names the pyarrow version, which
-``manifest.json`` records too).
+episode's output alone, and ``episodes.parquet`` of the set of finished episodes. Parquet files are written with
+fixed settings (below) and the per-column encodings the tables' fields name (``ENCODING_KEY``), chunking and
+schema metadata normalised away; nothing time- or host-dependent is embedded (the footer's ``created_by`` names
+the pyarrow version, which ``manifest.json`` records too).
 """
 
 from __future__ import annotations
@@ -76,6 +77,12 @@ PARQUET_OPTIONS: dict[str, Any] = dict(
     write_page_checksum=True,  # lets a reader tell a damaged page from data
     store_schema=True,
 )
+# A column's Parquet encoding: a field of a table handed to write_parquet may name one in its metadata under this
+# key (the episode tables take theirs from twin/tables.py, ``Column.encoding``); a field without one gets
+# PARQUET_OPTIONS' dictionary encoding. The key is read, not written: the files' schemas carry no such metadata.
+ENCODING_KEY = b"parquet.encoding"
+_ENCODINGS = {"dictionary": None, "plain": "PLAIN", "byte_stream_split": "BYTE_STREAM_SPLIT",
+              "delta": "DELTA_BINARY_PACKED"}
 PARTITIONING = ds.partitioning(pa.schema([("method", pa.string()), ("episode", pa.int32())]), flavor="hive")
 PARTITION_COLUMNS = ("method", "episode")
 _SCAN = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
@@ -257,8 +264,49 @@ def _normalise(table: pa.Table) -> pa.Table:
 
 
 def write_parquet(table: pa.Table, path: str | Path) -> None:
-    """Write ``table`` with the fixed settings of this layout (same table -> same bytes)."""
-    pq.write_table(_normalise(table), path, **PARQUET_OPTIONS)
+    """Write ``table`` with the fixed settings of this layout and the encodings its fields name (see
+    ``ENCODING_KEY``); same table -> same bytes."""
+    options = dict(PARQUET_OPTIONS)
+    if any(f.metadata and ENCODING_KEY in f.metadata for f in table.schema):
+        options.update(column_options(table.schema))
+        table = pa.Table.from_arrays(table.columns, schema=pa.schema([f.remove_metadata() for f in table.schema]))
+    pq.write_table(_normalise(table), path, **options)
+
+
+def column_options(schema: pa.Schema) -> dict[str, Any]:
+    """The writer's per-column options (``use_dictionary``, ``column_encoding``) for the encodings that the
+    fields of ``schema`` name; ResultsError for an unknown encoding or one on a column of a type it cannot take."""
+    dictionary: list[str] = []
+    encodings: dict[str, str] = {}
+    for f in schema:
+        name = (f.metadata or {}).get(ENCODING_KEY, b"dictionary").decode()
+        if name not in _ENCODINGS:
+            raise ResultsError(f"column {f.name!r}: unknown Parquet encoding {name!r} "
+                               f"(one of {', '.join(_ENCODINGS)})")
+        leaves = _leaf_paths(f.name, f.type)
+        if _ENCODINGS[name] is None:
+            dictionary.extend(leaves)
+            continue
+        kind = f.type.value_type if pa.types.is_list(f.type) or pa.types.is_large_list(f.type) else f.type
+        fits = {"plain": True, "byte_stream_split": pa.types.is_floating(kind) or pa.types.is_integer(kind),
+                "delta": pa.types.is_integer(kind)}[name]
+        if len(leaves) != 1 or not fits:
+            raise ResultsError(f"column {f.name!r}: encoding {name!r} does not fit its type {f.type}")
+        encodings[leaves[0]] = _ENCODINGS[name]
+    return {"use_dictionary": dictionary, "column_encoding": encodings or None}
+
+
+def _leaf_paths(name: str, kind: pa.DataType) -> list[str]:
+    """The Parquet column paths under an Arrow field (compliant nested types: ``<list>.list.element``)."""
+    if pa.types.is_list(kind) or pa.types.is_large_list(kind) or pa.types.is_fixed_size_list(kind):
+        return _leaf_paths(f"{name}.list.element", kind.value_type)
+    if pa.types.is_struct(kind):
+        return [p for i in range(kind.num_fields) for p in _leaf_paths(f"{name}.{kind.field(i).name}",
+                                                                       kind.field(i).type)]
+    if pa.types.is_map(kind):
+        return [*_leaf_paths(f"{name}.key_value.key", kind.key_type),
+                *_leaf_paths(f"{name}.key_value.value", kind.item_type)]
+    return [name]
 
 
 def _dump_json(record: Any) -> str:
