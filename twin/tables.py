@@ -4,6 +4,13 @@ The episode log (:mod:`.episode_log`) keeps its columns in this order with these
 episode function types its Parquet files from it, and the README's table of columns is generated from it
 (``python -m fatigue_auction.twin.tables``; a test checks that the README holds the current text). Times are
 seconds of simulated time, distances metres, energies joules.
+
+Each column also names its Parquet encoding (``Column.encoding``, one of :data:`ENCODINGS`), picked by measuring
+the bytes of 8-hour episodes (``bench/log_size.py``): dictionary + RLE for columns that repeat values (states,
+strings, the robot's values across still steps), delta for counters and indices, byte-stream-split for floats that
+change every step. The fatigue columns are stored as float32 (a resolution of 6e-8 or finer on values in [0, 1]);
+the episode summary is computed from the stored values, so the files reproduce it exactly. Wall-clock
+microseconds are float32 too. Everything else is stored exactly as logged.
 """
 
 from __future__ import annotations
@@ -14,11 +21,17 @@ import numpy as np
 import pyarrow as pa
 
 _F, _I, _S, _B = pa.float64(), pa.int32(), pa.string(), pa.bool_()
+_F32 = pa.float32()  # fatigue and wall-clock microseconds: see the module docstring
 _LI, _LF = pa.list_(_I), pa.list_(_F)
 
 # The parts of one master cycle whose wall-clock cost the timings table records.
 TIMING_PARTS = ("fmu", "cell", "bidding", "allocator", "oracle", "allocator_crosscheck", "logging")
 REGION = "<region>"  # stands for a body region in a column name (one column per region a task loads)
+# Parquet encodings a column may ask for: dictionary (+ RLE of its indices; Parquet's fallback to plain when the
+# dictionary outgrows its page), plain, byte-stream-split (floats; zstd then compresses each byte plane),
+# delta (DELTA_BINARY_PACKED, integers). The results writer turns them into the writer's options.
+ENCODINGS = ("dictionary", "plain", "byte_stream_split", "delta")
+_DICT, _PLAIN, _BSS, _DELTA = ENCODINGS
 
 
 @dataclass(frozen=True)
@@ -26,6 +39,11 @@ class Column:
     name: str
     type: pa.DataType
     meaning: str
+    encoding: str = _DICT  # the Parquet encoding, one of ENCODINGS
+
+    def __post_init__(self) -> None:
+        if self.encoding not in ENCODINGS:
+            raise ValueError(f"column '{self.name}': encoding {self.encoding!r} is not one of {ENCODINGS}")
 
     def matches(self, name: str) -> bool:
         if REGION not in self.name:
@@ -54,11 +72,11 @@ class Table:
 
 
 CYCLES = Table("cycles", "communication step", (
-    Column("cycle", _I, "the step's index"),
-    Column("t", _F, "end of the step"),
-    Column("fatigue", _F, "the most tired human's fatigue"),
+    Column("cycle", _I, "the step's index", _DELTA),
+    Column("t", _F, "end of the step", _BSS),
+    Column("fatigue", _F32, "the most tired human's fatigue (float32: steps <= 6e-8 in [0, 1])", _BSS),
     Column("semaphore", pa.int8(), "its colour: 0 green, 1 orange, 2 red"),
-    Column("robot_active", _B, "any robot moving or working"),
+    Column("robot_active", _B, "any robot moving or working", _PLAIN),  # (bit-packed: no dictionary for bools)
     Column("robots_active", pa.int16(), "robots moving or working"),
     Column("humans_working", pa.int16(), "humans working at a station"),
     Column("human_state", pa.int8(), "human 0: 0 idle, 1 walking, 2 working"),
@@ -70,72 +88,75 @@ CYCLES = Table("cycles", "communication step", (
     Column("human_station", _S, "human 0's station: target while walking, station while working or idle there"),
     Column("robot_energy_j", _F, "robot energy drawn during the step"),
     Column("pending", pa.int16(), "tasks ready and not started"),
-    Column("tasks_done", _I, "tasks finished so far"),
-    Column("products_done", _I, "products finished so far"),
-    Column("auction", _B, "an auction round with bids ran this step"),
+    Column("tasks_done", _I, "tasks finished so far", _DELTA),
+    Column("products_done", _I, "products finished so far", _DELTA),
+    Column("auction", _B, "an auction round with bids ran this step", _PLAIN),
     Column("n_bids", _I, "bids in this step's round"),
-    Column(f"fatigue_{REGION}", _F, "fatigue per body region (the largest over humans)"),
+    Column(f"fatigue_{REGION}", _F32, "fatigue per body region (the largest over humans; float32)", _BSS),
 ))
 ROUNDS = Table("rounds", "auction round", (
-    Column("cycle", _I, "the step of the round"),
+    Column("cycle", _I, "the step of the round", _DELTA),
     Column("n_tasks", _I, "tasks in the instance"),
     Column("n_bids", _I, "bids in the instance"),
     Column("allocator", _S, "the method that allocated"),
-    Column("welfare", _F, "the method's welfare"),
-    Column("value_paper", _F, "the paper greedy's welfare on the same instance"),
-    Column("value_los", _F, "LOS greedy's welfare"),
-    Column("value_local_search", _F, "greedy + local search's welfare"),
+    Column("welfare", _F, "the method's welfare", _BSS),
+    Column("value_paper", _F, "the paper greedy's welfare on the same instance", _BSS),
+    Column("value_los", _F, "LOS greedy's welfare", _BSS),
+    Column("value_local_search", _F, "greedy + local search's welfare", _BSS),
     Column("optimum", _F, "the oracle's optimum (NaN when unchecked)"),
     Column("ratio", _F, "welfare / optimum"),
     Column("lp_bound", _F, "the LP relaxation's bound"),
     Column("dual_bound", _F, "the oracle's dual bound"),
     Column("status", _S, "optimal, time_limit or unchecked"),
     Column("certificate", _S, "how the optimum was proven: all bids, lp, enumeration, mip"),
-    Column("task_ids", _LI, "the instance: workflow task id per task position"),
+    Column("task_ids", _LI, "the instance: workflow task id per task position", _DELTA),
     Column("bid_agent", _LI, "agent index per bid"),
     Column("bid_ptr", _LI, "CSR offsets of each bid's tasks"),
     Column("bid_tasks", _LI, "task positions of the bids (CSR)"),
-    Column("bid_values", _LF, "bid values"),
+    Column("bid_values", _LF, "bid values", _BSS),
     Column("bid_durations", _LF, "capacity each bid uses (s): its duration; a lone task too long for an idle "
-                                    "agent uses its whole capacity"),
+                                    "agent uses its whole capacity", _PLAIN),
     Column("capacities", _LF, "agent capacities (s)"),
 ))
 DECISIONS = Table("decisions", "winning bid", (
-    Column("cycle", _I, "the step of the round"),
+    Column("cycle", _I, "the step of the round", _DELTA),
     Column("agent", _S, "the winning agent (humans pseudonymised)"),
-    Column("tasks", _S, "its task ids, comma-separated"),
-    Column("bid", _F, "the bid"),
-    *(Column(f"term_{t}", _F, f"the bid's {t} term") for t in
-      ("value", "time", "energy", "proximity", "fatigue", "complexity")),
+    Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
+    Column("bid", _F, "the bid", _BSS),
+    *(Column(f"term_{t}", _F, f"the bid's {t} term", _PLAIN if t in ("time", "energy", "fatigue") else _DICT)
+      for t in ("value", "time", "energy", "proximity", "fatigue", "complexity")),
     Column("synergy", _F, "bundle bid minus its singleton bids (0 for one task; NaN if one was not offered)"),
 ))
 TASKS = Table("tasks", "finished task", (
-    Column("task", _I, "workflow task id"),
-    Column("product", _I, "its product"),
+    Column("task", _I, "workflow task id", _DELTA),
+    Column("product", _I, "its product", _DELTA),
     Column("type", _S, "task type"),
     Column("complexity", _I, "0, 1 or 2"),
     Column("agent", _S, "kind of agent that did it: human or robot"),
     Column("agent_id", _S, "the agent (humans pseudonymised)"),
-    Column("ready_t", _F, "when it became ready"),
-    Column("start_t", _F, "when work started"),
-    Column("done_t", _F, "when it was done"),
+    Column("ready_t", _F, "when it became ready", _PLAIN),
+    Column("start_t", _F, "when work started", _PLAIN),
+    Column("done_t", _F, "when it was done", _PLAIN),
 ))
 TIMINGS = Table("timings", "communication step", (
-    Column("cycle", _I, "the step's index"),
-    *(Column(f"{part}_us", _F, f"wall-clock microseconds spent in {part.replace('_', ' ')}")
+    Column("cycle", _I, "the step's index", _DELTA),
+    *(Column(f"{part}_us", _F32, f"wall-clock microseconds spent in {part.replace('_', ' ')}")
       for part in TIMING_PARTS),
 ))
 ROUND_TIMINGS = Table("round_timings", "auction round", (
-    Column("cycle", _I, "the step of the round"),
-    Column("allocator_us", _F, "wall-clock microseconds of the method's own allocator"),
+    Column("cycle", _I, "the step of the round", _DELTA),
+    Column("allocator_us", _F, "wall-clock microseconds of the method's own allocator", _PLAIN),
     Column("oracle_us", _F, "wall-clock microseconds of the oracle"),
 ))
 TABLES: dict[str, Table] = {t.name: t for t in (CYCLES, ROUNDS, DECISIONS, TASKS, TIMINGS, ROUND_TIMINGS)}
 
 
 def numpy_dtype(kind: pa.DataType) -> type | np.dtype:
-    """The in-memory column type of an Arrow type: ``object`` for strings (Python str), else numpy's."""
-    return object if pa.types.is_string(kind) else np.dtype(kind.to_pandas_dtype())
+    """The in-memory (logged) column type of an Arrow type: ``object`` for strings (Python str), float64 for any
+    float (the log keeps full precision; a float32 column is rounded where its table is built), else numpy's."""
+    if pa.types.is_string(kind):
+        return object
+    return np.dtype(np.float64) if pa.types.is_floating(kind) else np.dtype(kind.to_pandas_dtype())
 
 
 def markdown_table() -> str:

@@ -45,7 +45,7 @@ def test_parquet_types_come_from_the_schema():
     empty = _table("rounds", {name: [] for name in TABLES["rounds"].names})
     assert empty.schema == pa.schema([(c.name, c.type) for c in TABLES["rounds"].columns])
     cycles = _table("cycles", {"cycle": np.arange(2, dtype=np.int32), "fatigue_grip": np.array([0.1, 0.2])})
-    assert cycles.schema.field("fatigue_grip").type == pa.float64()
+    assert cycles.schema.field("fatigue_grip").type == pa.float32()  # fatigue is stored as float32
     with pytest.raises(KeyError, match="no column 'fatigue_'"):  # a region's name is never empty
         _table("cycles", {"fatigue_": [0.1]})
     with pytest.raises(KeyError, match="table 'tasks' has no column 'colour'"):

@@ -21,7 +21,7 @@ from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.tables import TABLES
 from fatigue_auction.twin.workflow import WorkflowConfig
 from fatigue_auction.validation.analysis.metrics import episode_metrics
-from fatigue_auction.validation.campaign.results import EpisodeOutput, EpisodeSpec
+from fatigue_auction.validation.campaign.results import ENCODING_KEY, EpisodeOutput, EpisodeSpec
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,7 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
     cycles = log.columns  # (a new dict of new arrays on every access)
     for region, values in sorted(log.region_fatigue.items()):
         cycles[f"fatigue_{region}"] = values
+    cycles = as_stored("cycles", cycles)  # the summary comes from the values the file holds (float32 fatigue)
     grid = float(scenario.data["sustainability"]["grid_kg_co2_per_kwh"])
     agents = scenario.data["agents"]
     warmup = scenario.section("episode", EpisodeConfig).warmup_s
@@ -67,7 +68,7 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
         warmup = WorkflowConfig.from_scenario(scenario).flow_time_s()
     summary = episode_metrics(cycles, log.task_rows, log.rounds, h, grid, agents["robots"], agents["humans"],
                               warmup)
-    timings = {"cycle": cycles["cycle"], **{f"{k}_us": v for k, v in log.timings.items()}}
+    timings = as_stored("timings", {"cycle": cycles["cycle"], **{f"{k}_us": v for k, v in log.timings.items()}})
     privacy = scenario.section("privacy", PrivacyConfig)
     if privacy.fatigue_detail == "semaphore":
         cycles = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_"))}
@@ -86,20 +87,37 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
     return EpisodeOutput(tables, summary)
 
 
+def as_stored(name: str, columns: Mapping[str, Any]) -> dict[str, Any]:
+    """``columns`` with every float array rounded to its stored type (the log keeps float64; a float32 column
+    of the schema, e.g. fatigue, is rounded to nearest float32 and held as float64 again), so that metrics
+    computed from them are what the same metrics give on the written file."""
+    out = dict(columns)
+    for column, values in columns.items():
+        kind = TABLES[name].column(column).type
+        if pa.types.is_floating(kind) and kind != pa.float64() and isinstance(values, np.ndarray):
+            out[column] = values.astype(kind.to_pandas_dtype()).astype(np.float64)
+    return out
+
+
 def _table(name: str, columns: Mapping[str, Any]) -> pa.Table:
     """The log's columns as an Arrow table typed by the schema (so an episode whose table is empty, e.g. a
-    baseline's rounds, writes the same schema as any other); a column the schema lacks raises KeyError."""
+    baseline's rounds, writes the same schema as any other), each field naming its Parquet encoding for the
+    results writer; a column the schema lacks raises KeyError. A float32 column is rounded to nearest."""
     schema = TABLES[name]
-    arrays = {}
+    fields, arrays = [], []
     for column, values in columns.items():
-        kind = schema.column(column).type
+        spec = schema.column(column)
+        kind = spec.type
         if isinstance(values, np.ndarray) and values.dtype == object:
             values = values.tolist()
+        elif isinstance(values, np.ndarray) and pa.types.is_floating(kind):
+            values = values.astype(kind.to_pandas_dtype())  # (pa.array would not say how it rounds)
         if pa.types.is_list(kind) and values and isinstance(values[0], np.ndarray):
-            arrays[column] = _list_array(values, kind)
+            arrays.append(_list_array(values, kind))
         else:
-            arrays[column] = pa.array(values, type=kind)
-    return pa.table(arrays)
+            arrays.append(pa.array(values, type=kind))
+        fields.append(pa.field(column, kind, metadata={ENCODING_KEY: spec.encoding.encode()}))
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
 def _list_array(rows: list[np.ndarray], kind: pa.ListType) -> pa.ListArray:
