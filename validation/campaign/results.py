@@ -67,7 +67,9 @@ TIMINGS = "timings"
 PARQUET_OPTIONS: dict[str, Any] = dict(
     version="2.6",
     compression="zstd",
-    compression_level=3,
+    # zstd level, measured on an 8-hour study episode (bench/log_size.py): 3 -> cycles 4.39 MB, all tables written
+    # in ~0.2 s; 5 -> 4.15 MB, ~0.24 s; 9 -> 4.11 MB, ~0.31 s; 12 -> 3.95 MB, ~0.5 s
+    compression_level=5,
     use_dictionary=True,
     write_statistics=True,
     row_group_size=1 << 20,
