@@ -111,7 +111,7 @@ def _table(name: str, columns: Mapping[str, Any]) -> pa.Table:
         if isinstance(values, np.ndarray) and values.dtype == object:
             values = values.tolist()
         elif isinstance(values, np.ndarray) and pa.types.is_floating(kind):
-            values = values.astype(kind.to_pandas_dtype())  # (pa.array would not say how it rounds)
+            values = values.astype(kind.to_pandas_dtype(), copy=False)  # (pa.array would not say how it rounds)
         if pa.types.is_list(kind) and values and isinstance(values[0], np.ndarray):
             arrays.append(_list_array(values, kind))
         else:
