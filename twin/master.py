@@ -62,6 +62,7 @@ class AgentsConfig:
     human_horizon_s: float
     robot_horizon_s: float
     station_interlock_m: float
+    step_aside_after_s: float
 
     def __post_init__(self) -> None:
         require(self.humans >= 1, "humans", "the cell needs at least one human")
@@ -69,6 +70,7 @@ class AgentsConfig:
         require(self.human_horizon_s > 0, "human_horizon_s", "must be > 0")
         require(self.robot_horizon_s > 0, "robot_horizon_s", "must be > 0")
         require(self.station_interlock_m >= 0, "station_interlock_m", "must be >= 0")
+        require(self.step_aside_after_s >= 0, "step_aside_after_s", "must be >= 0")
 
     def horizon(self, kind: AgentKind) -> float:
         return self.human_horizon_s if kind is AgentKind.HUMAN else self.robot_horizon_s
@@ -218,6 +220,7 @@ class Episode:
         self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
         self._stepper = None  # the event engine's FMU span stepper
         self.cycles_spanned = 0  # cycles the event engine crossed in still spans
+        self._held_since: dict[int, float] = {}  # per robot slot: since when the monitor holds it still en route
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -547,7 +550,42 @@ class Episode:
             robots.update(self._park_robots(station))
         for station in waiting[AgentKind.ROBOT]:  # and idle humans in a robot's way step aside
             humans.update(self._step_aside(station))
+        for slot, command in self._clear_held_robots(t).items():
+            humans.setdefault(slot, command)
         return robots, humans
+
+    def _clear_held_robots(self, t: float) -> dict[int, object]:
+        """Send an idle human for whom the separation monitor has held a travelling robot still (the robot's
+        closest human, speed scale 0) for ``agents.step_aside_after_s`` to the nearest human station farther
+        from the robot's tool, clear of the robots' work and of the other humans. The interlock keeps work
+        apart at the stations, not along a robot's way between them: without this an idle human standing
+        near that way would hold the robot, and the work queued behind it, for good."""
+        from fatigue_auction.twin.cell import HumanCommand
+
+        commands: dict[int, object] = {}
+        layout = self.cell.layout
+        for r in self.agents:
+            if r.kind is not AgentKind.ROBOT:
+                continue
+            status = self._last_obs.robots[r.slot]
+            if r.current is None or status.speed_scale > 0.0 or not self.cell.robot_states[r.slot].travelling:
+                self._held_since.pop(r.slot, None)
+                continue
+            since = self._held_since.setdefault(r.slot, t)
+            h = next(a for a in self.agents if a.kind is AgentKind.HUMAN and a.slot == status.closest_human)
+            if t - since < self.agents_cfg.step_aside_after_s or h.current is not None or h.slot in commands:
+                continue
+            here = self._place(h)
+            reach = math.dist(layout.station(here).reach, status.tool)
+            taken = {self._place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
+            robot_places = {p for o in self.agents if o.kind is AgentKind.ROBOT for p in self._occupied(o)}
+            away = [s for s in layout.stations if s not in taken and math.dist(layout.station(s).reach, status.tool)
+                    > reach and not any(self._conflict(p, s) for p in robot_places)]
+            if away:
+                target = min(away, key=lambda s: (self.cell.plan_human_path(s, here, human=h.slot), s))
+                commands[h.slot] = HumanCommand(target, 0.0, reach=False)
+                h.station = target
+        return commands
 
     def _station_of(self, task_id: int, kind: AgentKind) -> str:
         return self.workflow_cfg.tasks[self.workflow.tasks[task_id].type].station(kind)

@@ -335,3 +335,19 @@ def test_an_idle_human_steps_out_of_a_robots_way():
     tasks = pd.DataFrame(log.task_rows)
     first = tasks[tasks["type"] == "material_delivery"].iloc[0]
     assert first["agent"] == "robot" and first["start_t"] < 5.0 and first["done_t"] < 20.0
+
+
+def test_an_idle_human_does_not_hold_a_travelling_robot_for_good():
+    """In this 2x2 episode both humans end up idle at part_transfer, next to robot 0's way from home to
+    place: the separation monitor holds the robot still there, with the work queued behind it. Without the
+    step-aside rule (its delay set out of reach) no task is done after 548 s; with it the cell works on."""
+    def last_done(after_s: float) -> tuple[float, int]:
+        scenario = load_scenario("cell_2x2").with_overrides({"agents.step_aside_after_s": after_s})
+        _, log = episode("paper", cycles=9000, seed=2, scenario=scenario, cadence="event", oracle="off")
+        done = log.task_rows["done_t"]
+        return max(done), len(done)
+
+    held, n_held = last_done(1e9)
+    cleared, n_cleared = last_done(5.0)
+    assert held < 560.0
+    assert cleared > 850.0 and n_cleared > n_held + 80
