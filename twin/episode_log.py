@@ -52,7 +52,7 @@ class EpisodeLog:
         self.round_timings: dict[str, list] = {k: [] for k in ROUND_TIMINGS.names}
         self.decision_rows: dict[str, list] = {k: [] for k in DECISIONS.names}
         self.task_rows: dict[str, list] = {k: [] for k in TASKS.names}
-        self.region_fatigue: dict[str, np.ndarray] = {}
+        self.fatigue_columns: dict[str, np.ndarray] = {}  # fatigue_<region> and human<k>_fatigue, by name
         self._task_text: dict[tuple[int, ...], str] = {}  # a bundle's task ids as the decisions table writes them
 
     @property
@@ -73,35 +73,42 @@ class EpisodeLog:
             self._laps[part][cycle] += s * 1e6
 
     def cycle(self, i: int, t: float, fatigue: float, colour: int, obs, workflow, auction: bool, n_bids: int,
-              regions: dict[str, float] | None = None) -> None:
+              regions: dict[str, float] | None = None, humans: list[float] | None = None) -> None:
         """Log the state after cycle ``i``. With several agents: ``robot_active`` is any robot,
-        ``human_state`` and ``human_station`` are human 0's, ``speed_scale`` robot 0's, and the counts say how many."""
+        ``human_state`` and ``human_station`` are human 0's, ``speed_scale`` robot 0's, and the counts say how
+        many; ``regions`` is the fatigue per region (the largest over humans), ``humans`` each human's (given
+        when there are several)."""
         self._check_order(i)
         self._rows.append(self._row(t, fatigue, colour, obs, workflow, auction, n_bids))
         self._row_cycles.append(i)
         self._logged += 1
-        for region, value in (regions or {}).items():
-            self._region_column(region)[i] = value
+        for name, value in self._fatigue_columns(regions, humans):
+            self._float_column(name)[i] = value
 
     def still_cycles(self, first: int, t: np.ndarray, fatigue: np.ndarray, colour: np.ndarray, obs, workflow,
-                     regions: dict[str, np.ndarray]) -> None:
+                     regions: dict[str, np.ndarray], humans: list[np.ndarray] | None = None) -> None:
         """Log the cycles of a still span at once, from ``first`` on, one per value of ``t``: in each, all but
         the time and the fatigue columns are as after the span (``obs``, ``workflow``), with no auction."""
         self._check_order(first)
         n = len(t)
         self._spans.append((first, n, self._row(math.nan, math.nan, 0, obs, workflow, False, 0), t, fatigue, colour))
         self._logged += n
-        for region, values in regions.items():
-            self._region_column(region)[first:first + n] = values
+        for name, values in self._fatigue_columns(regions, humans):
+            self._float_column(name)[first:first + n] = values
+
+    @staticmethod
+    def _fatigue_columns(regions, humans):
+        yield from ((f"fatigue_{region}", value) for region, value in (regions or {}).items())
+        yield from ((f"human{k}_fatigue", value) for k, value in enumerate(humans or ()))
 
     def _check_order(self, i: int) -> None:
         if i != self._logged:
             raise ValueError(f"cycle {i} logged out of order (expected cycle {self._logged})")
 
-    def _region_column(self, region: str) -> np.ndarray:
-        column = self.region_fatigue.get(region)
+    def _float_column(self, name: str) -> np.ndarray:
+        column = self.fatigue_columns.get(name)
         if column is None:  # (not setdefault: that would build a whole column every cycle)
-            column = self.region_fatigue[region] = np.full(self._n, math.nan)
+            column = self.fatigue_columns[name] = np.full(self._n, math.nan)
         return column
 
     def _row(self, t: float, fatigue: float, colour: int, obs, workflow, auction: bool, n_bids: int) -> tuple:

@@ -336,8 +336,9 @@ class Episode:
         self._freed = self._complete(obs, t_end)
         # 5. log (the state after the step)
         regions, after = self._logged_fatigue()
+        each = [op.fatigue for op in self.humans.values()] if len(self.humans) > 1 else None
         self.log.cycle(cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow, n_bids > 0, n_bids,
-                       regions)
+                       regions, each)
         self._check_conservation(cycle)
         timer.lap("logging")
         return not (robots or humans or loads_changed or self._freed) and self.cell.still_steps_taken > still_before
@@ -365,11 +366,13 @@ class Episode:
         obs = self._last_obs = self.cell.skip_still(h, steps)
         cell_done = time.perf_counter()
         regions = {r: values[:, cols].max(axis=1) for r, cols in self._region_units.items()}
-        after = values.max(axis=1)  # the most tired human's fatigue (the largest of all units)
+        each = values.reshape(steps, len(self.humans), -1).max(axis=2)  # each human's: the largest of its units
+        after = each.max(axis=1)  # the most tired human's
         sem = self.semaphore
         colour = np.where(after <= sem.green_max, 0, np.where(after >= sem.red_min, 2, 1)).astype(np.int8)
         t_end = np.arange(first + 1, first + steps + 1) * h  # (cycle + 1) * h, as step by step
-        self.log.still_cycles(first, t_end, after, colour, obs, self.workflow, regions)
+        self.log.still_cycles(first, t_end, after, colour, obs, self.workflow, regions,
+                              list(each.T) if len(self.humans) > 1 else None)
         self.cycles_spanned += steps
         self.log.add_wall(first, fmu=fmu_done - started, cell=cell_done - fmu_done,
                           logging=time.perf_counter() - cell_done)

@@ -27,6 +27,8 @@ _LI, _LF = pa.list_(_I), pa.list_(_F)
 # The parts of one master cycle whose wall-clock cost the timings table records.
 TIMING_PARTS = ("fmu", "cell", "bidding", "allocator", "oracle", "allocator_crosscheck", "logging")
 REGION = "<region>"  # stands for a body region in a column name (one column per region a task loads)
+HUMAN = "<k>"  # stands for a human's number in a column name (one column per human, in cells of several)
+PLACEHOLDERS = (REGION, HUMAN)
 # Parquet encodings a column may ask for: dictionary (+ RLE of its indices; Parquet's fallback to plain when the
 # dictionary outgrows its page), plain, byte-stream-split (floats; zstd then compresses each byte plane),
 # delta (DELTA_BINARY_PACKED, integers). The results writer turns them into the writer's options.
@@ -45,10 +47,18 @@ class Column:
         if self.encoding not in ENCODINGS:
             raise ValueError(f"column '{self.name}': encoding {self.encoding!r} is not one of {ENCODINGS}")
 
+    @property
+    def placeholder(self) -> str | None:
+        """The placeholder in the name of a column that stands for several (one per region or human)."""
+        return next((p for p in PLACEHOLDERS if p in self.name), None)
+
     def matches(self, name: str) -> bool:
-        if REGION not in self.name:
+        if self.placeholder is None:
             return name == self.name
-        head, tail = self.name.split(REGION)
+        head, tail = self.name.split(self.placeholder)
+        middle = name[len(head): len(name) - len(tail)]
+        if self.placeholder == HUMAN and not middle.isdigit():
+            return False
         return len(name) > len(head) + len(tail) and name.startswith(head) and name.endswith(tail)
 
 
@@ -60,8 +70,8 @@ class Table:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The fixed columns' names in file order (a per-region column is not among them)."""
-        return tuple(c.name for c in self.columns if REGION not in c.name)
+        """The fixed columns' names in file order (a per-region or per-human column is not among them)."""
+        return tuple(c.name for c in self.columns if c.placeholder is None)
 
     def column(self, name: str) -> Column:
         """The schema's column for ``name``; KeyError for a column the schema does not have."""
@@ -93,6 +103,7 @@ CYCLES = Table("cycles", "communication step", (
     Column("auction", _B, "an auction round with bids ran this step", _PLAIN),
     Column("n_bids", _I, "bids in this step's round"),
     Column(f"fatigue_{REGION}", _F32, "fatigue per body region (the largest over humans; float32)", _BSS),
+    Column(f"human{HUMAN}_fatigue", _F32, "human k's fatigue, in cells of several humans (float32)", _BSS),
 ))
 ROUNDS = Table("rounds", "auction round", (
     Column("cycle", _I, "the step of the round", _DELTA),

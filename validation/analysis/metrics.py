@@ -108,4 +108,35 @@ def episode_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list],
         "rounds_checked": int(ratio.size),
         "ratio_mean": float(ratio.mean()) if ratio.size else math.nan,
         "ratio_min": float(ratio.min()) if ratio.size else math.nan,
+        **shift_metrics(cycles, tasks, h),
+    }
+
+
+def jain_index(values: np.ndarray) -> float:
+    """Jain's fairness index (sum x)^2 / (n sum x^2): 1 when all are equal, 1/n when one has everything."""
+    x = np.asarray(values, float)
+    square = float(np.sum(x * x))
+    return float(np.sum(x)) ** 2 / (x.size * square) if x.size and square > 0 else math.nan
+
+
+def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: float) -> dict[str, float]:
+    """What a shift is judged by, from the logged tables only: the peak of the semaphore's scalar (the most
+    tired human's fatigue) over the episode, the share of time any human was red, Jain's index of the humans'
+    mean fatigue (each human's own column, ``human<k>_fatigue``, in cells of several; 1 for one human), the
+    mean number of pending tasks, and per agent the share of the episode spent on finished tasks (from their
+    start, travel included, to their end: ``busy_pct_<agent>``)."""
+    fatigue = np.asarray(cycles["fatigue"], float)
+    n = fatigue.size
+    each = sorted((k for k in cycles if k.startswith("human") and k.endswith("_fatigue")),
+                  key=lambda k: int(k[len("human"):-len("_fatigue")]))
+    means = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
+    busy: dict[str, float] = {}
+    for agent, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"]):
+        busy[agent] = busy.get(agent, 0.0) + (done - start)
+    return {
+        "peak_fatigue": float(fatigue.max()) if n else math.nan,
+        "pct_time_above_red": 100.0 * float(np.mean(np.asarray(cycles["semaphore"]) == 2)) if n else math.nan,
+        "jain_fatigue": jain_index(means),
+        "mean_queue": float(np.mean(cycles["pending"])) if n else math.nan,
+        **{f"busy_pct_{agent}": 100.0 * seconds / (n * h) for agent, seconds in sorted(busy.items())},
     }

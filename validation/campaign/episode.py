@@ -59,20 +59,20 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
     """Turn an episode's in-memory log into the results tables and its summary row. A scenario that
     pseudonymises needs ``pseudonym_key``: there is no default key, since anyone with the code could use it."""
     cycles = log.columns  # (a new dict of new arrays on every access)
-    for region, values in sorted(log.region_fatigue.items()):
-        cycles[f"fatigue_{region}"] = values
+    for name, values in sorted(log.fatigue_columns.items()):  # per region, then per human
+        cycles[name] = values
     cycles = as_stored("cycles", cycles)  # the summary comes from the values the file holds (float32 fatigue)
     grid = float(scenario.data["sustainability"]["grid_kg_co2_per_kwh"])
     agents = scenario.data["agents"]
     warmup = scenario.section("episode", EpisodeConfig).warmup_s
     if warmup == "auto":
         warmup = WorkflowConfig.from_scenario(scenario).flow_time_s()
-    summary = episode_metrics(cycles, log.task_rows, log.rounds, h, grid, agents["robots"], agents["humans"],
-                              warmup)
     timings = as_stored("timings", {"cycle": cycles["cycle"], **{f"{k}_us": v for k, v in log.timings.items()}})
     privacy = scenario.section("privacy", PrivacyConfig)
+    written = cycles
     if privacy.fatigue_detail == "semaphore":
-        cycles = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_"))}
+        written = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_")
+                                                           or k.endswith("_fatigue"))}
     decisions, tasks = dict(log.decision_rows), dict(log.task_rows)
     if privacy.pseudonymise:
         if not pseudonym_key:
@@ -82,8 +82,11 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
                  for a in {*decisions["agent"], *tasks["agent_id"]}}
         decisions["agent"] = [names[a] for a in decisions["agent"]]
         tasks["agent_id"] = [names[a] for a in tasks["agent_id"]]
+    # From the stored values and the agent ids as written, so that the files give the same summary (all of it
+    # unless the fatigue columns were left out).
+    summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup)
     tables = {name: _table(name, columns) for name, columns in (
-        ("cycles", cycles), ("rounds", log.rounds), ("decisions", decisions), ("tasks", tasks),
+        ("cycles", written), ("rounds", log.rounds), ("decisions", decisions), ("tasks", tasks),
         ("timings", timings), ("round_timings", log.round_timings))}
     return EpisodeOutput(tables, summary)
 
