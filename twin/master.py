@@ -29,6 +29,7 @@ from fatigue_auction.allocators.agents import AgentKind, agent_id
 from fatigue_auction.allocators.baseline import baseline_assign
 from fatigue_auction.allocators.bids import TERMS, BidConfig, BidWeights
 from fatigue_auction.allocators.round_builder import BidderView, Pricing, RoundBuilder, RoundInstance, TaskView
+from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_log import EpisodeLog
 from fatigue_auction.twin.human import HumanFatigue
 from fatigue_auction.twin.layout import HOME
@@ -189,6 +190,7 @@ class Episode:
         self.agents_cfg = scenario.section("agents", AgentsConfig)
         self.human_cfg = scenario.section("human", HumanConfig)
         self.semaphore = scenario.section("semaphore", SemaphoreConfig)
+        self.breaks = scenario.section("breaks", BreaksConfig)
         self.oracle_cfg = scenario.section("oracle", OracleConfig)
         self.weights = scenario.section("auction", BidWeights)
         self.bids = scenario.section("bids", BidConfig)
@@ -217,6 +219,7 @@ class Episode:
         self._checked_revision = -1  # the workflow revision the conservation check last saw
         self._loads_of: dict[int, int | None] = {}  # per human: the task whose loads its FMUs have (None: rest)
         self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
+        self._on_break: list[bool] = [False] * self.agents_cfg.humans  # per human: on a break this cycle
         self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
         self._stepper = None  # the event engine's FMU span stepper
         self.cycles_spanned = 0  # cycles the event engine crossed in still spans
@@ -314,9 +317,12 @@ class Episode:
         newly_ready = self.workflow.release_due(t)
         fatigue = {i: op.fatigue for i, op in self.humans.items()}
         colours = [self.semaphore.colour(f) for f in fatigue.values()]
+        on_break = [self.breaks.on_break(k, t) for k in range(len(self._on_break))]
+        breaks_changed, self._on_break = on_break != self._on_break, on_break
         timer.lap("fmu")
         # 2. auction
-        due = self.cadence == "cycle" or bool(newly_ready) or self._freed or colours != self._colours_before
+        due = (self.cadence == "cycle" or bool(newly_ready) or self._freed or colours != self._colours_before
+               or breaks_changed)
         pending = self.workflow.pending() if due else []
         n_bids = self._auction(cycle, t, fatigue, pending, timer) if pending else 0
         self._colours_before = colours
@@ -357,7 +363,9 @@ class Episode:
         colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
         if colours != self._colours_before:  # cycle `first` auctions
             return 0
-        limit = self.cell.still_steps_ahead(h, self.workflow.first_release_cycle(first, self.cycles, h) - first)
+        last = min(self.workflow.first_release_cycle(first, self.cycles, h),
+                   *(self.breaks.first_change_cycle(k, first, self.cycles, h) for k in range(len(self._on_break))))
+        limit = self.cell.still_steps_ahead(h, last - first)
         if limit <= 0:
             return 0
         values = self._stepper.step(h, limit, colours)  # steps x units, human after human
@@ -408,9 +416,15 @@ class Episode:
 
     def _bidders(self, t: float) -> list[BidderView]:
         # A task longer than the horizon, taken when idle, leaves no capacity until it nears its end.
-        return [BidderView(a.index, a.kind, a.slot, a.station,
+        # A human on a break bids on nothing: no capacity, and not idle (an idle bidder may take a long task).
+        return [BidderView(a.index, a.kind, a.slot, a.station, 0.0, False) if self._resting(a) else
+                BidderView(a.index, a.kind, a.slot, a.station,
                            max(0.0, self.agents_cfg.horizon(a.kind) - a.remaining(t)), a.current is None)
                 for a in self.agents]
+
+    def _resting(self, agent: AgentState) -> bool:
+        """A human on a break."""
+        return agent.kind is AgentKind.HUMAN and self._on_break[agent.slot]
 
     def _human_stations(self) -> list[str]:
         """Where the humans are working or heading (the robots' proximity term looks there)."""
@@ -529,7 +543,7 @@ class Episode:
         humans: dict[int, object] = {}
         waiting: dict[AgentKind, list[str]] = {AgentKind.HUMAN: [], AgentKind.ROBOT: []}  # stations waited for
         for a in self.agents:
-            if a.current is not None or not a.queue:
+            if a.current is not None or not a.queue or self._resting(a):
                 continue
             stations = (self._station_of(i, a.kind) for i in a.queue)
             free = next(((k, st) for k, st in enumerate(stations) if not self._blocked(a, st)), None)

@@ -20,6 +20,9 @@ KEY = bytes(range(32))
 # still spans (a human working at a station): the spans' colour rule is then exercised, not only their length.
 EDGY = {"semaphore.green_max": 0.235}
 SCENARIOS = {name: load_scenario(name).with_overrides(EDGY) for name in ("paper", "cell_2x2", "cell_3x2")}
+# Staggered rest breaks: their starts and ends are events the spans must stop at.
+SCENARIOS["cell_2x2 with breaks"] = SCENARIOS["cell_2x2"].with_overrides(
+    {"breaks.every_s": 50.0, "breaks.length_s": 15.0, "breaks.first_s": 20.0, "breaks.stagger_s": 7.0})
 
 
 def run(scenario, engine: str, method: str = "paper", seed: int = 1, cycles: int = 1500, **options):
@@ -147,3 +150,13 @@ def test_other_fmus_and_interfaces_give_the_same_episode(options, compiled):
     ep, event = run(scenario, "event", cycles=1200, **options)
     assert ep._stepper.compiled is compiled and ep.cycles_spanned > 0
     assert differences(step, event) == []
+
+
+def test_a_span_across_a_break_boundary_is_caught(monkeypatch):
+    from fatigue_auction.twin.breaks import BreaksConfig
+
+    scenario = SCENARIOS["cell_2x2 with breaks"]
+    _, step = run(scenario, "step", cycles=1500)
+    monkeypatch.setattr(BreaksConfig, "first_change_cycle", lambda self, human, first, last, h: last)
+    _, event = run(scenario, "event", cycles=1500)
+    assert "cycles" in differences(step, event)
