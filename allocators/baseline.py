@@ -8,16 +8,15 @@ distances are not inputs: that is what makes it the study's static baseline.
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
-import numpy as np
+from fatigue_auction.allocators.rules import assign_in_order, most_capacity_left
 
 
 def baseline_assign(
     task_kind: Sequence[int],
     order: Sequence[float],
-    durations: np.ndarray,
+    durations: Sequence[Sequence[float]],
     agent_kind: Sequence[int],
     capacity: Sequence[float],
     idle: Sequence[bool] | None = None,
@@ -31,18 +30,7 @@ def baseline_assign(
     that is ``idle`` and has been given nothing yet (it uses that agent's whole capacity); tasks that fit
     nowhere stay unassigned (pending for the next round).
     """
-    # Plain Python floats over the few agents and tasks of a round: the same arithmetic as numpy's, faster.
-    durations = np.asarray(durations, float).tolist()
-    left = [float(c) for c in capacity]
-    queues: dict[int, list[int]] = {a: [] for a in range(len(agent_kind))}
-    for i in np.argsort(np.asarray(order, float), kind="stable").tolist():
-        own = [a for a, kind in enumerate(agent_kind) if kind == task_kind[i]]
-        candidates = [a for a in own if durations[a][i] <= left[a] + 1e-12]
-        if not candidates and idle is not None:
-            candidates = [a for a in own if idle[a] and not queues[a] and durations[a][i] < math.inf]
-        if not candidates:
-            continue
-        a = max(candidates, key=lambda c: (left[c], -c))
-        queues[a].append(i)
-        left[a] = max(0.0, left[a] - durations[a][i])
-    return queues
+    kinds = list(agent_kind)
+    by_kind = {k: [a for a, kind in enumerate(kinds) if kind == k] for k in set(kinds)}
+    return assign_in_order(order, durations, capacity, idle, lambda i: [by_kind.get(task_kind[i], [])],
+                           most_capacity_left)

@@ -27,6 +27,7 @@ import numpy as np
 from fatigue_auction.allocators import ALLOCATORS, Allocation, warm_up
 from fatigue_auction.allocators.agents import AgentKind, agent_id
 from fatigue_auction.allocators.baseline import baseline_assign
+from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 from fatigue_auction.allocators.bids import TERMS, BidConfig, BidWeights
 from fatigue_auction.allocators.round_builder import BidderView, Pricing, RoundBuilder, RoundInstance, TaskView
 from fatigue_auction.twin.breaks import BreaksConfig
@@ -37,7 +38,8 @@ from fatigue_auction.twin.scenario import Scenario, require
 from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
 from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
 
-METHODS = ("baseline", "paper", "los", "local_search", "lp_greedy", "exact")
+METHODS = ("baseline", "fastest", "threshold", "paper", "los", "local_search", "lp_greedy", "exact")
+RULES = ("baseline", "fastest", "threshold")  # the rule-based methods (allocators/baseline.py, rules.py)
 GREEDY = ("paper", "los", "local_search")  # run and logged on every round, whatever the method
 
 
@@ -464,8 +466,8 @@ class Episode:
         bid on)."""
         for a in self.agents:
             a.queue = []  # the round re-allocates every task not yet started
-        if self.options.method == "baseline":
-            self._baseline(t, pending)
+        if self.options.method in RULES:
+            self._rule(t, pending, fatigue)
             return 0
         self._fatigue = fatigue
         rnd = self._rounds.build(t, self._task_views(pending), self._bidders(t), self._human_stations(),
@@ -512,7 +514,8 @@ class Episode:
         for j in winners:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 
-    def _baseline(self, t: float, pending: list[int]) -> None:
+    def _rule(self, t: float, pending: list[int], fatigue: dict[int, float]) -> None:
+        """Queue the ``pending`` tasks by the method's rule (``RULES``), from the rules' own time estimates."""
         views = self._task_views(pending)
         kinds = [0 if a.kind is AgentKind.HUMAN else 1 for a in self.agents]
         rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == AgentKind.HUMAN else 1
@@ -530,8 +533,15 @@ class Episode:
                     if plan is not None:  # None: out of this robot's reach
                         durations[a.index][j] = plan[0]
         bidders = self._bidders(t)
-        queues = baseline_assign(rule, [v.order for v in views], durations, kinds, [b.capacity_s for b in bidders],
-                                 [b.idle for b in bidders])
+        order, capacity, idle = [v.order for v in views], [b.capacity_s for b in bidders], [b.idle for b in bidders]
+        method = self.options.method
+        if method == "baseline":
+            queues = baseline_assign(rule, order, durations, kinds, capacity, idle)
+        elif method == "fastest":
+            queues = fastest_assign(order, durations, capacity, idle)
+        else:  # threshold: a human below the orange band, else a robot
+            rested = [a.kind is AgentKind.HUMAN and fatigue[a.index] <= self.semaphore.green_max for a in self.agents]
+            queues = threshold_assign(order, durations, kinds, capacity, rested, idle)
         for index, positions in queues.items():
             self.agents[index].queue = [views[p].id for p in positions]
 

@@ -12,7 +12,7 @@ import pytest
 
 from fatigue_auction.twin.master import Episode, EpisodeOptions
 from fatigue_auction.twin.scenario import load_scenario
-from fatigue_auction.twin.workflow import State, Workflow
+from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
 from fatigue_auction.validation.campaign.engine import plan_campaign, run_campaign
 from fatigue_auction.validation.cli.main import main
 from fatigue_auction.validation.campaign.episode import episode_config, pseudonym, run_episode
@@ -351,3 +351,15 @@ def test_an_idle_human_does_not_hold_a_travelling_robot_for_good():
     cleared, n_cleared = last_done(5.0)
     assert held < 560.0
     assert cleared > 850.0 and n_cleared > n_held + 80
+
+
+def test_the_threshold_rule_gives_a_tired_human_no_work_and_fastest_the_quicker_agent():
+    tired = SCENARIO.with_overrides({"human.fatigue_start": 0.3})  # above the green band (0.25) from the start
+    _, log = episode("threshold", cycles=1500, scenario=tired, cadence="event", oracle="off")
+    done = pd.DataFrame(log.task_rows)
+    robot_can = {name for name, t in WorkflowConfig.from_scenario(SCENARIO).tasks.items() if t.robot_station}
+    assert len(done) > 10 and set(done.loc[done["agent"] == "human", "type"]).isdisjoint(robot_can)
+    _, fresh = episode("threshold", cycles=1500, cadence="event", oracle="off")
+    assert "human" in set(fresh.task_rows["agent"])
+    ep, fast = episode("fastest", cycles=1500, cadence="event", oracle="off")
+    assert len(fast.task_rows["task"]) > 20 and not fast.rounds["cycle"]  # a rule: no auction rounds
