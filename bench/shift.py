@@ -1,13 +1,13 @@
 """Benchmark: the event engine against the fixed-step loop on shift-length episodes (one process, one core).
 
-On the shift cell (``cell_3x2`` stands in until a shift scenario exists: 3 humans, 2 robots) with the oracle on
-every auction and auctions on events, it measures:
+On the shift scenario (``twin/scenarios/shift.toml``: 3 operators, 2 robots, five stations with Poisson
+arrivals, breaks) with the oracle on every auction and auctions on events, it measures:
 
 - ``event_over_step``: wall time of ``--engine step`` over ``--engine event`` on the same 1-hour episode,
   the two run alternately (step, event, step, event, ...) so that a busy machine slows both alike; the
   median of the per-pair ratios and their range;
 - ``study_event_over_step``: the same on the study's cell (1 human, 1 robot) with ``--cadence event``;
-- ``shift_s``: wall seconds of one 8-hour episode of the shift cell with the event engine;
+- ``shift_s``: wall seconds of one 8-hour shift-episode with the event engine;
 - ``cycles_mb_per_shift``: the Parquet size of that episode's ``cycles`` table, written as a campaign writes it;
 - the cost split per part for both engines (mean wall seconds per simulated hour): FMU, the cell's moving
   steps and its still ones (a still span counts as still), bidding, allocators, oracle, logging.
@@ -110,7 +110,7 @@ def machine() -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="cell_3x2", help="the shift cell (a bundled scenario or a TOML)")
+    parser.add_argument("--scenario", default="shift", help="the shift cell (a bundled scenario or a TOML)")
     parser.add_argument("--repeats", type=int, default=3, help="step/event pairs per comparison")
     parser.add_argument("--hours", type=float, default=1.0, help="simulated hours of the compared episode")
     parser.add_argument("--shift-hours", type=float, default=8.0)

@@ -80,7 +80,7 @@ def fmu_files(scenario: Scenario, fatigue_fmu: str | None) -> list[Path]:
 
 def human_fatigue(scenario: Scenario, regions: Sequence[str], f0: float, fatigue_fmu: str | None,
                   fmu_map: str | None, isolate: bool, name: str, *, fmu_params: Mapping[str, Any] | None = None,
-                  interface: str | None = None, strict: bool = False) -> HumanFatigue:
+                  interface: str | None = None, strict: bool = False, load_factor: float = 1.0) -> HumanFatigue:
     """The human's fatigue units: ``interface`` ("cs", "me"; None: the FMU's Co-Simulation if it has one) and
     ``strict`` (refuse advisory findings) as ``--fmi-interface`` and ``--strict`` say."""
     from fatigue_auction.fmus.runtime import open_fatigue_unit
@@ -91,11 +91,11 @@ def human_fatigue(scenario: Scenario, regions: Sequence[str], f0: float, fatigue
     opts = dict(isolate=isolate, interface=interface, strict=strict)
     if fatigue_fmu:
         return HumanFatigue([ALL_REGIONS], lambda r: open_fatigue_unit(
-            path, fmu_map, user, f"{name}:{path.name}", **opts))
+            path, fmu_map, user, f"{name}:{path.name}", **opts), load_factor)
     spec, _ = fatigue_model(scenario)
     per_region = list(regions) if spec.per_region else [ALL_REGIONS]
     return HumanFatigue(per_region, lambda r: open_fatigue_unit(
-        path, None, {**spec.unit_parameters(r, f0, scale), **user}, f"{name}:{spec.name}:{r}", **opts))
+        path, None, {**spec.unit_parameters(r, f0, scale), **user}, f"{name}:{spec.name}:{r}", **opts), load_factor)
 
 
 @dataclass(frozen=True)

@@ -18,9 +18,12 @@ ALL_REGIONS = "all"
 
 
 class HumanFatigue:
-    def __init__(self, regions: Sequence[str], make_unit: Callable[[str], FatigueModel]) -> None:
+    def __init__(self, regions: Sequence[str], make_unit: Callable[[str], FatigueModel],
+                 load_factor: float = 1.0) -> None:
+        """``load_factor`` scales every task load this human receives (capped at 1: all of MVC)."""
         if not regions:
             raise ValueError("a human needs at least one fatigue region")
+        self.load_factor = load_factor
         self.units: dict[str, FatigueModel] = {}
         try:
             for region in regions:
@@ -39,12 +42,13 @@ class HumanFatigue:
         return {r: u.fatigue for r, u in self.units.items()}
 
     def _project(self, loads: Mapping[str, float]) -> dict[str, float]:
+        f = self.load_factor
         if self.single:
-            return {ALL_REGIONS: max(loads.values(), default=0.0)}
+            return {ALL_REGIONS: min(1.0, f * max(loads.values(), default=0.0))}
         unknown = set(loads) - set(self.units)
         if unknown:
             raise KeyError(f"task loads regions without a fatigue model: {', '.join(sorted(unknown))}")
-        return {r: float(loads.get(r, 0.0)) for r in self.units}
+        return {r: min(1.0, f * float(loads.get(r, 0.0))) for r in self.units}
 
     def _loaded(self, loads: Mapping[str, float]) -> tuple[list[tuple[str, float]], list[FatigueModel]]:
         """The (region, load) pairs a task's loads put on the regions, and the units they leave at rest. Kept

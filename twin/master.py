@@ -34,7 +34,7 @@ from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_log import EpisodeLog
 from fatigue_auction.twin.human import HumanFatigue
 from fatigue_auction.twin.layout import HOME
-from fatigue_auction.twin.scenario import Scenario, require
+from fatigue_auction.twin.scenario import Scenario, ScenarioError, require
 from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
 from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
 
@@ -84,11 +84,23 @@ class HumanConfig:
     fatigue_start: float
     skill: int
     walk_speed_m_s: float
+    # Per human (empty: 1 for all): a factor on every task's loads (a novice strains more) and on its work
+    # time (a novice is slower), on top of skill.
+    load_factors: list[float] = field(default_factory=list)
+    time_factors: list[float] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         require(0 <= self.fatigue_start < 1, "fatigue_start", "must be in [0, 1)")
         require(self.skill in (0, 1, 2), "skill", "must be 0, 1 or 2")
         require(self.walk_speed_m_s > 0, "walk_speed_m_s", "must be > 0")
+        for name in ("load_factors", "time_factors"):
+            require(all(f > 0 for f in getattr(self, name)), name, "every factor must be > 0")
+
+    def factor(self, name: str, human: int, humans: int) -> float:
+        """Human ``human``'s ``load_factors`` or ``time_factors`` entry (1 when the list is empty)."""
+        factors = getattr(self, name)
+        require(len(factors) in (0, humans), name, f"needs one factor per human ({humans}) or none")
+        return factors[human] if factors else 1.0
 
 
 @dataclass(frozen=True)
@@ -191,6 +203,13 @@ class Episode:
         self.episode = scenario.section("episode", EpisodeConfig)
         self.agents_cfg = scenario.section("agents", AgentsConfig)
         self.human_cfg = scenario.section("human", HumanConfig)
+        try:
+            self._time_factor = [self.human_cfg.factor("time_factors", k, self.agents_cfg.humans)
+                                 for k in range(self.agents_cfg.humans)]
+            self._load_factor = [self.human_cfg.factor("load_factors", k, self.agents_cfg.humans)
+                                 for k in range(self.agents_cfg.humans)]
+        except ScenarioError as exc:
+            raise ScenarioError(f"{scenario.source}: human.{exc}") from None
         self.semaphore = scenario.section("semaphore", SemaphoreConfig)
         self.breaks = scenario.section("breaks", BreaksConfig)
         self.oracle_cfg = scenario.section("oracle", OracleConfig)
@@ -254,7 +273,7 @@ class Episode:
                 self.humans[agent.index] = human_fatigue(
                     self.scenario, self.workflow_cfg.regions, self.human_cfg.fatigue_start, o.fatigue_fmu,
                     o.fmu_map, o.isolate_fmu, name=agent.id, fmu_params=o.fmu_params, interface=o.fmi_interface,
-                    strict=o.strict_fmu)
+                    strict=o.strict_fmu, load_factor=self._load_factor[agent.slot])
         if self.engine == "event":
             from fatigue_auction.fmus.span import SpanStepper
 
@@ -428,6 +447,11 @@ class Episode:
         """A human on a break."""
         return agent.kind is AgentKind.HUMAN and self._on_break[agent.slot]
 
+    def _work_s(self, human: AgentState, drawn_s: float, fatigue: float) -> float:
+        """A human's work time for a task drawn at ``drawn_s``: slower when tired, faster when skilled, times
+        its own time factor."""
+        return self.workflow_cfg.human_duration(drawn_s, fatigue, self.human_cfg.skill) * self._time_factor[human.slot]
+
     def _human_stations(self) -> list[str]:
         """Where the humans are working or heading (the robots' proximity term looks there)."""
         return [a.station for a in self.agents if a.kind is AgentKind.HUMAN and a.current is not None and a.station]
@@ -435,8 +459,6 @@ class Episode:
     def _pricing(self) -> Pricing:
         """The round's measurements; the fatigue-dependent ones read this cycle's ``self._fatigue``."""
         cell, humans = self.cell, self.humans
-        duration, skill = self.workflow_cfg.human_duration, self.human_cfg.skill
-
         plans: dict[tuple, tuple[float, float] | None] = {}  # from a given start the plan is fixed geometry
 
         def robot_plan(robot: int, station: str, work_s: float, start: str | None) -> tuple[float, float] | None:
@@ -455,7 +477,7 @@ class Episode:
         return Pricing(
             robot_plan=robot_plan,
             walk_time=lambda human, station, start: cell.plan_human_path(station, start, human=human),
-            human_work=lambda index, drawn: duration(drawn, self._fatigue[index], skill),
+            human_work=lambda index, drawn: self._work_s(self.agents[index], drawn, self._fatigue[index]),
             station_distance=cell.station_distance,
             fatigue_now=lambda index: self._fatigue[index],
             predict_fatigue=lambda index, plans: humans[index].predict_many(plans),
@@ -526,7 +548,7 @@ class Episode:
             for j, v in enumerate(views):
                 if a.kind is AgentKind.HUMAN and v.human_station:
                     # The rule's own estimate, blind to fatigue like the rule itself.
-                    work = self.workflow_cfg.human_duration(v.human_s, 0.0, self.human_cfg.skill)
+                    work = self._work_s(a, v.human_s, 0.0)
                     durations[a.index][j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot) + work
                 elif a.kind is AgentKind.ROBOT and v.robot_station:
                     plan = self._price.robot_plan(a.slot, v.robot_station, v.robot_work_s, a.station)
@@ -569,7 +591,7 @@ class Episode:
                 a.expected_s = self.cell.plan_robot_task(station, task.robot_s, a.station, robot=a.slot).duration_s
                 robots[a.slot] = RobotCommand(station, task.robot_s)
             else:
-                work = self.workflow_cfg.human_duration(task.human_s, fatigue[a.index], self.human_cfg.skill)
+                work = self._work_s(a, task.human_s, fatigue[a.index])
                 a.expected_s = self.cell.plan_human_path(station, a.station, human=a.slot) + work
                 humans[a.slot] = HumanCommand(station, work)
             a.current, a.came_from, a.station, a.started_t = task.id, a.station, station, t

@@ -10,6 +10,7 @@ and the safety parameters are plain data. ``fatigue-auction scenario``, ``run`` 
 from __future__ import annotations
 
 from fatigue_auction.allocators.bids import BidConfig, BidWeights
+from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale
 from fatigue_auction.twin.layout import CellLayout
 from fatigue_auction.twin.master import AgentsConfig, EpisodeConfig, EpisodeOptions, HumanConfig, OracleConfig
@@ -27,6 +28,7 @@ SECTIONS = (
     ("oracle", OracleConfig),
     ("auction", BidWeights),
     ("bids", BidConfig),
+    ("breaks", BreaksConfig),
 )
 
 
@@ -36,6 +38,12 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     options = options or EpisodeOptions()
     for name, cls in SECTIONS:
         scenario.section(name, cls)
+    humans, human = scenario.section("agents", AgentsConfig).humans, scenario.section("human", HumanConfig)
+    for factors in ("load_factors", "time_factors"):
+        try:
+            human.factor(factors, 0, humans)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{scenario.source}: human.{exc}") from None
     workflow = WorkflowConfig.from_scenario(scenario)
     layout = CellLayout.from_scenario(scenario)
     SafetyParams.from_scenario(scenario)

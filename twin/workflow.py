@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Literal
+from typing import Literal, Sequence
 
 import numpy as np
 
@@ -27,9 +27,13 @@ class TaskType:
     human_s: float
     robot_s: float
     loads: dict[str, list[float]]
+    # With Poisson arrivals (workflow.arrivals): the mean seconds between two tasks of this type arriving at
+    # nominal demand (0: none arrive on their own).
+    mean_interarrival_s: float = 0.0
 
     def __post_init__(self) -> None:
         require(self.stage >= 0, "stage", "must be >= 0")
+        require(self.mean_interarrival_s >= 0, "mean_interarrival_s", "must be >= 0")
         require(bool(self.human_station or self.robot_station), "human_station",
                 "a task needs a human_station, a robot_station or both")
         require(self.can(self.baseline), "baseline",
@@ -60,8 +64,17 @@ class WorkflowConfig:
     fatigue_slowdown: float
     skill_speedup: float
     tasks: dict[str, TaskType]
+    # "takt": a product (one task of every type, in stages) every takt_s; "poisson": each task type with a
+    # mean_interarrival_s arrives on its own, as a Poisson process at demand times the nominal rate, as a
+    # product of that one task.
+    arrivals: Literal["takt", "poisson"] = "takt"
+    demand: float = 1.0
 
     def __post_init__(self) -> None:
+        require(self.demand > 0, "demand", "must be > 0")
+        if self.arrivals == "poisson":
+            require(bool(self.arriving), "arrivals",
+                    "poisson arrivals need a task type with mean_interarrival_s > 0")
         require(self.takt_s > 0, "takt_s", "must be > 0")
         require(self.max_products_in_flow >= 1, "max_products_in_flow", "must be >= 1")
         require(0 <= self.duration_sd_fraction < 1, "duration_sd_fraction", "must be in [0, 1)")
@@ -76,14 +89,24 @@ class WorkflowConfig:
     def from_scenario(cls, scenario: Scenario) -> "WorkflowConfig":
         return scenario.section("workflow", cls)
 
+    @property
+    def arriving(self) -> list[str]:
+        """The task types that arrive on their own with Poisson arrivals."""
+        return [n for n in self.type_names if self.tasks[n].mean_interarrival_s > 0]
+
     def flow_time_s(self) -> float:
         """The shortest time a product's flow could take: its stages one after another, each as long as its
         longest task done by the faster eligible agent at nominal work time (travel and waiting left out),
-        so no product can be finished sooner after it enters the cell."""
+        so no product can be finished sooner after it enters the cell. With Poisson arrivals a product is
+        one task: the shortest of the arriving types'."""
+        def fastest(task: TaskType) -> float:
+            return min(([task.human_s] if task.human_station else []) + ([task.robot_s] if task.robot_station else []))
+
+        if self.arrivals == "poisson":
+            return float(min(fastest(self.tasks[n]) for n in self.arriving))
         stages: dict[int, float] = {}
         for task in self.tasks.values():
-            times = ([task.human_s] if task.human_station else []) + ([task.robot_s] if task.robot_station else [])
-            stages[task.stage] = max(stages.get(task.stage, 0.0), min(times))
+            stages[task.stage] = max(stages.get(task.stage, 0.0), fastest(task))
         return float(sum(stages.values()))
 
     @property
@@ -139,22 +162,41 @@ class Workflow:
     _closed_tasks: int = 0  # tasks of finished products (all done): counts() need not look at them again
     _pending: list[int] | None = None  # pending() until the next state change (asked several times a cycle)
     revision: int = 0  # state changes so far: a check of the tasks' states need not run again until it moves
+    _next_arrival: dict[str, float] = field(default_factory=dict)  # Poisson arrivals: per type, the next one
+
+    def __post_init__(self) -> None:
+        if self.config.arrivals == "poisson":  # the first arrival of every type, drawn in type order
+            for name in self.config.arriving:
+                self._next_arrival[name] = self._interarrival(name)
+
+    def _interarrival(self, name: str) -> float:
+        return float(self.rng.exponential(self.config.tasks[name].mean_interarrival_s / self.config.demand))
 
     def release_due(self, t: float) -> list[int]:
         """Release the products whose arrival time has come (and that fit the WIP cap); their ready tasks."""
         ready: list[int] = []
-        while self._next_release_t <= t + 1e-9 and len(self._open_tasks) < self.config.max_products_in_flow:
-            ready += self._release_product(t)
-            self._next_release_t += self.config.takt_s
+        poisson = self.config.arrivals == "poisson"
+        while self._next_due() <= t + 1e-9 and len(self._open_tasks) < self.config.max_products_in_flow:
+            if poisson:  # the earliest arrival (ties: type order), then that type's next one
+                name = min(self._next_arrival, key=self._next_arrival.__getitem__)
+                ready += self._release_product(t, (name,))
+                self._next_arrival[name] += self._interarrival(name)
+            else:
+                ready += self._release_product(t, self.config.type_names)
+                self._next_release_t += self.config.takt_s
         # A product blocked by the WIP cap waits at the door and enters as soon as a place frees.
         return ready
+
+    def _next_due(self) -> float:
+        """When the next product arrives."""
+        return min(self._next_arrival.values()) if self.config.arrivals == "poisson" else self._next_release_t
 
     def first_release_cycle(self, first: int, last: int, h: float) -> int:
         """The first cycle from ``first`` on (at most ``last``) whose start ``cycle * h`` would release a
         product, if no task changes state before: ``last`` while the WIP cap holds the next one back."""
         if len(self._open_tasks) >= self.config.max_products_in_flow:
             return last
-        due = self._next_release_t
+        due = self._next_due()
         cycle = max(first, min(last, math.floor((due - 1e-9) / h)))  # near it; the test itself decides
         while cycle > first and due <= (cycle - 1) * h + 1e-9:
             cycle -= 1
@@ -162,13 +204,14 @@ class Workflow:
             cycle += 1
         return cycle
 
-    def _release_product(self, t: float) -> list[int]:
+    def _release_product(self, t: float, names: Sequence[str]) -> list[int]:
+        """A new product of one task of each type in ``names``; its tasks that are ready."""
         cfg = self.config
         product = self.products_released
         self.products_released += 1
         weights = np.asarray(cfg.complexity_weights, float)
         ids = []
-        for name in cfg.type_names:
+        for name in names:
             tt = cfg.tasks[name]
             ids.append(len(self.tasks))
             self.tasks.append(Task(

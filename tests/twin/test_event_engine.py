@@ -19,7 +19,7 @@ KEY = bytes(range(32))
 # The semaphore's green band ends where the fatigue hovers in these episodes, so that colours change inside
 # still spans (a human working at a station): the spans' colour rule is then exercised, not only their length.
 EDGY = {"semaphore.green_max": 0.235}
-SCENARIOS = {name: load_scenario(name).with_overrides(EDGY) for name in ("paper", "cell_2x2", "cell_3x2")}
+SCENARIOS = {name: load_scenario(name).with_overrides(EDGY) for name in ("paper", "cell_2x2", "cell_3x2", "shift")}
 # Staggered rest breaks: their starts and ends are events the spans must stop at.
 SCENARIOS["cell_2x2 with breaks"] = SCENARIOS["cell_2x2"].with_overrides(
     {"breaks.every_s": 50.0, "breaks.length_s": 15.0, "breaks.first_s": 20.0, "breaks.stagger_s": 7.0})
