@@ -61,3 +61,41 @@ def random_instances(n: int, seed: int, n_tasks=(2, 12), n_bids=(1, 40)) -> list
         caps = [float(rng.choice([math.inf, 3.0, 5.0])) for _ in range(2)]
         out.append(WDPInstance.from_bids(t, bids, capacities=caps))
     return out
+
+
+def recorded_cases() -> list[tuple[str, WDPInstance]]:
+    """Seeded single-agent instances whose allocations (every allocator, branch and bound) were recorded from
+    the code before coalition bids existed (tests/allocators/data/single_agent_allocations.json)."""
+    from fatigue_auction.allocators.distributions import DISTRIBUTIONS
+    from fatigue_auction.allocators.generators import cell_instance, random_instance
+
+    cases = [(f"random_instances[{k}]", inst) for k, inst in enumerate(random_instances(150, seed=1234))]
+    rng = np.random.default_rng(1235)
+    for k in range(60):
+        inst = cell_instance(int(rng.integers(2, 11)), int(rng.integers(5, 61)), rng, xor=bool(rng.integers(2)))
+        cases.append((f"cell_instance[{k}]", inst))
+    for k in range(4):
+        cases.append((f"random_instance[{k}]", random_instance(60, 400, rng, weighted=bool(k % 2), n_agents=1 + k)))
+    for kind in ("regions", "arbitrary", "paths", "scheduling", "matching"):
+        cases.append((kind, DISTRIBUTIONS[kind](32, 200, rng).instance))
+    return cases
+
+
+def instance_digest(inst: WDPInstance) -> str:
+    """A hash of the instance's arrays (to tell a changed generator from a changed allocator)."""
+    import hashlib
+
+    h = hashlib.sha256(repr((inst.n_tasks, inst.n_agents)).encode())
+    for name in ("bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group"):
+        h.update(np.ascontiguousarray(getattr(inst, name)).tobytes())
+    return h.hexdigest()[:16]
+
+
+def model_digest(arrays) -> str:
+    """A hash of an ``oracle.model.IPArrays`` (its matrix, bounds and capacity rows)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for a in (arrays.start, arrays.index, arrays.value, arrays.row_upper, arrays.capacity_agents):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
