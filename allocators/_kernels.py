@@ -6,8 +6,16 @@ path with identical semantics; it is what runs when numba is missing or ``FATIGU
 ``allocators.jit``).
 
 State shared by the kernels (all modified in place):
-``task_owner[t]`` winning bid holding task t or -1; ``used[a]`` summed duration of agent a's winners;
+``task_owner[t]`` winning bid holding task t or -1; ``used[a]`` summed duration of the winners naming agent a;
 ``group_owner[g]`` winning bid of xor group g or -1; ``chosen[j]`` bid j wins.
+
+The agents of bid j are ``agents[aptr[j]:aptr[j + 1]]`` (the instance's ``bid_agent_ptr``/``bid_agents``): one
+for a single agent's bid, several for a coalition's, which fits only if its duration fits every one of them and
+uses it from each. On an instance without coalitions the kernels take ``aptr = None`` and ``agents =
+bid_agent`` (see :func:`agent_range`; ``WDPInstance.kernel_agents`` gives the pair). The one-call allocators at
+the end come in two entry points: the plain name takes ``agent`` alone (an instance without coalitions), so
+that the single-agent call costs what it did before coalitions (numba's dispatch costs ~0.2 us per array
+argument, ~4 % of a co-simulation round's greedy); the ``coalition_`` name takes the CSR.
 """
 
 from __future__ import annotations
@@ -56,28 +64,78 @@ def radix_desc_order(scores):
     return order
 
 
+@njit(cache=True, inline="always")
+def agent_range(j, aptr):
+    """Bid j's slots in ``agents``: ``aptr[j]:aptr[j + 1]``, or j alone when ``aptr`` is None (an instance
+    without coalitions, whose ``agents`` is ``bid_agent``). numba compiles each kernel once per case and prunes
+    the other branch, so that the single-agent code is what it was before coalitions."""
+    if aptr is None:
+        return j, j + 1
+    return aptr[j], aptr[j + 1]
+
+
+@njit(cache=True, inline="always")
+def fits_agents(j, aptr, agents, dur, cap, used):
+    """Whether bid j's duration fits the remaining capacity of every agent it names."""
+    q0, q1 = agent_range(j, aptr)
+    for q in range(q0, q1):
+        a = agents[q]
+        if used[a] + dur[j] > cap[a]:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def unbounded_agents(j, aptr, agents, cap):
+    """Whether no agent of bid j has a capacity limit."""
+    q0, q1 = agent_range(j, aptr)
+    for q in range(q0, q1):
+        if cap[agents[q]] != np.inf:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def cheapest_winner(a, chosen, stamp, tick, values, aptr, agents):
+    """The winner of least value naming agent ``a`` and not stamped ``tick`` (lowest index on ties), or -1."""
+    cheapest = -1
+    for o in range(chosen.size):
+        if chosen[o] and stamp[o] != tick:
+            q0, q1 = agent_range(o, aptr)
+            for q in range(q0, q1):
+                if agents[q] == a:
+                    if cheapest < 0 or values[o] < values[cheapest]:
+                        cheapest = o
+                    break
+    return cheapest
+
+
 @njit(cache=True)
-def take(j, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen):
+def take(j, ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen):
     for p in range(ptr[j], ptr[j + 1]):
         task_owner[tasks[p]] = j
-    used[agent[j]] += dur[j]
+    q0, q1 = agent_range(j, aptr)
+    for q in range(q0, q1):
+        used[agents[q]] += dur[j]
     if group[j] >= 0:
         group_owner[group[j]] = j
     chosen[j] = True
 
 
 @njit(cache=True)
-def release(j, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen):
+def release(j, ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen):
     for p in range(ptr[j], ptr[j + 1]):
         task_owner[tasks[p]] = -1
-    used[agent[j]] -= dur[j]
+    q0, q1 = agent_range(j, aptr)
+    for q in range(q0, q1):
+        used[agents[q]] -= dur[j]
     if group[j] >= 0:
         group_owner[group[j]] = -1
     chosen[j] = False
 
 
 @njit(cache=True)
-def scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, skip, picked):
+def scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, skip, picked):
     """One pass over ``order`` taking every admissible bid (never ``skip``); picks go to ``picked``.
 
     Admissibility only ever turns from true to false as bids are taken (tasks fill, capacity is used up,
@@ -93,10 +151,15 @@ def scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owne
         g = group[j]
         if g >= 0 and group_owner[g] >= 0:
             continue
-        a = agent[j]
-        if used[a] + dur[j] > cap[a]:
-            continue
+        a0, a1 = agent_range(j, aptr)
         free = True
+        for q in range(a0, a1):
+            a = agents[q]
+            if used[a] + dur[j] > cap[a]:
+                free = False
+                break
+        if not free:
+            continue
         for p in range(ptr[j], ptr[j + 1]):
             if task_owner[tasks[p]] >= 0:
                 free = False
@@ -105,7 +168,8 @@ def scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owne
             continue
         for p in range(ptr[j], ptr[j + 1]):
             task_owner[tasks[p]] = j
-        used[a] += dur[j]
+        for q in range(a0, a1):
+            used[agents[q]] += dur[j]
         if g >= 0:
             group_owner[g] = j
         chosen[j] = True
@@ -115,12 +179,12 @@ def scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owne
 
 
 @njit(cache=True)
-def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, agent, dur, cap, group, values,
-                      task_owner, used, group_owner, chosen, eps):
+def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, aptr, agents, dur, cap, group,
+                      values, task_owner, used, group_owner, chosen, eps):
     """One sweep of both move types over a maximal allocation; returns the welfare gained (0: local optimum).
 
-    (a) insert a losing bid, evicting the winners it conflicts with (shared task, same xor group, and if its
-        agent's capacity still overflows, that agent's cheapest other winners), then refill greedily;
+    (a) insert a losing bid, evicting the winners it conflicts with (shared task, same xor group, and while the
+        capacity of one of its agents still overflows, that agent's cheapest other winners), then refill greedily;
     (b) drop one winner and refill greedily without it; keep the result only when welfare rises.
     ``rank`` is the inverse of ``order``; ``inc_ptr``/``inc_bids`` list the bids containing each task (CSR),
     ``grp_ptr``/``grp_bids`` the bids of each xor group.
@@ -133,6 +197,8 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
     picked = np.empty(m, np.int64)
     refill = np.empty(m, np.int64)
     cand = np.empty(m, np.int64)
+    # Per agent, what the evictions of the current move give back (coalition instances; 0 between moves).
+    freed = np.zeros(0 if aptr is None else used.size)
     tick = 0
     # (a) insertion moves, in score order.
     for i in range(m):
@@ -142,8 +208,6 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
         tick += 1
         nconf = 0
         loss = 0.0
-        a = agent[j]
-        freed = 0.0
         for p in range(ptr[j], ptr[j + 1]):
             o = task_owner[tasks[p]]
             if o >= 0 and stamp[o] != tick:
@@ -151,8 +215,6 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                 conf[nconf] = o
                 nconf += 1
                 loss += values[o]
-                if agent[o] == a:
-                    freed += dur[o]
         g = group[j]
         if g >= 0:
             o = group_owner[g]
@@ -161,32 +223,60 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                 conf[nconf] = o
                 nconf += 1
                 loss += values[o]
-                if agent[o] == a:
-                    freed += dur[o]
         if values[j] <= loss + eps:
             continue
+        # Then, while the capacity of an agent of j overflows, that agent's cheapest other winner.
         feasible = True
-        while used[a] - freed + dur[j] > cap[a]:
-            cheapest = -1
-            for o in range(m):
-                if chosen[o] and agent[o] == a and stamp[o] != tick:
-                    if cheapest < 0 or values[o] < values[cheapest]:
-                        cheapest = o
-            if cheapest < 0:
-                feasible = False
-                break
-            stamp[cheapest] = tick
-            conf[nconf] = cheapest
-            nconf += 1
-            loss += values[cheapest]
-            freed += dur[cheapest]
+        if aptr is None:  # one agent per bid (pruned at compile time on instances with coalitions)
+            a = agents[j]
+            given = 0.0  # what the evicted bids give back of a's capacity
+            for c in range(nconf):
+                if agents[conf[c]] == a:
+                    given += dur[conf[c]]
+            while used[a] - given + dur[j] > cap[a]:
+                cheapest = cheapest_winner(a, chosen, stamp, tick, values, aptr, agents)
+                if cheapest < 0:
+                    feasible = False
+                    break
+                stamp[cheapest] = tick
+                conf[nconf] = cheapest
+                nconf += 1
+                loss += values[cheapest]
+                given += dur[cheapest]
+        else:
+            for c in range(nconf):
+                o = conf[c]
+                for q in range(aptr[o], aptr[o + 1]):
+                    freed[agents[q]] += dur[o]
+            for r in range(aptr[j], aptr[j + 1]):
+                if values[j] <= loss + eps:
+                    feasible = False
+                    break
+                a = agents[r]
+                while used[a] - freed[a] + dur[j] > cap[a]:
+                    cheapest = cheapest_winner(a, chosen, stamp, tick, values, aptr, agents)
+                    if cheapest < 0:
+                        feasible = False
+                        break
+                    stamp[cheapest] = tick
+                    conf[nconf] = cheapest
+                    nconf += 1
+                    loss += values[cheapest]
+                    for q in range(aptr[cheapest], aptr[cheapest + 1]):
+                        freed[agents[q]] += dur[cheapest]
+                if not feasible:
+                    break
+            for c in range(nconf):
+                o = conf[c]
+                for q in range(aptr[o], aptr[o + 1]):
+                    freed[agents[q]] = 0.0
         if not feasible or values[j] <= loss + eps:
             continue
         local = True
         for c in range(nconf):
-            release(conf[c], ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
-            local = local and cap[agent[conf[c]]] == np.inf
-        take(j, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
+            release(conf[c], ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen)
+            local = local and unbounded_agents(conf[c], aptr, agents, cap)
+        take(j, ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen)
         if local:
             # As in (b): only bids touching the evicted bids' tasks or groups can enter the maximal rest.
             tick += 1
@@ -212,9 +302,9 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
             head.sort()
             for k in range(nc):
                 cand[k] = order[head[k]]
-            n = scan(cand[:nc], ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+            n = scan(cand[:nc], ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
         else:
-            n = scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+            n = scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
         for c in range(n):
             loss -= values[picked[c]]
         gained += values[j] - loss
@@ -223,8 +313,8 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
         w = order[i]
         if not chosen[w]:
             continue
-        release(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
-        if cap[agent[w]] == np.inf:
+        release(w, ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen)
+        if unbounded_agents(w, aptr, agents, cap):
             # The allocation was maximal, and w freed only its tasks and its group: only bids touching them
             # can enter, and of those only the ones admissible now. Scanning those in score order gives the same
             # refill as a full scan, in far less time; when their values cannot outweigh w's, the move is
@@ -239,7 +329,7 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                     if stamp[b] != tick:
                         stamp[b] = tick
                         if b == w or (group[b] >= 0 and group_owner[group[b]] >= 0) \
-                                or used[agent[b]] + dur[b] > cap[agent[b]]:
+                                or not fits_agents(b, aptr, agents, dur, cap, used):
                             continue
                         free = True
                         for r in range(ptr[b], ptr[b + 1]):
@@ -256,7 +346,7 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                     if stamp[b] != tick:
                         stamp[b] = tick
                         if b == w or (group[b] >= 0 and group_owner[group[b]] >= 0) \
-                                or used[agent[b]] + dur[b] > cap[agent[b]]:
+                                or not fits_agents(b, aptr, agents, dur, cap, used):
                             continue
                         free = True
                         for r in range(ptr[b], ptr[b + 1]):
@@ -268,7 +358,7 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                             nc += 1
                             total += values[b]
             if total <= values[w] + 0.5 * eps:
-                take(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
+                take(w, ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen)
                 continue
             head = conf[:nc]
             head.sort()
@@ -277,20 +367,20 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
             candidates = cand[:nc]
         else:
             candidates = order[:m]
-        n = scan(candidates, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, w, picked)
+        n = scan(candidates, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, w, picked)
         gain = -values[w]
         for c in range(n):
             gain += values[picked[c]]
         if gain > eps:
             gained += gain
             # w may fit again (freed capacity not all used): restore maximality.
-            n = scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+            n = scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
             for c in range(n):
                 gained += values[picked[c]]
         else:
             for c in range(n):
-                release(picked[c], ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
-            take(w, ptr, tasks, agent, dur, group, task_owner, used, group_owner, chosen)
+                release(picked[c], ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen)
+            take(w, ptr, tasks, aptr, agents, dur, group, task_owner, used, group_owner, chosen)
     return gained
 
 
@@ -373,7 +463,7 @@ def numpy_sum(a):
 
 
 @njit(cache=True)
-def greedy_state(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+def greedy_state(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """The greedy allocation by b/|S| (``los`` false) or b/sqrt(|S|), as ``greedy.greedy`` computes it:
     returns ``(order, task_owner, used, group_owner, chosen)``."""
     m = values.size
@@ -387,7 +477,8 @@ def greedy_state(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_gro
     used = np.zeros(cap.size)
     group_owner = np.full(n_groups, -1, np.int64)
     chosen = np.zeros(m, np.bool_)
-    scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, np.empty(m, np.int64))
+    scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1,
+         np.empty(m, np.int64))
     return order, task_owner, used, group_owner, chosen
 
 
@@ -398,10 +489,17 @@ def winners_and_welfare(chosen, values):
 
 
 @njit(cache=True)
-def greedy_allocation(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+def coalition_greedy_allocation(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """``(winners, welfare)`` of the greedy by b/|S| (``los`` false) or b/sqrt(|S|)."""
-    chosen = greedy_state(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)[4]
+    chosen = greedy_state(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups)[4]
     return winners_and_welfare(chosen, values)
+
+
+@njit(cache=True)
+def greedy_allocation(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``coalition_greedy_allocation`` of an instance without coalitions (``agent``: each bid's one agent)."""
+    return coalition_greedy_allocation(los, ptr, tasks, None, agent, dur, cap, group, values,
+                                       n_tasks, n_groups)
 
 
 @njit(cache=True)
@@ -423,7 +521,8 @@ def group_lists(group, n_groups):
 
 
 @njit(cache=True)
-def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agent, dur, cap, group, values, n_tasks):
+def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group, values,
+                  n_tasks):
     """Sweeps of ``local_search_pass`` (refills in ``order``) over the maximal allocation in the state arrays
     until one gains nothing, as ``local_search.improve`` without a deadline; returns ``(winners, welfare)``."""
     m = values.size
@@ -444,27 +543,34 @@ def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agen
             fill_at[tasks[p]] += 1
     grp_ptr, grp_bids = group_lists(group, group_owner.size)
     eps = 1e-12 * max(1.0, numpy_sum(values))
-    while local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, agent, dur, cap, group,
-                            values, task_owner, used, group_owner, chosen, eps) > 0.0:
+    while local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, aptr, agents, dur, cap,
+                            group, values, task_owner, used, group_owner, chosen, eps) > 0.0:
         pass
     return winners_and_welfare(chosen, values)
 
 
 @njit(cache=True)
-def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+def coalition_local_search_allocation(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """``(winners, welfare)`` of ``local_search.local_search`` without a time budget: the better greedy
     (paper on ties), then sweeps of ``local_search_pass`` until one gains nothing."""
-    best = greedy_state(False, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
-    other = greedy_state(True, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups)
+    best = greedy_state(False, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups)
+    other = greedy_state(True, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups)
     if numpy_sum(values[other[4]]) > numpy_sum(values[best[4]]):
         best = other
     order, task_owner, used, group_owner, chosen = best
-    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agent, dur, cap, group, values,
-                         n_tasks)
+    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group,
+                         values, n_tasks)
 
 
 @njit(cache=True)
-def ordered_local_search(order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``coalition_local_search_allocation`` of an instance without coalitions."""
+    return coalition_local_search_allocation(ptr, tasks, None, agent, dur, cap, group, values,
+                                             n_tasks, n_groups)
+
+
+@njit(cache=True)
+def coalition_ordered_local_search(order, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """``(winners, welfare)``: the greedy scan of ``order``, then local search to a local optimum (refills in
     ``order``), as ``greedy.fill`` and ``local_search.improve`` compute it."""
     m = values.size
@@ -472,15 +578,23 @@ def ordered_local_search(order, ptr, tasks, agent, dur, cap, group, values, n_ta
     used = np.zeros(cap.size)
     group_owner = np.full(n_groups, -1, np.int64)
     chosen = np.zeros(m, np.bool_)
-    scan(order, ptr, tasks, agent, dur, cap, group, task_owner, used, group_owner, chosen, -1, np.empty(m, np.int64))
-    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, agent, dur, cap, group, values,
-                         n_tasks)
+    scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1,
+         np.empty(m, np.int64))
+    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group,
+                         values, n_tasks)
 
 
 @njit(cache=True)
-def is_feasible(winners, ptr, tasks, agent, dur, cap, group, n_tasks, n_groups, tol):
+def ordered_local_search(order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
+    """``coalition_ordered_local_search`` of an instance without coalitions."""
+    return coalition_ordered_local_search(order, ptr, tasks, None, agent, dur, cap, group,
+                                          values, n_tasks, n_groups)
+
+
+@njit(cache=True)
+def is_feasible_coalitions(winners, ptr, tasks, aptr, agents, dur, cap, group, n_tasks, n_groups, tol):
     """Whether ``WDPInstance.violations(winners)`` is empty (same checks, same capacity slack ``tol``)."""
-    m = agent.size
+    m = ptr.size - 1
     seen = np.zeros(m, np.bool_)
     covered = np.zeros(n_tasks, np.bool_)
     used = np.zeros(cap.size)
@@ -494,7 +608,9 @@ def is_feasible(winners, ptr, tasks, agent, dur, cap, group, n_tasks, n_groups, 
             if covered[tasks[p]]:
                 return False
             covered[tasks[p]] = True
-        used[agent[j]] += dur[j]
+        q0, q1 = agent_range(j, aptr)
+        for q in range(q0, q1):
+            used[agents[q]] += dur[j]
         g = group[j]
         if g >= 0:
             if closed[g]:
@@ -505,3 +621,10 @@ def is_feasible(winners, ptr, tasks, agent, dur, cap, group, n_tasks, n_groups, 
         if used[a] > c + tol * max(1.0, c if np.isfinite(c) else 0.0):
             return False
     return True
+
+
+@njit(cache=True)
+def is_feasible(winners, ptr, tasks, agent, dur, cap, group, n_tasks, n_groups, tol):
+    """``is_feasible_coalitions`` of an instance without coalitions."""
+    return is_feasible_coalitions(winners, ptr, tasks, None, agent, dur, cap, group, n_tasks,
+                                  n_groups, tol)

@@ -2,7 +2,8 @@
 
     max  b.x   s.t.  A x <= 1,  0 <= x <= 1
 
-with one row per task (coefficient 1), per xor group (1) and per capacity-limited agent (duration/capacity).
+with one row per task (coefficient 1), per xor group (1) and per capacity-limited agent (duration/capacity,
+over every bid naming the agent: a coalition bid has a coefficient in the row of each of its agents).
 ``A`` has no negative entry, which makes every dual vector ``y >= 0`` give an upper bound and lets any ``x >= 0``
 be scaled into feasibility; the solver stops on that certificate (see :func:`packing_lp`).
 
@@ -18,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fatigue_auction.allocators._kernels import RADIX_MIN_BIDS, ordered_local_search, radix_desc_order, scan
+from fatigue_auction.allocators._kernels import (RADIX_MIN_BIDS, agent_range, coalition_ordered_local_search,
+                                                 radix_desc_order, scan)
 from fatigue_auction.allocators.jit import njit
 
 # Proximal weight in units where max b_j / |S_j| = 1. Measured at eps 0.02 on instances drawn as bench/wdp.py
@@ -32,10 +34,10 @@ CHECK_EVERY = 5
 
 
 @njit(cache=True)
-def _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups):
+def _rows(ptr, tasks, aptr, agents, dur, cap, group, n_tasks, n_groups):
     """The LP's matrix column-wise (``cptr``, ``crow``, ``ccoef``) and row-wise (``rptr``, ``rbid``, ``rcoef``),
     its row count, and which bids the LP must set to 0 (a positive duration against a capacity of 0)."""
-    m = agent.size
+    m = ptr.size - 1
     capped = np.full(cap.size, -1, np.int64)
     n_rows = n_tasks + n_groups
     for a in range(cap.size):
@@ -46,10 +48,13 @@ def _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups):
     zero = np.zeros(m, np.bool_)
     for j in range(m):
         c = ptr[j + 1] - ptr[j] + (1 if group[j] >= 0 else 0)
-        if capped[agent[j]] >= 0 and dur[j] > 0.0:
-            if cap[agent[j]] == 0.0:
-                zero[j] = True
-            c += 1
+        q0, q1 = agent_range(j, aptr)
+        for q in range(q0, q1):
+            a = agents[q]
+            if capped[a] >= 0 and dur[j] > 0.0:
+                if cap[a] == 0.0:
+                    zero[j] = True
+                c += 1
         cptr[j + 1] = cptr[j] + (0 if zero[j] else c)
     crow = np.empty(cptr[m], np.int64)
     ccoef = np.ones(cptr[m])
@@ -63,9 +68,13 @@ def _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups):
         if group[j] >= 0:
             crow[p] = n_tasks + group[j]
             p += 1
-        if capped[agent[j]] >= 0 and dur[j] > 0.0:
-            crow[p] = capped[agent[j]]
-            ccoef[p] = dur[j] / cap[agent[j]]
+        q0, q1 = agent_range(j, aptr)
+        for q in range(q0, q1):
+            a = agents[q]
+            if capped[a] >= 0 and dur[j] > 0.0:
+                crow[p] = capped[a]
+                ccoef[p] = dur[j] / cap[a]
+                p += 1
     rptr = np.zeros(n_rows + 1, np.int64)
     for p in range(crow.size):
         rptr[crow[p] + 1] += 1
@@ -164,13 +173,14 @@ def _row_solve(lo, hi, rbid, rcoef, rinv, q, tmin, g, s):
 
 
 @njit(cache=True)
-def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps):
+def packing_lp(los_order, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps):
     """``(x, lower, upper, sweeps)``: a feasible x of the LP relaxation with lower = b.x, and a dual bound upper
     >= the LP optimum; it stops at the first certificate with lower >= (1 - eps) upper, so then
     b.x >= (1 - eps) LP, or after ``max_sweeps`` sweeps without that guarantee (the caller checks).
     ``los_order``: the bids by descending b/sqrt(|S|), ties by index (the start is its greedy allocation)."""
     m = values.size
-    cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero = _rows(ptr, tasks, agent, dur, cap, group, n_tasks, n_groups)
+    cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero = _rows(ptr, tasks, aptr, agents, dur, cap, group, n_tasks,
+                                                               n_groups)
     scale = 0.0
     for j in range(m):
         scale = max(scale, values[j] / (ptr[j + 1] - ptr[j]))
@@ -180,7 +190,7 @@ def packing_lp(los_order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n
             b[j] = 0.0
     # Start: the LOS greedy's winners at 1, their tasks priced at b/|S|.
     chosen = np.zeros(m, np.bool_)
-    scan(los_order, ptr, tasks, agent, dur, cap, group, np.full(n_tasks, -1, np.int64), np.zeros(cap.size),
+    scan(los_order, ptr, tasks, aptr, agents, dur, cap, group, np.full(n_tasks, -1, np.int64), np.zeros(cap.size),
          np.full(n_groups, -1, np.int64), chosen, -1, np.empty(m, np.int64))
     z = np.zeros(m)
     y = np.zeros(n_rows)
@@ -261,14 +271,22 @@ def lp_order(x, los, digits):
 
 
 @njit(cache=True)
-def lp_greedy_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps, digits):
+def coalition_lp_greedy_allocation(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps,
+                                   max_sweeps, digits):
     """``(certified, winners, welfare)``: ``lp_greedy`` in one call (the approximate LP, the LP order, greedy and
     local search); ``certified`` false when the LP was not certified within ``max_sweeps`` (no allocation then)."""
     los = los_order(ptr, values)
-    x, lower, upper, _ = packing_lp(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps,
+    x, lower, upper, _ = packing_lp(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps,
                                     max_sweeps)
     if lower < (1.0 - eps) * upper:
         return False, np.zeros(0, np.int64), 0.0
-    winners, welfare = ordered_local_search(lp_order(x, los, digits), ptr, tasks, agent, dur, cap, group, values,
-                                            n_tasks, n_groups)
+    winners, welfare = coalition_ordered_local_search(lp_order(x, los, digits), ptr, tasks, aptr, agents, dur, cap,
+                                                      group, values, n_tasks, n_groups)
     return True, winners, welfare
+
+
+@njit(cache=True)
+def lp_greedy_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps, digits):
+    """``coalition_lp_greedy_allocation`` of an instance without coalitions (``agent``: each bid's one agent)."""
+    return coalition_lp_greedy_allocation(ptr, tasks, None, agent, dur, cap, group, values,
+                                          n_tasks, n_groups, eps, max_sweeps, digits)

@@ -4,8 +4,9 @@
 File format: ``%`` comment lines; header lines ``goods N``, ``bids M``, ``dummy D``; then one bid per line,
 ``id price good ... #``. Goods ``>= N`` are dummy goods: bids sharing one form an XOR group. CATS has no
 agents or capacities; this project stores them in ``%!`` lines (comments to any other CATS reader):
-``%! agents A``, ``%! capacity a C`` and ``%! bid id agent duration``, so a logged auction round survives a
-round trip.
+``%! agents A``, ``%! capacity a C`` and ``%! bid id agent duration [partner ...]`` (the partners: the other
+agents of a coalition bid), so a logged auction round survives a round trip. Files without partners read as
+before.
 """
 
 from __future__ import annotations
@@ -96,8 +97,8 @@ def parse_cats(text: str, name: str = "<string>") -> WDPInstance:
     caps = [ext["capacity"].get(a, math.inf) for a in range(ext["agents"])]
     out = []
     for j, (lineno, price, goods, dummy) in enumerate(bids):
-        agent, duration = ext["bid"].get(j, (0, 0.0))
-        out.append(Bid(agent, goods, price, duration, dummy - header["goods"] if dummy >= 0 else -1))
+        agent, duration, partners = ext["bid"].get(j, (0, 0.0, ()))
+        out.append(Bid(agent, goods, price, duration, dummy - header["goods"] if dummy >= 0 else -1, partners))
     try:
         return WDPInstance.from_bids(header["goods"], out, capacities=caps)
     except InstanceError as exc:
@@ -105,14 +106,14 @@ def parse_cats(text: str, name: str = "<string>") -> WDPInstance:
 
 
 def _parse_extension(words, lineno, fail, ext: dict) -> None:
-    """``%! agents A`` | ``%! capacity AGENT C`` | ``%! bid ID AGENT DURATION`` into ``ext``."""
+    """``%! agents A`` | ``%! capacity AGENT C`` | ``%! bid ID AGENT DURATION [PARTNER ...]`` into ``ext``."""
     try:
         if words[0] == "agents" and len(words) == 2 and int(words[1]) >= 1:
             ext["agents"] = int(words[1])
         elif words[0] == "capacity" and len(words) == 3:
             ext["capacity"][int(words[1])] = float(words[2])
-        elif words[0] == "bid" and len(words) == 4:
-            ext["bid"][int(words[1])] = (int(words[2]), float(words[3]))
+        elif words[0] == "bid" and len(words) >= 4:
+            ext["bid"][int(words[1])] = (int(words[2]), float(words[3]), tuple(int(w) for w in words[4:]))
         else:
             raise ValueError
     except (ValueError, IndexError):
@@ -127,8 +128,13 @@ def format_cats(inst: WDPInstance, comment: str = "") -> str:
     if not plain:
         lines.append(f"%! agents {inst.n_agents}")
         lines += [f"%! capacity {a} {c!r}" for a, c in enumerate(inst.capacities.tolist()) if math.isfinite(c)]
-        pairs = zip(inst.bid_agent.tolist(), inst.durations.tolist())
-        lines += [f"%! bid {j} {a} {d!r}" for j, (a, d) in enumerate(pairs)]
+        # A coalition bid's line ends with its partners (its agents after the lead agent).
+        partners = [""] * inst.n_bids
+        if inst.has_coalitions:
+            for j in np.flatnonzero(np.diff(inst.bid_agent_ptr) > 1).tolist():
+                partners[j] = "".join(f" {p}" for p in inst.agents_of(j)[1:].tolist())
+        pairs = zip(inst.bid_agent.tolist(), inst.durations.tolist(), partners)
+        lines += [f"%! bid {j} {a} {d!r}{p}" for j, (a, d, p) in enumerate(pairs)]
         lines.append("")
     for j in range(inst.n_bids):
         goods = inst.bundle(j).tolist()

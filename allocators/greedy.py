@@ -3,7 +3,8 @@
 ``paper`` is Algorithm 1 of the study (score b/|S|); ``los`` is Lehmann, O'Callaghan & Shoham's b/sqrt(|S|).
 Scores do not change as tasks are taken, so one stable sort plus one scan gives the same allocation as the
 literal "rescan all admissible bundles after each pick" loop (see ``allocators.reference``), in
-O(m log m + sum |S_j|) time. Ties go to the lower bid index.
+O(m log m + sum |S_j|) time. Ties go to the lower bid index. A coalition bid is admissible only while its
+duration fits every agent it names, and winning it uses that duration from each of them.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def order_by(scores: np.ndarray, backend: str = DEFAULT_BACKEND) -> np.ndarray:
 def fill(inst: WDPInstance, order: np.ndarray, state: State, backend: str = DEFAULT_BACKEND) -> int:
     """Take every admissible bid of ``order`` into ``state``; returns how many were taken."""
     scan = _kernels.scan if backend == "numba" else _kernels.scan.py_func
-    return scan(order, inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities,
+    return scan(order, inst.bid_ptr, inst.bid_tasks, *inst.kernel_agents, inst.durations, inst.capacities,
                 inst.xor_group, state.task_owner, state.used, state.group_owner, state.chosen, -1,
                 np.empty(inst.n_bids, np.int64))
 
@@ -73,9 +74,14 @@ def greedy(inst: WDPInstance, scores: np.ndarray, backend: str = DEFAULT_BACKEND
 
 def compiled_greedy(inst: WDPInstance, los: bool) -> Allocation:
     """The same allocation as ``greedy`` with the paper's or LOS's scores, in one compiled call."""
-    winners, welfare = _kernels.greedy_allocation(los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
-                                                  inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
-                                                  inst.n_groups)
+    if inst.has_coalitions:
+        winners, welfare = _kernels.coalition_greedy_allocation(
+            los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations, inst.capacities,
+            inst.xor_group, inst.values, inst.n_tasks, inst.n_groups)
+    else:  # the lead agents alone: two array arguments fewer to dispatch
+        winners, welfare = _kernels.greedy_allocation(los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
+                                                      inst.durations, inst.capacities, inst.xor_group, inst.values,
+                                                      inst.n_tasks, inst.n_groups)
     return Allocation(winners, welfare)
 
 

@@ -3,6 +3,12 @@
 Bundles are stored in CSR form: the tasks of bid ``j`` are ``bid_tasks[bid_ptr[j]:bid_ptr[j + 1]]``. Every
 other per-bid quantity is an array of length ``m``. The arrays are validated and frozen (read-only) on
 construction, so allocators and the oracle can share one instance without copying it.
+
+A bid may be a coalition's: several agents doing its tasks together (an operator and a robot on a collaborative
+task). Its agents are a second CSR, ``bid_agents[bid_agent_ptr[j]:bid_agent_ptr[j + 1]]``, lead agent first
+(``bid_agent[j]``, what every single-agent reader uses); the bid consumes its duration from every one of them.
+On an instance without coalitions that CSR is the trivial one (``bid_agent_ptr`` = 0..m, ``bid_agents`` is
+``bid_agent`` itself), shared rather than built, and ``has_coalitions`` is false.
 """
 
 from __future__ import annotations
@@ -30,6 +36,22 @@ def _no_groups(m: int) -> np.ndarray:
 _NO_GROUPS = _no_groups(256)  # read-only: trusted instances share slices of it
 
 
+def _trivial_agent_ptr(m: int) -> np.ndarray:
+    """``bid_agent_ptr`` of an instance without coalitions (0..m: one agent per bid), read-only."""
+    if m < len(_ONE_AGENT_PTRS):
+        return _ONE_AGENT_PTRS[m]
+    ptr = np.arange(m + 1, dtype=np.int64)
+    ptr.flags.writeable = False
+    return ptr
+
+
+_ONE_AGENT_PTR = np.arange(257, dtype=np.int64)
+_ONE_AGENT_PTR.flags.writeable = False
+# Its read-only views 0..m, one per m <= 256, made once: every instance of that many bids without coalitions
+# shares one (the twin builds a round's instance every 100 ms; a slice per round would cost a fifth of it).
+_ONE_AGENT_PTRS = [_ONE_AGENT_PTR[: m + 1] for m in range(257)]
+
+
 class InstanceError(ValueError):
     """A winner-determination instance is malformed; the message names the bid or array."""
 
@@ -38,7 +60,9 @@ class Bid(NamedTuple):
     """One bid: ``agent`` offers ``value`` for doing all of ``tasks``.
 
     ``duration`` is what the bundle consumes of the agent's capacity (0 when capacities do not matter);
-    ``xor`` ties bids into a group of which at most one wins (-1: no group).
+    ``xor`` ties bids into a group of which at most one wins (-1: no group). ``partners``: the other agents of
+    a coalition bid (the agents doing the tasks together with ``agent``); the bid then consumes ``duration``
+    of every one of them. Empty for a single agent's bid.
     """
 
     agent: int
@@ -46,15 +70,24 @@ class Bid(NamedTuple):
     value: float
     duration: float = 0.0
     xor: int = -1
+    partners: Sequence[int] = ()
+
+    @property
+    def agents(self) -> tuple[int, ...]:
+        """All the bid's agents, the lead agent first."""
+        return (self.agent, *self.partners)
 
 
 @dataclass(frozen=True, eq=False)
 class WDPInstance:
     """Bids ``j = 0..m-1``: agent ``bid_agent[j]`` offers ``values[j]`` for the task bundle in CSR form.
 
-    ``capacities[a]`` bounds the summed ``durations`` of agent ``a``'s winning bids (``inf``: unbounded).
-    ``xor_group[j]`` is -1 or a group id; at most one bid per group wins. Group ids are renumbered to
-    ``0..n_groups-1`` (keeping their order) so that allocators can index flags by group.
+    ``capacities[a]`` bounds the summed ``durations`` of the winning bids that name agent ``a`` (``inf``:
+    unbounded). ``xor_group[j]`` is -1 or a group id; at most one bid per group wins. Group ids are renumbered
+    to ``0..n_groups-1`` (keeping their order) so that allocators can index flags by group.
+
+    ``bid_agent_ptr``/``bid_agents``: the agents of each bid in CSR form, ``bid_agent[j]`` first, then its
+    coalition partners (no agent twice). Leave both out (None) for an instance without coalitions.
     """
 
     n_tasks: int
@@ -66,6 +99,8 @@ class WDPInstance:
     durations: np.ndarray
     capacities: np.ndarray
     xor_group: np.ndarray
+    bid_agent_ptr: np.ndarray | None = None
+    bid_agents: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         def arr(name: str, dtype: type) -> np.ndarray:
@@ -136,6 +171,47 @@ class WDPInstance:
             _, groups[member] = np.unique(raw_groups[member], return_inverse=True)
         object.__setattr__(self, "xor_group", groups)
         arr("xor_group", np.int64)
+        self._check_agent_sets(agent)
+
+    def _check_agent_sets(self, agent: np.ndarray) -> None:
+        """Validate (or, when both are None, share the trivial) ``bid_agent_ptr`` and ``bid_agents``."""
+        m = agent.size
+        if self.bid_agent_ptr is None and self.bid_agents is None:
+            object.__setattr__(self, "bid_agent_ptr", _trivial_agent_ptr(m))
+            object.__setattr__(self, "bid_agents", agent)
+            vars(self)["has_coalitions"] = False
+            return
+        if self.bid_agent_ptr is None or self.bid_agents is None:
+            raise InstanceError("bid_agent_ptr and bid_agents: give both (the agents of each bid) or neither")
+        for name in ("bid_agent_ptr", "bid_agents"):
+            try:
+                a = np.array(getattr(self, name), dtype=np.int64, copy=True)
+            except (TypeError, ValueError) as exc:
+                raise InstanceError(f"{name}: not convertible to int64 ({exc})") from None
+            if a.ndim != 1:
+                raise InstanceError(f"{name}: must be one-dimensional, got shape {a.shape}")
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+        aptr, agents = self.bid_agent_ptr, self.bid_agents
+        if aptr.size != m + 1 or aptr[0] != 0 or aptr[-1] != agents.size:
+            raise InstanceError(f"bid_agent_ptr: must have length m+1 = {m + 1}, start at 0, end at len(bid_agents)")
+        counts = np.diff(aptr)
+        _first_bad(counts <= 0, "no agent (bid_agent_ptr must give every bid at least its lead agent)")
+        owner = np.repeat(np.arange(m), counts)
+        out = (agents < 0) | (agents >= self.n_agents)
+        if out.any():
+            k = int(np.argmax(out))
+            raise InstanceError(f"bid {owner[k]}: agent {agents[k]} out of range 0..{self.n_agents - 1}")
+        _first_bad(agents[aptr[:-1]] != agent,
+                   lambda j: f"bid_agents must list the lead agent bid_agent[j] = {agent[j]} first, got "
+                             f"{agents[aptr[j]:aptr[j + 1]].tolist()}")
+        key = owner * self.n_agents + agents
+        key.sort()
+        dup = np.flatnonzero(key[1:] == key[:-1])
+        if dup.size:
+            bid, a = divmod(int(key[dup[0]]), self.n_agents)
+            raise InstanceError(f"bid {bid}: agent {a} named twice in the coalition")
+        vars(self)["has_coalitions"] = bool(agents.size > m)
 
     # ----------------------------------------------------------------------------------------- constructors
     @classmethod
@@ -146,7 +222,8 @@ class WDPInstance:
         capacities: Sequence[float] | None = None,
         n_agents: int | None = None,
     ) -> WDPInstance:
-        """Build an instance from ``(agent, tasks, value[, duration[, xor]])`` tuples (or :class:`Bid`).
+        """Build an instance from ``(agent, tasks, value[, duration[, xor[, partners]]])`` tuples (or
+        :class:`Bid`); ``partners`` makes a coalition bid.
 
         ``n_agents`` defaults to ``len(capacities)``, else to one more than the largest agent index.
         ``capacities=None`` means no agent has a capacity limit.
@@ -155,14 +232,20 @@ class WDPInstance:
         for j, b in enumerate(bids):
             try:
                 parsed.append(b if isinstance(b, Bid) else Bid(*b))
+                len(parsed[-1].partners)
             except TypeError:
                 raise InstanceError(
-                    f"bid {j}: expected (agent, tasks, value[, duration[, xor]]), got {b!r}"
+                    f"bid {j}: expected (agent, tasks, value[, duration[, xor[, partners]]]), got {b!r}"
                 ) from None
         if n_agents is None:
-            n_agents = len(capacities) if capacities is not None else 1 + max((int(b.agent) for b in parsed), default=0)
+            n_agents = len(capacities) if capacities is not None else 1 + max(
+                (max(b.agents) for b in parsed), default=0)
         caps = np.full(n_agents, np.inf) if capacities is None else capacities
         sizes = [len(b.tasks) for b in parsed]
+        agent_sets: dict[str, object] = {}
+        if any(len(b.partners) for b in parsed):
+            agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum([1 + len(b.partners) for b in parsed])])
+            agent_sets["bid_agents"] = [a for b in parsed for a in b.agents]
         return cls(
             n_tasks=n_tasks,
             n_agents=n_agents,
@@ -173,6 +256,7 @@ class WDPInstance:
             durations=[b.duration for b in parsed],
             capacities=caps,
             xor_group=[b.xor for b in parsed],
+            **agent_sets,
         )
 
     @classmethod
@@ -188,6 +272,8 @@ class WDPInstance:
         capacities: np.ndarray,
         *,
         frozen: bool = False,
+        bid_agent_ptr: np.ndarray | None = None,
+        bid_agents: np.ndarray | None = None,
     ) -> WDPInstance:
         """An instance without xor groups from arrays that are valid by construction (the twin's auction
         rounds build them so), frozen in place without copies or checks; ``frozen`` says that they are
@@ -198,18 +284,26 @@ class WDPInstance:
         non-empty bundles without repeated tasks, indices in range, values finite and > 0, durations finite
         and >= 0, capacities >= 0. On the round sizes of the twin (a few bids) the checks cost several times
         what the greedy allocator does, and they would run every 100 ms on arrays that cannot be wrong.
+        ``bid_agent_ptr``/``bid_agents`` (int64, both or neither): the agents of coalition bids, as the
+        validating constructor takes them (lead agent first, every bid at least one agent, none twice).
         """
         if not frozen:
-            for a in (bid_agent, bid_ptr, bid_tasks, values, durations, capacities):
-                if a.flags.writeable:  # views of a read-only array are read-only already
+            for a in (bid_agent, bid_ptr, bid_tasks, values, durations, capacities, bid_agent_ptr, bid_agents):
+                if a is not None and a.flags.writeable:  # views of a read-only array are read-only already
                     a.flags.writeable = False
         m = bid_agent.size
         inst = object.__new__(cls)
+        if bid_agents is None:
+            bid_agent_ptr, bid_agents, coalitions = (_ONE_AGENT_PTRS[m] if m <= 256 else _trivial_agent_ptr(m),
+                                                     bid_agent, False)
+        else:
+            coalitions = bid_agents.size > m
         # The fields straight into the instance's dict: a frozen dataclass refuses attribute assignment. No xor
         # groups: n_groups (a cached property, which reads the dict first) is 0 without a pass over them.
         vars(inst).update(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values,
                           durations=durations, capacities=capacities, n_tasks=n_tasks, n_agents=n_agents,
-                          xor_group=_NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m), n_groups=0)
+                          xor_group=_NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m), n_groups=0,
+                          bid_agent_ptr=bid_agent_ptr, bid_agents=bid_agents, has_coalitions=coalitions)
         return inst
 
     # ------------------------------------------------------------------------------------------- accessors
@@ -225,25 +319,57 @@ class WDPInstance:
     def n_groups(self) -> int:
         return int(self.xor_group.max(initial=-1)) + 1
 
+    @cached_property  # set on construction; computed here only for an instance built around __init__
+    def has_coalitions(self) -> bool:
+        """Whether some bid names more than one agent."""
+        return bool(self.bid_agents.size > self.n_bids)
+
     def bundle(self, j: int) -> np.ndarray:
         return self.bid_tasks[self.bid_ptr[j] : self.bid_ptr[j + 1]]
 
+    @property
+    def kernel_agents(self) -> tuple[np.ndarray | None, np.ndarray]:
+        """``(aptr, agents)`` as the compiled kernels take them: ``(bid_agent_ptr, bid_agents)``, or
+        ``(None, bid_agent)`` without coalitions (the kernels' single-agent specialisation)."""
+        return (self.bid_agent_ptr, self.bid_agents) if self.has_coalitions else (None, self.bid_agent)
+
+    def agents_of(self, j: int) -> np.ndarray:
+        """The agents of bid ``j``, the lead agent ``bid_agent[j]`` first."""
+        return self.bid_agents[self.bid_agent_ptr[j] : self.bid_agent_ptr[j + 1]]
+
     def bids(self) -> list[Bid]:
-        """The bids back as tuples (for printing, tests and file writers)."""
+        """The bids back as tuples (for printing, tests and file writers); ``partners`` as a tuple."""
+        partners = [()] * self.n_bids
+        if self.has_coalitions:
+            partners = [tuple(self.agents_of(j)[1:].tolist()) for j in range(self.n_bids)]
         return [
             Bid(int(self.bid_agent[j]), self.bundle(j).tolist(), float(self.values[j]),
-                float(self.durations[j]), int(self.xor_group[j]))
+                float(self.durations[j]), int(self.xor_group[j]), partners[j])
             for j in range(self.n_bids)
         ]
+
+    def agent_usage(self, winners: np.ndarray) -> np.ndarray:
+        """Per agent, the summed durations of the bids in ``winners`` that name it."""
+        w = np.asarray(winners, dtype=np.int64)
+        if not self.has_coalitions:
+            return np.bincount(self.bid_agent[w], weights=self.durations[w], minlength=self.n_agents)
+        named = np.concatenate([self.agents_of(j) for j in w]) if w.size else np.zeros(0, np.int64)
+        weights = np.repeat(self.durations[w], np.diff(self.bid_agent_ptr)[w])
+        return np.bincount(named, weights=weights, minlength=self.n_agents)
 
     def welfare(self, winners: np.ndarray) -> float:
         return float(self.values[np.asarray(winners, dtype=np.int64)].sum())
 
     def is_feasible(self, winners: np.ndarray) -> bool:
         """Whether ``violations(winners)`` is empty, in one compiled call (no messages built)."""
-        return bool(_kernels.is_feasible(np.asarray(winners, dtype=np.int64), self.bid_ptr, self.bid_tasks,
-                                         self.bid_agent, self.durations, self.capacities, self.xor_group,
-                                         self.n_tasks, self.n_groups, CAPACITY_TOL))
+        w = np.asarray(winners, dtype=np.int64)
+        if self.has_coalitions:
+            return bool(_kernels.is_feasible_coalitions(w, self.bid_ptr, self.bid_tasks, self.bid_agent_ptr,
+                                                        self.bid_agents, self.durations, self.capacities,
+                                                        self.xor_group, self.n_tasks, self.n_groups, CAPACITY_TOL))
+        return bool(_kernels.is_feasible(w, self.bid_ptr, self.bid_tasks, self.bid_agent, self.durations,
+                                         self.capacities, self.xor_group, self.n_tasks, self.n_groups,
+                                         CAPACITY_TOL))
 
     def violations(self, winners: np.ndarray) -> list[str]:
         """Why ``winners`` is not a feasible allocation (an empty list when it is)."""
@@ -257,7 +383,7 @@ class WDPInstance:
         counts = np.bincount(covered, minlength=self.n_tasks)
         for t in np.flatnonzero(counts > 1):
             problems.append(f"task {t} won {counts[t]} times")
-        used = np.bincount(self.bid_agent[w], weights=self.durations[w], minlength=self.n_agents)
+        used = self.agent_usage(w)
         for a in range(self.n_agents):
             cap = self.capacities[a]
             if used[a] > cap + CAPACITY_TOL * max(1.0, cap if math.isfinite(cap) else 0.0):

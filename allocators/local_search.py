@@ -1,7 +1,8 @@
 """Greedy plus local search: start from the better of ``paper`` and ``los``, then improve by single moves.
 
-Moves (see ``_kernels.local_search_pass``): insert one losing bid and evict what it conflicts with; drop one
-winner and refill greedily. Each sweep either gains or proves a local optimum; the time budget is checked
+Moves (see ``_kernels.local_search_pass``): insert one losing bid and evict what it conflicts with (for a
+coalition bid, the cheapest winners of each of its agents whose capacity would overflow); drop one winner and
+refill greedily. Each sweep either gains or proves a local optimum; the time budget is checked
 between sweeps, so it is exceeded by at most one sweep.
 """
 
@@ -20,9 +21,14 @@ def local_search(inst: WDPInstance, time_budget: float | None = None, backend: s
     """Improve the better greedy allocation until a local optimum or ``time_budget`` seconds have passed."""
     if backend == "numba" and time_budget is None:
         # The same steps as below in one compiled call (tests check the two paths agree).
-        winners, welfare = _kernels.local_search_allocation(
-            inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
-            inst.values, inst.n_tasks, inst.n_groups)
+        if inst.has_coalitions:
+            winners, welfare = _kernels.coalition_local_search_allocation(
+                inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations, inst.capacities,
+                inst.xor_group, inst.values, inst.n_tasks, inst.n_groups)
+        else:
+            winners, welfare = _kernels.local_search_allocation(
+                inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
+                inst.values, inst.n_tasks, inst.n_groups)
         return Allocation(winners, welfare)
     deadline = None if time_budget is None else time.perf_counter() + time_budget
     best: tuple[float, State, np.ndarray] | None = None
@@ -51,8 +57,8 @@ def improve(inst: WDPInstance, order: np.ndarray, state: State, backend: str = D
     grp_ptr, grp_bids = lists(inst.xor_group, inst.n_groups)
     eps = 1e-12 * max(1.0, float(inst.values.sum()))
     while deadline is None or time.perf_counter() < deadline:
-        gained = sweep(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
-                       inst.durations, inst.capacities, inst.xor_group, inst.values,
-                       state.task_owner, state.used, state.group_owner, state.chosen, eps)
+        gained = sweep(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, inst.bid_ptr, inst.bid_tasks,
+                       *inst.kernel_agents, inst.durations, inst.capacities, inst.xor_group,
+                       inst.values, state.task_owner, state.used, state.group_owner, state.chosen, eps)
         if gained <= 0.0:
             break

@@ -1,8 +1,8 @@
 """LP-guided greedy (Zurel & Nisan, EC 2001): solve the LP relaxation approximately, take bids in the order of
 their LP values, then improve by local search.
 
-The LP relaxation (x in [0, 1]^m, each task in at most one bundle, capacities, one bid per xor group) is a
-packing LP. Like Zurel and Nisan, who used an approximate positive-LP solver, ``lp_relaxation`` solves it
+The LP relaxation (x in [0, 1]^m, each task in at most one bundle, each agent's capacity over the bids naming
+it, coalition bids in the row of every one of their agents, one bid per xor group) is a packing LP. Like Zurel and Nisan, who used an approximate positive-LP solver, ``lp_relaxation`` solves it
 approximately (the compiled solver of ``allocators._packing``) and stops on a certificate: a feasible x and a
 dual bound U >= LP with b.x >= (1 - ``LP_EPS``) U, so **b.x >= (1 - eps) times the LP optimum, eps = 0.02**.
 When ``MAX_SWEEPS`` sweeps do not reach that certificate (on some CATS scheduling instances), it solves the LP
@@ -65,8 +65,11 @@ def exact_lp_relaxation(inst: WDPInstance) -> np.ndarray:
     upper = [np.ones(inst.n_tasks)]
     capped = np.flatnonzero(np.isfinite(inst.capacities))
     if capped.size:
-        j = np.flatnonzero(np.isin(inst.bid_agent, capped) & (inst.durations > 0))
-        rows.append(csr_matrix((inst.durations[j], (np.searchsorted(capped, inst.bid_agent[j]), j)),
+        # One entry per (bid, agent it names): a coalition bid is in the row of each of its agents.
+        bid_of = np.repeat(np.arange(m), np.diff(inst.bid_agent_ptr))
+        k = np.flatnonzero(np.isin(inst.bid_agents, capped) & (inst.durations[bid_of] > 0))
+        j = bid_of[k]
+        rows.append(csr_matrix((inst.durations[j], (np.searchsorted(capped, inst.bid_agents[k]), j)),
                                shape=(capped.size, m)))
         upper.append(inst.capacities[capped])
     if inst.n_groups:
@@ -86,8 +89,9 @@ def lp_relaxation(inst: WDPInstance, eps: float = LP_EPS, max_sweeps: int = MAX_
     if inst.n_bids == 0:
         return LPSolution(np.zeros(0), 0.0, 0.0, True)
     x, lower, upper, _ = _packing.packing_lp(order_by(los_scores(inst)), inst.bid_ptr, inst.bid_tasks,
-                                             inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
-                                             inst.values, inst.n_tasks, inst.n_groups, eps, max_sweeps)
+                                             *inst.kernel_agents, inst.durations, inst.capacities,
+                                             inst.xor_group, inst.values, inst.n_tasks, inst.n_groups, eps,
+                                             max_sweeps)
     if lower >= (1.0 - eps) * upper:
         return LPSolution(x, lower, upper, False)
     x = exact_lp_relaxation(inst)
@@ -105,12 +109,20 @@ def lp_greedy(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     local search."""
     if inst.n_bids == 0:
         return Allocation(np.zeros(0, np.int64), 0.0)
-    arrays = (inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
-              inst.values, inst.n_tasks, inst.n_groups)
     if backend == "numba":
-        certified, winners, welfare = _packing.lp_greedy_allocation(*arrays, LP_EPS, MAX_SWEEPS, LP_VALUE_DIGITS)
+        if inst.has_coalitions:
+            arrays = (inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations,
+                      inst.capacities, inst.xor_group, inst.values, inst.n_tasks, inst.n_groups)
+            lp_greedy_allocation = _packing.coalition_lp_greedy_allocation
+            ordered_local_search = _kernels.coalition_ordered_local_search
+        else:  # the lead agents alone: two array arguments fewer to dispatch
+            arrays = (inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
+                      inst.values, inst.n_tasks, inst.n_groups)
+            lp_greedy_allocation = _packing.lp_greedy_allocation
+            ordered_local_search = _kernels.ordered_local_search
+        certified, winners, welfare = lp_greedy_allocation(*arrays, LP_EPS, MAX_SWEEPS, LP_VALUE_DIGITS)
         if not certified:
-            winners, welfare = _kernels.ordered_local_search(lp_order(exact_lp_relaxation(inst), inst), *arrays)
+            winners, welfare = ordered_local_search(lp_order(exact_lp_relaxation(inst), inst), *arrays)
         return Allocation(winners, welfare)
     order = lp_order(lp_relaxation(inst).x, inst)
     state = State(inst)

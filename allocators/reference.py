@@ -23,10 +23,11 @@ def literal_greedy(inst: WDPInstance, score=lambda value, size: value / size) ->
         best, best_score = -1, -math.inf
         for j in range(inst.n_bids):
             tasks = inst.bundle(j).tolist()
-            a, g = int(inst.bid_agent[j]), int(inst.xor_group[j])
+            g = int(inst.xor_group[j])
             if j in winners or taken_tasks.intersection(tasks) or g in closed_groups:
                 continue
-            if used[a] + inst.durations[j] > inst.capacities[a]:
+            # A coalition bid must fit every agent it names.
+            if any(used[a] + inst.durations[j] > inst.capacities[a] for a in inst.agents_of(j).tolist()):
                 continue
             s = score(inst.values[j], len(tasks))
             if s > best_score:  # strict: ties keep the lower index
@@ -35,6 +36,7 @@ def literal_greedy(inst: WDPInstance, score=lambda value, size: value / size) ->
             return np.array(sorted(winners), dtype=np.int64)
         winners.append(best)
         taken_tasks.update(inst.bundle(best).tolist())
-        used[int(inst.bid_agent[best])] += inst.durations[best]
+        for a in inst.agents_of(best).tolist():
+            used[a] += inst.durations[best]
         if inst.xor_group[best] >= 0:
             closed_groups.add(int(inst.xor_group[best]))
