@@ -9,7 +9,9 @@ found so far. The bound is the smaller of (a) the summed values of the remaining
 tasks, so any allocation of them is worth at most that sum).
 
 Feasibility is the one of ``WDPInstance.violations``: tasks won at most once, at most one winner per xor
-group, and an agent's winning durations within its capacity up to ``CAPACITY_TOL`` (relative).
+group, and the summed durations of the winners naming an agent within its capacity up to ``CAPACITY_TOL``
+(relative); a coalition bid fits only if it fits every one of its agents. Both bounds hold as they are for
+coalition bids (neither looks at agents).
 
 The search starts from a known feasible allocation (the incumbent) and replaces it only by one better by more
 than ``1e-12`` of the summed values, so a proven optimum never loses to rounding in the summation order.
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fatigue_auction.allocators._kernels import agent_range
 from fatigue_auction.allocators.instance import CAPACITY_TOL, WDPInstance
 from fatigue_auction.allocators.jit import njit
 
@@ -75,9 +78,16 @@ def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray, max_nodes: int = 
     incumbent = np.asarray(incumbent, dtype=np.int64)
     if not inst.is_feasible(incumbent):
         raise ValueError(f"incumbent is infeasible: {'; '.join(inst.violations(incumbent))}")
-    winners, complete, nodes, tied = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
-                                       inst.capacities, inst.xor_group, inst.values, inst.n_tasks, inst.n_groups,
-                                       incumbent, CAPACITY_TOL, IMPROVE_TOL, tie_tol, max_nodes)
+    if inst.has_coalitions:
+        winners, complete, nodes, tied = _coalition_search(
+            inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations, inst.capacities,
+            inst.xor_group, inst.values, inst.n_tasks, inst.n_groups, incumbent, CAPACITY_TOL, IMPROVE_TOL, tie_tol,
+            max_nodes)
+    else:
+        winners, complete, nodes, tied = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
+                                                 inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
+                                                 inst.n_groups, incumbent, CAPACITY_TOL, IMPROVE_TOL, tie_tol,
+                                                 max_nodes)
     return SearchResult(winners, bool(complete), int(nodes), bool(tied))
 
 
@@ -97,6 +107,14 @@ def warm_up_branch_and_bound() -> None:
 @njit(cache=True)
 def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol, improve_tol, tie_tol,
             max_nodes):
+    """``_coalition_search`` of an instance without coalitions (``agent``: each bid's one agent)."""
+    return _coalition_search(ptr, tasks, None, agent, dur, cap, group, values, n_tasks, n_groups,
+                             incumbent, cap_tol, improve_tol, tie_tol, max_nodes)
+
+
+@njit(cache=True)
+def _coalition_search(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol,
+                      improve_tol, tie_tol, max_nodes):
     m = values.size
     limit = np.empty(cap.size)  # the capacity a winning set may reach, as violations() allows it
     for a in range(cap.size):
@@ -112,21 +130,21 @@ def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incum
     for j in range(m):
         total += values[j]
     eps = improve_tol * max(1.0, total)
-    best_value, nodes, status = _dfs(False, 0.0, best, best_value, eps, max_nodes, order, ptr, tasks, agent, dur,
-                                     group, values, limit, n_tasks, n_groups)
+    best_value, nodes, status = _dfs(False, 0.0, best, best_value, eps, max_nodes, order, ptr, tasks, aptr, agents,
+                                     dur, group, values, limit, n_tasks, n_groups)
     tied = False
     if status == 0 and tie_tol > 0.0:
         threshold = best_value - tie_tol * max(1.0, abs(best_value))
-        _, more, status = _dfs(True, threshold, best, best_value, eps, max_nodes - nodes, order, ptr, tasks, agent,
-                               dur, group, values, limit, n_tasks, n_groups)
+        _, more, status = _dfs(True, threshold, best, best_value, eps, max_nodes - nodes, order, ptr, tasks, aptr,
+                               agents, dur, group, values, limit, n_tasks, n_groups)
         nodes += more
         tied = status == 2
     return np.flatnonzero(best), status != 1, nodes, tied
 
 
 @njit(cache=True)
-def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, agent, dur, group, values, limit,
-         n_tasks, n_groups):
+def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, aptr, agents, dur, group, values,
+         limit, n_tasks, n_groups):
     """Depth-first search over take/leave decisions in ``order``; returns (best value, nodes, status).
 
     ``rival`` false: improve ``best`` (in place) while an allocation beats it by more than ``eps``; status 0
@@ -142,7 +160,9 @@ def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, 
     # Depth d decides bid order[d]; step[d]: 0 = node not entered, 1 = "take" branch done, 2 = both done.
     step = np.zeros(m + 1, np.int8)
     value_at = np.zeros(m + 1)  # welfare of the decisions above depth d
-    used_before = np.zeros(m + 1)  # the agent's used capacity before taking order[d] (restored exactly)
+    # Per (bid, agent) slot of the agent CSR: the agent's used capacity before the bid was taken (restored
+    # exactly; each bid is decided at one depth, so its slots are its own).
+    used_before = np.zeros(agents.size)
     nodes = 0
     d = 0
     while d >= 0:
@@ -166,7 +186,7 @@ def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, 
             per_task[:] = 0.0
             for i in range(d, m):
                 j = order[i]
-                if _fits(j, ptr, tasks, agent, dur, group, limit, taken, used, closed):
+                if _fits(j, ptr, tasks, aptr, agents, dur, group, limit, taken, used, closed):
                     rest += values[j]
                     share = values[j] / (ptr[j + 1] - ptr[j])
                     for p in range(ptr[j], ptr[j + 1]):
@@ -181,11 +201,13 @@ def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, 
                 continue
             step[d] = 1
             j = order[d]
-            if _fits(j, ptr, tasks, agent, dur, group, limit, taken, used, closed):
+            if _fits(j, ptr, tasks, aptr, agents, dur, group, limit, taken, used, closed):
                 for p in range(ptr[j], ptr[j + 1]):
                     taken[tasks[p]] = True
-                used_before[d] = used[agent[j]]
-                used[agent[j]] += dur[j]
+                q0, q1 = agent_range(j, aptr)
+                for q in range(q0, q1):
+                    used_before[q] = used[agents[q]]
+                    used[agents[q]] += dur[j]
                 if group[j] >= 0:
                     closed[group[j]] = True
                 chosen[j] = True
@@ -198,7 +220,9 @@ def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, 
             if chosen[j]:
                 for p in range(ptr[j], ptr[j + 1]):
                     taken[tasks[p]] = False
-                used[agent[j]] = used_before[d]
+                q0, q1 = agent_range(j, aptr)
+                for q in range(q0, q1):
+                    used[agents[q]] = used_before[q]
                 if group[j] >= 0:
                     closed[group[j]] = False
                 chosen[j] = False
@@ -212,12 +236,14 @@ def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, 
 
 
 @njit(cache=True)
-def _fits(j, ptr, tasks, agent, dur, group, limit, taken, used, closed):
+def _fits(j, ptr, tasks, aptr, agents, dur, group, limit, taken, used, closed):
     g = group[j]
     if g >= 0 and closed[g]:
         return False
-    if used[agent[j]] + dur[j] > limit[agent[j]]:
-        return False
+    q0, q1 = agent_range(j, aptr)
+    for q in range(q0, q1):
+        if used[agents[q]] + dur[j] > limit[agents[q]]:
+            return False
     for p in range(ptr[j], ptr[j + 1]):
         if taken[tasks[p]]:
             return False

@@ -31,7 +31,9 @@ def cvxpy_solve(inst: WDPInstance, time_limit: float | None = None) -> OracleRes
     # Bid-by-task incidence straight from the CSR bundles; its transpose has one row per task.
     incidence = sp.csr_matrix((np.ones(inst.bid_tasks.size), inst.bid_tasks, inst.bid_ptr), shape=(m, inst.n_tasks))
     constraints = [incidence.T @ x <= 1]
-    agent_rows = sp.csr_matrix((inst.durations, (inst.bid_agent, np.arange(m))), shape=(inst.n_agents, m))
+    # Agent-by-bid durations: a coalition bid has its duration in the row of every agent it names.
+    bid_of = np.repeat(np.arange(m), np.diff(inst.bid_agent_ptr))
+    agent_rows = sp.csr_matrix((inst.durations[bid_of], (inst.bid_agents, bid_of)), shape=(inst.n_agents, m))
     finite = np.isfinite(inst.capacities)
     if finite.any():
         constraints.append(agent_rows[finite] @ x <= inst.capacities[finite])

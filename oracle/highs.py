@@ -170,6 +170,10 @@ class HighsOracle:
         instance (``certificate`` "enumeration"; the LP value must not be below it: a cross-check between two
         independent solvers), and HiGHS's MIP, warm-started from the incumbent, solves a larger one ("mip"),
         or a small one whose optimum is tied with another allocation (see :class:`EnumerationLimits`).
+
+        Each certificate holds for coalition bids as it stands: the incumbent's feasibility is checked against
+        every agent's capacity over the bids naming it, the LP has the model's capacity rows (a coalition bid in
+        the row of each of its agents), and the branch and bound charges a coalition bid to all of its agents.
         """
         t0 = time.perf_counter()
         incumbent = np.asarray(incumbent, dtype=np.int64)
@@ -262,9 +266,16 @@ class ReusedLP:
         self._n_cap, self._cap_agents = agents.size, agents
         self._cap_rows = (arrays.capacity_row0 + np.arange(agents.size)).astype(np.int32)
         self._cap_lower = np.full(agents.size, -highspy.kHighsInf)
-        # The capacity rows' coefficients (row, bid): every bid with a positive duration.
-        self._coeff_cols = np.flatnonzero(inst.durations > 0)
-        rows = arrays.capacity_row0 + np.searchsorted(agents, inst.bid_agent[self._coeff_cols])
+        # The capacity rows' coefficients (row, bid): every bid with a positive duration, in the row of each agent
+        # it names (a coalition bid has one per agent).
+        if inst.has_coalitions:
+            bid_of = np.repeat(np.arange(inst.n_bids), np.diff(inst.bid_agent_ptr))
+            k = np.flatnonzero(inst.durations[bid_of] > 0)
+            self._coeff_cols, named = bid_of[k], inst.bid_agents[k]
+        else:
+            self._coeff_cols = np.flatnonzero(inst.durations > 0)
+            named = inst.bid_agent[self._coeff_cols]
+        rows = arrays.capacity_row0 + np.searchsorted(agents, named)
         self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist()))
         self._durations = inst.durations[self._coeff_cols]
         self._structure = structure
@@ -273,8 +284,9 @@ class ReusedLP:
 
 def _structure(inst: WDPInstance) -> tuple:
     """What the LP's rows and matrix pattern depend on (not values, durations or capacities)."""
+    coalitions = (inst.bid_agent_ptr.tobytes(), inst.bid_agents.tobytes()) if inst.has_coalitions else None
     return (inst.n_tasks, inst.n_agents, inst.bid_agent.tobytes(), inst.bid_ptr.tobytes(), inst.bid_tasks.tobytes(),
-            inst.xor_group.tobytes(), (inst.durations > 0).tobytes())
+            inst.xor_group.tobytes(), (inst.durations > 0).tobytes(), coalitions)
 
 
 def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> highspy.HighsStatus:

@@ -2,9 +2,12 @@
 
     maximise   sum_j b_j x_j
     subject to sum_{j: t in S_j} x_j      <= 1      for each task t
-               sum_{j: agent j = a} d_j x_j <= C_a   for each agent a with a finite capacity
+               sum_{j: a in A_j} d_j x_j   <= C_a   for each agent a with a finite capacity
                sum_{j in group g} x_j      <= 1      for each xor group g
                x_j in {0, 1}
+
+A_j is bid j's set of agents: its one agent, or a coalition's (an operator and a robot doing the tasks
+together), whose bid then has its duration in the capacity row of every one of them.
 
 Rows that cannot bind are left out (a task in at most one bundle, an agent whose bids all fit, a group with
 one bid): x_j <= 1 already implies them, and with presolve off HiGHS would otherwise carry them through
@@ -54,18 +57,24 @@ def ip_arrays(inst: WDPInstance, all_capacity_rows: bool = False) -> IPArrays:
     n_rows = upper[0].size
 
     capacity_row0 = n_rows
-    if all_capacity_rows:
-        binding = np.unique(inst.bid_agent[inst.durations > 0])
+    # (bid, agent) pairs: one per bid, or one per agent of a coalition bid.
+    if inst.has_coalitions:
+        bid_of = np.repeat(np.arange(m), np.diff(inst.bid_agent_ptr))
+        named, named_dur = inst.bid_agents, inst.durations[bid_of]
     else:
-        demand = np.bincount(inst.bid_agent, weights=inst.durations, minlength=inst.n_agents)
+        bid_of, named, named_dur = None, inst.bid_agent, inst.durations
+    if all_capacity_rows:
+        binding = np.unique(named[named_dur > 0])
+    else:
+        demand = np.bincount(named, weights=named_dur, minlength=inst.n_agents)
         binding = np.flatnonzero(demand > inst.capacities)
     if binding.size:
         cap_row = np.full(inst.n_agents, -1)
         cap_row[binding] = n_rows + np.arange(binding.size)
-        j = np.flatnonzero((cap_row[inst.bid_agent] >= 0) & (inst.durations > 0))
-        cols.append(j)
-        rows.append(cap_row[inst.bid_agent[j]])
-        vals.append(inst.durations[j])
+        k = np.flatnonzero((cap_row[named] >= 0) & (named_dur > 0))
+        cols.append(k if bid_of is None else bid_of[k])
+        rows.append(cap_row[named[k]])
+        vals.append(named_dur[k])
         upper.append(inst.capacities[binding])
         n_rows += binding.size
 
