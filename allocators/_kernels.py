@@ -488,7 +488,7 @@ def winners_and_welfare(chosen, values):
     return winners, numpy_sum(values[winners])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the single-agent entry: no call between them
 def coalition_greedy_allocation(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """``(winners, welfare)`` of the greedy by b/|S| (``los`` false) or b/sqrt(|S|)."""
     chosen = greedy_state(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups)[4]
@@ -549,7 +549,7 @@ def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr
     return winners_and_welfare(chosen, values)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the single-agent entry: no call between them
 def coalition_local_search_allocation(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """``(winners, welfare)`` of ``local_search.local_search`` without a time budget: the better greedy
     (paper on ties), then sweeps of ``local_search_pass`` until one gains nothing."""
@@ -569,7 +569,7 @@ def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks,
                                              n_tasks, n_groups)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the single-agent entry: no call between them
 def coalition_ordered_local_search(order, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups):
     """``(winners, welfare)``: the greedy scan of ``order``, then local search to a local optimum (refills in
     ``order``), as ``greedy.fill`` and ``local_search.improve`` compute it."""
@@ -591,7 +591,7 @@ def ordered_local_search(order, ptr, tasks, agent, dur, cap, group, values, n_ta
                                           values, n_tasks, n_groups)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the single-agent entry: no call between them
 def is_feasible_coalitions(winners, ptr, tasks, aptr, agents, dur, cap, group, n_tasks, n_groups, tol):
     """Whether ``WDPInstance.violations(winners)`` is empty (same checks, same capacity slack ``tol``)."""
     m = ptr.size - 1

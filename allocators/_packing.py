@@ -270,7 +270,7 @@ def lp_order(x, los, digits):
     return los[np.argsort(keys, kind="mergesort")]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the single-agent entry: no call between them
 def coalition_lp_greedy_allocation(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps,
                                    max_sweeps, digits):
     """``(certified, winners, welfare)``: ``lp_greedy`` in one call (the approximate LP, the LP order, greedy and

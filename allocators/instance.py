@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Iterable, NamedTuple, Sequence
+from typing import ClassVar, Iterable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -34,6 +34,7 @@ def _no_groups(m: int) -> np.ndarray:
 
 
 _NO_GROUPS = _no_groups(256)  # read-only: trusted instances share slices of it
+_NO_GROUP_VIEWS = [_NO_GROUPS[:m] for m in range(257)]  # made once (a slice per round costs ~0.1 us)
 
 
 def _trivial_agent_ptr(m: int) -> np.ndarray:
@@ -101,6 +102,9 @@ class WDPInstance:
     xor_group: np.ndarray
     bid_agent_ptr: np.ndarray | None = None
     bid_agents: np.ndarray | None = None
+
+    # Whether some bid names more than one agent (not a field: the constructors set it when it is true).
+    has_coalitions: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         def arr(name: str, dtype: type) -> np.ndarray:
@@ -179,7 +183,6 @@ class WDPInstance:
         if self.bid_agent_ptr is None and self.bid_agents is None:
             object.__setattr__(self, "bid_agent_ptr", _trivial_agent_ptr(m))
             object.__setattr__(self, "bid_agents", agent)
-            vars(self)["has_coalitions"] = False
             return
         if self.bid_agent_ptr is None or self.bid_agents is None:
             raise InstanceError("bid_agent_ptr and bid_agents: give both (the agents of each bid) or neither")
@@ -293,17 +296,17 @@ class WDPInstance:
                     a.flags.writeable = False
         m = bid_agent.size
         inst = object.__new__(cls)
-        if bid_agents is None:
-            bid_agent_ptr, bid_agents, coalitions = (_ONE_AGENT_PTRS[m] if m <= 256 else _trivial_agent_ptr(m),
-                                                     bid_agent, False)
-        else:
-            coalitions = bid_agents.size > m
         # The fields straight into the instance's dict: a frozen dataclass refuses attribute assignment. No xor
-        # groups: n_groups (a cached property, which reads the dict first) is 0 without a pass over them.
-        vars(inst).update(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values,
-                          durations=durations, capacities=capacities, n_tasks=n_tasks, n_agents=n_agents,
-                          xor_group=_NO_GROUPS[:m] if m <= _NO_GROUPS.size else _no_groups(m), n_groups=0,
-                          bid_agent_ptr=bid_agent_ptr, bid_agents=bid_agents, has_coalitions=coalitions)
+        # groups: n_groups (a cached property, which reads the dict first) is 0 without a pass over them. The
+        # trivial agent CSR and the empty groups are shared read-only views (has_coalitions: the class's False).
+        small = m <= 256
+        fields = vars(inst)
+        fields.update(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values, durations=durations,
+                      capacities=capacities, n_tasks=n_tasks, n_agents=n_agents,
+                      xor_group=_NO_GROUP_VIEWS[m] if small else _no_groups(m), n_groups=0,
+                      bid_agent_ptr=_ONE_AGENT_PTRS[m] if small else _trivial_agent_ptr(m), bid_agents=bid_agent)
+        if bid_agents is not None:
+            fields.update(bid_agent_ptr=bid_agent_ptr, bid_agents=bid_agents, has_coalitions=bid_agents.size > m)
         return inst
 
     # ------------------------------------------------------------------------------------------- accessors
@@ -318,11 +321,6 @@ class WDPInstance:
     @cached_property  # the arrays are frozen; allocators and the oracle ask for it on every call
     def n_groups(self) -> int:
         return int(self.xor_group.max(initial=-1)) + 1
-
-    @cached_property  # set on construction; computed here only for an instance built around __init__
-    def has_coalitions(self) -> bool:
-        """Whether some bid names more than one agent."""
-        return bool(self.bid_agents.size > self.n_bids)
 
     def bundle(self, j: int) -> np.ndarray:
         return self.bid_tasks[self.bid_ptr[j] : self.bid_ptr[j + 1]]

@@ -112,7 +112,7 @@ def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incum
                              incumbent, cap_tol, improve_tol, tie_tol, max_nodes)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the single-agent entry: no call between them
 def _coalition_search(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol,
                       improve_tol, tie_tol, max_nodes):
     m = values.size
