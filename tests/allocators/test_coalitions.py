@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fatigue_auction.allocators import ALLOCATORS, Bid, InstanceError, WDPInstance, local_search, los, lp_greedy, paper
 from fatigue_auction.allocators.cats import CatsFormatError, format_cats, parse_cats
@@ -53,6 +54,8 @@ def test_agent_csr_of_coalition_bids():
     # The joint bid and the robot's bundle together use 12 s of the robot's 10.
     assert inst.violations([0, 1]) == ["agent 2 uses 12.0 > capacity 10.0"] and not inst.is_feasible([0, 1])
     assert inst.agent_usage([0, 3, 4]).tolist() == [6.0, 10.0, 6.0] and inst.is_feasible([0, 3, 4])
+    # Without capacities, n_agents counts the partners too.
+    assert WDPInstance.from_bids(1, [Bid(0, [0], 1.0, partners=(3,))]).n_agents == 4
 
 
 def test_single_agent_instances_share_the_trivial_agent_csr():
@@ -196,6 +199,18 @@ def test_every_allocator_is_feasible_on_2000_seeded_coalition_instances():
         check_feasible(inst)
 
 
+@settings(max_examples=300, deadline=None)
+@given(instances(max_tasks=6, max_bids=10, coalitions=0.5), st.lists(st.integers(0, 9), max_size=6, unique=True))
+def test_is_feasible_agrees_with_violations_and_usage_with_coalitions(inst, winners):
+    w = np.array([j for j in winners if j < inst.n_bids], dtype=np.int64)
+    assert inst.is_feasible(w) == (inst.violations(w) == [])
+    used = np.zeros(inst.n_agents)
+    for j in w.tolist():
+        for a in inst.bids()[j].agents:
+            used[a] += inst.durations[j]
+    assert inst.agent_usage(w).tolist() == pytest.approx(used.tolist())
+
+
 @settings(max_examples=150, deadline=None)
 @given(instances(max_tasks=6, max_bids=10, coalitions=0.5))
 def test_no_allocator_beats_the_subset_optimum_with_coalitions(inst):
@@ -253,6 +268,20 @@ def test_cats_round_trip_with_coalitions():
     for inst in random_instances(30, seed=13, coalitions=0.4, n_agents=4):
         back = parse_cats(format_cats(inst))
         assert back.bids() == inst.bids() and np.array_equal(back.capacities, inst.capacities)
+
+
+def test_bundled_cats_files_written_before_coalitions_read_as_before():
+    from pathlib import Path
+
+    import fatigue_auction.allocators.examples as examples
+    from fatigue_auction.allocators.cats import read_cats
+
+    files = sorted(Path(examples.__file__).parent.glob("*.txt"))
+    assert len(files) >= 5
+    for path in files:
+        inst = read_cats(path)
+        assert not inst.has_coalitions and inst.bid_agents is inst.bid_agent
+        assert format_cats(parse_cats(format_cats(inst))) == format_cats(inst)
 
 
 def test_cats_partner_errors_name_file_and_line():
