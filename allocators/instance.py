@@ -49,7 +49,7 @@ def _trivial_agent_ptr(m: int) -> np.ndarray:
 _ONE_AGENT_PTR = np.arange(257, dtype=np.int64)
 _ONE_AGENT_PTR.flags.writeable = False
 # Its read-only views 0..m, one per m <= 256, made once: every instance of that many bids without coalitions
-# shares one (the twin builds a round's instance every 100 ms; a slice per round would cost a fifth of it).
+# shares one (the twin builds a round's instance every 100 ms; a new slice each time costs ~0.1 us).
 _ONE_AGENT_PTRS = [_ONE_AGENT_PTR[: m + 1] for m in range(257)]
 
 
