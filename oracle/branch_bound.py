@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fatigue_auction.allocators._kernels import agent_range
 from fatigue_auction.allocators.instance import CAPACITY_TOL, WDPInstance
 from fatigue_auction.allocators.jit import njit
 
@@ -233,6 +232,16 @@ def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, 
             continue
         d -= 1
     return best_value, nodes, 0
+
+
+@njit(cache=True, inline="always")
+def agent_range(j, aptr):
+    """Bid j's slots in ``agents``: ``aptr[j]:aptr[j + 1]``, or j alone when ``aptr`` is None (an instance without
+    coalitions, ``agents`` its ``bid_agent``): numba compiles the search once per case, the other branch pruned
+    (as the allocators' kernels do; the oracle keeps its own copy, sharing no private code with them)."""
+    if aptr is None:
+        return j, j + 1
+    return aptr[j], aptr[j + 1]
 
 
 @njit(cache=True)
