@@ -10,8 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from fatigue_auction.twin.scenario import require
 
 
@@ -38,12 +36,20 @@ class BreaksConfig:
 
     def first_change_cycle(self, human: int, first: int, last: int, h: float) -> int:
         """The first cycle from ``first`` on (at most ``last``) whose start ``cycle * h`` finds human
-        ``human`` on a break if it was not at cycle ``first - 1``, or back if it was: ``on_break`` itself,
-        on every cycle's time."""
+        ``human`` on a break if it was not at cycle ``first - 1``, or back if it was: found near the next
+        start or end of a break, then decided by ``on_break`` itself on each cycle's time."""
         if self.every_s == 0 or first >= last:
             return last
-        t = np.arange(first, last) * h  # cycle * h, as the loop computes it
-        since = t - self.first_s - human * self.stagger_s
-        state = (since >= 0) & (np.fmod(np.maximum(since, 0.0), self.every_s) < self.length_s)
-        changed = np.flatnonzero(state != self.on_break(human, (first - 1) * h))
-        return first + int(changed[0]) if changed.size else last
+        before = self.on_break(human, (first - 1) * h)
+        since = (first - 1) * h - self.first_s - human * self.stagger_s
+        if since < 0:
+            ahead = -since  # to the first break
+        else:
+            phase = math.fmod(since, self.every_s)
+            ahead = self.length_s - phase if phase < self.length_s else self.every_s - phase
+        cycle = max(first, min(last, math.floor(((first - 1) * h + ahead) / h) - 2))
+        if cycle > first and self.on_break(human, (cycle - 1) * h) != before:
+            cycle = first  # rounding put the estimate past the change: look from the start
+        while cycle < last and self.on_break(human, cycle * h) == before:
+            cycle += 1
+        return cycle
