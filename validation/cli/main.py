@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "fatigue_auction.validation.cli.cmd_report",
     "fatigue_auction.validation.cli.cmd_fmu",
     "fatigue_auction.validation.cli.cmd_sensitivity",
+    "fatigue_auction.validation.cli.cmd_experiment",
 ]
 
 
