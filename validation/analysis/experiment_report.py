@@ -101,7 +101,8 @@ def _design_blocks(out: Path, plan: Mapping[str, Any], counts: Mapping[str, Mapp
     from fatigue_auction.validation.analysis.report import Table, Text, fmt
 
     keys = [f["key"] for f in plan["factors"]]
-    fixed = ", ".join(f"`{k}` = {level_label(v)}" for k, v in plan["options"].items()) or "none"
+    fixed = ", ".join(f"`{k}` = {', '.join(v) if k == 'methods' else level_label(v)}"
+                      for k, v in plan["options"].items()) or "none"
     factors = "; ".join(f"`{f['key']}`: {', '.join(level_label(v) for v in f['levels'])}"
                         for f in plan["factors"]) or "none (one cell)"
     blocks: list = [Text(
@@ -148,7 +149,7 @@ def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mappi
     })
     note = ("mean over episodes ± the half-width of the 95 % confidence interval of the mean (t distribution); "
             "no interval with one episode.")
-    blocks: list = [Table(label, table, note=note)]
+    blocks: list = [Table("Per cell and method", table, note=note)]
     methods = list(dict.fromkeys(rows["method"]))
     if len(plan["cells"]) > 1:
         tests = []
