@@ -293,3 +293,13 @@ def test_the_study_design_is_the_run_command_s_campaign(tmp_path, cli):
     code, stdout, _ = cli("run", "--episodes", "1", "--cycles", "100", "--methods", "baseline,paper", "--out", cell,
                           "--no-progress", "--no-report")
     assert code == 0 and "0 episodes run, 2 already done" in stdout
+
+
+def test_the_report_command_writes_an_experiment_s_comparison(tiny, cli):
+    _, _, out, _, _ = tiny
+    (out / "report.md").unlink()
+    code, stdout, _ = cli("report", out)
+    assert code == 0 and "report.md" in stdout
+    assert "## Experiment\n" in (out / "report.md").read_text()
+    code, _, err = cli("report", out, "--markdown", out / "x.md")
+    assert code == 2 and "always" in err

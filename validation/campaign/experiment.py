@@ -444,9 +444,9 @@ def check_design(design: Design, out: Path | None = None) -> None:
 
 
 def run_experiment(design: Design, *, out: str | Path | None = None, workers: int | None = None,
-                   progress: bool = True, command: Sequence[str] | None = None) -> ExperimentResult:
+                   scheduler: Any = None, progress: bool = True, command: Sequence[str] | None = None) -> ExperimentResult:
     """Run every cell's campaign (``design.episodes`` episodes per method) into ``out/cells/<cell>/``
-    (default ``design.out``) and record the design in ``out/experiment.json``. Everything is checked first
+    (default ``design.out``; ``workers`` and ``scheduler`` as for ``start_campaign``) and record the design in ``out/experiment.json``. Everything is checked first
     (:func:`check_design`); a rerun resumes, skipping finished cells and episodes. Raises
     :class:`ExperimentError` for a bad design,
     :class:`~fatigue_auction.validation.campaign.engine.CampaignInterrupted` on Ctrl-C (finished episodes are
@@ -471,7 +471,7 @@ def run_experiment(design: Design, *, out: str | Path | None = None, workers: in
         try:
             result.campaigns[cell.name] = start_campaign(scenario, methods, design.episodes, design.seed,
                                                          cell_dir(out, cell), options, workers=workers,
-                                                         progress=progress, command=command)
+                                                         scheduler=scheduler, progress=progress, command=command)
         except (ScenarioError, CampaignError, ResultsError) as exc:
             raise ExperimentError(f"{design.path}: cell '{cell.name}': {exc}") from None
     return result

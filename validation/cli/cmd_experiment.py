@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     length.add_argument("--hours", type=float, help="simulated hours per episode, for every cell")
     p.add_argument("--seed", type=int, help="campaign seed of every cell (default: the design's)")
     p.add_argument("--workers", type=int, help="parallel episode processes (default: the machine's cores)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port) to run the cells on a cluster")
     p.add_argument("--dry-run", action="store_true", help="check the design and list its cells; run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
     p.set_defaults(func=run)
@@ -44,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
             for cell in design.cells:
                 print(f"  {cell_dir(design.out, cell)}  methods {', '.join(cell.run['methods'])}")
             return 0
-        result = run_experiment(design, workers=args.workers, progress=not args.no_progress)
+        result = run_experiment(design, workers=args.workers, scheduler=args.scheduler,
+                                progress=not args.no_progress)
     except ExperimentError as exc:
         raise UserError(str(exc)) from None
     except CampaignInterrupted as exc:

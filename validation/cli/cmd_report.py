@@ -13,7 +13,8 @@ DEFAULT_HTML = "report.html"  # inside the results directory
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="write the HTML (and Markdown) report of a results directory")
-    p.add_argument("results_dir", metavar="RESULTS_DIR", help="a directory written by 'fatigue-auction run'")
+    p.add_argument("results_dir", metavar="RESULTS_DIR",
+                   help="a directory written by 'fatigue-auction run' (or by 'experiment': its comparison report)")
     p.add_argument("--out", metavar="FILE.html", help=f"HTML report (default: RESULTS_DIR/{DEFAULT_HTML})")
     p.add_argument("--markdown", metavar="FILE.md", help="also write a Markdown twin (figures beside it)")
     p.add_argument("--no-snapshots", action="store_true", help="leave out the rendered pictures of the cell")
@@ -56,6 +57,18 @@ def write_report(results_dir: str | Path, html: str | Path | None = None, markdo
 def run(args: argparse.Namespace) -> int:
     from fatigue_auction.validation.campaign.results import ResultsError
 
+    from fatigue_auction.validation.campaign.experiment import PLAN_FILE
+
+    results = Path(args.results_dir)
+    if (results / PLAN_FILE).is_file() and not (results / "manifest.json").exists():
+        if args.out or args.markdown:
+            raise UserError(f"{results}: an experiment's report is always {results}/report.html and report.md "
+                            f"(--out and --markdown are for a campaign's)")
+        from fatigue_auction.validation.analysis.experiment_report import write_experiment_report
+
+        for path in write_experiment_report(results):
+            print(f"report: {path}")
+        return 0
     try:
         written = write_report(args.results_dir, args.out, args.markdown, snapshots=not args.no_snapshots)
     except ResultsError as exc:
