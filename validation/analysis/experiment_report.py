@@ -4,8 +4,8 @@
 per factor holding the cell's level as its name writes it, ``method, metric, n, mean, sd, ci_low, ci_high``)
 for every numeric metric of the episode summary (the per-agent ``busy_pct_<agent>`` columns left out: the
 humans' pseudonyms differ from campaign to campaign). :func:`write_experiment_report` writes
-``OUT/report.html`` and ``OUT/report.md``: the design and its cells, then a table per metric of
-:data:`METRICS` with mean ± the 95 % confidence interval (t distribution) per cell and method, the factor
+``OUT/report.html`` and ``OUT/report.md`` (its figures in ``OUT/report_files/``): the design and its cells,
+then per metric of :func:`metrics` a figure of the cells' means and intervals and a table with mean ± the 95 % confidence interval (t distribution) per cell and method, the factor
 levels as columns, and a one-way ANOVA across the cells per method. The design and its campaigns are run by
 :mod:`fatigue_auction.validation.campaign.experiment`.
 """
@@ -130,7 +130,7 @@ def _design_blocks(out: Path, plan: Mapping[str, Any], counts: Mapping[str, Mapp
 def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mapping[str, pd.DataFrame],
                    metric: str, label: str) -> list:
     from fatigue_auction.validation.analysis import stats
-    from fatigue_auction.validation.analysis.report import COMPLETIONS, MIN_COMPLETIONS, Table, Text, fmt
+    from fatigue_auction.validation.analysis.report import COMPLETIONS, MIN_COMPLETIONS, Image, Table, Text, fmt
 
     keys = [f["key"] for f in plan["factors"]]
     rows = frame[frame["metric"] == metric]
@@ -149,7 +149,12 @@ def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mappi
     })
     note = ("mean over episodes ± the half-width of the 95 % confidence interval of the mean (t distribution); "
             "no interval with one episode.")
-    blocks: list = [Table("Per cell and method", table, note=note)]
+    from fatigue_auction.validation.analysis import figures
+
+    picture = figures.png(figures.cell_means(rows[["cell", "method", "mean", "ci_low", "ci_high"]], metric))
+    blocks: list = [Image(f"experiment_{metric}", f"{label} per cell and method: mean over episodes and its 95 % "
+                                                  f"confidence interval.", picture),
+                    Table("Per cell and method", table, note=note)]
     methods = list(dict.fromkeys(rows["method"]))
     if len(plan["cells"]) > 1:
         tests = []

@@ -223,3 +223,25 @@ def sensitivity_curve(frame: pd.DataFrame, param: str, metric: str) -> Figure:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
+
+
+def cell_means(frame: pd.DataFrame, metric: str) -> Figure:
+    """An experiment's cells compared on one metric: ``frame`` has columns ``cell`` (in the order to show),
+    ``method``, ``mean``, ``ci_low`` and ``ci_high``; one point per cell and method with its 95 % CI as an
+    error bar (none where the CI is undefined), the methods side by side within a cell."""
+    cells = list(dict.fromkeys(frame["cell"]))
+    methods = list(dict.fromkeys(frame["method"]))
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(cells) + 2), 4.2))
+    width = 0.6 / max(len(methods), 1)
+    for j, method in enumerate(methods):
+        g = frame[frame["method"] == method].set_index("cell").reindex(cells)
+        x = np.arange(len(cells)) + (j - (len(methods) - 1) / 2) * width
+        m, lo, hi = (g[c].to_numpy(float) for c in ("mean", "ci_low", "ci_high"))
+        err = np.vstack([np.where(np.isfinite(lo), m - lo, 0.0), np.where(np.isfinite(hi), hi - m, 0.0)])
+        ax.errorbar(x, m, yerr=err, fmt="o", capsize=3, color=colour(method), label=method)
+    ax.set_xticks(np.arange(len(cells)), cells, rotation=30, ha="right", fontsize=7)
+    ax.set(ylabel=f"{metric} (mean, 95 % CI)", title=f"{metric} per cell")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
