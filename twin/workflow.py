@@ -182,7 +182,7 @@ class Workflow:
                 ready += self._release_product(t, (name,))
                 self._next_arrival[name] += self._interarrival(name)
             else:
-                ready += self._release_product(t, self.config.type_names)
+                ready += self._release_product(t)
                 self._next_release_t += self.config.takt_s
         # A product blocked by the WIP cap waits at the door and enters as soon as a place frees.
         return ready
@@ -204,14 +204,14 @@ class Workflow:
             cycle += 1
         return cycle
 
-    def _release_product(self, t: float, names: Sequence[str]) -> list[int]:
-        """A new product of one task of each type in ``names``; its tasks that are ready."""
+    def _release_product(self, t: float, names: Sequence[str] | None = None) -> list[int]:
+        """A new product of one task of each type in ``names`` (default: every type); its tasks that are ready."""
         cfg = self.config
         product = self.products_released
         self.products_released += 1
         weights = np.asarray(cfg.complexity_weights, float)
         ids = []
-        for name in names:
+        for name in names or cfg.type_names:
             tt = cfg.tasks[name]
             ids.append(len(self.tasks))
             self.tasks.append(Task(
