@@ -303,3 +303,12 @@ def test_the_report_command_writes_an_experiment_s_comparison(tiny, cli):
     assert "## Experiment\n" in (out / "report.md").read_text()
     code, _, err = cli("report", out, "--markdown", out / "x.md")
     assert code == 2 and "always" in err
+
+
+@pytest.mark.parametrize("name", ["example.toml", "study.toml", "shift.toml"])
+def test_every_bundled_design_is_valid(name):
+    """Each design of experiments/ loads and plans its cells (checked, not run)."""
+    from fatigue_auction.validation.campaign.experiment import load_design
+
+    design = load_design(bundled(name))
+    assert design.cells
