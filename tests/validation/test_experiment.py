@@ -305,7 +305,7 @@ def test_the_report_command_writes_an_experiment_s_comparison(tiny, cli):
     assert code == 2 and "always" in err
 
 
-@pytest.mark.parametrize("name", ["example.toml", "study.toml", "shift.toml"])
+@pytest.mark.parametrize("name", ["example.toml", "study.toml", "shift.toml", "shift-pilot.toml"])
 def test_every_bundled_design_is_valid(name):
     """Each design of experiments/ loads and plans its cells (checked, not run)."""
     from fatigue_auction.validation.campaign.experiment import load_design
