@@ -521,6 +521,28 @@ def group_lists(group, n_groups):
 
 
 @njit(cache=True)
+def csr_transpose(ptr, cols, n_cols):
+    """The transpose of a CSR pattern (row ``j`` holds ``cols[ptr[j]:ptr[j + 1]]``): ``(tptr, trows, src)``,
+    column ``c`` holding the rows ``trows[tptr[c]:tptr[c + 1]]`` in ascending order, ``src[k]`` the position in
+    ``cols`` of transposed entry ``k`` (to carry values along)."""
+    tptr = np.zeros(n_cols + 1, np.int64)
+    for p in range(cols.size):
+        tptr[cols[p] + 1] += 1
+    for c in range(n_cols):
+        tptr[c + 1] += tptr[c]
+    at = tptr[:-1].copy()
+    trows = np.empty(cols.size, np.int64)
+    src = np.empty(cols.size, np.int64)
+    for j in range(ptr.size - 1):
+        for p in range(ptr[j], ptr[j + 1]):
+            c = cols[p]
+            trows[at[c]] = j
+            src[at[c]] = p
+            at[c] += 1
+    return tptr, trows, src
+
+
+@njit(cache=True)
 def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group, values,
                   n_tasks):
     """Sweeps of ``local_search_pass`` (refills in ``order``) over the maximal allocation in the state arrays
@@ -529,18 +551,7 @@ def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr
     rank = np.empty(m, np.int64)
     for i in range(m):
         rank[order[i]] = i
-    # Bids containing each task, in ascending bid order (CSR by task).
-    inc_ptr = np.zeros(n_tasks + 1, np.int64)
-    for p in range(tasks.size):
-        inc_ptr[tasks[p] + 1] += 1
-    for t in range(n_tasks):
-        inc_ptr[t + 1] += inc_ptr[t]
-    fill_at = inc_ptr[:-1].copy()
-    inc_bids = np.empty(tasks.size, np.int64)
-    for j in range(m):
-        for p in range(ptr[j], ptr[j + 1]):
-            inc_bids[fill_at[tasks[p]]] = j
-            fill_at[tasks[p]] += 1
+    inc_ptr, inc_bids, _ = csr_transpose(ptr, tasks, n_tasks)  # bids containing each task, in bid order
     grp_ptr, grp_bids = group_lists(group, group_owner.size)
     eps = 1e-12 * max(1.0, numpy_sum(values))
     while local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, aptr, agents, dur, cap,

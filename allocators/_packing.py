@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from fatigue_auction.allocators._kernels import (RADIX_MIN_BIDS, agent_range, coalition_ordered_local_search,
-                                                 radix_desc_order, scan)
+                                                 csr_transpose, radix_desc_order, scan)
 from fatigue_auction.allocators.jit import njit
 
 # Proximal weight in units where max b_j / |S_j| = 1. Measured at eps 0.02 on instances drawn as bench/wdp.py
@@ -75,20 +75,8 @@ def _rows(ptr, tasks, aptr, agents, dur, cap, group, n_tasks, n_groups):
                 crow[p] = capped[a]
                 ccoef[p] = dur[j] / cap[a]
                 p += 1
-    rptr = np.zeros(n_rows + 1, np.int64)
-    for p in range(crow.size):
-        rptr[crow[p] + 1] += 1
-    for i in range(n_rows):
-        rptr[i + 1] += rptr[i]
-    at = rptr[:-1].copy()
-    rbid = np.empty(crow.size, np.int64)
-    rcoef = np.empty(crow.size)
-    for j in range(m):
-        for p in range(cptr[j], cptr[j + 1]):
-            i = crow[p]
-            rbid[at[i]] = j
-            rcoef[at[i]] = ccoef[p]
-            at[i] += 1
+    rptr, rbid, src = csr_transpose(cptr, crow, n_rows)
+    rcoef = ccoef[src]
     return cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero
 
 
