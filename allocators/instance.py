@@ -106,30 +106,31 @@ class WDPInstance:
     # Whether some bid names more than one agent (not a field: the constructors set it when it is true).
     has_coalitions: ClassVar[bool] = False
 
-    def __post_init__(self) -> None:
-        def arr(name: str, dtype: type) -> np.ndarray:
-            try:
-                a = np.array(getattr(self, name), dtype=dtype, copy=True)
-            except (TypeError, ValueError) as exc:
-                raise InstanceError(f"{name}: not convertible to {np.dtype(dtype).name} ({exc})") from None
-            if a.ndim != 1:
-                raise InstanceError(f"{name}: must be one-dimensional, got shape {a.shape}")
-            a.flags.writeable = False
-            object.__setattr__(self, name, a)
-            return a
+    def _freeze(self, name: str, dtype: type) -> np.ndarray:
+        """Field ``name`` as a read-only one-dimensional copy of type ``dtype``, set back on the instance."""
+        try:
+            a = np.array(getattr(self, name), dtype=dtype, copy=True)
+        except (TypeError, ValueError) as exc:
+            raise InstanceError(f"{name}: not convertible to {np.dtype(dtype).name} ({exc})") from None
+        if a.ndim != 1:
+            raise InstanceError(f"{name}: must be one-dimensional, got shape {a.shape}")
+        a.flags.writeable = False
+        object.__setattr__(self, name, a)
+        return a
 
+    def __post_init__(self) -> None:
         if int(self.n_tasks) != self.n_tasks or self.n_tasks < 0:
             raise InstanceError(f"n_tasks must be a non-negative integer, got {self.n_tasks!r}")
         if int(self.n_agents) != self.n_agents or self.n_agents < 1:
             raise InstanceError(f"n_agents must be a positive integer, got {self.n_agents!r}")
         object.__setattr__(self, "n_tasks", int(self.n_tasks))
         object.__setattr__(self, "n_agents", int(self.n_agents))
-        agent = arr("bid_agent", np.int64)
-        ptr = arr("bid_ptr", np.int64)
-        tasks = arr("bid_tasks", np.int64)
-        values = arr("values", np.float64)
-        durations = arr("durations", np.float64)
-        caps = arr("capacities", np.float64)
+        agent = self._freeze("bid_agent", np.int64)
+        ptr = self._freeze("bid_ptr", np.int64)
+        tasks = self._freeze("bid_tasks", np.int64)
+        values = self._freeze("values", np.float64)
+        durations = self._freeze("durations", np.float64)
+        caps = self._freeze("capacities", np.float64)
         m = agent.size
         for name, a in (("values", values), ("durations", durations), ("xor_group", self.xor_group)):
             if np.size(a) != m:
@@ -174,7 +175,7 @@ class WDPInstance:
         if member.any():
             _, groups[member] = np.unique(raw_groups[member], return_inverse=True)
         object.__setattr__(self, "xor_group", groups)
-        arr("xor_group", np.int64)
+        self._freeze("xor_group", np.int64)
         self._check_agent_sets(agent)
 
     def _check_agent_sets(self, agent: np.ndarray) -> None:
@@ -186,16 +187,7 @@ class WDPInstance:
             return
         if self.bid_agent_ptr is None or self.bid_agents is None:
             raise InstanceError("bid_agent_ptr and bid_agents: give both (the agents of each bid) or neither")
-        for name in ("bid_agent_ptr", "bid_agents"):
-            try:
-                a = np.array(getattr(self, name), dtype=np.int64, copy=True)
-            except (TypeError, ValueError) as exc:
-                raise InstanceError(f"{name}: not convertible to int64 ({exc})") from None
-            if a.ndim != 1:
-                raise InstanceError(f"{name}: must be one-dimensional, got shape {a.shape}")
-            a.flags.writeable = False
-            object.__setattr__(self, name, a)
-        aptr, agents = self.bid_agent_ptr, self.bid_agents
+        aptr, agents = self._freeze("bid_agent_ptr", np.int64), self._freeze("bid_agents", np.int64)
         if aptr.size != m + 1 or aptr[0] != 0 or aptr[-1] != agents.size:
             raise InstanceError(f"bid_agent_ptr: must have length m+1 = {m + 1}, start at 0, end at len(bid_agents)")
         counts = np.diff(aptr)
