@@ -362,8 +362,7 @@ class Episode:
         t_end = (cycle + 1) * self.h  # not t + h: the same float as the next cycle's t
         self._freed = self._complete(obs, t_end)
         # 5. log (the state after the step)
-        regions, after = self._logged_fatigue()
-        each = [op.fatigue for op in self.humans.values()] if len(self.humans) > 1 else None
+        regions, after, each = self._logged_fatigue()
         self.log.cycle(cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow, n_bids > 0, n_bids,
                        regions, each)
         self._check_conservation(cycle)
@@ -397,8 +396,7 @@ class Episode:
         regions = {r: values[:, cols].max(axis=1) for r, cols in self._region_units.items()}
         each = values.reshape(steps, len(self.humans), -1).max(axis=2)  # each human's: the largest of its units
         after = each.max(axis=1)  # the most tired human's
-        sem = self.semaphore
-        colour = np.where(after <= sem.green_max, 0, np.where(after >= sem.red_min, 2, 1)).astype(np.int8)
+        colour = self.semaphore.colours(after)
         t_end = np.arange(first + 1, first + steps + 1) * h  # (cycle + 1) * h, as step by step
         self.log.still_cycles(first, t_end, after, colour, obs, self.workflow, regions,
                               list(each.T) if len(self.humans) > 1 else None)
@@ -407,17 +405,18 @@ class Episode:
                           logging=time.perf_counter() - cell_done)
         return steps
 
-    def _logged_fatigue(self) -> tuple[dict[str, float], float]:
-        """Per region and overall, the fatigue the cycle log records: with several humans, the most tired
-        one's fatigue and per region the largest value."""
+    def _logged_fatigue(self) -> tuple[dict[str, float], float, list[float] | None]:
+        """Per region, overall and per human, the fatigue the cycle log records: with several humans, per
+        region the largest value, the most tired one's fatigue and each one's (None with one human)."""
         if len(self.humans) == 1:
             (op,) = self.humans.values()
-            return op.region_fatigue(), op.fatigue
+            return op.region_fatigue(), op.fatigue, None
         regions: dict[str, float] = {}
         for op in self.humans.values():
             for r, v in op.region_fatigue().items():
                 regions[r] = max(v, regions.get(r, 0.0))
-        return regions, max(op.fatigue for op in self.humans.values())
+        each = [op.fatigue for op in self.humans.values()]
+        return regions, max(each), each
 
     # ------------------------------------------------------------------ auction
     def _task_views(self, pending: list[int]) -> list[TaskView]:

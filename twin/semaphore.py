@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from fatigue_auction.twin.scenario import require
 
 COLOURS = ("green", "orange", "red")
@@ -26,3 +28,7 @@ class SemaphoreConfig:
     def colour(self, f: float) -> int:
         """0 green (f <= green_max), 1 orange, 2 red (f >= red_min)."""
         return 0 if f <= self.green_max else (2 if f >= self.red_min else 1)
+
+    def colours(self, f: np.ndarray) -> np.ndarray:
+        """:meth:`colour` of every value of ``f``, as int8 codes."""
+        return np.where(f <= self.green_max, 0, np.where(f >= self.red_min, 2, 1)).astype(np.int8)
