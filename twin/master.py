@@ -96,11 +96,13 @@ class HumanConfig:
         for name in ("load_factors", "time_factors"):
             require(all(f > 0 for f in getattr(self, name)), name, "every factor must be > 0")
 
-    def factor(self, name: str, human: int, humans: int) -> float:
-        """Human ``human``'s ``load_factors`` or ``time_factors`` entry (1 when the list is empty)."""
+    def factors(self, name: str, humans: int, source: str) -> list[float]:
+        """``load_factors`` or ``time_factors`` for ``humans`` humans (1 each when the list is empty); a
+        ScenarioError naming ``source`` and the key for a list of another length."""
         factors = getattr(self, name)
-        require(len(factors) in (0, humans), name, f"needs one factor per human ({humans}) or none")
-        return factors[human] if factors else 1.0
+        if len(factors) not in (0, humans):
+            raise ScenarioError(f"{source}: human.{name}: needs one factor per human ({humans}) or none")
+        return list(factors) if factors else [1.0] * humans
 
 
 @dataclass(frozen=True)
@@ -203,13 +205,8 @@ class Episode:
         self.episode = scenario.section("episode", EpisodeConfig)
         self.agents_cfg = scenario.section("agents", AgentsConfig)
         self.human_cfg = scenario.section("human", HumanConfig)
-        try:
-            self._time_factor = [self.human_cfg.factor("time_factors", k, self.agents_cfg.humans)
-                                 for k in range(self.agents_cfg.humans)]
-            self._load_factor = [self.human_cfg.factor("load_factors", k, self.agents_cfg.humans)
-                                 for k in range(self.agents_cfg.humans)]
-        except ScenarioError as exc:
-            raise ScenarioError(f"{scenario.source}: human.{exc}") from None
+        self._time_factor = self.human_cfg.factors("time_factors", self.agents_cfg.humans, scenario.source)
+        self._load_factor = self.human_cfg.factors("load_factors", self.agents_cfg.humans, scenario.source)
         self.semaphore = scenario.section("semaphore", SemaphoreConfig)
         self.breaks = scenario.section("breaks", BreaksConfig)
         self.oracle_cfg = scenario.section("oracle", OracleConfig)

@@ -40,10 +40,7 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
         scenario.section(name, cls)
     humans, human = scenario.section("agents", AgentsConfig).humans, scenario.section("human", HumanConfig)
     for factors in ("load_factors", "time_factors"):
-        try:
-            human.factor(factors, 0, humans)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{scenario.source}: human.{exc}") from None
+        human.factors(factors, humans, scenario.source)
     workflow = WorkflowConfig.from_scenario(scenario)
     layout = CellLayout.from_scenario(scenario)
     SafetyParams.from_scenario(scenario)

@@ -86,3 +86,7 @@ def test_each_human_works_and_strains_by_its_own_factors():
             op.close()
     with pytest.raises(ScenarioError, match="one factor per human"):
         Episode(SHIFT.with_overrides({"human.time_factors": [1.0, 1.0]}), EpisodeOptions(cycles=10))
+    from fatigue_auction.twin.scenario_check import check_scenario
+
+    with pytest.raises(ScenarioError, match=r"human\.load_factors: needs one factor per human \(3\)"):
+        check_scenario(SHIFT.with_overrides({"human.load_factors": [1.0]}))
