@@ -118,7 +118,8 @@ def _overlay(base: dict[str, Any], user: Mapping[str, Any], source: str, prefix:
             hint = f"; renamed to '{RENAMED[dotted]}'" if dotted in RENAMED else ""
             raise ScenarioError(f"{source}: unknown key '{dotted}'{hint} (known here: {known})")
         want, got = _kind(base[key]), _kind(value)
-        if want != got:
+        # A word default may stand for a number ("auto", "red"): the section's dataclass decides what it takes.
+        if want != got and not (want == "string" and got == "number"):
             raise ScenarioError(f"{source}: key '{dotted}' must be a {want}, got {got} {value!r}")
         if want == "table":
             _overlay(base[key], value, source, prefix + (key,))

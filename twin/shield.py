@@ -1,0 +1,53 @@
+"""The fatigue shield: a human's bid is admissible only if the human's fatigue (the scalar the semaphore uses)
+stays at or below ``threshold - margin`` at every instant of the bundle (the scenario's [shield] section, or
+a method's ``+shield`` suffix).
+
+The peak over a bundle is checked one of two ways:
+- ``lookahead`` (any FMU): the FMUs themselves are stepped ahead at the communication step over the running
+  task's remainder, the bundle and a short rest after it, and the largest value is taken
+  (``HumanFatigue.predict_peaks``);
+- ``certified`` (the project's 3CC-r only): the closed-form upper bound of ``fmus/bound_3ccr.py``, chained over
+  the same plan, which is proven to lie above the model.
+Either way the plan is made pessimistic where the future is not known: the running task's remainder is
+counted as work under its loads (walking is rest), and each task's work time is the one at the limit itself
+(a human works more slowly when tired, and a shielded human starts a task at or below the limit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from fatigue_auction.twin.scenario import require
+
+SUFFIX = "+shield"
+MODES = ("lookahead", "certified")
+REST_TAIL_S = 1.0  # rest after a bundle in the look-ahead: a muscle relaxing after work still fatigues briefly
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    enabled: bool
+    threshold: float | Literal["red"]  # "red": the semaphore's red_min
+    margin: float
+    mode: Literal["lookahead", "certified"]
+
+    def __post_init__(self) -> None:
+        require(self.threshold == "red" or 0 < self.threshold <= 1, "threshold", 'must be in (0, 1] or "red"')
+        require(self.margin >= 0, "margin", "must be >= 0")
+        require(self.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
+
+    def limit(self, red_min: float) -> float:
+        """The largest fatigue a shielded bundle may reach: ``threshold - margin``."""
+        return (red_min if self.threshold == "red" else self.threshold) - self.margin
+
+    def threshold_value(self, red_min: float) -> float:
+        """The threshold every shielded episode must stay at or below."""
+        return red_min if self.threshold == "red" else float(self.threshold)
+
+
+def split_method(name: str) -> tuple[str, bool]:
+    """A method name and whether it carries the shield suffix: ``"paper+shield"`` -> ``("paper", True)``."""
+    if name.endswith(SUFFIX):
+        return name[: -len(SUFFIX)], True
+    return name, False
