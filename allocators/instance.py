@@ -301,6 +301,27 @@ class WDPInstance:
             fields.update(bid_agent_ptr=bid_agent_ptr, bid_agents=bid_agents, has_coalitions=bid_agents.size > m)
         return inst
 
+    def subset(self, keep: np.ndarray) -> WDPInstance:
+        """The instance with only the bids ``j`` where ``keep[j]`` (renumbered in order; the same tasks, agents
+        and capacities): e.g. the bids a shield admits."""
+        keep = np.asarray(keep, dtype=bool)
+        if keep.shape != (self.n_bids,):
+            raise InstanceError(f"keep: needs one flag per bid ({self.n_bids}), got shape {keep.shape}")
+        js = np.flatnonzero(keep)
+        sizes = np.diff(self.bid_ptr)[js]
+        agent_sets: dict[str, object] = {}
+        if self.has_coalitions:
+            counts = np.diff(self.bid_agent_ptr)[js]
+            agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum(counts)])
+            agent_sets["bid_agents"] = np.concatenate(
+                [self.agents_of(j) for j in js]) if js.size else np.zeros(0, np.int64)
+        return WDPInstance(
+            n_tasks=self.n_tasks, n_agents=self.n_agents, bid_agent=self.bid_agent[js],
+            bid_ptr=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+            bid_tasks=np.concatenate([self.bundle(j) for j in js]) if js.size else np.zeros(0, np.int64),
+            values=self.values[js], durations=self.durations[js], capacities=self.capacities,
+            xor_group=self.xor_group[js], **agent_sets)
+
     # ------------------------------------------------------------------------------------------- accessors
     @property
     def n_bids(self) -> int:

@@ -70,6 +70,16 @@ class RoundInstance:
     bid_tasks: list[tuple[int, ...]]   # per bid: workflow task ids in execution order
     bids: list[PricedBid]
     durations: list[float]
+    # Per bid, the shield's peak fatigue over its bundle (NaN for a robot's bid); None without a shield.
+    peaks: list[float] | None = None
+
+    def subset(self, keep: Sequence[bool]) -> "RoundInstance":
+        """The round with only the bids where ``keep`` holds (e.g. the bids the shield admits)."""
+        js = [j for j, k in enumerate(keep) if k]
+        return RoundInstance(self.instance.subset(np.asarray(keep, dtype=bool)), list(self.task_ids),
+                             [self.bid_agent[j] for j in js], [self.bid_tasks[j] for j in js],
+                             [self.bids[j] for j in js], [self.durations[j] for j in js],
+                             None if self.peaks is None else [self.peaks[j] for j in js])
 
 
 @dataclass(frozen=True)
@@ -88,6 +98,10 @@ class Pricing:
     fatigue_now: Callable[[int], float]                   # human bidder index -> f
     # (human bidder index, plans) -> per plan, the predicted fatigue after each of its tasks
     predict_fatigue: Callable[[int, list[list[PlannedTask]]], list[list[float]]]
+    # The fatigue shield, if any: (human bidder index, plans of (walk s, loads, drawn work s)) -> per plan the
+    # largest fatigue the human may reach over it (the caller adds what it must: the running task, the work
+    # time it assumes). Each human bid then carries its bundle's peak (RoundInstance.peaks).
+    shield_peaks: Callable[[int, list[list[PlannedTask]]], list[float]] | None = None
 
 
 class _HumanBundle(NamedTuple):
@@ -176,6 +190,7 @@ class RoundBuilder:
         bids: list[PricedBid] = []
         durations: list[float] = []
         literal = config.model == "paper_literal"  # it prices the current fatigue only: no look-ahead to pay for
+        peaks: list[float] = []  # the shield's, per human bid kept
         for b, bundles in structure.humans:
             bidder = bidders[b]
             index = bidder.index
@@ -200,6 +215,7 @@ class RoundBuilder:
             else:
                 after = pricing.predict_fatigue(index, plans)
             f_now = pricing.fatigue_now(index)
+            first = len(kept)
             for (bundle, duration), predicted in zip(fitting, after):
                 bid = human_bid_valued(_value(values, bundle.positions), bundle.complexity, f_now, predicted,
                                        weights, config)
@@ -207,6 +223,11 @@ class RoundBuilder:
                     kept.append(bundle)
                     bids.append(bid)
                     durations.append(duration)
+            if pricing.shield_peaks is not None and len(kept) > first:
+                drawn = dict(structure.human_drawn)
+                peaks += pricing.shield_peaks(index, [
+                    [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
+                    for b in kept[first:]])
         for b, bundles in structure.robots:
             bidder = bidders[b]
             limit = bidder.capacity_s + 1e-9
@@ -226,8 +247,10 @@ class RoundBuilder:
             layout = structure.layouts[key] = _layout(kept)
         instance = _instance(len(tasks), [b.capacity_s for b in bidders], layout, bids, durations)
         # Fresh lists: a caller may keep or change a round's lists without touching the next round's.
+        if pricing.shield_peaks is not None:  # the human bids come first
+            peaks += [math.nan] * (len(kept) - len(peaks))
         return RoundInstance(instance, list(structure.task_ids), list(layout.bid_agent), list(layout.bid_tasks),
-                             bids, durations)
+                             bids, durations, peaks if pricing.shield_peaks is not None else None)
 
 
 def _charged(duration: float, limit: float, bidder: BidderView, bundle) -> float | None:

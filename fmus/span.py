@@ -34,8 +34,8 @@ _FAIL_STEP_STATUS, _FAIL_STEP_EARLY, _FAIL_GET_STATUS, _FAIL_RANGE = 1, 2, 3, 4
 
 
 @functools.lru_cache(maxsize=1)
-def _library() -> ctypes.CDLL:
-    """The compiled stepper, built into the FMU cache on first use (keyed by source, flags and compiler)."""
+def library() -> ctypes.CDLL:
+    """The compiled stepper (the span loop and the shield's look-ahead), built into the FMU cache on first use (keyed by source, flags and compiler)."""
     setup = "\0".join((" ".join(CFLAGS), _compiler_id())).encode()
     key = hashlib.sha256(setup + b"\0" + SOURCE.read_bytes()).hexdigest()[:16]
     target = cache_dir() / f"stepper-{key}.so"
@@ -57,6 +57,12 @@ def _library() -> ctypes.CDLL:
         ctypes.c_int, p(ctypes.c_void_p), p(ctypes.c_int), p(ctypes.c_void_p), p(ctypes.c_void_p),
         p(ctypes.c_uint), p(ctypes.c_double), ctypes.c_double, ctypes.c_int, p(ctypes.c_int), ctypes.c_int,
         ctypes.c_double, ctypes.c_double, p(ctypes.c_int), p(ctypes.c_double), p(ctypes.c_double), p(ctypes.c_int)]
+    lib.peak_plans.restype = ctypes.c_int  # the shield's look-ahead (fmus/peaks.py)
+    v = ctypes.c_void_p
+    lib.peak_plans.argtypes = [
+        v, ctypes.c_int, v, v, v, v, v, v, ctypes.c_uint, ctypes.c_uint, ctypes.c_uint, ctypes.c_double,
+        ctypes.c_double, ctypes.c_int, p(ctypes.c_int), p(ctypes.c_double), p(ctypes.c_double), p(ctypes.c_double),
+        p(ctypes.c_int)]
     return lib
 
 
@@ -84,7 +90,7 @@ class SpanStepper:
 
         def address(function: object) -> int:
             return ctypes.cast(function, ctypes.c_void_p).value
-        self._lib = _library()
+        self._lib = library()
         self._components = (ctypes.c_void_p * n)(*(u._c.value for u in units))
         self._fmi = (ctypes.c_int * n)(*(u.fmi for u in units))
         self._do_step = (ctypes.c_void_p * n)(*(address(u._do_step_c) for u in units))

@@ -6,6 +6,7 @@ Tables (their columns, types and meanings: :mod:`.tables`, the one source the RE
   chosen allocation's welfare, every greedy's welfare, the oracle's optimum, LP bound and status;
 - ``decisions``: one row per winning bid with the terms that made its value;
 - ``tasks``: one row per finished task;
+- ``proposals``: with the shield, one row per human bundle the method would choose without it;
 - ``timings``: wall-clock cost per cycle and part (not reproducible by nature, so kept apart).
 """
 
@@ -17,7 +18,8 @@ import time
 import numpy as np
 
 from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
-from fatigue_auction.twin.tables import CYCLES, DECISIONS, ROUND_TIMINGS, ROUNDS, TASKS, TIMING_PARTS, numpy_dtype
+from fatigue_auction.twin.tables import (CYCLES, DECISIONS, PROPOSALS, ROUND_TIMINGS, ROUNDS, TASKS, TIMING_PARTS,
+                                         numpy_dtype)
 
 HUMAN_STATES = ("idle", "walking", "working")
 
@@ -52,6 +54,7 @@ class EpisodeLog:
         self.round_timings: dict[str, list] = {k: [] for k in ROUND_TIMINGS.names}
         self.decision_rows: dict[str, list] = {k: [] for k in DECISIONS.names}
         self.task_rows: dict[str, list] = {k: [] for k in TASKS.names}
+        self.proposal_rows: dict[str, list] = {k: [] for k in PROPOSALS.names}
         self.fatigue_columns: dict[str, np.ndarray] = {}  # fatigue_<region> and human<k>_fatigue, by name
         self._task_text: dict[tuple[int, ...], str] = {}  # a bundle's task ids as the decisions table writes them
 
@@ -171,6 +174,20 @@ class EpisodeLog:
         self.round_timings["cycle"].append(cycle)
         self.round_timings["allocator_us"].append(alloc_s * 1e6)
 
+    def proposal(self, cycle: int, agent: str, tasks: tuple[int, ...], peak: float, admissible: bool,
+                 intervened: bool) -> None:
+        """A human bundle the method would choose without the shield, and what the shield made of it."""
+        p = self.proposal_rows
+        for column, value in (("cycle", cycle), ("agent", agent), ("tasks", self._tasks_text(tasks)), ("peak", peak),
+                              ("admissible", admissible), ("intervened", intervened)):
+            p[column].append(value)
+
+    def _tasks_text(self, tasks: tuple[int, ...]) -> str:
+        text = self._task_text.get(tasks)
+        if text is None:  # a bundle wins again and again while it waits: its text is made once
+            text = self._task_text[tasks] = ",".join(map(str, tasks))
+        return text
+
     def decisions(self, cycle, rnd, chosen, agent_ids, terms) -> None:
         d = self.decision_rows
         singles = None
@@ -179,10 +196,7 @@ class EpisodeLog:
             bid, tasks = rnd.bids[j], rnd.bid_tasks[j]
             d["cycle"].append(cycle)
             d["agent"].append(agent_ids[rnd.bid_agent[j]])
-            text = self._task_text.get(tasks)
-            if text is None:  # a bundle wins again and again while it waits: its text is made once
-                text = self._task_text[tasks] = ",".join(map(str, tasks))
-            d["tasks"].append(text)
+            d["tasks"].append(self._tasks_text(tasks))
             d["bid"].append(bid.bid)
             for column, value in zip(term_columns, bid.terms):
                 column.append(value)

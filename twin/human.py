@@ -41,7 +41,9 @@ class HumanFatigue:
     def region_fatigue(self) -> dict[str, float]:
         return {r: u.fatigue for r, u in self.units.items()}
 
-    def _project(self, loads: Mapping[str, float]) -> dict[str, float]:
+    def project(self, loads: Mapping[str, float]) -> dict[str, float]:
+        """A task's loads as this human's units receive them: per region (one "all" region for a third-party
+        FMU: the largest), times the load factor, capped at 1."""
         f = self.load_factor
         if self.single:
             return {ALL_REGIONS: min(1.0, f * max(loads.values(), default=0.0))}
@@ -57,7 +59,7 @@ class HumanFatigue:
         entry = self._loaded_of.get(id(loads))
         if entry is None or entry[0] != loads:
             pairs, resting = [], []
-            for r, tl in self._project(loads).items():
+            for r, tl in self.project(loads).items():
                 if tl > 0:
                     pairs.append((r, tl))
                 else:
@@ -69,7 +71,7 @@ class HumanFatigue:
 
     def set_loads(self, loads: Mapping[str, float]) -> None:
         """Target load per region for the next step; regions not named rest."""
-        for region, tl in self._project(loads).items():
+        for region, tl in self.project(loads).items():
             self.units[region].set_load(tl, rest=tl <= 0.0)
 
     def step(self, h: float) -> None:
@@ -100,7 +102,7 @@ class HumanFatigue:
             for _, loads, _ in plan:
                 entry = projections.get(id(loads))
                 if entry is None:
-                    p = self._project(loads)
+                    p = self.project(loads)
                     entry = projections[id(loads)] = (p, {r for r, tl in p.items() if tl > 0})
                 projected.append(entry[0])
                 loaded = entry[1] if len(plan) == 1 else loaded | entry[1]
@@ -172,6 +174,26 @@ class HumanFatigue:
                 if after > value:  # as max(rest, ...) picks
                     value = after
             out.append([value])
+        return out
+
+    def predict_peaks(self, plans: Sequence[Sequence[PlannedTask]], h: float, rest_after_s: float = 0.0) -> list[float]:
+        """Per plan, the largest scalar fatigue over it (the current value included), read after every step of
+        ``h`` and over ``rest_after_s`` of rest after it: the fatigue shield's look-ahead
+        (:func:`fatigue_auction.fmus.peaks.plan_peaks`). As in :meth:`predict`, a region the plan does not load
+        keeps its current value, and the FMUs are left as they were."""
+        from fatigue_auction.fmus.peaks import plan_peaks
+
+        out = [self.fatigue] * len(plans)
+        projected = [[(walk, self.project(loads), work) for walk, loads, work in plan] for plan in plans]
+        for region, unit in self.units.items():
+            wanted, segments = [], []
+            for k, plan in enumerate(projected):
+                if any(loads[region] > 0.0 for _, loads, _ in plan):
+                    wanted.append(k)
+                    segments.append([seg for walk, loads, work in plan for seg in ((0.0, walk), (loads[region], work))]
+                                    + [(0.0, rest_after_s)])
+            for k, peak in zip(wanted, plan_peaks(unit, segments, h) if segments else ()):
+                out[k] = max(out[k], peak)
         return out
 
     def close(self) -> None:

@@ -36,11 +36,19 @@ from fatigue_auction.twin.human import HumanFatigue
 from fatigue_auction.twin.layout import HOME
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, require
 from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
+from fatigue_auction.twin.shield import SUFFIX as SHIELD_SUFFIX
+from fatigue_auction.twin.shield import Shield, ShieldConfig, split_method
 from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
 
 METHODS = ("baseline", "fastest", "threshold", "paper", "los", "local_search", "lp_greedy", "exact")
 RULES = ("baseline", "fastest", "threshold")  # the rule-based methods (allocators/baseline.py, rules.py)
 GREEDY = ("paper", "los", "local_search")  # run and logged on every round, whatever the method
+
+
+def check_method(name: str) -> None:
+    """A ValueError for a name that is not one of ``METHODS``, with or without the shield's suffix."""
+    if split_method(name)[0] not in METHODS:
+        raise ValueError(f"unknown method '{name}' (known: {', '.join(METHODS)}, each also with {SHIELD_SUFFIX})")
 
 
 @dataclass(frozen=True)
@@ -136,8 +144,7 @@ class EpisodeOptions:
     gui_speed: float = 1.0               # --gui-speed: x real time (inf: as fast as possible)
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f"unknown method '{self.method}' (known: {', '.join(METHODS)})")
+        check_method(self.method)
         if self.oracle not in ("highs", "cvxpy", "off"):
             raise ValueError(f"oracle must be highs, cvxpy or off, got {self.oracle!r}")
         if self.engine not in (None, "step", "event"):
@@ -218,6 +225,10 @@ class Episode:
         self.cadence = options.cadence or self.episode.cadence
         self.oracle_every = options.oracle_every or self.oracle_cfg.every
         self.engine = options.engine or ("event" if self.cadence == "event" else "step")
+        self.method, suffix = split_method(options.method)
+        shield = scenario.section("shield", ShieldConfig)
+        # The shield, if the method's suffix or the scenario asks for it (twin/shield.py)
+        self.shield = Shield(shield, self.semaphore.red_min, self.h) if suffix or shield.enabled else None
         if self.engine == "event" and self.cadence != "event":
             raise ValueError("the event engine needs the event cadence (--cadence event): with an auction every "
                              "cycle no step is still")
@@ -242,6 +253,7 @@ class Episode:
         self._stepper = None  # the event engine's FMU span stepper
         self.cycles_spanned = 0  # cycles the event engine crossed in still spans
         self._held_since: dict[int, float] = {}  # per robot slot: since when the monitor holds it still en route
+        self._now = 0.0  # the time of the round being priced (the shield's look-ahead starts there)
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -279,14 +291,14 @@ class Episode:
             regions = list(next(iter(self.humans.values())).units)
             n = len(regions)
             self._region_units = {r: [k * n + i for k in range(len(self.humans))] for i, r in enumerate(regions)}
-        if self.options.oracle != "off" or self.options.method == "exact":
+        if self.options.oracle != "off" or self.method == "exact":
             from fatigue_auction.oracle import CvxpyOracle, EnumerationLimits, HighsOracle
 
             limit = self.oracle_cfg.time_limit_s
             # Tied optima: the exact method allocates the oracle's winners, so HiGHS's MIP picks among them (the
             # exact method is "HiGHS as the allocator"); the other methods use only the optimum's value, the
             # same for every tied allocation, so the branch and bound's own choice is enough.
-            ties = EnumerationLimits() if self.options.method == "exact" else EnumerationLimits(tie_tol=0.0)
+            ties = EnumerationLimits() if self.method == "exact" else EnumerationLimits(tie_tol=0.0)
             self.oracle = CvxpyOracle(time_limit=limit) if self.options.oracle == "cvxpy" else HighsOracle(
                 time_limit=limit, enumeration=ties)
 
@@ -477,15 +489,32 @@ class Episode:
             station_distance=cell.station_distance,
             fatigue_now=lambda index: self._fatigue[index],
             predict_fatigue=lambda index, plans: humans[index].predict_many(plans),
+            shield_peaks=None if self.shield is None else self._shield_peaks,
         )
+
+    def _shield_peaks(self, index: int, plans: list[list[tuple[float, dict, float]]]) -> list[float]:
+        """The shield's peak fatigue of human ``index`` over each plan of (walk s, loads, drawn work s) tasks
+        that would follow its running task, at this round's time ``self._now``. Pessimistic where the plan is
+        not known: the running task's remainder counts as work under its loads, and each task takes the work
+        time of a human at the shield's limit (a human is slower when tired and starts a task at or below it)."""
+        a, limit = self.agents[index], self.shield.limit
+        prefix = []
+        if a.current is not None and a.remaining(self._now) > 0.0:
+            task = self.workflow.tasks[a.current]
+            loads = self.workflow_cfg.tasks[task.type].loads
+            prefix = [(0.0, {r: v[task.complexity] for r, v in loads.items()}, a.remaining(self._now))]
+        return self.shield.peaks(self.humans[index], [
+            prefix + [(walk, loads, self._work_s(a, drawn, limit)) for walk, loads, drawn in plan] for plan in plans])
 
     def _auction(self, cycle: int, t: float, fatigue: dict[int, float], pending: list[int], timer) -> int:
         """One auction round over the ``pending`` tasks; returns the number of bids (0 when nothing could be
-        bid on)."""
+        bid on). With the shield the round is the one of the admissible bids, and the method's choice without
+        the shield is logged against it (the proposals table)."""
         for a in self.agents:
             a.queue = []  # the round re-allocates every task not yet started
-        if self.options.method in RULES:
-            self._rule(t, pending, fatigue)
+        self._now = t
+        if self.method in RULES:
+            self._rule(cycle, t, pending, fatigue)
             return 0
         self._fatigue = fatigue
         rnd = self._rounds.build(t, self._task_views(pending), self._bidders(t), self._human_stations(),
@@ -493,8 +522,17 @@ class Episode:
         timer.lap("bidding")
         if rnd is None:
             return 0
+        unshielded = None  # the round with the bids the shield refuses, if it refuses any
+        if self.shield is not None:
+            admissible = [not p > self.shield.limit for p in rnd.peaks]  # (NaN: a robot's bid)
+            if not all(admissible):
+                unshielded, rnd = rnd, rnd.subset(admissible)
+        if rnd.instance.n_bids == 0:
+            self._log_proposals(cycle, unshielded, self._choose(unshielded), rnd, None)
+            timer.lap("bidding")
+            return 0
         inst = rnd.instance
-        method = self.options.method
+        method = self.method
         # The method's own allocator first (its latency is the one logged), then the other greedies.
         order = [method] + [g for g in GREEDY if g != method] if method in ALLOCATORS else list(GREEDY)
         greedy: dict[str, Allocation] = {}
@@ -519,10 +557,33 @@ class Episode:
         greedy = {name: a.welfare for name, a in greedy.items()}
         self._queue_winners(rnd, chosen)
         timer.lap("bidding")
-        self.log.round(cycle, inst, rnd.task_ids, method, chosen, allocator_s, greedy, checked, lp)
+        if self.shield is not None:
+            self._log_proposals(cycle, unshielded or rnd, chosen if unshielded is None else self._choose(unshielded),
+                                rnd, chosen)
+        self.log.round(cycle, inst, rnd.task_ids, self.options.method, chosen, allocator_s, greedy, checked, lp)
         self.log.decisions(cycle, rnd, chosen, [a.id for a in self.agents], TERMS)
         timer.lap("logging")
         return inst.n_bids
+
+    def _choose(self, rnd: RoundInstance) -> Allocation:
+        """The method's allocation of a round (the exact method's: the oracle's optimum)."""
+        if self.method != "exact":
+            return ALLOCATORS[self.method](rnd.instance)
+        incumbent = ALLOCATORS["local_search"](rnd.instance).winners
+        checked, _ = self.oracle.check(rnd.instance, incumbent)
+        return Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
+
+    def _log_proposals(self, cycle: int, full: RoundInstance, proposed: Allocation, shielded: RoundInstance,
+                       chosen: Allocation | None) -> None:
+        """Log each human bid the method would win without the shield (a proposal), with its peak and whether
+        the shielded allocation gives that human that bundle (if not: an intervention)."""
+        won = set() if chosen is None else {(shielded.bid_agent[j], shielded.bid_tasks[j]) for j in chosen.winners.tolist()}
+        for j in sorted(proposed.winners.tolist()):
+            a = self.agents[full.bid_agent[j]]
+            if a.kind is AgentKind.HUMAN:
+                peak = full.peaks[j]
+                self.log.proposal(cycle, a.id, full.bid_tasks[j], peak, not peak > self.shield.limit,
+                                  (a.index, full.bid_tasks[j]) not in won)
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> None:
         # An agent works through its winning bundles in stage order, each bundle in its own order.
@@ -532,34 +593,57 @@ class Episode:
         for j in winners:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
 
-    def _rule(self, t: float, pending: list[int], fatigue: dict[int, float]) -> None:
-        """Queue the ``pending`` tasks by the method's rule (``RULES``), from the rules' own time estimates."""
+    def _rule(self, cycle: int, t: float, pending: list[int], fatigue: dict[int, float]) -> None:
+        """Queue the ``pending`` tasks by the method's rule (``RULES``), from the rules' own time estimates. With
+        the shield a human may not be given a task whose peak fatigue passes the limit; each task the rule
+        would give a human without the shield is logged as a proposal."""
         views = self._task_views(pending)
         kinds = [0 if a.kind is AgentKind.HUMAN else 1 for a in self.agents]
         rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == AgentKind.HUMAN else 1
                 for v in views]
         # A task an agent cannot do (or reach) takes forever for it, so the rule never queues it there.
         durations = [[math.inf] * len(views) for _ in self.agents]
+        walks: dict[tuple[int, int], float] = {}
         for a in self.agents:
             for j, v in enumerate(views):
                 if a.kind is AgentKind.HUMAN and v.human_station:
                     # The rule's own estimate, blind to fatigue like the rule itself.
                     work = self._work_s(a, v.human_s, 0.0)
-                    durations[a.index][j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot) + work
+                    walks[a.index, j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot)
+                    durations[a.index][j] = walks[a.index, j] + work
                 elif a.kind is AgentKind.ROBOT and v.robot_station:
                     plan = self._price.robot_plan(a.slot, v.robot_station, v.robot_work_s, a.station)
                     if plan is not None:  # None: out of this robot's reach
                         durations[a.index][j] = plan[0]
         bidders = self._bidders(t)
         order, capacity, idle = [v.order for v in views], [b.capacity_s for b in bidders], [b.idle for b in bidders]
-        method = self.options.method
-        if method == "baseline":
-            queues = baseline_assign(rule, order, durations, kinds, capacity, idle)
-        elif method == "fastest":
-            queues = fastest_assign(order, durations, capacity, idle)
-        else:  # threshold: a human below the orange band, else a robot
+
+        def assign(durations: list[list[float]]) -> dict[int, list[int]]:
+            method = self.method
+            if method == "baseline":
+                return baseline_assign(rule, order, durations, kinds, capacity, idle)
+            if method == "fastest":
+                return fastest_assign(order, durations, capacity, idle)
+            # threshold: a human below the orange band, else a robot
             rested = [a.kind is AgentKind.HUMAN and fatigue[a.index] <= self.semaphore.green_max for a in self.agents]
-            queues = threshold_assign(order, durations, kinds, capacity, rested, idle)
+            return threshold_assign(order, durations, kinds, capacity, rested, idle)
+
+        queues = proposed = assign(durations)
+        if self.shield is not None:
+            peaks: dict[tuple[int, int], float] = {}  # each task a human may do, as the next after its running one
+            for index in sorted({i for i, _ in walks}):
+                js = [j for i, j in walks if i == index]
+                got = self._shield_peaks(index, [[(walks[index, j], views[j].loads, views[j].human_s)] for j in js])
+                peaks.update(((index, j), p) for j, p in zip(js, got))
+            refused = {key for key, p in peaks.items() if p > self.shield.limit}
+            if refused:
+                queues = assign([[math.inf if (a.index, j) in refused else d for j, d in enumerate(row)]
+                                 for a, row in zip(self.agents, durations)])
+            for index, positions in proposed.items():
+                if self.agents[index].kind is AgentKind.HUMAN:
+                    for p in positions:
+                        self.log.proposal(cycle, self.agents[index].id, (views[p].id,), peaks[index, p],
+                                          (index, p) not in refused, p not in queues.get(index, ()))
         for index, positions in queues.items():
             self.agents[index].queue = [views[p].id for p in positions]
 

@@ -16,9 +16,13 @@ counted as work under its loads (walking is rest), and each task's work time is 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal, Sequence
 
 from fatigue_auction.twin.scenario import require
+
+if TYPE_CHECKING:
+    from fatigue_auction.allocators.round_builder import PlannedTask
+    from fatigue_auction.twin.human import HumanFatigue
 
 SUFFIX = "+shield"
 MODES = ("lookahead", "certified")
@@ -51,3 +55,44 @@ def split_method(name: str) -> tuple[str, bool]:
     if name.endswith(SUFFIX):
         return name[: -len(SUFFIX)], True
     return name, False
+
+
+class Shield:
+    """The peaks a shield checks, for one episode's humans: ``peaks(human, plans)`` per plan of (walk seconds,
+    loads, work seconds) tasks (the running task's remainder first, if any); a plan is admissible when its peak
+    is at most ``limit``."""
+
+    def __init__(self, config: ShieldConfig, red_min: float, h: float) -> None:
+        self.config, self.h = config, h
+        self.limit = config.limit(red_min)
+        self.threshold = config.threshold_value(red_min)
+        self._params: dict[int, dict] = {}  # certified: per human (by id), its regions' 3CC-r parameters
+
+    def peaks(self, human: "HumanFatigue", plans: Sequence[Sequence["PlannedTask"]]) -> list[float]:
+        if self.config.mode == "lookahead":
+            return human.predict_peaks(plans, self.h, REST_TAIL_S)
+        from fatigue_auction.fmus.bound_3ccr import human_bound, state_of
+
+        params = self._parameters(human)
+        states = {r: state_of(u) for r, u in human.units.items()}
+        return [human_bound(states, params, [(walk, human.project(loads), work) for walk, loads, work in plan]).peak
+                for plan in plans]
+
+    def _parameters(self, human: "HumanFatigue") -> dict:
+        params = self._params.get(id(human))
+        if params is None:
+            from fatigue_auction.fmus.bound_3ccr import parameters_of
+
+            params = {}
+            for region, unit in human.units.items():
+                try:
+                    params[region] = parameters_of(unit)
+                    state_of_ok = {"MF", "MA"} <= set(unit.outputs())
+                except Exception as exc:  # a third-party FMU lacks the variables, or the unit cannot read them
+                    raise ValueError(f"shield.mode = 'certified' needs the project's 3CC-r FMU (fmus/3ccr) in every "
+                                     f"region; {getattr(unit, 'path', region)}: {exc}") from None
+                if not state_of_ok:
+                    raise ValueError(f"shield.mode = 'certified' needs the 3CC-r outputs MF and MA; "
+                                     f"{getattr(unit, 'path', region)} has no output MF or MA")
+            self._params[id(human)] = params
+        return params

@@ -149,6 +149,15 @@ TASKS = Table("tasks", "finished task", (
     Column("start_t", _F, "when work started", _PLAIN),
     Column("done_t", _F, "when it was done", _PLAIN),
 ))
+PROPOSALS = Table("proposals", "a human's bundle the method would choose without the shield (shielded runs)", (
+    Column("cycle", _I, "the step of the round", _DELTA),
+    Column("agent", _S, "the human (pseudonymised)"),
+    Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
+    Column("peak", _F, "the shield's peak fatigue over the bundle (look-ahead, or the certified bound)", _BSS),
+    Column("admissible", _B, "peak <= threshold - margin", _PLAIN),
+    Column("intervened", _B, "the shielded allocation does not give the human this bundle (an intervention)",
+           _PLAIN),
+))
 TIMINGS = Table("timings", "communication step", (
     Column("cycle", _I, "the step's index", _DELTA),
     *(Column(f"{part}_us", _F32, f"wall-clock microseconds spent in {part.replace('_', ' ')}")
@@ -159,7 +168,7 @@ ROUND_TIMINGS = Table("round_timings", "auction round", (
     Column("allocator_us", _F, "wall-clock microseconds of the method's own allocator", _PLAIN),
     Column("oracle_us", _F, "wall-clock microseconds of the oracle"),
 ))
-TABLES: dict[str, Table] = {t.name: t for t in (CYCLES, ROUNDS, DECISIONS, TASKS, TIMINGS, ROUND_TIMINGS)}
+TABLES: dict[str, Table] = {t.name: t for t in (CYCLES, ROUNDS, DECISIONS, TASKS, PROPOSALS, TIMINGS, ROUND_TIMINGS)}
 
 
 def numpy_dtype(kind: pa.DataType) -> type | np.dtype:

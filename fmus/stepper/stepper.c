@@ -72,3 +72,88 @@ int step_span(int n_units, void *const *components, const int *fmi, void *const 
     }
     return max_steps;
 }
+
+typedef int (*SetReal2)(void *c, const unsigned int *vr, size_t nvr, const double *values);
+typedef int (*SetFloat64)(void *c, const unsigned int *vr, size_t nvr, const double *values, size_t n_values);
+typedef int (*SetBoolean2)(void *c, const unsigned int *vr, size_t nvr, const int *values);
+typedef int (*SetBoolean3)(void *c, const unsigned int *vr, size_t nvr, const bool *values, size_t n_values);
+typedef int (*SetState)(void *c, void *state);
+
+enum { FAIL_SET_STATE = 5, FAIL_SET_INPUT = 6 };
+
+/* The fatigue shield's look-ahead (fmus/peaks.py): for each plan of (load, duration) segments, from the FMU
+ * state `state` at time t0, step the unit at h (a segment's last step takes what is left of it) and record the
+ * largest fatigue output seen after any step in peaks[plan]. Before each plan the state is set again and, when
+ * set_bool is given, the rest flag cleared (the plan's walking is rest by its zero load). The caller saves the
+ * state before and restores it after. Returns the number of plans done; on a failure failure[] = {plan, -1,
+ * kind, status} and peaks[plan] holds the failing value for FAIL_RANGE. */
+int peak_plans(void *c, int fmi, void *do_step, void *get, void *set_real, void *set_bool, void *set_state,
+               void *state, unsigned int fatigue_vr, unsigned int load_vr, unsigned int rest_vr, double t0,
+               double h, int n_plans, const int *ptr, const double *loads, const double *durations, double *peaks,
+               int *failure) {
+    failure[2] = FAIL_NONE;
+    for (int p = 0; p < n_plans; ++p) {
+        int status = ((SetState)set_state)(c, state);
+        if (status > OK_OR_WARNING) {
+            failure[0] = p, failure[1] = -1, failure[2] = FAIL_SET_STATE, failure[3] = status;
+            return p;
+        }
+        if (set_bool != NULL) {
+            const int no2 = 0;
+            const bool no3 = false;
+            status = fmi == 2 ? ((SetBoolean2)set_bool)(c, &rest_vr, 1, &no2)
+                              : ((SetBoolean3)set_bool)(c, &rest_vr, 1, &no3, 1);
+            if (status > OK_OR_WARNING) {
+                failure[0] = p, failure[1] = -1, failure[2] = FAIL_SET_INPUT, failure[3] = status;
+                return p;
+            }
+        }
+        double t = t0, peak = -1.0;
+        for (int s = ptr[p]; s < ptr[p + 1]; ++s) {
+            status = fmi == 2 ? ((SetReal2)set_real)(c, &load_vr, 1, &loads[s])
+                              : ((SetFloat64)set_real)(c, &load_vr, 1, &loads[s], 1);
+            if (status > OK_OR_WARNING) {
+                failure[0] = p, failure[1] = -1, failure[2] = FAIL_SET_INPUT, failure[3] = status;
+                return p;
+            }
+            double left = durations[s];
+            while (left > 0.0) {
+                /* a remainder within a millionth of a step is taken with the step, not as a step of its own */
+                double dt = left <= h * (1.0 + 1e-6) ? left : h;
+                if (fmi == 2) {
+                    status = ((DoStep2)do_step)(c, t, dt, 0);
+                } else {
+                    bool event = false, terminate = false, early = false;
+                    double last = 0.0;
+                    status = ((DoStep3)do_step)(c, t, dt, false, &event, &terminate, &early, &last);
+                    if (status <= OK_OR_WARNING && (terminate || early)) {
+                        failure[0] = p, failure[1] = -1, failure[2] = FAIL_STEP_EARLY, failure[3] = status;
+                        return p;
+                    }
+                }
+                if (status > OK_OR_WARNING) {
+                    failure[0] = p, failure[1] = -1, failure[2] = FAIL_STEP_STATUS, failure[3] = status;
+                    return p;
+                }
+                t += dt;
+                left -= dt;
+                double value = 0.0;
+                status = fmi == 2 ? ((GetReal2)get)(c, &fatigue_vr, 1, &value)
+                                  : ((GetFloat64)get)(c, &fatigue_vr, 1, &value, 1);
+                if (status > OK_OR_WARNING) {
+                    failure[0] = p, failure[1] = -1, failure[2] = FAIL_GET_STATUS, failure[3] = status;
+                    return p;
+                }
+                if (!(value >= 0.0 && value <= 1.0)) {
+                    peaks[p] = value;
+                    failure[0] = p, failure[1] = -1, failure[2] = FAIL_RANGE, failure[3] = 0;
+                    return p;
+                }
+                if (value > peak)
+                    peak = value;
+            }
+        }
+        peaks[p] = peak;
+    }
+    return n_plans;
+}

@@ -81,7 +81,7 @@ def test_each_human_works_and_strains_by_its_own_factors():
     for k, factor in enumerate((1.2, 1.0, 0.85)):
         op = human_fatigue(SHIFT, ["shoulder", "trunk"], 0.2, None, None, False, f"h{k}", load_factor=factor)
         try:
-            assert op._project(loads) == {"shoulder": pytest.approx(0.22 * factor), "trunk": min(1.0, 0.9 * factor)}
+            assert op.project(loads) == {"shoulder": pytest.approx(0.22 * factor), "trunk": min(1.0, 0.9 * factor)}
         finally:
             op.close()
     with pytest.raises(ScenarioError, match="one factor per human"):

@@ -20,9 +20,10 @@ from fatigue_auction.validation.campaign.episode import _table, as_stored, episo
 from fatigue_auction.validation.campaign.results import (EpisodeSpec, ResultsError, ResultsWriter, read_episodes,
                                                          table_path)
 
-SCENARIO = load_scenario()
+# The shield on, with a threshold the human reaches within the episode: every table has rows.
+SCENARIO = load_scenario().with_overrides({"shield.threshold": 0.22, "shield.margin": 0.005})
 KEY = bytes(range(32))
-SPEC = EpisodeSpec("paper", 0, 5, episode_config(SCENARIO, {"cycles": 400, "oracle": "highs"}, KEY))
+SPEC = EpisodeSpec("paper+shield", 0, 5, episode_config(SCENARIO, {"cycles": 400, "oracle": "highs"}, KEY))
 # What each encoding of twin/tables.py leaves in a column chunk's footer (RLE: the levels).
 FOOTER = {"dictionary": {"PLAIN", "RLE", "RLE_DICTIONARY"}, "plain": {"PLAIN", "RLE"},
           "byte_stream_split": {"BYTE_STREAM_SPLIT", "RLE"}, "delta": {"DELTA_BINARY_PACKED", "RLE"}}
@@ -91,16 +92,18 @@ def test_a_file_read_back_is_the_table_written(written):
 
 def test_the_summary_recomputed_from_the_files_is_exact(written):
     out, output = written
-    read = {name: pq.read_table(table_path(out, name, SPEC)) for name in ("cycles", "tasks", "rounds")}
+    read = {name: pq.read_table(table_path(out, name, SPEC)) for name in ("cycles", "tasks", "rounds", "proposals")}
     cycles = {c: read["cycles"][c].to_numpy() for c in read["cycles"].column_names}
     tasks = read["tasks"].to_pydict()
     rounds = {c: read["rounds"][c].to_pylist() for c in ("cycle", "ratio")}
+    proposals = read["proposals"].to_pydict()
     agents = SCENARIO.data["agents"]
     warmup = SCENARIO.section("episode", EpisodeConfig).warmup_s
     warmup = WorkflowConfig.from_scenario(SCENARIO).flow_time_s() if warmup == "auto" else warmup
     again = episode_metrics(cycles, tasks, rounds, 0.1, float(SCENARIO.data["sustainability"]["grid_kg_co2_per_kwh"]),
-                            agents["robots"], agents["humans"], warmup)
+                            agents["robots"], agents["humans"], warmup, proposals)
     summary = read_episodes(out).iloc[0]
+    assert again["interventions"] > 0  # the shield's figures are among those recomputed
     assert set(again) <= set(summary.index)
     for key, value in again.items():
         same = value == summary[key] or (isinstance(value, float) and math.isnan(value) and math.isnan(summary[key]))

@@ -48,7 +48,7 @@ def throughput(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: f
 
 def episode_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], rounds: Mapping[str, list],
                     h: float, grid_kg_co2_per_kwh: float, n_robots: int = 1, n_humans: int = 1,
-                    warmup_s: float = 0.0) -> dict[str, float]:
+                    warmup_s: float = 0.0, proposals: Mapping[str, list] | None = None) -> dict[str, float]:
     """The episode summary row: throughput (whole episode and after the warm-up ``warmup_s``, see
     :func:`throughput`), fatigue, utilisation, safety, energy, auction figures.
 
@@ -109,6 +109,21 @@ def episode_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list],
         "ratio_mean": float(ratio.mean()) if ratio.size else math.nan,
         "ratio_min": float(ratio.min()) if ratio.size else math.nan,
         **shift_metrics(cycles, tasks, h),
+        **shield_metrics(proposals),
+    }
+
+
+def shield_metrics(proposals: Mapping[str, list] | None) -> dict[str, float]:
+    """The shield's interventions (the proposals table): the share of the human proposals, i.e. of the human
+    bundles the method would choose without the shield, that the shielded allocation does not give (NaN
+    without a shield, or without a proposal), and how many the shield found above its limit."""
+    intervened = np.asarray((proposals or {}).get("intervened", []), bool)
+    admissible = np.asarray((proposals or {}).get("admissible", []), bool)
+    return {
+        "human_proposals": int(intervened.size),
+        "interventions": int(intervened.sum()),
+        "proposals_refused": int((~admissible).sum()),
+        "intervention_rate_pct": 100.0 * float(intervened.mean()) if intervened.size else math.nan,
     }
 
 

@@ -73,21 +73,23 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
     if privacy.fatigue_detail == "semaphore":
         written = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_")
                                                            or k.endswith("_fatigue"))}
-    decisions, tasks = dict(log.decision_rows), dict(log.task_rows)
+    decisions, tasks, proposals = dict(log.decision_rows), dict(log.task_rows), dict(log.proposal_rows)
     if privacy.pseudonymise:
         if not pseudonym_key:
             raise ValueError("the scenario pseudonymises the humans (privacy.pseudonymise) but no pseudonym key "
                              "was given: pass one to episode_config (start_campaign does)")
         names = {a: pseudonym(a, pseudonym_key) if kind_of(a) is AgentKind.HUMAN else a
-                 for a in {*decisions["agent"], *tasks["agent_id"]}}
+                 for a in {*decisions["agent"], *tasks["agent_id"], *proposals["agent"]}}
         decisions["agent"] = [names[a] for a in decisions["agent"]]
+        proposals["agent"] = [names[a] for a in proposals["agent"]]
         tasks["agent_id"] = [names[a] for a in tasks["agent_id"]]
     # From the stored values and the agent ids as written, so that the files give the same summary (all of it
     # unless the fatigue columns were left out).
-    summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup)
+    summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup,
+                              proposals)
     tables = {name: _table(name, columns) for name, columns in (
         ("cycles", written), ("rounds", log.rounds), ("decisions", decisions), ("tasks", tasks),
-        ("timings", timings), ("round_timings", log.round_timings))}
+        ("proposals", proposals), ("timings", timings), ("round_timings", log.round_timings))}
     return EpisodeOutput(tables, summary)
 
 

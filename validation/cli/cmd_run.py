@@ -11,7 +11,7 @@ from typing import Any, Sequence
 
 import pandas as pd
 
-from fatigue_auction.twin.master import METHODS, EpisodeConfig
+from fatigue_auction.twin.master import METHODS, EpisodeConfig, check_method
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
 from fatigue_auction.validation.cli.cmd_fmu import add_fmu_options, fmu_options
 from fatigue_auction.validation.cli.errors import UserError
@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     length.add_argument("--hours", type=float,
                         help="simulated hours per episode, e.g. 8 for a shift (cycles = hours x 3600 x frequency)")
     p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
-                   help=f"comma-separated, from {', '.join(METHODS)}")
+                   help=f"comma-separated, from {', '.join(METHODS)}; each also with +shield (the fatigue shield)")
     p.add_argument("--seed", type=int, default=1, help="campaign seed (episode seeds derive from it)")
     p.add_argument("--out", default=DEFAULT_OUT, help="results directory (a rerun resumes it)")
     p.add_argument("--workers", type=int, help="parallel episode processes (default: the machine's cores)")
@@ -64,9 +64,13 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown or not methods:
-        raise UserError(f"--methods: unknown method '{unknown[0] if unknown else ''}' (known: {', '.join(METHODS)})")
+    if not methods:
+        raise UserError("--methods: no method given")
+    for m in methods:
+        try:
+            check_method(m)
+        except ValueError as exc:
+            raise UserError(f"--methods: {exc}") from None
     for flag, value in (("--episodes", args.episodes), ("--cycles", args.cycles),
                         ("--oracle-every", args.oracle_every), ("--workers", args.workers)):
         if value is not None and value < 1:

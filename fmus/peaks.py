@@ -1,0 +1,101 @@
+"""The largest fatigue a unit reaches over planned load segments, stepped at the communication step: the
+fatigue shield's look-ahead (``twin/shield.py``).
+
+The pricing's look-ahead (:meth:`FatigueUnit.predict_tasks`) steps each segment in one FMU step and reads the
+fatigue at its end; the shield must know the peak at every instant, which for a model of unknown shape means
+reading the output after every step of h. For an in-process Co-Simulation unit with state saving the steps run
+in the compiled loop of ``stepper/stepper.c`` (through the unit's own FMI function pointers, so any FMU), from
+the unit's saved state, which is restored afterwards. Any other unit steps the same segments through its own
+:meth:`predict_each` (one output per step of h).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from typing import Sequence
+
+import numpy as np
+
+from fatigue_auction.fmus.interface import FatigueFMUError
+from fatigue_auction.fmus.span import compiled, library
+
+Segment = tuple[float, float]  # (load, seconds); a load of 0 is rest
+_FAIL_STEP_STATUS, _FAIL_STEP_EARLY, _FAIL_GET_STATUS, _FAIL_RANGE, _FAIL_SET_STATE, _FAIL_SET_INPUT = 1, 2, 3, 4, 5, 6
+
+
+def plan_peaks(unit: object, plans: Sequence[Sequence[Segment]], h: float) -> list[float]:
+    """Per plan of (load, seconds) segments, the largest fatigue ``unit`` would have from now (its current value
+    included) over the plan, read after every step of ``h`` (a segment's last step takes what is left of it).
+    The unit is left exactly as it was."""
+    if not h > 0:
+        raise ValueError(f"the look-ahead step must be > 0, got {h!r}")
+    for plan in plans:
+        for load, seconds in plan:
+            if not (0.0 <= load <= 1.0 and 0.0 <= seconds < math.inf):
+                raise FatigueFMUError(getattr(unit, "path", "fatigue unit"),
+                                      "shield look-ahead: a segment needs a load in [0, 1] and a finite duration "
+                                      ">= 0", variable=None, time=unit.time, value=(load, seconds))
+    now = unit.fatigue
+    if compiled(unit):
+        return [max(now, p) for p in _compiled(unit, plans, h)]
+    return [max([now, *unit.predict_each(steps)]) if (steps := split(plan, h)) else now for plan in plans]
+
+
+def split(plan: Sequence[Segment], h: float) -> list[Segment]:
+    """The plan's segments cut into steps of ``h``, as the compiled loop steps them."""
+    out = []
+    for load, seconds in plan:
+        left = seconds
+        while left > 0.0:
+            dt = left if left <= h * (1.0 + 1e-6) else h
+            out.append((load, dt))
+            left -= dt
+    return out
+
+
+def _address(function: object) -> int:
+    return ctypes.cast(function, ctypes.c_void_p).value
+
+
+def _compiled(unit, plans: Sequence[Sequence[Segment]], h: float) -> list[float]:
+    if unit._dirty:  # the current inputs go into the saved state
+        unit._push_inputs()
+    if unit._predict_state is None:
+        unit._bind_look_ahead()
+    status = unit._get_state_c(unit._c, unit._predict_ref)
+    if status > 1:
+        unit._status_error("GetFMUState", status, None, None)
+    ptr = np.zeros(len(plans) + 1, dtype=np.intc)
+    np.cumsum([len(plan) for plan in plans], out=ptr[1:])
+    segments = np.array([seg for plan in plans for seg in plan], dtype=float).reshape(-1, 2)
+    loads, seconds = np.ascontiguousarray(segments[:, 0]), np.ascontiguousarray(segments[:, 1])
+    peaks = np.empty(len(plans))
+    failure = (ctypes.c_int * 4)()
+    dbl, i = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+    rest = unit._rest_vr is not None
+    try:
+        library().peak_plans(
+            unit._c.value, unit.fmi, _address(unit._do_step_c), _address(unit._get_float),
+            _address(unit._set_float), _address(unit._set_bool) if rest else None, _address(unit._set_state_c),
+            unit._predict_state.value, unit._fatigue_vr[0], unit._load_vr[0], unit._rest_vr[0] if rest else 0,
+            unit.time, h, len(plans), ptr.ctypes.data_as(i), loads.ctypes.data_as(dbl), seconds.ctypes.data_as(dbl),
+            peaks.ctypes.data_as(dbl), failure)
+        if failure[2]:
+            _raise(unit, failure, peaks, h)
+    finally:
+        unit._set_state(unit._predict_state)
+        unit._dirty = True  # FMU states need not hold input values: send the current ones before the next step
+    return peaks.tolist()
+
+
+def _raise(unit, failure, peaks: np.ndarray, h: float) -> None:
+    plan, _, kind, status = failure
+    if kind in (_FAIL_STEP_STATUS, _FAIL_STEP_EARLY):
+        unit._step_failed(status, unit.time, h)
+    if kind == _FAIL_SET_STATE:
+        unit._status_error("SetFMUState (shield look-ahead)", status, None, None)
+    if kind == _FAIL_SET_INPUT:
+        unit._status_error("SetReal/SetBoolean (shield look-ahead)", status, unit.variable_map.load, None)
+    unit._checked_fatigue(status, float(peaks[plan]) if kind == _FAIL_RANGE else unit._fatigue_val[0])
+    raise AssertionError("the look-ahead reported a failure the unit does not raise")  # pragma: no cover
