@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["AgentKind", "agent_id", "kind_of"]
+__all__ = ["AgentKind", "JOINT", "agent_id", "kind_of"]
+
+# The collaborative mode: a human and a robot on one task (a joint bid names both; result tables say "joint").
+JOINT = "joint"
 
 
 class AgentKind(StrEnum):

@@ -126,3 +126,26 @@ def human_bid_valued(
     fatigue_term = weights.w3 * float(sum(fatigue_after))
     complexity_term = weights.w4 * float(sum(complexity)) / 2.0
     return PricedBid(value - fatigue_term - complexity_term, (value, 0.0, 0.0, 0.0, fatigue_term, complexity_term))
+
+
+def joint_bid_valued(
+    value: float,
+    robot: tuple[float, float, float],
+    complexity: Sequence[int],
+    fatigue_now: float,
+    fatigue_after: Sequence[float],
+    weights: BidWeights,
+    config: BidConfig,
+) -> PricedBid:
+    """A human and a robot's joint bid on one task: the task's value less the robot's costs (``robot``:
+    :func:`robot_costs` of the whole joint time, its proximity term left out since the robot works beside its
+    partner by design) and the human's (its fatigue after the joint work, at the joint mode's loads, and the
+    task's complexity). In the paper's literal model the two literal bids add up."""
+    time_term, energy_term, _ = robot
+    human = human_bid_valued(value, complexity, fatigue_now, fatigue_after, weights, config)
+    fatigue_term, complexity_term = human.terms[4], human.terms[5]
+    if config.model == "paper_literal":
+        return PricedBid(time_term + energy_term + human.bid,
+                         (0.0, time_term, energy_term, 0.0, fatigue_term, complexity_term))
+    return PricedBid(human.bid - time_term - energy_term,
+                     (value, time_term, energy_term, 0.0, fatigue_term, complexity_term))

@@ -22,8 +22,8 @@ from typing import Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from fatigue_auction.allocators.agents import AgentKind
-from fatigue_auction.allocators.bids import (BidConfig, BidWeights, PricedBid, human_bid_valued, robot_bid_valued,
-                                             robot_costs)
+from fatigue_auction.allocators.bids import (BidConfig, BidWeights, PricedBid, human_bid_valued, joint_bid_valued,
+                                             robot_bid_valued, robot_costs)
 from fatigue_auction.allocators.bundles import candidate_bundles
 from fatigue_auction.allocators.instance import WDPInstance
 
@@ -46,6 +46,11 @@ class TaskView:
     human_s: float        # drawn work time for a human, before fatigue and skill
     robot_work_s: float
     loads: dict[str, float]
+    # The collaborative mode, if the task allows it: the human's loads there (None: no joint mode) and the
+    # factor on the human's work time. A joint bid's robot travels to its pose first; the human then walks to
+    # its station and both work for the human's (shorter) work time.
+    joint_loads: dict[str, float] | None = None
+    joint_time: float = 1.0
 
 
 class BidderView(NamedTuple):
@@ -70,7 +75,9 @@ class RoundInstance:
     bid_tasks: list[tuple[int, ...]]   # per bid: workflow task ids in execution order
     bids: list[PricedBid]
     durations: list[float]
-    # Per bid, the shield's peak fatigue over its bundle (NaN for a robot's bid); None without a shield.
+    # Per bid, the robot of a joint bid (its lead agent, bid_agent, is the human), -1 for a bid of one agent.
+    bid_partner: list[int] = field(default_factory=list)
+    # Per bid, the shield's peak fatigue over its human's bundle (NaN for a robot's bid); None without a shield.
     peaks: list[float] | None = None
 
     def subset(self, keep: Sequence[bool]) -> "RoundInstance":
@@ -79,7 +86,7 @@ class RoundInstance:
         return RoundInstance(self.instance.subset(np.asarray(keep, dtype=bool)), list(self.task_ids),
                              [self.bid_agent[j] for j in js], [self.bid_tasks[j] for j in js],
                              [self.bids[j] for j in js], [self.durations[j] for j in js],
-                             None if self.peaks is None else [self.peaks[j] for j in js])
+                             [self.bid_partner[j] for j in js], None if self.peaks is None else [self.peaks[j] for j in js])
 
 
 @dataclass(frozen=True)
@@ -121,6 +128,22 @@ class _RobotBundle(NamedTuple):
     costs: tuple[float, float, float]  # allocators.bids.robot_costs
 
 
+class _JointBundle(NamedTuple):
+    """One task for a human and a robot together: the robot travels to its pose (``travel_s``, ``travel_j``),
+    then the human walks to its station (``walk``) while the robot waits there, then both work."""
+
+    agent: int                   # the human's agent index (the bid's lead agent)
+    partner: int                 # the robot's
+    positions: tuple[int]
+    ids: tuple[int]
+    walk: float
+    travel_s: float
+    travel_j: float
+    standby_w: float             # the robot's power while it waits and works at its pose
+    complexity: tuple[int]
+    loads: dict[str, float]      # the human's loads in the joint mode
+
+
 class _Layout(NamedTuple):
     """The integer side of a round's instance, fixed by which bundles keep a bid (the same round after round
     while the structure repeats): per bid its agent and task ids, and the instance's read-only int arrays."""
@@ -130,6 +153,9 @@ class _Layout(NamedTuple):
     agent: np.ndarray
     ptr: np.ndarray
     positions: np.ndarray
+    bid_partner: list[int]
+    agent_ptr: np.ndarray | None   # the agents of each bid (CSR), when a joint bid is among them
+    agents: np.ndarray | None
 
 
 @dataclass
@@ -138,6 +164,7 @@ class _Structure:
 
     humans: list[tuple[int, list[_HumanBundle]]]
     robots: list[tuple[int, list[_RobotBundle]]]
+    joints: list[tuple[int, list[_JointBundle]]]  # per human bidder (by position): its joint bundles
     human_drawn: list[tuple[int, float]]  # (position, drawn work seconds) of the tasks a human may do
     task_ids: list[int]
     ready_t: list[float]
@@ -224,7 +251,7 @@ class RoundBuilder:
                     bids.append(bid)
                     durations.append(duration)
             if pricing.shield_peaks is not None and len(kept) > first:
-                drawn = dict(structure.human_drawn)
+                drawn = dict(structure.human_drawn)  # (robots' and joint bids' peaks follow the humans')
                 peaks += pricing.shield_peaks(index, [
                     [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
                     for b in kept[first:]])
@@ -239,6 +266,10 @@ class RoundBuilder:
                         kept.append(bundle)
                         bids.append(bid)
                         durations.append(charged)
+                        if pricing.shield_peaks is not None:
+                            peaks.append(math.nan)
+        if structure.joints:
+            self._price_joints(tasks, bidders, pricing, values, kept, bids, durations, peaks)
         if not kept:
             return None
         key = tuple(map(id, kept))
@@ -247,10 +278,55 @@ class RoundBuilder:
             layout = structure.layouts[key] = _layout(kept)
         instance = _instance(len(tasks), [b.capacity_s for b in bidders], layout, bids, durations)
         # Fresh lists: a caller may keep or change a round's lists without touching the next round's.
-        if pricing.shield_peaks is not None:  # the human bids come first
-            peaks += [math.nan] * (len(kept) - len(peaks))
         return RoundInstance(instance, list(structure.task_ids), list(layout.bid_agent), list(layout.bid_tasks),
-                             bids, durations, peaks if pricing.shield_peaks is not None else None)
+                             bids, durations, list(layout.bid_partner),
+                             peaks if pricing.shield_peaks is not None else None)
+
+    def _price_joints(self, tasks: Sequence[TaskView], bidders: Sequence[BidderView], pricing: Pricing,
+                      values: list[float], kept: list, bids: list[PricedBid], durations: list[float],
+                      peaks: list[float]) -> None:
+        """Price the joint bundles (a human and a robot on one task) and append those that keep a bid. The bid
+        uses both agents' capacity for the whole of it: the robot's travel, the human's walk, the joint work."""
+        config, weights, structure = self.config, self.weights, self._structure
+        by_index = {b.index: b for b in bidders}
+        drawn = dict(structure.human_drawn)
+        literal = config.model == "paper_literal"
+        for b, bundles in structure.joints:
+            human = bidders[b]
+            index = human.index
+            fitting, plans = [], []
+            for bundle in bundles:
+                (p,) = bundle.positions
+                robot = by_index[bundle.partner]
+                work = pricing.human_work(index, drawn[p]) * tasks[p].joint_time
+                duration = bundle.travel_s + bundle.walk + work
+                limit = min(human.capacity_s, robot.capacity_s)
+                if duration <= limit + 1e-9:
+                    charged = duration
+                elif human.idle and robot.idle:  # too long for both, taken alone: all the capacity they share
+                    charged = limit
+                else:
+                    continue
+                fitting.append((bundle, charged, duration, work))
+                plans.append([(bundle.travel_s + bundle.walk, bundle.loads, work)])  # the human rests until it walks
+            if not fitting:
+                continue
+            after = [[0.0]] * len(fitting) if literal else pricing.predict_fatigue(index, plans)
+            f_now = pricing.fatigue_now(index)
+            first = len(kept)
+            for (bundle, charged, duration, work), predicted in zip(fitting, after):
+                energy = bundle.travel_j + bundle.standby_w * (bundle.walk + work)
+                costs = robot_costs(duration, energy, (), weights, config)
+                bid = joint_bid_valued(values[bundle.positions[0]], costs, bundle.complexity, f_now, predicted,
+                                       weights, config)
+                if bid.bid > 0 and math.isfinite(bid.bid):
+                    kept.append(bundle)
+                    bids.append(bid)
+                    durations.append(charged)
+            if pricing.shield_peaks is not None and len(kept) > first:
+                peaks += pricing.shield_peaks(index, [
+                    [(bb.travel_s + bb.walk, bb.loads, drawn[bb.positions[0]] * tasks[bb.positions[0]].joint_time)]
+                    for bb in kept[first:]])
 
 
 def _charged(duration: float, limit: float, bidder: BidderView, bundle) -> float | None:
@@ -266,7 +342,7 @@ def _charged(duration: float, limit: float, bidder: BidderView, bundle) -> float
 def _structure(tasks, bidders, human_stations, weights, config, pricing, candidates) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
-    out = _Structure([], [], [(p, t.human_s) for p, t in enumerate(tasks) if t.human_station],
+    out = _Structure([], [], [], [(p, t.human_s) for p, t in enumerate(tasks) if t.human_station],
                      [t.id for t in tasks], [t.ready_t for t in tasks])
     for kind in AgentKind:
         # Bundles share a station of the agent kind that would do them: the human's station for the
@@ -290,7 +366,25 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
                 priced = (_robot(tasks, combo, bidder, human_stations, weights, config, pricing)
                           for combo in combos)
                 out.robots.append((b, [r for r in priced if r is not None]))  # None: a station out of reach
+    joint = [p for p, t in enumerate(tasks) if t.joint_loads is not None]
+    if joint:
+        robots = [r for r in bidders if r.kind is AgentKind.ROBOT]
+        for b, bidder in enumerate(bidders):
+            if bidder.kind is AgentKind.HUMAN:
+                out.joints.append((b, [j for robot in robots for p in joint
+                                       if (j := _joint(tasks[p], p, bidder, robot, pricing)) is not None]))
     return out
+
+
+def _joint(task: TaskView, p: int, human: BidderView, robot: BidderView, pricing: Pricing) -> _JointBundle | None:
+    travel = pricing.robot_plan(robot.slot, task.robot_station, 0.0, robot.start_station)
+    if travel is None:  # out of this robot's reach
+        return None
+    # The robot's power at its pose: the energy of one more second there (the cell's plans are linear in it).
+    standby_w = pricing.robot_plan(robot.slot, task.robot_station, 1.0, robot.start_station)[1] - travel[1]
+    walk = pricing.walk_time(human.slot, task.human_station, human.start_station)
+    return _JointBundle(human.index, robot.index, (p,), (task.id,), walk, travel[0], travel[1], standby_w,
+                        (task.complexity,), task.joint_loads)
 
 
 def _value(values: list[float], positions: tuple[int, ...]) -> float:
@@ -331,14 +425,22 @@ def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
                         tuple(t.complexity for t in bundle), tuple(t.loads for t in bundle))
 
 
-def _layout(kept: Sequence[_HumanBundle | _RobotBundle]) -> _Layout:
+def _layout(kept: Sequence[_HumanBundle | _RobotBundle | _JointBundle]) -> _Layout:
     bid_agent = [bundle.agent for bundle in kept]
     ptr = list(accumulate((len(bundle.positions) for bundle in kept), initial=0))
     # One read-only buffer, the three arrays are views of it.
     ints = np.array(bid_agent + ptr + [p for bundle in kept for p in bundle.positions], dtype=np.int64)
     ints.flags.writeable = False
     m = len(kept)
-    return _Layout(bid_agent, [bundle.ids for bundle in kept], ints[:m], ints[m:2 * m + 1], ints[2 * m + 1:])
+    partner = [bundle.partner if isinstance(bundle, _JointBundle) else -1 for bundle in kept]
+    agent_ptr = agents = None
+    if any(q >= 0 for q in partner):  # the agents of each bid: its lead, then its partner
+        agent_ptr = np.array(list(accumulate((1 + (q >= 0) for q in partner), initial=0)), dtype=np.int64)
+        agents = np.array([a for lead, q in zip(bid_agent, partner) for a in ((lead, q) if q >= 0 else (lead,))],
+                          dtype=np.int64)
+        agent_ptr.flags.writeable = agents.flags.writeable = False
+    return _Layout(bid_agent, [bundle.ids for bundle in kept], ints[:m], ints[m:2 * m + 1], ints[2 * m + 1:],
+                   partner, agent_ptr, agents)
 
 
 def _instance(n_tasks: int, capacities: list[float], layout: _Layout, bids: list[PricedBid],
@@ -348,7 +450,7 @@ def _instance(n_tasks: int, capacities: list[float], layout: _Layout, bids: list
     # measurements, so a bad one goes through the validating constructor, whose error names it.
     if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in durations)):
         return WDPInstance(n_tasks, n, layout.agent, layout.ptr, layout.positions, [b.bid for b in bids], durations,
-                           capacities, [-1] * m)
+                           capacities, [-1] * m, layout.agent_ptr, layout.agents)
     # One read-only buffer for the float arrays too: the doubles packed into bytes, which numpy reads in place
     # (a third of the time of an array from a list and freezing it).
     pack = _PACK.get(2 * m + n)
@@ -356,7 +458,7 @@ def _instance(n_tasks: int, capacities: list[float], layout: _Layout, bids: list
         pack = _PACK[2 * m + n] = struct.Struct(f"{2 * m + n}d").pack
     floats = np.frombuffer(pack(*[b.bid for b in bids], *durations, *capacities), np.float64)
     return WDPInstance.trusted(n_tasks, n, layout.agent, layout.ptr, layout.positions, floats[:m], floats[m:2 * m],
-                               floats[2 * m:], frozen=True)
+                               floats[2 * m:], frozen=True, bid_agent_ptr=layout.agent_ptr, bid_agents=layout.agents)
 
 
 _PACK: dict[int, Callable[..., bytes]] = {}  # per number of doubles, its packer

@@ -5,6 +5,10 @@ agent the seconds it may still take on and whether it is idle. A task goes to an
 within the agent's capacity left); a task that fits nobody goes, alone, to an idle agent given nothing yet
 (it uses that agent's whole capacity, as in the auction); a task no rule can place waits for the next round.
 
+The collaborative mode enters as *pairs*: ``pairs[q] = (human, robot)`` is option ``n + q`` after the n agents,
+its row of ``durations`` the time the two need together. A pair fits where the task fits both agents'
+capacity left, takes it from both, and puts the task in both agents' queues.
+
 - ``baseline`` (:mod:`.baseline`): each task type's fixed kind of agent; the one with the most capacity left;
 - ``fastest``: the agent that needs the least time for it;
 - ``threshold``: a human whose fatigue is below the semaphore's orange band, else a robot, else (work no robot
@@ -35,33 +39,43 @@ def least_time(i: int, candidates: list[int], left: list[float], durations: list
 
 
 def assign_in_order(order: Sequence[float], durations, capacity: Sequence[float], idle: Sequence[bool] | None,
-                    eligible: Eligible, pick: Pick) -> dict[int, list[int]]:
+                    eligible: Eligible, pick: Pick, pairs: Sequence[tuple[int, int]] = (),
+                    joint: dict[int, tuple[int, int]] | None = None) -> dict[int, list[int]]:
     """Agent -> the positions of the tasks it is given, in the order they are to be done: each task, by
-    ``order``, to ``pick``'s choice among the first group of ``eligible`` agents where it fits (or, fitting
-    none of a group, where an idle agent has been given nothing yet)."""
+    ``order``, to ``pick``'s choice among the first group of ``eligible`` options (agents, then ``pairs``)
+    where it fits (or, fitting none of a group, where an idle option has been given nothing yet). The tasks
+    given to a pair are in both agents' queues and, if ``joint`` is given, recorded there (position -> pair)."""
     # Plain Python floats over the few agents and tasks of a round: the same arithmetic as numpy's, faster.
     durations = np.asarray(durations, float).tolist()
     left = [float(c) for c in capacity]
-    queues: dict[int, list[int]] = {a: [] for a in range(len(left))}
+    n = len(left)
+    members = [(a,) for a in range(n)] + [tuple(p) for p in pairs]
+    queues: dict[int, list[int]] = {a: [] for a in range(n)}
     for i in np.argsort(np.asarray(order, float), kind="stable").tolist():
+        room = [min(left[m] for m in ms) for ms in members]  # an option's capacity left: its agents' least
         for group in eligible(i):
-            candidates = [a for a in group if durations[a][i] <= left[a] + 1e-12]
+            candidates = [o for o in group if durations[o][i] <= room[o] + 1e-12]
             if not candidates and idle is not None:
-                candidates = [a for a in group if idle[a] and not queues[a] and durations[a][i] < math.inf]
+                candidates = [o for o in group if all(idle[m] and not queues[m] for m in members[o])
+                              and durations[o][i] < math.inf]
             if candidates:
-                a = pick(i, candidates, left, durations)
-                queues[a].append(i)
-                left[a] = max(0.0, left[a] - durations[a][i])
+                o = pick(i, candidates, room, durations)
+                for m in members[o]:
+                    queues[m].append(i)
+                    left[m] = max(0.0, left[m] - durations[o][i])
+                if o >= n and joint is not None:
+                    joint[i] = members[o]
                 break
     return queues
 
 
 def fastest_assign(order: Sequence[float], durations, capacity: Sequence[float],
-                   idle: Sequence[bool] | None = None) -> dict[int, list[int]]:
-    """Each task to the agent that needs the least time for it (ties: the most capacity left, then the lowest
-    index)."""
-    everyone = [list(range(len(capacity)))]
-    return assign_in_order(order, durations, capacity, idle, lambda i: everyone, least_time)
+                   idle: Sequence[bool] | None = None, pairs: Sequence[tuple[int, int]] = (),
+                   joint: dict[int, tuple[int, int]] | None = None) -> dict[int, list[int]]:
+    """Each task to the agent, or the pair of a human and a robot together, that needs the least time for it
+    (ties: the most capacity left, then the lowest index)."""
+    everyone = [list(range(len(capacity) + len(pairs)))]
+    return assign_in_order(order, durations, capacity, idle, lambda i: everyone, least_time, pairs, joint)
 
 
 def threshold_assign(order: Sequence[float], durations, agent_kind: Sequence[int], capacity: Sequence[float],

@@ -140,10 +140,12 @@ class EpisodeLog:
             out[name] = column
         return out
 
-    def round(self, cycle, inst, task_ids, method, chosen, alloc_s, others, result, lp) -> None:
-        """One auction round; the instance's task positions are ``task_ids`` (workflow task ids)."""
+    def round(self, cycle, inst, task_ids, method, chosen, alloc_s, others, result, lp, partners=None) -> None:
+        """One auction round; the instance's task positions are ``task_ids`` (workflow task ids), ``partners``
+        per bid the robot of a joint bid (-1 or None: none)."""
         r = self.rounds
         r["cycle"].append(cycle)
+        r["bid_partner"].append(np.asarray(partners if partners else [-1] * inst.n_bids, dtype=np.int64))
         r["task_ids"].append(list(task_ids))
         r["n_tasks"].append(inst.n_tasks)
         r["n_bids"].append(inst.n_bids)
@@ -195,7 +197,9 @@ class EpisodeLog:
         for j in sorted(chosen.winners.tolist()):
             bid, tasks = rnd.bids[j], rnd.bid_tasks[j]
             d["cycle"].append(cycle)
-            d["agent"].append(agent_ids[rnd.bid_agent[j]])
+            partner = rnd.bid_partner[j] if rnd.bid_partner else -1
+            d["agent"].append(agent_ids[rnd.bid_agent[j]] if partner < 0
+                              else f"{agent_ids[rnd.bid_agent[j]]}+{agent_ids[partner]}")
             d["tasks"].append(self._tasks_text(tasks))
             d["bid"].append(bid.bid)
             for column, value in zip(term_columns, bid.terms):

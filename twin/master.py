@@ -25,7 +25,7 @@ from typing import Any, Callable, Literal
 import numpy as np
 
 from fatigue_auction.allocators import ALLOCATORS, Allocation, warm_up
-from fatigue_auction.allocators.agents import AgentKind, agent_id
+from fatigue_auction.allocators.agents import JOINT, AgentKind, agent_id
 from fatigue_auction.allocators.baseline import baseline_assign
 from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 from fatigue_auction.allocators.bids import TERMS, BidConfig, BidWeights
@@ -156,6 +156,18 @@ class EpisodeOptions:
 
 
 @dataclass
+class JointRun:
+    """A task a human and a robot do together: the robot travels to its pose first ("travel"); when it is there
+    ("ready") the human walks to its station while the robot waits, then both work ("work"); the task is done
+    when both are."""
+
+    human: int   # agent indices
+    robot: int
+    phase: Literal["travel", "ready", "work"] = "travel"
+    done: set[int] = field(default_factory=set)
+
+
+@dataclass
 class AgentState:
     id: str
     kind: AgentKind
@@ -254,6 +266,8 @@ class Episode:
         self.cycles_spanned = 0  # cycles the event engine crossed in still spans
         self._held_since: dict[int, float] = {}  # per robot slot: since when the monitor holds it still en route
         self._now = 0.0  # the time of the round being priced (the shield's look-ahead starts there)
+        self._joint_queued: dict[int, tuple[int, int]] = {}  # task -> (human, robot) of its winning joint bid
+        self._joint: dict[int, JointRun] = {}  # the joint tasks started, by task id
 
     # ------------------------------------------------------------------ set-up and tear-down
     def _open(self) -> None:
@@ -436,12 +450,24 @@ class Episode:
             if view is None:
                 task = self.workflow.tasks[i]
                 tt = self.workflow_cfg.tasks[task.type]
+                loads = {r: tl[task.complexity] for r, tl in tt.loads.items()}
                 view = views[i] = TaskView(
                     id=i, human_station=tt.human_station, robot_station=tt.robot_station, product=task.product,
                     order=task.id, ready_t=task.ready_t, complexity=task.complexity, human_s=task.human_s,
-                    robot_work_s=task.robot_s, loads={r: tl[task.complexity] for r, tl in tt.loads.items()})
+                    robot_work_s=task.robot_s, loads=loads, joint_loads=self._joint_loads(loads) if tt.joint else None,
+                    joint_time=self.workflow_cfg.joint_time_factor)
             out.append(view)
         return out
+
+    def _joint_loads(self, loads: dict[str, float]) -> dict[str, float]:
+        """A task's loads on the human in the collaborative mode."""
+        return {r: v * self.workflow_cfg.joint_load_factor for r, v in loads.items()}
+
+    def _task_loads(self, task_id: int) -> dict[str, float]:
+        """The loads a running task puts on its human (lighter when done jointly)."""
+        task = self.workflow.tasks[task_id]
+        loads = {r: v[task.complexity] for r, v in self.workflow_cfg.tasks[task.type].loads.items()}
+        return self._joint_loads(loads) if task_id in self._joint else loads
 
     def _bidders(self, t: float) -> list[BidderView]:
         # A task longer than the horizon, taken when idle, leaves no capacity until it nears its end.
@@ -500,9 +526,7 @@ class Episode:
         a, limit = self.agents[index], self.shield.limit
         prefix = []
         if a.current is not None and a.remaining(self._now) > 0.0:
-            task = self.workflow.tasks[a.current]
-            loads = self.workflow_cfg.tasks[task.type].loads
-            prefix = [(0.0, {r: v[task.complexity] for r, v in loads.items()}, a.remaining(self._now))]
+            prefix = [(0.0, self._task_loads(a.current), a.remaining(self._now))]
         return self.shield.peaks(self.humans[index], [
             prefix + [(walk, loads, self._work_s(a, drawn, limit)) for walk, loads, drawn in plan] for plan in plans])
 
@@ -512,6 +536,7 @@ class Episode:
         the shield is logged against it (the proposals table)."""
         for a in self.agents:
             a.queue = []  # the round re-allocates every task not yet started
+        self._joint_queued = {}
         self._now = t
         if self.method in RULES:
             self._rule(cycle, t, pending, fatigue)
@@ -560,7 +585,8 @@ class Episode:
         if self.shield is not None:
             self._log_proposals(cycle, unshielded or rnd, chosen if unshielded is None else self._choose(unshielded),
                                 rnd, chosen)
-        self.log.round(cycle, inst, rnd.task_ids, self.options.method, chosen, allocator_s, greedy, checked, lp)
+        self.log.round(cycle, inst, rnd.task_ids, self.options.method, chosen, allocator_s, greedy, checked, lp,
+                       rnd.bid_partner)
         self.log.decisions(cycle, rnd, chosen, [a.id for a in self.agents], TERMS)
         timer.lap("logging")
         return inst.n_bids
@@ -577,13 +603,17 @@ class Episode:
                        chosen: Allocation | None) -> None:
         """Log each human bid the method would win without the shield (a proposal), with its peak and whether
         the shielded allocation gives that human that bundle (if not: an intervention)."""
-        won = set() if chosen is None else {(shielded.bid_agent[j], shielded.bid_tasks[j]) for j in chosen.winners.tolist()}
+        def key(rnd: RoundInstance, j: int) -> tuple:  # who gets which tasks (a joint bid: its human and robot)
+            return rnd.bid_agent[j], rnd.bid_partner[j], rnd.bid_tasks[j]
+
+        won = set() if chosen is None else {key(shielded, j) for j in chosen.winners.tolist()}
         for j in sorted(proposed.winners.tolist()):
-            a = self.agents[full.bid_agent[j]]
+            a, partner = self.agents[full.bid_agent[j]], full.bid_partner[j]
             if a.kind is AgentKind.HUMAN:
                 peak = full.peaks[j]
-                self.log.proposal(cycle, a.id, full.bid_tasks[j], peak, not peak > self.shield.limit,
-                                  (a.index, full.bid_tasks[j]) not in won)
+                who = a.id if partner < 0 else f"{a.id}+{self.agents[partner].id}"
+                self.log.proposal(cycle, who, full.bid_tasks[j], peak, not peak > self.shield.limit,
+                                  key(full, j) not in won)
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> None:
         # An agent works through its winning bundles in stage order, each bundle in its own order.
@@ -592,79 +622,110 @@ class Episode:
         winners.sort(key=lambda j: (tasks[rnd.bid_tasks[j][0]].stage, rnd.bid_tasks[j][0]))
         for j in winners:
             self.agents[rnd.bid_agent[j]].queue.extend(rnd.bid_tasks[j])
+            if rnd.bid_partner[j] >= 0:  # a joint bid: one task, in both agents' queues
+                self.agents[rnd.bid_partner[j]].queue.extend(rnd.bid_tasks[j])
+                self._joint_queued[rnd.bid_tasks[j][0]] = (rnd.bid_agent[j], rnd.bid_partner[j])
 
     def _rule(self, cycle: int, t: float, pending: list[int], fatigue: dict[int, float]) -> None:
-        """Queue the ``pending`` tasks by the method's rule (``RULES``), from the rules' own time estimates. With
-        the shield a human may not be given a task whose peak fatigue passes the limit; each task the rule
-        would give a human without the shield is logged as a proposal."""
+        """Queue the ``pending`` tasks by the method's rule (``RULES``), from the rules' own time estimates. The
+        options are the agents and, for tasks that may be done jointly, every pair of a human and a robot. With
+        the shield a human may not be given a task whose peak fatigue passes the limit; each task the rule would
+        give a human (alone or with a robot) without the shield is logged as a proposal."""
         views = self._task_views(pending)
         kinds = [0 if a.kind is AgentKind.HUMAN else 1 for a in self.agents]
-        rule = [0 if self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline == AgentKind.HUMAN else 1
-                for v in views]
-        # A task an agent cannot do (or reach) takes forever for it, so the rule never queues it there.
-        durations = [[math.inf] * len(views) for _ in self.agents]
-        walks: dict[tuple[int, int], float] = {}
+        code = {AgentKind.HUMAN: 0, AgentKind.ROBOT: 1, JOINT: 2}
+        rule = [code[self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline] for v in views]
+        humans = [a for a in self.agents if a.kind is AgentKind.HUMAN]
+        robots = [a for a in self.agents if a.kind is AgentKind.ROBOT]
+        pairs = ([(h.index, r.index) for h in humans for r in robots]
+                 if any(v.joint_loads is not None for v in views) else [])
+        # A task an option cannot do (or reach) takes forever for it, so the rule never queues it there. Per
+        # (option, task) a human takes part in: its plan for the shield (rest or walk s, loads, drawn work s).
+        durations = [[math.inf] * len(views) for _ in range(len(self.agents) + len(pairs))]
+        plans: dict[tuple[int, int], tuple[int, tuple[float, dict, float]]] = {}
         for a in self.agents:
             for j, v in enumerate(views):
                 if a.kind is AgentKind.HUMAN and v.human_station:
                     # The rule's own estimate, blind to fatigue like the rule itself.
-                    work = self._work_s(a, v.human_s, 0.0)
-                    walks[a.index, j] = self.cell.plan_human_path(v.human_station, a.station, human=a.slot)
-                    durations[a.index][j] = walks[a.index, j] + work
+                    walk = self.cell.plan_human_path(v.human_station, a.station, human=a.slot)
+                    durations[a.index][j] = walk + self._work_s(a, v.human_s, 0.0)
+                    plans[a.index, j] = (a.index, (walk, v.loads, v.human_s))
                 elif a.kind is AgentKind.ROBOT and v.robot_station:
                     plan = self._price.robot_plan(a.slot, v.robot_station, v.robot_work_s, a.station)
                     if plan is not None:  # None: out of this robot's reach
                         durations[a.index][j] = plan[0]
+        for q, (hi, ri) in enumerate(pairs):  # together: the robot travels, the human walks, both work
+            h, r, o = self.agents[hi], self.agents[ri], len(self.agents) + q
+            for j, v in enumerate(views):
+                travel = (self._price.robot_plan(r.slot, v.robot_station, 0.0, r.station)
+                          if v.joint_loads is not None else None)
+                if travel is not None:
+                    walk = self.cell.plan_human_path(v.human_station, h.station, human=h.slot)
+                    drawn = v.human_s * v.joint_time
+                    durations[o][j] = travel[0] + walk + self._work_s(h, drawn, 0.0)
+                    plans[o, j] = (hi, (travel[0] + walk, v.joint_loads, drawn))
         bidders = self._bidders(t)
         order, capacity, idle = [v.order for v in views], [b.capacity_s for b in bidders], [b.idle for b in bidders]
 
-        def assign(durations: list[list[float]]) -> dict[int, list[int]]:
-            method = self.method
+        def assign(durations: list[list[float]]) -> tuple[dict[int, list[int]], dict[int, int]]:
+            """The queues, and per task position the option it went to."""
+            method, joint = self.method, {}
             if method == "baseline":
-                return baseline_assign(rule, order, durations, kinds, capacity, idle)
-            if method == "fastest":
-                return fastest_assign(order, durations, capacity, idle)
-            # threshold: a human below the orange band, else a robot
-            rested = [a.kind is AgentKind.HUMAN and fatigue[a.index] <= self.semaphore.green_max for a in self.agents]
-            return threshold_assign(order, durations, kinds, capacity, rested, idle)
+                queues = baseline_assign(rule, order, durations, kinds, capacity, idle, pairs, joint)
+            elif method == "fastest":
+                queues = fastest_assign(order, durations, capacity, idle, pairs, joint)
+            else:  # threshold: a human below the orange band, else a robot
+                rested = [a.kind is AgentKind.HUMAN and fatigue[a.index] <= self.semaphore.green_max
+                          for a in self.agents]
+                queues = threshold_assign(order, durations, kinds, capacity, rested, idle)
+            owner = {p: a for a, positions in queues.items() for p in positions if p not in joint}
+            owner.update({p: len(self.agents) + pairs.index(pair) for p, pair in joint.items()})
+            return queues, owner
 
-        queues = proposed = assign(durations)
+        queues, owner = proposed, proposed_owner = assign(durations)
         if self.shield is not None:
-            peaks: dict[tuple[int, int], float] = {}  # each task a human may do, as the next after its running one
-            for index in sorted({i for i, _ in walks}):
-                js = [j for i, j in walks if i == index]
-                got = self._shield_peaks(index, [[(walks[index, j], views[j].loads, views[j].human_s)] for j in js])
-                peaks.update(((index, j), p) for j, p in zip(js, got))
+            peaks: dict[tuple[int, int], float] = {}
+            for index in sorted({hi for hi, _ in plans.values()}):
+                keys = [key for key, (hi, _) in plans.items() if hi == index]
+                got = self._shield_peaks(index, [[plans[key][1]] for key in keys])
+                peaks.update(zip(keys, got))
             refused = {key for key, p in peaks.items() if p > self.shield.limit}
             if refused:
-                queues = assign([[math.inf if (a.index, j) in refused else d for j, d in enumerate(row)]
-                                 for a, row in zip(self.agents, durations)])
-            for index, positions in proposed.items():
-                if self.agents[index].kind is AgentKind.HUMAN:
-                    for p in positions:
-                        self.log.proposal(cycle, self.agents[index].id, (views[p].id,), peaks[index, p],
-                                          (index, p) not in refused, p not in queues.get(index, ()))
+                queues, owner = assign([[math.inf if (o, j) in refused else d for j, d in enumerate(row)]
+                                        for o, row in enumerate(durations)])
+            for p, o in sorted(proposed_owner.items()):
+                if (o, p) in plans:  # a human's proposal, alone or with a robot
+                    who = self.agents[o].id if o < len(self.agents) else "+".join(
+                        self.agents[i].id for i in pairs[o - len(self.agents)])
+                    self.log.proposal(cycle, who, (views[p].id,), peaks[o, p], (o, p) not in refused,
+                                      owner.get(p) != o)
         for index, positions in queues.items():
             self.agents[index].queue = [views[p].id for p in positions]
+        for p, o in owner.items():
+            if o >= len(self.agents):
+                self._joint_queued[views[p].id] = pairs[o - len(self.agents)]
 
     # ------------------------------------------------------------------ act, step, complete
     def _dispatch(self, t: float, fatigue: dict[int, float]) -> tuple[dict[int, object], dict[int, object]]:
         """Idle agents start the first task of their queue that the station interlock allows; returns the new
         commands per robot and per human (by their number in the cell)."""
+        from fatigue_auction.twin.cell import HumanCommand, RobotCommand
+
         robots: dict[int, object] = {}
         humans: dict[int, object] = {}
+        self._work_together(fatigue, robots, humans)
         waiting: dict[AgentKind, list[str]] = {AgentKind.HUMAN: [], AgentKind.ROBOT: []}  # stations waited for
         for a in self.agents:
             if a.current is not None or not a.queue or self._resting(a):
                 continue
-            stations = (self._station_of(i, a.kind) for i in a.queue)
-            free = next(((k, st) for k, st in enumerate(stations) if not self._blocked(a, st)), None)
+            free = next(((k, st) for k, i in enumerate(a.queue) if (st := self._startable(a, i)) is not None), None)
             if free is None:
                 waiting[a.kind].append(self._station_of(a.queue[0], a.kind))
                 continue
-            from fatigue_auction.twin.cell import HumanCommand, RobotCommand
-
             k, station = free
+            if a.queue[k] in self._joint_queued:
+                self._start_joint(a.queue[k], t, robots)
+                continue
             task = self.workflow.start(a.queue.pop(k), a.id, t)
             self._views.pop(task.id, None)
             if a.kind is AgentKind.ROBOT:
@@ -682,6 +743,53 @@ class Episode:
         for slot, command in self._clear_held_robots(t).items():
             humans.setdefault(slot, command)
         return robots, humans
+
+    def _startable(self, a: AgentState, task_id: int) -> str | None:
+        """Where ``a`` would do ``task_id`` if it may start it now (the station interlock allows it; for a joint
+        task, its partner is idle, not on a break, and has it queued too), else None."""
+        station = self._station_of(task_id, a.kind)
+        pair = self._joint_queued.get(task_id)
+        if pair is None:
+            return None if self._blocked(a, station) else station
+        partner = self.agents[pair[1] if a.kind is AgentKind.HUMAN else pair[0]]
+        if partner.current is not None or self._resting(partner) or task_id not in partner.queue:
+            return None
+        if self._blocked(a, station, partner) or self._blocked(partner, self._station_of(task_id, partner.kind), a):
+            return None
+        return station
+
+    def _start_joint(self, task_id: int, t: float, robots: dict[int, object]) -> None:
+        """Start a joint task: its robot travels to its pose (its human follows when the robot is there)."""
+        from fatigue_auction.twin.cell import RobotCommand
+
+        h, r = (self.agents[i] for i in self._joint_queued[task_id])
+        task = self.workflow.start(task_id, f"{h.id}+{r.id}", t)
+        self._views.pop(task_id, None)
+        pose, station = self._station_of(task_id, AgentKind.ROBOT), self._station_of(task_id, AgentKind.HUMAN)
+        travel = self.cell.plan_robot_task(pose, 0.0, r.station, robot=r.slot).duration_s
+        walk = self.cell.plan_human_path(station, h.station, human=h.slot)
+        work = self._work_s(h, task.human_s, self.humans[h.index].fatigue) * self.workflow_cfg.joint_time_factor
+        for a, where in ((h, station), (r, pose)):
+            a.queue.remove(task_id)
+            a.expected_s = travel + walk + work
+            a.current, a.came_from, a.station, a.started_t = task_id, a.station, where, t
+        robots[r.slot] = RobotCommand(pose, 0.0)
+        self._joint[task_id] = JointRun(h.index, r.index)
+
+    def _work_together(self, fatigue: dict[int, float], robots: dict[int, object], humans: dict[int, object]) -> None:
+        """The joint tasks whose robot has reached its pose: the human walks to its station and works, the robot
+        waits and works there until the human is done."""
+        from fatigue_auction.twin.cell import HumanCommand, RobotCommand
+
+        for task_id, run in self._joint.items():
+            if run.phase != "ready":
+                continue
+            h, r, task = self.agents[run.human], self.agents[run.robot], self.workflow.tasks[task_id]
+            work = self._work_s(h, task.human_s, fatigue[h.index]) * self.workflow_cfg.joint_time_factor
+            walk = self.cell.plan_human_path(h.station, human=h.slot)
+            humans[h.slot] = HumanCommand(h.station, work)
+            robots[r.slot] = RobotCommand(r.station, walk + work)
+            run.phase = "work"
 
     def _clear_held_robots(self, t: float) -> dict[int, object]:
         """Send an idle human for whom the separation monitor has held a travelling robot still (the robot's
@@ -702,9 +810,11 @@ class Episode:
                 continue
             since = self._held_since.setdefault(r.slot, t)
             h = next(a for a in self.agents if a.kind is AgentKind.HUMAN and a.slot == status.closest_human)
-            if t - since < self.agents_cfg.step_aside_after_s or h.current is not None or h.slot in commands:
+            # A human waiting for its joint task's robot to reach its pose is as idle as any: it may be in the way.
+            waits = h.current in self._joint and self._joint[h.current].phase == "travel"
+            if t - since < self.agents_cfg.step_aside_after_s or not (h.current is None or waits) or h.slot in commands:
                 continue
-            here = self._place(h)
+            here = (self._last_obs.humans[h.slot].station or h.came_from) if waits else self._place(h)
             reach = math.dist(layout.station(here).reach, status.tool)
             taken = {self._place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
             robot_places = {p for o in self.agents if o.kind is AgentKind.ROBOT for p in self._occupied(o)}
@@ -713,7 +823,8 @@ class Episode:
             if away:
                 target = min(away, key=lambda s: (self.cell.plan_human_path(s, here, human=h.slot), s))
                 commands[h.slot] = HumanCommand(target, 0.0, reach=False)
-                h.station = target
+                if not waits:  # (a waiting human's station stays its joint task's)
+                    h.station = target
         return commands
 
     def _station_of(self, task_id: int, kind: AgentKind) -> str:
@@ -742,8 +853,10 @@ class Episode:
         # running a task also occupies where its travel began, since SSM may freeze the arm on the way out.
         return (o.station, o.came_from) if o.current is not None else (self._place(o),)
 
-    def _blocked(self, agent: AgentState, station: str) -> bool:
-        others = [a for a in self.agents if a is not agent]
+    def _blocked(self, agent: AgentState, station: str, partner: AgentState | None = None) -> bool:
+        """Whether the station interlock keeps ``agent`` from starting work at ``station`` (its joint task's
+        ``partner`` left out: the two work side by side by design)."""
+        others = [a for a in self.agents if a is not agent and a is not partner]
         if agent.kind is AgentKind.ROBOT:
             return any(self._conflict(station, self._place(o)) if o.kind is AgentKind.HUMAN
                        else any(self._robots_clash(station, place) for place in self._occupied(o)) for o in others)
@@ -802,9 +915,7 @@ class Episode:
             self._loads_of[a.index] = task_id
             changed = True
             if task_id is not None:
-                task = self.workflow.tasks[task_id]
-                loads = self.workflow_cfg.tasks[task.type].loads
-                self.humans[a.index].set_loads({r: v[task.complexity] for r, v in loads.items()})
+                self.humans[a.index].set_loads(self._task_loads(task_id))
             else:
                 self.humans[a.index].set_loads({})
         return changed
@@ -814,11 +925,27 @@ class Episode:
         freed = False
         for a in self.agents:
             status = obs.robots[a.slot] if a.kind is AgentKind.ROBOT else obs.humans[a.slot]
-            if status.done and a.current is not None:
+            if not (status.done and a.current is not None):
+                continue
+            run = self._joint.get(a.current)
+            if run is None:
                 self.workflow.finish(a.current, t)
                 self.log.task_done(self.workflow.tasks[a.current], a.id, a.kind)
                 a.current = None
                 freed = True
+            elif run.phase == "travel" and a.kind is AgentKind.ROBOT:  # the robot is at its pose
+                run.phase = "ready"
+                freed = True  # (the next cycle starts the joint work)
+            elif run.phase == "work":
+                run.done.add(a.index)
+                if len(run.done) == 2:
+                    h, r = self.agents[run.human], self.agents[run.robot]
+                    task_id = a.current
+                    self.workflow.finish(task_id, t)
+                    self.log.task_done(self.workflow.tasks[task_id], f"{h.id}+{r.id}", JOINT)
+                    del self._joint[task_id]
+                    h.current = r.current = None
+                    freed = True
         return freed
 
     def _check_conservation(self, cycle: int) -> None:
@@ -830,7 +957,9 @@ class Episode:
         self._checked_revision = self.workflow.revision
         running = [a.current for a in self.agents if a.current is not None]
         counts = self.workflow.counts()
-        if counts[State.RUNNING] != len(running) or len(set(running)) != len(running):
+        # One agent per running task, two (its human and its robot) for a joint one.
+        agents_ok = all(running.count(i) == (2 if i in self._joint else 1) for i in set(running))
+        if counts[State.RUNNING] != len(set(running)) or not agents_ok or not set(self._joint) <= set(running):
             raise RuntimeError(f"cycle {cycle}: task conservation broken ({counts}, running {running})")
 
     # ------------------------------------------------------------------ watching (--gui only)

@@ -121,7 +121,8 @@ ROUNDS = Table("rounds", "auction round", (
     Column("status", _S, "optimal, time_limit or unchecked"),
     Column("certificate", _S, "how the optimum was proven: all bids, lp, enumeration, mip"),
     Column("task_ids", _LI, "the instance: workflow task id per task position", _DELTA),
-    Column("bid_agent", _LI, "agent index per bid"),
+    Column("bid_agent", _LI, "agent index per bid (a joint bid's human)"),
+    Column("bid_partner", _LI, "per bid, a joint bid's robot (-1: a bid of one agent)"),
     Column("bid_ptr", _LI, "CSR offsets of each bid's tasks"),
     Column("bid_tasks", _LI, "task positions of the bids (CSR)"),
     Column("bid_values", _LF, "bid values", _BSS),
@@ -131,7 +132,7 @@ ROUNDS = Table("rounds", "auction round", (
 ))
 DECISIONS = Table("decisions", "winning bid", (
     Column("cycle", _I, "the step of the round", _DELTA),
-    Column("agent", _S, "the winning agent (humans pseudonymised)"),
+    Column("agent", _S, "the winning agent, 'human<k>+robot<j>' for a joint bid (humans pseudonymised)"),
     Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
     Column("bid", _F, "the bid", _BSS),
     *(Column(f"term_{t}", _F, f"the bid's {t} term", _PLAIN if t in ("time", "energy", "fatigue") else _DICT)
@@ -143,8 +144,8 @@ TASKS = Table("tasks", "finished task", (
     Column("product", _I, "its product", _DELTA),
     Column("type", _S, "task type"),
     Column("complexity", _I, "0, 1 or 2"),
-    Column("agent", _S, "kind of agent that did it: human or robot"),
-    Column("agent_id", _S, "the agent (humans pseudonymised)"),
+    Column("agent", _S, "kind of agent that did it: human, robot or joint (a human and a robot together)"),
+    Column("agent_id", _S, "the agent, 'human<k>+robot<j>' for a joint task (humans pseudonymised)"),
     Column("ready_t", _F, "when it became ready", _PLAIN),
     Column("start_t", _F, "when work started", _PLAIN),
     Column("done_t", _F, "when it was done", _PLAIN),

@@ -14,7 +14,7 @@ from typing import Literal, Sequence
 
 import numpy as np
 
-from fatigue_auction.allocators.agents import AgentKind
+from fatigue_auction.allocators.agents import JOINT, AgentKind
 from fatigue_auction.twin.scenario import Scenario, require
 
 
@@ -23,21 +23,29 @@ class TaskType:
     stage: int
     human_station: str      # human station where the human does it; "" if the human may not
     robot_station: str      # robot pose where the robot does it; "" if the robot may not
-    baseline: Literal["human", "robot"]
+    baseline: Literal["human", "robot", "joint"]
     human_s: float
     robot_s: float
     loads: dict[str, list[float]]
     # With Poisson arrivals (workflow.arrivals): the mean seconds between two tasks of this type arriving at
     # nominal demand (0: none arrive on their own).
     mean_interarrival_s: float = 0.0
+    # Whether a human and a robot may do it together (the collaborative mode: the human at its station, the
+    # robot at its pose; workflow.joint_load_factor and joint_time_factor say how much lighter and faster).
+    joint: bool = False
 
     def __post_init__(self) -> None:
         require(self.stage >= 0, "stage", "must be >= 0")
         require(self.mean_interarrival_s >= 0, "mean_interarrival_s", "must be >= 0")
         require(bool(self.human_station or self.robot_station), "human_station",
                 "a task needs a human_station, a robot_station or both")
-        require(self.can(self.baseline), "baseline",
-                f"'{self.baseline}' may not do this task (its {self.baseline}_station is empty)")
+        require(not self.joint or bool(self.human_station and self.robot_station), "joint",
+                "a task done jointly needs both a human_station and a robot_station")
+        if self.baseline == JOINT:
+            require(self.joint, "baseline", "'joint' needs joint = true")
+        else:
+            require(self.can(self.baseline), "baseline",
+                    f"'{self.baseline}' may not do this task (its {self.baseline}_station is empty)")
         for kind in AgentKind:
             mean = getattr(self, f"{kind}_s")
             if self.can(kind):
@@ -63,6 +71,9 @@ class WorkflowConfig:
     complexity_weights: list[float]
     fatigue_slowdown: float
     skill_speedup: float
+    # The collaborative mode (a task type's joint = true): the human's loads and work time there, as factors.
+    joint_load_factor: float
+    joint_time_factor: float
     tasks: dict[str, TaskType]
     # "takt": a product (one task of every type, in stages) every takt_s; "poisson": each task type with a
     # mean_interarrival_s arrives on its own, as a Poisson process at demand times the nominal rate, as a
@@ -83,6 +94,8 @@ class WorkflowConfig:
                 "needs three non-negative weights for c = 0, 1, 2")
         require(0 <= self.fatigue_slowdown, "fatigue_slowdown", "must be >= 0")
         require(0 <= self.skill_speedup < 1, "skill_speedup", "must be in [0, 1)")
+        require(0 < self.joint_load_factor <= 1, "joint_load_factor", "must be in (0, 1]")
+        require(0 < self.joint_time_factor <= 1, "joint_time_factor", "must be in (0, 1]")
         require(len(self.tasks) > 0, "tasks", "needs at least one task type")
 
     @classmethod

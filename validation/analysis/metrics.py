@@ -12,7 +12,7 @@ from typing import Mapping
 import numpy as np
 from scipy import stats
 
-from fatigue_auction.allocators.agents import AgentKind
+from fatigue_auction.allocators.agents import JOINT, AgentKind
 from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
 
 SLOPE_CYCLES = 1000  # the study fits the fatigue slope over the first 1000 cycles
@@ -83,7 +83,8 @@ def episode_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list],
         "tasks_done": len(agents),
         "robot_tasks": robot_tasks,
         **throughput(cycles, tasks, h, warmup_s),
-        "human_tasks": len(agents) - robot_tasks,
+        "human_tasks": sum(1 for a in agents if a == AgentKind.HUMAN),
+        "joint_tasks": sum(1 for a in agents if a == JOINT),
         "mean_fatigue": float(fatigue.mean()),
         "final_fatigue": float(fatigue[-1]),
         "fatigue_slope_per_cycle": slope,
@@ -146,8 +147,9 @@ def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h
                   key=lambda k: int(k[len("human"):-len("_fatigue")]))
     means = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
     busy: dict[str, float] = {}
-    for agent, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"]):
-        busy[agent] = busy.get(agent, 0.0) + (done - start)
+    for agents, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"]):
+        for agent in agents.split("+"):  # both agents of a joint task are busy with it
+            busy[agent] = busy.get(agent, 0.0) + (done - start)
     return {
         "peak_fatigue": float(fatigue.max()) if n else math.nan,
         "pct_time_above_red": 100.0 * float(np.mean(np.asarray(cycles["semaphore"]) == 2)) if n else math.nan,

@@ -455,12 +455,19 @@ def _logged_instance(res: _Results, method: str, episode: int, cycle: int, insta
     reason among the skipped files, when it cannot be read or rebuilt."""
     path = table_path(res.dir, "rounds", (method, episode))
     try:
-        rows = pq.read_table(path, columns=["cycle", *INSTANCE_COLUMNS], filters=[("cycle", "=", cycle)]).to_pylist()
+        names = set(pq.read_schema(path).names)
+        columns = ["cycle", *INSTANCE_COLUMNS, *(["bid_partner"] if "bid_partner" in names else [])]
+        rows = pq.read_table(path, columns=columns, filters=[("cycle", "=", cycle)]).to_pylist()
         row = rows[0]
+        agent_sets = {}
+        if any(q >= 0 for q in row.get("bid_partner") or ()):  # joint bids: each bid's agents, lead then partner
+            lead, partner = row["bid_agent"], row["bid_partner"]
+            agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])])
+            agent_sets["bid_agents"] = [a for a, q in zip(lead, partner) for a in ((a, q) if q >= 0 else (a,))]
         return instance_type(n_tasks=row["n_tasks"], n_agents=len(row["capacities"]), bid_agent=row["bid_agent"],
                              bid_ptr=row["bid_ptr"], bid_tasks=row["bid_tasks"], values=row["bid_values"],
                              durations=row["bid_durations"], capacities=row["capacities"],
-                             xor_group=np.full(len(row["bid_values"]), -1))
+                             xor_group=np.full(len(row["bid_values"]), -1), **agent_sets)
     except (OSError, pa.ArrowException, IndexError, KeyError, ValueError) as exc:
         res.skipped.setdefault(f"{path}: instance of cycle {cycle} not exported ({exc})", None)
         return None

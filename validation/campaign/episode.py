@@ -78,8 +78,9 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
         if not pseudonym_key:
             raise ValueError("the scenario pseudonymises the humans (privacy.pseudonymise) but no pseudonym key "
                              "was given: pass one to episode_config (start_campaign does)")
-        names = {a: pseudonym(a, pseudonym_key) if kind_of(a) is AgentKind.HUMAN else a
-                 for a in {*decisions["agent"], *tasks["agent_id"], *proposals["agent"]}}
+        def hidden(a: str) -> str:  # a joint agent ("human0+robot1") hides its human
+            return "+".join(pseudonym(p, pseudonym_key) if kind_of(p) is AgentKind.HUMAN else p for p in a.split("+"))
+        names = {a: hidden(a) for a in {*decisions["agent"], *tasks["agent_id"], *proposals["agent"]}}
         decisions["agent"] = [names[a] for a in decisions["agent"]]
         proposals["agent"] = [names[a] for a in proposals["agent"]]
         tasks["agent_id"] = [names[a] for a in tasks["agent_id"]]
