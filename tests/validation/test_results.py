@@ -164,6 +164,15 @@ def test_tables_whose_columns_differ_between_episodes_are_unified(tmp_path):
     assert len(read_table(tmp_path, "timings")) == 1  # episode 1 wrote no timings: not "missing"
 
 
+def test_a_shielded_method_s_episodes_are_stored_and_read_back(tmp_path):
+    spec = EpisodeSpec("paper+shield", 0, 1)  # the method's '+shield' suffix (twin/shield.py)
+    with ResultsWriter(tmp_path) as writer:
+        writer.write_episode(spec, output(0))
+        writer.write_episodes()
+    assert read_episodes(tmp_path)["method"].tolist() == ["paper+shield"]
+    assert set(read_table(tmp_path, "cycles")["method"]) == {"paper+shield"}
+
+
 def test_bad_outputs_are_refused_with_the_part_named(tmp_path):
     spec = EpisodeSpec("paper", 0, 1)
     cases = [

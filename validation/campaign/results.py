@@ -91,7 +91,7 @@ _SCAN = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentSca
     page_checksum_verification=True))
 
 _TABLE_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
-_METHOD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
+_METHOD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_+-]*$")  # '+': a shielded method, "paper+shield"
 _RESERVED_TABLES = {SUMMARIES, FAILURES, "episodes", "manifest"}
 MAX_EPISODES = 100_000  # five digits in the path
 # Keys of manifest.json that must match when a campaign is resumed or extended in the same directory.
@@ -179,7 +179,7 @@ class Manifest:
 def check_spec(spec: EpisodeSpec) -> None:
     """Raise :class:`ResultsError` unless ``spec`` can name files."""
     if not isinstance(spec.method, str) or not _METHOD_NAME.match(spec.method):
-        raise ResultsError(f"method {spec.method!r}: use letters, digits, '_' and '-' only")
+        raise ResultsError(f"method {spec.method!r}: use letters, digits, '_', '+' and '-' only")
     if isinstance(spec.episode, bool) or not isinstance(spec.episode, int) or not 0 <= spec.episode < MAX_EPISODES:
         raise ResultsError(f"{spec.method}: episode {spec.episode!r} must be an integer in [0, {MAX_EPISODES})")
     if isinstance(spec.seed, bool) or not isinstance(spec.seed, int) or not 0 <= spec.seed < 2**63:
