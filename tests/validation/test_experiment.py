@@ -233,8 +233,11 @@ def test_the_report_has_a_row_per_cell_and_method_with_the_factor_levels(tiny):
     assert f"{value:.4g}" in rows[3][3]
     table = cell_table(out, "tasks_per_hour", ["n", "mean"])
     assert list(table.columns) == ["cell", "workflow.takt_s", "method", "n", "mean"] and len(table) == 4
-    for metric in ("tasks_per_hour_steady", "products_per_hour", "collision_free_pct", "peak_fatigue"):
+    for metric in ("tasks_per_hour", "products_per_hour", "collision_free_pct", "peak_fatigue"):
         assert f"## {labels[metric]}\n" in text
+    # 150 cycles end before the warm-up, and the oracle is off: no episode measured these, no section
+    for metric in ("tasks_per_hour_steady", "ratio_mean"):
+        assert f"## {labels[metric]}\n" not in text and f"`{metric}`" in text.split("## Other metrics\n")[1]
     assert "<table>" in (out / "report.html").read_text()
 
 

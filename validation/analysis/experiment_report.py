@@ -5,8 +5,9 @@ per factor holding the cell's level as its name writes it, ``method, metric, n, 
 for every numeric metric of the episode summary (the per-agent ``busy_pct_<agent>`` columns left out: the
 humans' pseudonyms differ from campaign to campaign). :func:`write_experiment_report` writes
 ``OUT/report.html`` and ``OUT/report.md`` (its figures in ``OUT/report_files/``): the design and its cells,
-then per metric of :func:`metrics` a figure of the cells' means and intervals and a table with mean ± the 95 % confidence interval (t distribution) per cell and method, the factor
-levels as columns, and a one-way ANOVA across the cells per method. The design and its campaigns are run by
+then per metric of :func:`metrics` that some episode measured a figure of the cells' means and intervals and
+a table with mean ± the 95 % confidence interval (t distribution) per cell and method, the factor levels as
+columns, and a one-way ANOVA across the cells per method. The design and its campaigns are run by
 :mod:`fatigue_auction.validation.campaign.experiment`.
 """
 
@@ -29,7 +30,7 @@ STAT_COLUMNS = ["method", "metric", "n", "mean", "sd", "ci_low", "ci_high"]
 # Summary columns that describe an episode rather than measure it.
 NOT_METRICS = {"method", "episode", "seed", "cycles", "sim_minutes", "warmup_s"}
 SHIFT_METRICS = (
-    ("tasks_per_min", "throughput: completed tasks/min"),
+    ("tasks_per_hour", "throughput: completed tasks/h, whole episode"),
     ("peak_fatigue", "peak fatigue (the most tired human's)"),
     ("pct_time_above_red", "time with a human above the red threshold (%)"),
     ("jain_fatigue", "Jain's fairness index of the humans' mean fatigue"),
@@ -37,6 +38,7 @@ SHIFT_METRICS = (
     ("human_utilisation_pct", "human utilisation (%)"),
     ("energy_per_robot_task_j", "robot energy per robot task (J)"),
     ("ratio_mean", "mean welfare / optimum of the checked rounds"),
+    ("intervention_rate_pct", "shield interventions (% of human proposals)"),
 )
 
 
@@ -45,7 +47,9 @@ def metrics() -> tuple[tuple[str, str], ...]:
     the throughput, whole and steady), then the shift metrics."""
     from fatigue_auction.validation.analysis.report import TABLE_2_METRICS
 
-    return tuple(TABLE_2_METRICS) + SHIFT_METRICS
+    table_2 = tuple(TABLE_2_METRICS)
+    # A metric in both (tasks/h) is shown once, where Table 2 puts it.
+    return table_2 + tuple(m for m in SHIFT_METRICS if m[0] not in {k for k, _ in table_2})
 
 
 def _cell_episodes(out: Path, cell: Mapping[str, Any]) -> pd.DataFrame:
@@ -178,7 +182,7 @@ def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mappi
 
 
 def build_experiment_report(out: str | Path) -> Report:
-    """The experiment report of ``out``: the design and its cells, then one section per metric."""
+    """The experiment report of ``out``: the design and its cells, then one section per measured metric."""
     from fatigue_auction.validation.analysis.report import Report, Section, Text
 
     out = Path(out)
@@ -187,15 +191,23 @@ def build_experiment_report(out: str | Path) -> Report:
     episodes = {c["name"]: ep for c in plan["cells"] if not (ep := _cell_episodes(out, c)).empty}
     counts = {name: ep.groupby("method").size().to_dict() for name, ep in episodes.items()}
     sections = [Section("Experiment", _design_blocks(out, plan, counts))]
+    # A metric no episode measured (a column missing, or NaN throughout: the shield's rate without the shield,
+    # the ratio with the oracle off) has no section: its tables and figures would be empty.
+    measured = set(frame.loc[frame["n"] > 0, "metric"])
     shown = []
     for metric, label in metrics():
-        if metric in set(frame["metric"]):
+        if metric in measured:
             shown.append(metric)
             sections.append(Section(label, _metric_blocks(frame, plan, episodes, metric, label)))
-    others = sorted(set(frame["metric"]) - set(shown))
+    others = sorted(measured - set(shown))
+    unmeasured = sorted({m for m, _ in metrics()} - measured)
+    notes = []
     if others:
-        sections.append(Section("Other metrics", [Text(
-            f"`{SUMMARY_FILE}` also holds, per cell and method: {', '.join(f'`{m}`' for m in others)}.")]))
+        notes.append(f"`{SUMMARY_FILE}` also holds, per cell and method: {', '.join(f'`{m}`' for m in others)}.")
+    if unmeasured and episodes:
+        notes.append(f"Not measured by any episode here (no section): {', '.join(f'`{m}`' for m in unmeasured)}.")
+    if notes:
+        sections.append(Section("Other metrics", [Text(" ".join(notes))]))
     if not episodes:
         sections[0].blocks.append(Text("No cell has finished episodes yet."))
     return Report(f"fatigue-auction experiment: {plan['name']}", sections)
