@@ -238,6 +238,7 @@ def test_the_report_has_a_row_per_cell_and_method_with_the_factor_levels(tiny):
     # 150 cycles end before the warm-up, and the oracle is off: no episode measured these, no section
     for metric in ("tasks_per_hour_steady", "ratio_mean"):
         assert f"## {labels[metric]}\n" not in text and f"`{metric}`" in text.split("## Other metrics\n")[1]
+    assert "## Shift" not in text  # one human
     assert "<table>" in (out / "report.html").read_text()
 
 

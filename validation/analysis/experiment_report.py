@@ -7,7 +7,8 @@ humans' pseudonyms differ from campaign to campaign). :func:`write_experiment_re
 ``OUT/report.html`` and ``OUT/report.md`` (its figures in ``OUT/report_files/``): the design and its cells,
 then per metric of :func:`metrics` that some episode measured a figure of the cells' means and intervals and
 a table with mean ± the 95 % confidence interval (t distribution) per cell and method, the factor levels as
-columns, and a one-way ANOVA across the cells per method. The design and its campaigns are run by
+columns, and a one-way ANOVA across the cells per method; in cells of several humans, then the shift section
+(:mod:`.shift_report`). The design and its campaigns are run by
 :mod:`fatigue_auction.validation.campaign.experiment`.
 """
 
@@ -182,7 +183,8 @@ def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mappi
 
 
 def build_experiment_report(out: str | Path) -> Report:
-    """The experiment report of ``out``: the design and its cells, then one section per measured metric."""
+    """The experiment report of ``out``: the design and its cells, one section per measured metric, then the
+    shift section when the cells have several humans (:mod:`.shift_report`)."""
     from fatigue_auction.validation.analysis.report import Report, Section, Text
 
     out = Path(out)
@@ -199,6 +201,11 @@ def build_experiment_report(out: str | Path) -> Report:
         if metric in measured:
             shown.append(metric)
             sections.append(Section(label, _metric_blocks(frame, plan, episodes, metric, label)))
+    from fatigue_auction.validation.analysis.shift_report import shift_section
+
+    shift = shift_section(out, plan, frame, episodes)
+    if shift is not None:
+        sections.append(shift)
     others = sorted(measured - set(shown))
     unmeasured = sorted({m for m, _ in metrics()} - measured)
     notes = []

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import io
 import math
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import matplotlib
 
@@ -243,5 +243,70 @@ def cell_means(frame: pd.DataFrame, metric: str) -> Figure:
     ax.set(ylabel=f"{metric} (mean, 95 % CI)", title=f"{metric} per cell")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
+
+
+def fatigue_traces(traces: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]], threshold: float) -> Figure:
+    """Each human's fatigue over one shift, one panel per method (side by side, the same y axis): ``traces``
+    maps a method to the hours of the points and a human's name to the values at them; the threshold is drawn
+    as a horizontal line."""
+    fig, axes = plt.subplots(1, len(traces), figsize=(5.2 * len(traces), 3.6), sharey=True, squeeze=False)
+    for ax, (method, (hours, humans)) in zip(axes[0], traces.items()):
+        for i, (name, values) in enumerate(humans.items()):
+            ax.plot(hours, values, lw=0.8, color=f"C{i}", label=name)
+        ax.axhline(threshold, color="tab:red", ls="--", lw=1, label=f"threshold {threshold:g}")
+        ax.set(xlabel="hours into the shift", title=method)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("fatigue")
+    fig.tight_layout()
+    return fig
+
+
+def throughput_vs_peak(points: pd.DataFrame, thresholds: Sequence[float]) -> Figure:
+    """Throughput against peak fatigue: one point per row of ``points`` (columns ``label``, ``base``,
+    ``shielded``, and ``mean``/``ci_low``/``ci_high`` of ``x`` and ``y`` as ``x_mean``, ``x_ci_low``, ...)
+    with its 95 % CI both ways (none where undefined); a base method keeps its colour with and without the
+    shield, the shielded ones a square marker; each threshold a vertical line."""
+    fig, ax = plt.subplots(figsize=(6.8, 4.4))
+
+    def err(row: pd.Series, axis: str) -> list[list[float]]:
+        m, lo, hi = (float(row[f"{axis}_{c}"]) for c in ("mean", "ci_low", "ci_high"))
+        return [[m - lo if math.isfinite(lo) else 0.0], [hi - m if math.isfinite(hi) else 0.0]]
+
+    for _, row in points.iterrows():
+        ax.errorbar(row["x_mean"], row["y_mean"], xerr=err(row, "x"), yerr=err(row, "y"), capsize=3,
+                    fmt="s" if row["shielded"] else "o", color=colour(row["base"]), mfc="none" if row["shielded"]
+                    else None)
+        ax.annotate(row["label"], (row["x_mean"], row["y_mean"]), fontsize=6, xytext=(4, 3),
+                    textcoords="offset points")
+    for t in thresholds:
+        ax.axvline(t, color="tab:red", ls="--", lw=1)
+    handles = [plt.Line2D([], [], color=colour(b), marker="o", ls="") for b in dict.fromkeys(points["base"])]
+    labels = list(dict.fromkeys(points["base"]))
+    if points["shielded"].any():
+        handles.append(plt.Line2D([], [], color="0.4", marker="s", mfc="none", ls=""))
+        labels.append("with the shield")
+    handles.append(plt.Line2D([], [], color="tab:red", ls="--"))
+    labels.append("threshold")
+    ax.legend(handles, labels, fontsize=7)
+    ax.set(xlabel="peak fatigue (mean over episodes, 95 % CI)", ylabel="tasks/h (mean over episodes, 95 % CI)",
+           title="Throughput against peak fatigue")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def round_sizes(rounds: pd.DataFrame) -> Figure:
+    """Histogram of the tasks per auction round (``rounds``: columns ``method``, ``n_tasks``), per method."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    top = int(rounds["n_tasks"].max()) if len(rounds) else 1
+    bins = np.arange(0.5, top + 1.5) if top <= 60 else 60
+    for method, g in rounds.groupby("method", sort=False):
+        ax.hist(g["n_tasks"], bins=bins, alpha=0.5, color=colour(str(method)), label=f"{method} (n={len(g)})")
+    ax.set(xlabel="tasks in the round", ylabel="rounds", title="Tasks per auction round")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     return fig

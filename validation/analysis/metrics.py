@@ -7,7 +7,8 @@ Every figure of a report traces back to these columns; nothing here reads the si
 from __future__ import annotations
 
 import math
-from typing import Mapping
+import re
+from typing import Iterable, Mapping
 
 import numpy as np
 from scipy import stats
@@ -119,6 +120,12 @@ def jain_index(values: np.ndarray) -> float:
     return float(np.sum(x)) ** 2 / (x.size * square) if x.size and square > 0 else math.nan
 
 
+def human_fatigue_columns(names: Iterable[str]) -> list[str]:
+    """The per-human fatigue columns (``human<k>_fatigue``, in cells of several humans) among ``names``, by k."""
+    each = [n for n in names if re.fullmatch(r"human\d+_fatigue", n)]
+    return sorted(each, key=lambda n: int(n[len("human"):-len("_fatigue")]))
+
+
 def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: float) -> dict[str, float]:
     """What a shift is judged by, from the logged tables only: the peak of the semaphore's scalar (the most
     tired human's fatigue) over the episode, the share of time any human was red, Jain's index of the humans'
@@ -127,8 +134,7 @@ def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h
     start, travel included, to their end: ``busy_pct_<agent>``)."""
     fatigue = np.asarray(cycles["fatigue"], float)
     n = fatigue.size
-    each = sorted((k for k in cycles if k.startswith("human") and k.endswith("_fatigue")),
-                  key=lambda k: int(k[len("human"):-len("_fatigue")]))
+    each = human_fatigue_columns(cycles)
     means = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
     busy: dict[str, float] = {}
     for agent, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"]):

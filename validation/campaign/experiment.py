@@ -373,6 +373,19 @@ def cell_scenario(design: Design, cell: Cell) -> Scenario:
     return design.scenario.with_overrides(dict(cell.overrides), label=cell.name)
 
 
+def ran_scenario(out: str | Path, cell: Mapping[str, Any]) -> Scenario:
+    """The scenario a cell's campaign ran (``cell`` a cell of ``experiment.json``): :func:`cell_scenario`'s
+    result as the cell's manifest records it. The report reads it from there rather than rebuilding it from
+    the design file, which may have changed since (:func:`check_design` keeps the two equal for a rerun)."""
+    from fatigue_auction.validation.campaign.results import read_manifest
+
+    folder = Path(out) / cell["dir"]
+    data = dict(read_manifest(folder)["scenario"])
+    for name, section in load_scenario().data.items():  # a section added since the run: its default then
+        data.setdefault(name, section)
+    return Scenario(data, f"{folder}/manifest.json")
+
+
 def cell_options(design: Design, cell: Cell, scenario: Scenario | None = None) -> dict[str, Any]:
     """The cell campaign's options, as :func:`start_campaign` takes them: the same dict ``fatigue-auction
     run`` builds for the same flags (so the manifests agree), ``hours`` turned into cycles at the cell's
