@@ -637,7 +637,10 @@ class Episode:
         rule = [code[self.workflow_cfg.tasks[self.workflow.tasks[v.id].type].baseline] for v in views]
         humans = [a for a in self.agents if a.kind is AgentKind.HUMAN]
         robots = [a for a in self.agents if a.kind is AgentKind.ROBOT]
-        pairs = ([(h.index, r.index) for h in humans for r in robots]
+        # A pair is an option when both of its agents are free: a human held for a robot that is busy elsewhere
+        # would idle meanwhile.
+        free = [a for a in self.agents if a.current is None and not a.queue and not self._resting(a)]
+        pairs = ([(h.index, r.index) for h in humans if h in free for r in robots if r in free]
                  if any(v.joint_loads is not None for v in views) else [])
         # A task an option cannot do (or reach) takes forever for it, so the rule never queues it there. Per
         # (option, task) a human takes part in: its plan for the shield (rest or walk s, loads, drawn work s).
@@ -793,7 +796,7 @@ class Episode:
 
     def _clear_held_robots(self, t: float) -> dict[int, object]:
         """Send an idle human for whom the separation monitor has held a travelling robot still (the robot's
-        closest human, speed scale 0) for ``agents.step_aside_after_s`` to the nearest human station farther
+        closest human, speed scale 0 up to rounding) for ``agents.step_aside_after_s`` to the nearest human station farther
         from the robot's tool, clear of the robots' work and of the other humans. The interlock keeps work
         apart at the stations, not along a robot's way between them: without this an idle human standing
         near that way would hold the robot, and the work queued behind it, for good."""
@@ -805,7 +808,7 @@ class Episode:
             if r.kind is not AgentKind.ROBOT:
                 continue
             status = self._last_obs.robots[r.slot]
-            if r.current is None or status.speed_scale > 0.0 or not self.cell.robot_states[r.slot].travelling:
+            if r.current is None or status.speed_scale > 1e-9 or not self.cell.robot_states[r.slot].travelling:
                 self._held_since.pop(r.slot, None)
                 continue
             since = self._held_since.setdefault(r.slot, t)
