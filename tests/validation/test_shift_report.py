@@ -9,6 +9,7 @@ import math
 import shutil
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pytest
 
@@ -286,3 +287,16 @@ def test_a_real_shift_experiment_has_the_section(tmp_path):
     assert list(sizes["method"]) == ["paper"] and sizes["rounds"].item() == str(len(rounds)) != "0"
     assert {"shift_traces_baseline", "shift_traces_paper", "shift_throughput_vs_peak"} <= {
         i.name for i in _blocks(section, Image)}
+
+
+def test_the_coalition_gap_splits_rounds_with_and_without_joint_bids():
+    from fatigue_auction.validation.analysis.shift_report import coalition_gap_table
+
+    rounds = pd.DataFrame({"method": ["paper"] * 5 + ["exact"],
+                           "ratio": [0.5, 1.0, 0.9, 1.0, math.nan, 1.0],
+                           "bid_partner": [[-1, 3], [4, -1], [-1], [-1, -1], [3], [-1, 4]]})
+    table = coalition_gap_table(rounds, ["paper", "exact", "local_search"]).set_index(["method", "rounds"])
+    joint, alone = table.loc[("paper", "with joint bids")], table.loc[("paper", "without")]
+    assert (joint["checked"], joint["mean ratio"], joint["min ratio"], joint["% below 1"]) == (2, 0.75, 0.5, 50.0)
+    assert (alone["checked"], alone["mean ratio"], alone["% below 1"]) == (2, 0.95, 50.0)  # the NaN is unchecked
+    assert table.loc[("exact", "with joint bids")]["% below 1"] == 0.0 and len(table) == 3

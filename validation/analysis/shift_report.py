@@ -293,6 +293,34 @@ def latency_table(timings: pd.DataFrame, methods: Sequence[str], budget_ms: floa
     return pd.DataFrame(rows)
 
 
+def coalition_gap_table(rounds: pd.DataFrame, methods: Sequence[str]) -> pd.DataFrame:
+    """Per method and kind of round (with a joint bid, a coalition of a human and a robot, or without): the
+    rounds the oracle checked, their mean and smallest welfare / optimum, and the share below 1 in %."""
+    rows = []
+    joint = rounds["bid_partner"].map(lambda p: bool(len(p)) and max(p) >= 0) if len(rounds) else pd.Series(dtype=bool)
+    for method in methods:
+        for label, mask in (("with joint bids", joint), ("without", ~joint)):
+            ratio = rounds.loc[(rounds["method"] == method) & mask, "ratio"].to_numpy(float)
+            ratio = ratio[np.isfinite(ratio)]
+            if ratio.size:
+                rows.append({"method": method, "rounds": label, "checked": ratio.size, "mean ratio": ratio.mean(),
+                             "min ratio": ratio.min(), "% below 1": 100.0 * float(np.mean(ratio < 1.0 - 1e-9))})
+    return pd.DataFrame(rows)
+
+
+def coalition_blocks(cells: Sequence[ShiftCell]) -> list:
+    frames = []
+    for cell in cells:
+        table = coalition_gap_table(_read(cell, "rounds", ("ratio", "bid_partner")), cell.methods)
+        if not table.empty:
+            frames.append(table.assign(cell=cell.name)[["cell", *table.columns]])
+    if not frames:
+        return [Text("Optimality gap of the coalition rounds: no round was checked by the oracle (oracle off).")]
+    return [Text("Optimality gap of the rounds with joint (coalition) bids, a human and a robot on one task, "
+                 "against the rounds without, per cell and method (checked rounds only)."),
+            Table("Welfare / optimum, rounds with and without joint bids", _formatted(pd.concat(frames)))]
+
+
 def _formatted(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame({c: [fmt(v) for v in frame[c].tolist()] for c in frame.columns}, columns=list(frame.columns))
 
@@ -329,4 +357,4 @@ def shift_section(out: Path, plan: Mapping[str, Any], frame: pd.DataFrame,
         return None
     focus = focus_cell(plan, cells)
     return Section("Shift", [*trace_blocks(focus), *tradeoff_blocks(frame, cells), *shield_blocks(cells),
-                             *round_blocks(focus)])
+                             *round_blocks(focus), *coalition_blocks(cells)])
