@@ -251,7 +251,7 @@ class RoundBuilder:
                     bids.append(bid)
                     durations.append(duration)
             if pricing.shield_peaks is not None and len(kept) > first:
-                drawn = dict(structure.human_drawn)  # (robots' and joint bids' peaks follow the humans')
+                drawn = dict(structure.human_drawn)
                 peaks += pricing.shield_peaks(index, [
                     [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
                     for b in kept[first:]])

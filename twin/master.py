@@ -639,7 +639,7 @@ class Episode:
         robots = [a for a in self.agents if a.kind is AgentKind.ROBOT]
         # A pair is an option when both of its agents are free: a human held for a robot that is busy elsewhere
         # would idle meanwhile.
-        free = [a for a in self.agents if a.current is None and not a.queue and not self._resting(a)]
+        free = [a for a in self.agents if a.current is None and not self._resting(a)]
         pairs = ([(h.index, r.index) for h in humans if h in free for r in robots if r in free]
                  if any(v.joint_loads is not None for v in views) else [])
         # A task an option cannot do (or reach) takes forever for it, so the rule never queues it there. Per
@@ -727,7 +727,7 @@ class Episode:
                 continue
             k, station = free
             if a.queue[k] in self._joint_queued:
-                self._start_joint(a.queue[k], t, robots)
+                self._start_joint(a.queue[k], t, fatigue, robots)
                 continue
             task = self.workflow.start(a.queue.pop(k), a.id, t)
             self._views.pop(task.id, None)
@@ -761,7 +761,7 @@ class Episode:
             return None
         return station
 
-    def _start_joint(self, task_id: int, t: float, robots: dict[int, object]) -> None:
+    def _start_joint(self, task_id: int, t: float, fatigue: dict[int, float], robots: dict[int, object]) -> None:
         """Start a joint task: its robot travels to its pose (its human follows when the robot is there)."""
         from fatigue_auction.twin.cell import RobotCommand
 
@@ -771,7 +771,7 @@ class Episode:
         pose, station = self._station_of(task_id, AgentKind.ROBOT), self._station_of(task_id, AgentKind.HUMAN)
         travel = self.cell.plan_robot_task(pose, 0.0, r.station, robot=r.slot).duration_s
         walk = self.cell.plan_human_path(station, h.station, human=h.slot)
-        work = self._work_s(h, task.human_s, self.humans[h.index].fatigue) * self.workflow_cfg.joint_time_factor
+        work = self._work_s(h, task.human_s, fatigue[h.index]) * self.workflow_cfg.joint_time_factor
         for a, where in ((h, station), (r, pose)):
             a.queue.remove(task_id)
             a.expected_s = travel + walk + work

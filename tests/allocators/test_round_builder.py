@@ -3,6 +3,7 @@ instance constructor, the plain-Python baseline rule and the workflow's kept rea
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -386,3 +387,36 @@ def test_agent_ids_name_their_kind(kind, slot):
 def test_a_string_that_is_no_agent_id_is_refused(bad):
     with pytest.raises(ValueError, match="is not an agent id"):
         kind_of(bad)
+
+
+def test_a_joint_bid_by_hand():
+    """A task a human and a robot may do together: one coalition bid of both, its duration the robot's travel,
+    the human's walk and the joint work; its value less the robot's time and energy and the human's costs."""
+    tasks = [TaskView(0, "a", "a", 0, 0.0, 0.0, 1, 4.0, 3.0, {"grip": 0.2}, joint_loads={"grip": 0.1},
+                      joint_time=0.8)]
+    bidders = [BidderView(0, HUMAN, 0, "a", 15.0), BidderView(1, ROBOT, 0, "b", 30.0)]
+    rnd = RoundBuilder(W, CFG).build(2.0, tasks, bidders, [], FakeCell().pricing({0: 0.2}))
+    assert rnd.bid_tasks == [(0,), (0,), (0,)] and rnd.bid_agent == [0, 1, 0] and rnd.bid_partner == [-1, -1, 1]
+    inst = rnd.instance
+    assert inst.has_coalitions and inst.agents_of(2).tolist() == [0, 1] and inst.agents_of(0).tolist() == [0]
+    work = 4.0 * (1.0 + 0.5 * 0.2) * 0.8  # the human's work time now, times the joint factor
+    travel, walk = 1.0, 0.0               # the robot from b to a; the human is at a
+    duration = travel + walk + work
+    energy = (50 * travel + 100 * travel) + 100 * (walk + work)  # travel, then standing by at its pose
+    after = 0.2 + 0.01 * work * 0.1       # the fake look-ahead at the joint loads
+    time_term, energy_term, _ = robot_costs(duration, energy, [], W, CFG)
+    human = human_bid_by_hand([2.0], [1], 0.2, [after], W, CFG)
+    assert rnd.durations[2] == pytest.approx(duration)
+    assert rnd.bids[2].bid == pytest.approx(human.bid - time_term - energy_term)
+    assert rnd.bids[2].terms == pytest.approx((human.terms[0], time_term, energy_term, 0.0, *human.terms[4:]))
+    # The shield's look-ahead is asked for the human's plan: resting while the robot travels, then the work.
+    asked = []
+
+    def peaks(index, plans):
+        asked.append((index, plans))
+        return [0.3] * len(plans)
+
+    shielded = dataclasses.replace(FakeCell().pricing({0: 0.2}), shield_peaks=peaks)
+    rnd = RoundBuilder(W, CFG).build(2.0, tasks, bidders, [], shielded)
+    assert rnd.peaks[0] == rnd.peaks[2] == 0.3 and math.isnan(rnd.peaks[1])
+    assert asked[-1] == (0, [[(travel + walk, {"grip": 0.1}, 4.0 * 0.8)]])

@@ -71,3 +71,32 @@ def test_every_rule_gives_each_task_once_to_an_agent_that_can_do_it_within_capac
             used = sum(durations[a][i] for i in q)
             # within capacity, or one lone task of an idle agent
             assert used <= capacity[a] + 1e-9 or (len(q) == 1 and idle[a])
+
+
+def test_pairs_by_hand():
+    """Option 3 is the pair (human 0, robot 2): a task it takes goes to both agents' queues and uses both
+    agents' capacity."""
+    durations = DURATIONS + [[4.0, 30.0, INF]]  # the pair: task 0 in 4 s, task 1 in 30 s
+    joint: dict[int, tuple[int, int]] = {}
+    queues = fastest_assign([0, 1, 2], durations, [15.0, 15.0, 30.0], pairs=[(0, 2)], joint=joint)
+    # task 0: the pair (4 s < 6 s); task 1: human 0 (8 s, 11 s left); task 2: the robot (5 s, 26 s left)
+    assert queues == {0: [0, 1], 1: [], 2: [0, 2]} and joint == {0: (0, 2)}
+    # The pair fits only within both agents' capacity left: with the robot at 3 s, task 0 goes to human 0
+    # (10 s), task 1 to human 1 (9 s), and task 2 (5 s) fits nobody.
+    joint = {}
+    assert fastest_assign([0, 1, 2], durations, [15.0, 15.0, 3.0], pairs=[(0, 2)], joint=joint) == {
+        0: [0], 1: [1], 2: []} and joint == {}
+    # A task too long for everyone goes, alone, to an idle option given nothing yet: a pair when both of its
+    # agents are (human 0 alone: 20 s, the pair: 16 s, against capacities of 15 and 3 s).
+    joint = {}
+    long = [[20.0], [INF], [INF], [16.0]]
+    assert fastest_assign([0], long, [15.0, 15.0, 3.0], [True, True, True], pairs=[(0, 2)], joint=joint) == {
+        0: [0], 1: [], 2: [0]} and joint == {0: (0, 2)}
+    assert fastest_assign([0], long, [15.0, 15.0, 3.0], [True, True, False], pairs=[(0, 2)]) == {0: [0], 1: [], 2: []}
+    # The baseline's kind 2 (joint) goes to a pair, kinds 0 and 1 as before (task 1 to the human with the most
+    # capacity left: human 1, 15 s against human 0's 11 s after the joint task).
+    joint = {}
+    assert baseline_assign([2, 0, 1], [0, 1, 2], durations, KINDS, [15.0, 15.0, 30.0], pairs=[(0, 2)],
+                           joint=joint) == {0: [0], 1: [1], 2: [0, 2]} and joint == {0: (0, 2)}
+    # Without a pair the joint task waits.
+    assert baseline_assign([2, 0, 1], [0, 1, 2], DURATIONS, KINDS, [15.0, 15.0, 30.0]) == {0: [1], 1: [], 2: [2]}
