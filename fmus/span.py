@@ -35,7 +35,8 @@ _FAIL_STEP_STATUS, _FAIL_STEP_EARLY, _FAIL_GET_STATUS, _FAIL_RANGE = 1, 2, 3, 4
 
 @functools.lru_cache(maxsize=1)
 def library() -> ctypes.CDLL:
-    """The compiled stepper (the span loop and the shield's look-ahead), built into the FMU cache on first use (keyed by source, flags and compiler)."""
+    """The compiled stepper (the span loop and the shield's look-ahead), built into the FMU cache on first use
+    (keyed by source, flags and compiler)."""
     setup = "\0".join((" ".join(CFLAGS), _compiler_id())).encode()
     key = hashlib.sha256(setup + b"\0" + SOURCE.read_bytes()).hexdigest()[:16]
     target = cache_dir() / f"stepper-{key}.so"

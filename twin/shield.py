@@ -41,13 +41,13 @@ class ShieldConfig:
         require(self.margin >= 0, "margin", "must be >= 0")
         require(self.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
 
-    def limit(self, red_min: float) -> float:
-        """The largest fatigue a shielded bundle may reach: ``threshold - margin``."""
-        return (red_min if self.threshold == "red" else self.threshold) - self.margin
-
     def threshold_value(self, red_min: float) -> float:
         """The threshold every shielded episode must stay at or below."""
         return red_min if self.threshold == "red" else float(self.threshold)
+
+    def limit(self, red_min: float) -> float:
+        """The largest fatigue a shielded bundle may reach: ``threshold - margin``."""
+        return self.threshold_value(red_min) - self.margin
 
 
 def split_method(name: str) -> tuple[str, bool]:
@@ -85,14 +85,14 @@ class Shield:
 
             params = {}
             for region, unit in human.units.items():
+                where = f"shield.mode = 'certified' needs the project's 3CC-r FMU (fmus/3ccr) in every region; " \
+                        f"{getattr(unit, 'path', region)}"
                 try:
                     params[region] = parameters_of(unit)
-                    state_of_ok = {"MF", "MA"} <= set(unit.outputs())
+                    outputs = set(unit.outputs())
                 except Exception as exc:  # a third-party FMU lacks the variables, or the unit cannot read them
-                    raise ValueError(f"shield.mode = 'certified' needs the project's 3CC-r FMU (fmus/3ccr) in every "
-                                     f"region; {getattr(unit, 'path', region)}: {exc}") from None
-                if not state_of_ok:
-                    raise ValueError(f"shield.mode = 'certified' needs the 3CC-r outputs MF and MA; "
-                                     f"{getattr(unit, 'path', region)} has no output MF or MA")
+                    raise ValueError(f"{where}: {exc}") from None
+                if not {"MF", "MA"} <= outputs:
+                    raise ValueError(f"{where} has no output MF or MA")
             self._params[id(human)] = params
         return params
