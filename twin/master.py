@@ -687,13 +687,20 @@ class Episode:
 
         queues, owner = proposed, proposed_owner = assign(durations)
         if self.shield is not None:
+            # Only the human options the rule picks are looked ahead: one refused, the rule runs again without it,
+            # until every pick is admissible. The rule takes each task's best option among those left, so this
+            # gives what refusing every inadmissible option at once gives, at a fraction of the look-aheads.
             peaks: dict[tuple[int, int], float] = {}
-            for index in sorted({hi for hi, _ in plans.values()}):
-                keys = [key for key, (hi, _) in plans.items() if hi == index]
-                got = self._shield_peaks(index, [[plans[key][1]] for key in keys])
-                peaks.update(zip(keys, got))
-            refused = {key for key, p in peaks.items() if p > self.shield.limit}
-            if refused:
+            refused: set[tuple[int, int]] = set()
+            while True:
+                picked = sorted((o, p) for p, o in owner.items() if (o, p) in plans and (o, p) not in peaks)
+                for index in sorted({plans[key][0] for key in picked}):
+                    keys = [key for key in picked if plans[key][0] == index]
+                    peaks.update(zip(keys, self._shield_peaks(index, [[plans[key][1]] for key in keys])))
+                new = {key for key in picked if peaks[key] > self.shield.limit}
+                if not new:
+                    break
+                refused |= new
                 queues, owner = assign([[math.inf if (o, j) in refused else d for j, d in enumerate(row)]
                                         for o, row in enumerate(durations)])
             for p, o in sorted(proposed_owner.items()):
