@@ -6,10 +6,12 @@ deterministic given (scenario, method, seed); the wall-clock timings it measures
 
 Timing of one cycle at t = k h:
 1. observe: release the products due, read each human's fatigue (FMU outputs after the last step);
-2. auction (every cycle, or on events): price the pending tasks, allocate, check against the oracle; the
-   agents' queues are replaced by the winners (a task not yet started may move to another agent);
-3. act: an idle agent starts the head of its queue; each human's FMU load is that of the activity the cell
-   reported for the last step (work at a station, or rest while idle or walking);
+2. auction (every cycle, or on events): price the pending tasks, allocate (with the shield: among the
+   admissible bids only), check against the oracle; the agents' queues are replaced by the winners (a task
+   not yet started may move to another agent);
+3. act: an idle agent starts the head of its queue (a joint task: its robot travels, then its human walks in
+   and both work); each human's FMU load is that of the activity the cell reported for the last step (work at
+   a station, or rest while idle or walking);
 4. step: FMU doStep(h) for every region unit, then the cell advances h (sub-step safety checks inside);
 5. log the cycle; tasks the cell reports finished are completed in the workflow.
 """
