@@ -187,7 +187,10 @@ def test_the_round_tables_hold_numpys_percentiles_of_the_highest_demand_cell(shi
             continue
         assert row["p99 ms"] == fmt(np.percentile(ms, 99)) and row["max ms"] == fmt(ms.max())
         assert row[budget] == fmt(100 * float(np.mean(ms > 100.0))) and 0 < np.mean(ms > 100.0) < 1
-    assert "cell `workflow.demand=1.5`" in _blocks(section, Text)[-1].text
+    assert any(t.text.startswith("Round sizes and latency") and "cell `workflow.demand=1.5`" in t.text
+               for t in _blocks(section, Text))
+    # the oracle was off: the coalition rounds' gap says why it has no table
+    assert _blocks(section, Text)[-1].text.startswith("Optimality gap of the coalition rounds: no round was checked")
     assert "shift_round_sizes" in {i.name for i in _blocks(section, Image)}
 
 
