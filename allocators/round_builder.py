@@ -86,7 +86,8 @@ class RoundInstance:
         return RoundInstance(self.instance.subset(np.asarray(keep, dtype=bool)), list(self.task_ids),
                              [self.bid_agent[j] for j in js], [self.bid_tasks[j] for j in js],
                              [self.bids[j] for j in js], [self.durations[j] for j in js],
-                             [self.bid_partner[j] for j in js], None if self.peaks is None else [self.peaks[j] for j in js])
+                             [self.bid_partner[j] for j in js],
+                             None if self.peaks is None else [self.peaks[j] for j in js])
 
 
 @dataclass(frozen=True)
@@ -218,18 +219,18 @@ class RoundBuilder:
         durations: list[float] = []
         literal = config.model == "paper_literal"  # it prices the current fatigue only: no look-ahead to pay for
         peaks: list[float] = []  # the shield's, per human bid kept
+        drawn = dict(structure.human_drawn)  # per task position a human may take, its drawn work seconds
         for b, bundles in structure.humans:
             bidder = bidders[b]
             index = bidder.index
-            limit = bidder.capacity_s + 1e-9
             human_work = pricing.human_work
-            work = {p: human_work(index, drawn) for p, drawn in structure.human_drawn}
+            work = {p: human_work(index, d) for p, d in drawn.items()}
             fitting, plans = [], []  # the bundles that fit with their durations, and their look-ahead plans
             for bundle in bundles:
                 duration = 0.0
                 for p, walk in zip(bundle.positions, bundle.walks):
                     duration += walk + work[p]
-                charged = _charged(duration, limit, bidder, bundle)
+                charged = _charged(duration, bidder.capacity_s, bidder.idle, len(bundle.positions) == 1)
                 if charged is not None:  # a bundle that does not fit needs no look-ahead
                     fitting.append((bundle, charged))
                     if not literal:
@@ -251,15 +252,13 @@ class RoundBuilder:
                     bids.append(bid)
                     durations.append(duration)
             if pricing.shield_peaks is not None and len(kept) > first:
-                drawn = dict(structure.human_drawn)
                 peaks += pricing.shield_peaks(index, [
                     [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
                     for b in kept[first:]])
         for b, bundles in structure.robots:
             bidder = bidders[b]
-            limit = bidder.capacity_s + 1e-9
             for bundle in bundles:
-                charged = _charged(bundle.time_s, limit, bidder, bundle)
+                charged = _charged(bundle.time_s, bidder.capacity_s, bidder.idle, len(bundle.positions) == 1)
                 if charged is not None:
                     bid = robot_bid_valued(_value(values, bundle.positions), bundle.costs, config)
                     if bid.bid > 0 and math.isfinite(bid.bid):
@@ -269,7 +268,7 @@ class RoundBuilder:
                         if pricing.shield_peaks is not None:
                             peaks.append(math.nan)
         if structure.joints:
-            self._price_joints(tasks, bidders, pricing, values, kept, bids, durations, peaks)
+            self._price_joints(tasks, bidders, pricing, values, drawn, kept, bids, durations, peaks)
         if not kept:
             return None
         key = tuple(map(id, kept))
@@ -283,29 +282,29 @@ class RoundBuilder:
                              peaks if pricing.shield_peaks is not None else None)
 
     def _price_joints(self, tasks: Sequence[TaskView], bidders: Sequence[BidderView], pricing: Pricing,
-                      values: list[float], kept: list, bids: list[PricedBid], durations: list[float],
-                      peaks: list[float]) -> None:
+                      values: list[float], drawn: dict[int, float], kept: list, bids: list[PricedBid],
+                      durations: list[float], peaks: list[float]) -> None:
         """Price the joint bundles (a human and a robot on one task) and append those that keep a bid. The bid
         uses both agents' capacity for the whole of it: the robot's travel, the human's walk, the joint work."""
         config, weights, structure = self.config, self.weights, self._structure
         by_index = {b.index: b for b in bidders}
-        drawn = dict(structure.human_drawn)
         literal = config.model == "paper_literal"
         for b, bundles in structure.joints:
             human = bidders[b]
             index = human.index
             fitting, plans = [], []
+            joint_work: dict[int, float] = {}  # per task: the human's joint work seconds (the same with any robot)
             for bundle in bundles:
                 (p,) = bundle.positions
                 robot = by_index[bundle.partner]
-                work = pricing.human_work(index, drawn[p]) * tasks[p].joint_time
+                work = joint_work.get(p)
+                if work is None:
+                    work = joint_work[p] = pricing.human_work(index, drawn[p]) * tasks[p].joint_time
                 duration = bundle.travel_s + bundle.walk + work
-                limit = min(human.capacity_s, robot.capacity_s)
-                if duration <= limit + 1e-9:
-                    charged = duration
-                elif human.idle and robot.idle:  # too long for both, taken alone: all the capacity they share
-                    charged = limit
-                else:
+                # (too long for both but taken alone: all the capacity the two share)
+                shared = min(human.capacity_s, robot.capacity_s)
+                charged = _charged(duration, shared, human.idle and robot.idle, True)
+                if charged is None:
                     continue
                 fitting.append((bundle, charged, duration, work))
                 plans.append([(bundle.travel_s + bundle.walk, bundle.loads, work)])  # the human rests until it walks
@@ -329,13 +328,13 @@ class RoundBuilder:
                     for bb in kept[first:]])
 
 
-def _charged(duration: float, limit: float, bidder: BidderView, bundle) -> float | None:
-    """The capacity a bundle of ``duration`` uses, None if it does not fit: a lone task too long for an idle
-    bidder uses all of its capacity."""
-    if duration <= limit:
+def _charged(duration: float, capacity: float, idle: bool, lone: bool) -> float | None:
+    """The capacity a bundle of ``duration`` uses of bidders with ``capacity`` left (a joint bid's: the least of
+    its two agents'), None if it does not fit: a ``lone`` task too long for ``idle`` bidders uses all of it."""
+    if duration <= capacity + 1e-9:
         return duration
-    if bidder.idle and len(bundle.positions) == 1:
-        return bidder.capacity_s
+    if idle and lone:
+        return capacity
     return None
 
 

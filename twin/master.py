@@ -805,10 +805,10 @@ class Episode:
 
     def _clear_held_robots(self, t: float) -> dict[int, object]:
         """Send an idle human for whom the separation monitor has held a travelling robot still (the robot's
-        closest human, speed scale 0 up to rounding) for ``agents.step_aside_after_s`` to the nearest human station farther
-        from the robot's tool, clear of the robots' work and of the other humans. The interlock keeps work
-        apart at the stations, not along a robot's way between them: without this an idle human standing
-        near that way would hold the robot, and the work queued behind it, for good."""
+        closest human, speed scale 0 up to rounding) for ``agents.step_aside_after_s`` to the nearest human
+        station farther from the robot's tool, clear of the robots' work and of the other humans. The interlock
+        keeps work apart at the stations, not along a robot's way between them: without this an idle human
+        standing near that way would hold the robot, and the work queued behind it, for good."""
         from fatigue_auction.twin.cell import HumanCommand
 
         commands: dict[int, object] = {}
