@@ -22,7 +22,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal
+from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 
@@ -51,6 +51,14 @@ def check_method(name: str) -> None:
     """A ValueError for a name that is not one of ``METHODS``, with or without the shield's suffix."""
     if split_method(name)[0] not in METHODS:
         raise ValueError(f"unknown method '{name}' (known: {', '.join(METHODS)}, each also with {SHIELD_SUFFIX})")
+
+
+def check_methods(names: Sequence[str]) -> None:
+    """A ValueError unless ``names`` holds at least one method and each is known (:func:`check_method`)."""
+    if not names:
+        raise ValueError("no method given")
+    for name in names:
+        check_method(name)
 
 
 @dataclass(frozen=True)

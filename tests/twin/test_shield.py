@@ -10,7 +10,7 @@ import pytest
 
 from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.fmus.build import fmu_path
-from fatigue_auction.twin.master import Episode, EpisodeOptions, check_method
+from fatigue_auction.twin.master import Episode, EpisodeOptions, check_method, check_methods
 from fatigue_auction.twin.scenario import ScenarioError, load_scenario
 from fatigue_auction.twin.shield import ShieldConfig, split_method
 from fatigue_auction.validation.campaign.episode import episode_output
@@ -105,6 +105,11 @@ def test_method_names_and_the_shield_section_are_checked():
             check_method(bad)
     with pytest.raises(ValueError, match="unknown method"):
         EpisodeOptions(method="fast+shield")
+    check_methods(["paper", "baseline+shield"])
+    with pytest.raises(ValueError, match="no method given"):
+        check_methods([])
+    with pytest.raises(ValueError, match="unknown method 'greedy'"):
+        check_methods(["paper", "greedy"])
     for key, value, message in (("shield.threshold", 1.5, "threshold"), ("shield.threshold", "blue", "threshold"),
                                 ("shield.margin", -0.1, "margin"), ("shield.mode", "guess", "mode")):
         with pytest.raises(ScenarioError, match=f"shield.{message}"):

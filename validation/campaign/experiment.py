@@ -299,7 +299,7 @@ def _integer(value: Any, where: str, key: str, minimum: int) -> int:
 
 def _option(key: str, value: Any, where: str, label: str) -> Any:
     """A run option's value, checked; ``label`` names it in the message."""
-    from fatigue_auction.twin.master import check_method
+    from fatigue_auction.twin.master import check_methods
 
     if key not in OPTIONS:
         raise ExperimentError(f"{where}: unknown option '{label}' (options: {', '.join(OPTIONS)}; a scenario "
@@ -309,11 +309,10 @@ def _option(key: str, value: Any, where: str, label: str) -> Any:
         methods = [value] if isinstance(value, str) else value
         if not isinstance(methods, list) or not methods or not all(isinstance(m, str) for m in methods):
             raise bad
-        for m in methods:
-            try:
-                check_method(m)
-            except ValueError as exc:
-                raise ExperimentError(f"{where}: '{label}': {exc}") from None
+        try:
+            check_methods(methods)
+        except ValueError as exc:
+            raise ExperimentError(f"{where}: '{label}': {exc}") from None
         if len(set(methods)) != len(methods):
             raise ExperimentError(f"{where}: '{label}': a method is listed twice ({', '.join(methods)})")
         return list(methods)

@@ -172,16 +172,13 @@ def setting_options(setting: Setting, oracle: str) -> dict[str, Any]:
 def check_settings(scenario: Scenario, settings: Sequence[Setting], methods: Sequence[str], oracle: str) -> None:
     """Check every setting's scenario as a campaign would (no simulator yet), so a bad value fails now,
     naming its key."""
-    from fatigue_auction.twin.master import check_method
+    from fatigue_auction.twin.master import check_methods
     from fatigue_auction.validation.campaign.start import check_campaign
 
-    if not methods:
-        raise SensitivityError("--methods: no method given")
-    for m in methods:
-        try:
-            check_method(m)
-        except ValueError as exc:
-            raise SensitivityError(f"--methods: {exc}") from None
+    try:
+        check_methods(methods)
+    except ValueError as exc:
+        raise SensitivityError(f"--methods: {exc}") from None
     if len(set(methods)) != len(methods):
         raise SensitivityError(f"--methods: a method is listed twice ({', '.join(methods)})")
     if oracle not in ("highs", "off"):

@@ -11,7 +11,7 @@ from typing import Any, Sequence
 
 import pandas as pd
 
-from fatigue_auction.twin.master import METHODS, EpisodeConfig, check_method
+from fatigue_auction.twin.master import METHODS, EpisodeConfig, check_methods
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
 from fatigue_auction.validation.cli.cmd_fmu import add_fmu_options, fmu_options
 from fatigue_auction.validation.cli.errors import UserError
@@ -64,13 +64,10 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    if not methods:
-        raise UserError("--methods: no method given")
-    for m in methods:
-        try:
-            check_method(m)
-        except ValueError as exc:
-            raise UserError(f"--methods: {exc}") from None
+    try:
+        check_methods(methods)
+    except ValueError as exc:
+        raise UserError(f"--methods: {exc}") from None
     for flag, value in (("--episodes", args.episodes), ("--cycles", args.cycles),
                         ("--oracle-every", args.oracle_every), ("--workers", args.workers)):
         if value is not None and value < 1:
