@@ -6,7 +6,7 @@ allocation (no task twice, capacities and xor groups respected).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from fatigue_auction.allocators.greedy import Allocation, los, paper
 from fatigue_auction.allocators.instance import Bid, InstanceError, WDPInstance
@@ -20,7 +20,18 @@ ALLOCATORS: dict[str, Callable[..., Allocation]] = {
     "lp_greedy": lp_greedy,
 }
 
-__all__ = ["ALLOCATORS", "Allocation", "Bid", "InstanceError", "WDPInstance", "local_search", "los", "lp_greedy", "paper", "warm_up"]
+__all__ = [
+    "ALLOCATORS",
+    "Allocation",
+    "Bid",
+    "InstanceError",
+    "WDPInstance",
+    "local_search",
+    "los",
+    "lp_greedy",
+    "paper",
+    "warm_up",
+]
 
 
 def warm_up() -> None:

@@ -24,7 +24,6 @@ import numpy as np
 
 from fatigue_auction.allocators.jit import njit
 
-
 # Below this many bids a comparison sort beats the radix sort (call overhead and passes dominate).
 RADIX_MIN_BIDS = 1024
 
@@ -179,8 +178,27 @@ def scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, gro
 
 
 @njit(cache=True)
-def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, aptr, agents, dur, cap, group,
-                      values, task_owner, used, group_owner, chosen, eps):
+def local_search_pass(
+    order,
+    rank,
+    inc_ptr,
+    inc_bids,
+    grp_ptr,
+    grp_bids,
+    ptr,
+    tasks,
+    aptr,
+    agents,
+    dur,
+    cap,
+    group,
+    values,
+    task_owner,
+    used,
+    group_owner,
+    chosen,
+    eps,
+):
     """One sweep of both move types over a maximal allocation; returns the welfare gained (0: local optimum).
 
     (a) insert a losing bid, evicting the winners it conflicts with (shared task, same xor group, and while the
@@ -302,9 +320,13 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
             head.sort()
             for k in range(nc):
                 cand[k] = order[head[k]]
-            n = scan(cand[:nc], ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+            n = scan(
+                cand[:nc], ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked
+            )
         else:
-            n = scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+            n = scan(
+                order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked
+            )
         for c in range(n):
             loss -= values[picked[c]]
         gained += values[j] - loss
@@ -328,8 +350,11 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                     b = inc_bids[q]
                     if stamp[b] != tick:
                         stamp[b] = tick
-                        if b == w or (group[b] >= 0 and group_owner[group[b]] >= 0) \
-                                or not fits_agents(b, aptr, agents, dur, cap, used):
+                        if (
+                            b == w
+                            or (group[b] >= 0 and group_owner[group[b]] >= 0)
+                            or not fits_agents(b, aptr, agents, dur, cap, used)
+                        ):
                             continue
                         free = True
                         for r in range(ptr[b], ptr[b + 1]):
@@ -345,8 +370,11 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
                     b = grp_bids[q]
                     if stamp[b] != tick:
                         stamp[b] = tick
-                        if b == w or (group[b] >= 0 and group_owner[group[b]] >= 0) \
-                                or not fits_agents(b, aptr, agents, dur, cap, used):
+                        if (
+                            b == w
+                            or (group[b] >= 0 and group_owner[group[b]] >= 0)
+                            or not fits_agents(b, aptr, agents, dur, cap, used)
+                        ):
                             continue
                         free = True
                         for r in range(ptr[b], ptr[b + 1]):
@@ -367,14 +395,18 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
             candidates = cand[:nc]
         else:
             candidates = order[:m]
-        n = scan(candidates, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, w, picked)
+        n = scan(
+            candidates, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, w, picked
+        )
         gain = -values[w]
         for c in range(n):
             gain += values[picked[c]]
         if gain > eps:
             gained += gain
             # w may fit again (freed capacity not all used): restore maximality.
-            n = scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked)
+            n = scan(
+                order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1, picked
+            )
             for c in range(n):
                 gained += values[picked[c]]
         else:
@@ -389,6 +421,7 @@ def local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, ta
 # kernels above (scores, sort, state arrays, incidence lists: a dozen small array operations) cost more than
 # the kernels themselves; these run the same steps in compiled code. greedy.py / local_search.py keep the
 # step-by-step path (the pure-numpy backend, and local search with a time budget); tests check both agree.
+
 
 @njit(cache=True)
 def _block_sum(a, lo, n):
@@ -477,8 +510,22 @@ def greedy_state(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks
     used = np.zeros(cap.size)
     group_owner = np.full(n_groups, -1, np.int64)
     chosen = np.zeros(m, np.bool_)
-    scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1,
-         np.empty(m, np.int64))
+    scan(
+        order,
+        ptr,
+        tasks,
+        aptr,
+        agents,
+        dur,
+        cap,
+        group,
+        task_owner,
+        used,
+        group_owner,
+        chosen,
+        -1,
+        np.empty(m, np.int64),
+    )
     return order, task_owner, used, group_owner, chosen
 
 
@@ -498,8 +545,7 @@ def coalition_greedy_allocation(los, ptr, tasks, aptr, agents, dur, cap, group, 
 @njit(cache=True)
 def greedy_allocation(los, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
     """``coalition_greedy_allocation`` of an instance without coalitions (``agent``: each bid's one agent)."""
-    return coalition_greedy_allocation(los, ptr, tasks, None, agent, dur, cap, group, values,
-                                       n_tasks, n_groups)
+    return coalition_greedy_allocation(los, ptr, tasks, None, agent, dur, cap, group, values, n_tasks, n_groups)
 
 
 @njit(cache=True)
@@ -543,8 +589,9 @@ def csr_transpose(ptr, cols, n_cols):
 
 
 @njit(cache=True)
-def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group, values,
-                  n_tasks):
+def local_optimum(
+    order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks
+):
     """Sweeps of ``local_search_pass`` (refills in ``order``) over the maximal allocation in the state arrays
     until one gains nothing, as ``local_search.improve`` without a deadline; returns ``(winners, welfare)``."""
     m = values.size
@@ -554,8 +601,30 @@ def local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr
     inc_ptr, inc_bids, _ = csr_transpose(ptr, tasks, n_tasks)  # bids containing each task, in bid order
     grp_ptr, grp_bids = group_lists(group, group_owner.size)
     eps = 1e-12 * max(1.0, numpy_sum(values))
-    while local_search_pass(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, ptr, tasks, aptr, agents, dur, cap,
-                            group, values, task_owner, used, group_owner, chosen, eps) > 0.0:
+    while (
+        local_search_pass(
+            order,
+            rank,
+            inc_ptr,
+            inc_bids,
+            grp_ptr,
+            grp_bids,
+            ptr,
+            tasks,
+            aptr,
+            agents,
+            dur,
+            cap,
+            group,
+            values,
+            task_owner,
+            used,
+            group_owner,
+            chosen,
+            eps,
+        )
+        > 0.0
+    ):
         pass
     return winners_and_welfare(chosen, values)
 
@@ -569,15 +638,15 @@ def coalition_local_search_allocation(ptr, tasks, aptr, agents, dur, cap, group,
     if numpy_sum(values[other[4]]) > numpy_sum(values[best[4]]):
         best = other
     order, task_owner, used, group_owner, chosen = best
-    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group,
-                         values, n_tasks)
+    return local_optimum(
+        order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks
+    )
 
 
 @njit(cache=True)
 def local_search_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
     """``coalition_local_search_allocation`` of an instance without coalitions."""
-    return coalition_local_search_allocation(ptr, tasks, None, agent, dur, cap, group, values,
-                                             n_tasks, n_groups)
+    return coalition_local_search_allocation(ptr, tasks, None, agent, dur, cap, group, values, n_tasks, n_groups)
 
 
 @njit(cache=True, inline="always")  # into the single-agent entry: no call between them
@@ -589,17 +658,31 @@ def coalition_ordered_local_search(order, ptr, tasks, aptr, agents, dur, cap, gr
     used = np.zeros(cap.size)
     group_owner = np.full(n_groups, -1, np.int64)
     chosen = np.zeros(m, np.bool_)
-    scan(order, ptr, tasks, aptr, agents, dur, cap, group, task_owner, used, group_owner, chosen, -1,
-         np.empty(m, np.int64))
-    return local_optimum(order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group,
-                         values, n_tasks)
+    scan(
+        order,
+        ptr,
+        tasks,
+        aptr,
+        agents,
+        dur,
+        cap,
+        group,
+        task_owner,
+        used,
+        group_owner,
+        chosen,
+        -1,
+        np.empty(m, np.int64),
+    )
+    return local_optimum(
+        order, task_owner, used, group_owner, chosen, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks
+    )
 
 
 @njit(cache=True)
 def ordered_local_search(order, ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups):
     """``coalition_ordered_local_search`` of an instance without coalitions."""
-    return coalition_ordered_local_search(order, ptr, tasks, None, agent, dur, cap, group,
-                                          values, n_tasks, n_groups)
+    return coalition_ordered_local_search(order, ptr, tasks, None, agent, dur, cap, group, values, n_tasks, n_groups)
 
 
 @njit(cache=True, inline="always")  # into the single-agent entry: no call between them
@@ -637,5 +720,4 @@ def is_feasible_coalitions(winners, ptr, tasks, aptr, agents, dur, cap, group, n
 @njit(cache=True)
 def is_feasible(winners, ptr, tasks, agent, dur, cap, group, n_tasks, n_groups, tol):
     """``is_feasible_coalitions`` of an instance without coalitions."""
-    return is_feasible_coalitions(winners, ptr, tasks, None, agent, dur, cap, group, n_tasks,
-                                  n_groups, tol)
+    return is_feasible_coalitions(winners, ptr, tasks, None, agent, dur, cap, group, n_tasks, n_groups, tol)

@@ -19,8 +19,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from fatigue_auction.allocators._kernels import (RADIX_MIN_BIDS, agent_range, coalition_ordered_local_search,
-                                                 csr_transpose, radix_desc_order, scan)
+from fatigue_auction.allocators._kernels import (
+    RADIX_MIN_BIDS,
+    agent_range,
+    coalition_ordered_local_search,
+    csr_transpose,
+    radix_desc_order,
+    scan,
+)
 from fatigue_auction.allocators.jit import njit
 
 # Proximal weight in units where max b_j / |S_j| = 1. Measured at eps 0.02 on instances drawn as bench/wdp.py
@@ -167,8 +173,9 @@ def packing_lp(los_order, ptr, tasks, aptr, agents, dur, cap, group, values, n_t
     b.x >= (1 - eps) LP, or after ``max_sweeps`` sweeps without that guarantee (the caller checks).
     ``los_order``: the bids by descending b/sqrt(|S|), ties by index (the start is its greedy allocation)."""
     m = values.size
-    cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero = _rows(ptr, tasks, aptr, agents, dur, cap, group, n_tasks,
-                                                               n_groups)
+    cptr, crow, ccoef, rptr, rbid, rcoef, n_rows, zero = _rows(
+        ptr, tasks, aptr, agents, dur, cap, group, n_tasks, n_groups
+    )
     scale = 0.0
     for j in range(m):
         scale = max(scale, values[j] / (ptr[j + 1] - ptr[j]))
@@ -178,8 +185,22 @@ def packing_lp(los_order, ptr, tasks, aptr, agents, dur, cap, group, values, n_t
             b[j] = 0.0
     # Start: the LOS greedy's winners at 1, their tasks priced at b/|S|.
     chosen = np.zeros(m, np.bool_)
-    scan(los_order, ptr, tasks, aptr, agents, dur, cap, group, np.full(n_tasks, -1, np.int64), np.zeros(cap.size),
-         np.full(n_groups, -1, np.int64), chosen, -1, np.empty(m, np.int64))
+    scan(
+        los_order,
+        ptr,
+        tasks,
+        aptr,
+        agents,
+        dur,
+        cap,
+        group,
+        np.full(n_tasks, -1, np.int64),
+        np.zeros(cap.size),
+        np.full(n_groups, -1, np.int64),
+        chosen,
+        -1,
+        np.empty(m, np.int64),
+    )
     z = np.zeros(m)
     y = np.zeros(n_rows)
     for j in range(m):
@@ -259,22 +280,26 @@ def lp_order(x, los, digits):
 
 
 @njit(cache=True, inline="always")  # into the single-agent entry: no call between them
-def coalition_lp_greedy_allocation(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps,
-                                   max_sweeps, digits):
+def coalition_lp_greedy_allocation(
+    ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps, digits
+):
     """``(certified, winners, welfare)``: ``lp_greedy`` in one call (the approximate LP, the LP order, greedy and
     local search); ``certified`` false when the LP was not certified within ``max_sweeps`` (no allocation then)."""
     los = los_order(ptr, values)
-    x, lower, upper, _ = packing_lp(los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps,
-                                    max_sweeps)
+    x, lower, upper, _ = packing_lp(
+        los, ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps
+    )
     if lower < (1.0 - eps) * upper:
         return False, np.zeros(0, np.int64), 0.0
-    winners, welfare = coalition_ordered_local_search(lp_order(x, los, digits), ptr, tasks, aptr, agents, dur, cap,
-                                                      group, values, n_tasks, n_groups)
+    winners, welfare = coalition_ordered_local_search(
+        lp_order(x, los, digits), ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups
+    )
     return True, winners, welfare
 
 
 @njit(cache=True)
 def lp_greedy_allocation(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps, digits):
     """``coalition_lp_greedy_allocation`` of an instance without coalitions (``agent``: each bid's one agent)."""
-    return coalition_lp_greedy_allocation(ptr, tasks, None, agent, dur, cap, group, values,
-                                          n_tasks, n_groups, eps, max_sweeps, digits)
+    return coalition_lp_greedy_allocation(
+        ptr, tasks, None, agent, dur, cap, group, values, n_tasks, n_groups, eps, max_sweeps, digits
+    )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["AgentKind", "JOINT", "agent_id", "kind_of"]
+__all__ = ["JOINT", "AgentKind", "agent_id", "kind_of"]
 
 # The collaborative mode: a human and a robot on one task (a joint bid names both; result tables say "joint").
 JOINT = "joint"
@@ -25,6 +25,6 @@ def agent_id(kind: AgentKind, slot: int) -> str:
 def kind_of(agent_id: str) -> AgentKind:
     """The kind of the agent with id ``agent_id`` (the inverse of :func:`agent_id`)."""
     for kind in AgentKind:
-        if agent_id.startswith(kind.value) and agent_id[len(kind.value):].isdigit():
+        if agent_id.startswith(kind.value) and agent_id[len(kind.value) :].isdigit():
             return kind
     raise ValueError(f"{agent_id!r} is not an agent id (a kind followed by a number, e.g. 'human0')")

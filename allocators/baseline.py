@@ -8,7 +8,7 @@ distances are not inputs: that is what makes it the study's static baseline.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from fatigue_auction.allocators.rules import assign_in_order, most_capacity_left
 
@@ -36,5 +36,6 @@ def baseline_assign(
     kinds = list(agent_kind)
     by_kind = {k: [a for a, kind in enumerate(kinds) if kind == k] for k in set(kinds)}
     by_kind[2] = list(range(len(kinds), len(kinds) + len(pairs)))
-    return assign_in_order(order, durations, capacity, idle, lambda i: [by_kind.get(task_kind[i], [])],
-                           most_capacity_left, pairs, joint)
+    return assign_in_order(
+        order, durations, capacity, idle, lambda i: [by_kind.get(task_kind[i], [])], most_capacity_left, pairs, joint
+    )

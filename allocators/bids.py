@@ -15,8 +15,9 @@ look-ahead); this module only weighs them, so every decision can be explained te
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, NamedTuple, Sequence
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -86,7 +87,11 @@ class PricedBid(NamedTuple):
 
 
 def robot_costs(
-    time_s: float, energy_j: float, human_distance_m: Sequence[float], weights: BidWeights, config: BidConfig,
+    time_s: float,
+    energy_j: float,
+    human_distance_m: Sequence[float],
+    weights: BidWeights,
+    config: BidConfig,
 ) -> tuple[float, float, float]:
     """The robot bid's cost terms (time, energy, proximity); they depend on the bundle's geometry only, so a
     round builder can keep them while the bundle's values change with the tasks' waiting time."""
@@ -94,9 +99,7 @@ def robot_costs(
     energy_term = weights.w2 * energy_j / config.energy_ref_j
     if config.model == "paper_literal":
         return time_term, energy_term, 0.0
-    proximity = config.proximity_weight * sum(
-        max(0.0, 1.0 - d / config.proximity_radius_m) for d in human_distance_m
-    )
+    proximity = config.proximity_weight * sum(max(0.0, 1.0 - d / config.proximity_radius_m) for d in human_distance_m)
     return time_term, energy_term, proximity
 
 
@@ -145,7 +148,9 @@ def joint_bid_valued(
     human = human_bid_valued(value, complexity, fatigue_now, fatigue_after, weights, config)
     fatigue_term, complexity_term = human.terms[4], human.terms[5]
     if config.model == "paper_literal":
-        return PricedBid(time_term + energy_term + human.bid,
-                         (0.0, time_term, energy_term, 0.0, fatigue_term, complexity_term))
-    return PricedBid(human.bid - time_term - energy_term,
-                     (value, time_term, energy_term, 0.0, fatigue_term, complexity_term))
+        return PricedBid(
+            time_term + energy_term + human.bid, (0.0, time_term, energy_term, 0.0, fatigue_term, complexity_term)
+        )
+    return PricedBid(
+        human.bid - time_term - energy_term, (value, time_term, energy_term, 0.0, fatigue_term, complexity_term)
+    )

@@ -6,8 +6,8 @@ tuple is in execution order (stage, then release order), which is the order an a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from itertools import combinations
-from typing import Sequence
 
 import numpy as np
 

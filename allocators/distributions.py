@@ -21,15 +21,15 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from fatigue_auction.allocators.jit import njit
 from fatigue_auction.allocators.instance import Bid, InstanceError, WDPInstance
+from fatigue_auction.allocators.jit import njit
 
 
 @dataclass(frozen=True)
@@ -48,19 +48,33 @@ class Generated:
 
     def comment(self, seed: int | None = None) -> str:
         """The header comment of a CATS file: distribution, size, seed and parameters."""
-        lines = [f"CATS {self.distribution} distribution (fatigue_auction.allocators.distributions)",
-                 f"goods {self.instance.n_tasks}, bids {self.instance.n_bids}"
-                 + (f", seed {seed}" if seed is not None else "")]
+        lines = [
+            f"CATS {self.distribution} distribution (fatigue_auction.allocators.distributions)",
+            f"goods {self.instance.n_tasks}, bids {self.instance.n_bids}"
+            + (f", seed {seed}" if seed is not None else ""),
+        ]
         lines += [f"{k} = {v}" for k, v in self.params.items()]
         return "\n".join(lines)
 
 
 # ------------------------------------------------------------------------------------ arbitrary, regions
-def regions(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_good_value: float = 100.0,
-            deviation: float = 0.5, additional_location: float = 0.9, jump_prob: float = 0.05,
-            additivity: float = 0.2, remove_neighbor: float = 0.1, additional_neighbor: float = 0.2,
-            max_substitutable: int = 5, budget_factor: float = 1.5, resale_factor: float = 0.5,
-            max_bundle: int | None = None) -> Generated:
+def regions(
+    n_goods: int,
+    n_bids: int,
+    rng: np.random.Generator,
+    *,
+    max_good_value: float = 100.0,
+    deviation: float = 0.5,
+    additional_location: float = 0.9,
+    jump_prob: float = 0.05,
+    additivity: float = 0.2,
+    remove_neighbor: float = 0.1,
+    additional_neighbor: float = 0.2,
+    max_substitutable: int = 5,
+    budget_factor: float = 1.5,
+    resale_factor: float = 0.5,
+    max_bundle: int | None = None,
+) -> Generated:
     """CATS "regions": real estate on a grid; goods adjacent in the grid are related.
 
     Each good links to its right and lower neighbour, each link dropped with ``remove_neighbor``; with
@@ -68,19 +82,40 @@ def regions(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_good_val
     good is isolated. Bundles grow through links (or, with ``jump_prob``, to a random good).
     """
     _check_counts(n_goods, n_bids)
-    params = dict(max_good_value=max_good_value, deviation=deviation,
-                                additional_location=additional_location, jump_prob=jump_prob,
-                                additivity=additivity, remove_neighbor=remove_neighbor,
-                                additional_neighbor=additional_neighbor, max_substitutable=max_substitutable,
-                                budget_factor=budget_factor, resale_factor=resale_factor)
+    params = dict(
+        max_good_value=max_good_value,
+        deviation=deviation,
+        additional_location=additional_location,
+        jump_prob=jump_prob,
+        additivity=additivity,
+        remove_neighbor=remove_neighbor,
+        additional_neighbor=additional_neighbor,
+        max_substitutable=max_substitutable,
+        budget_factor=budget_factor,
+        resale_factor=resale_factor,
+    )
     adj = region_graph(n_goods, rng, remove_neighbor, additional_neighbor)
-    bids = _bidders(n_goods, n_bids, rng, adj.astype(float), max_good_value, deviation, additional_location,
-                    jump_prob, additivity, max_substitutable, budget_factor, resale_factor, max_bundle)
+    bids = _bidders(
+        n_goods,
+        n_bids,
+        rng,
+        adj.astype(float),
+        max_good_value,
+        deviation,
+        additional_location,
+        jump_prob,
+        additivity,
+        max_substitutable,
+        budget_factor,
+        resale_factor,
+        max_bundle,
+    )
     return Generated("regions", WDPInstance.from_bids(n_goods, bids), params, {"adjacency": adj})
 
 
-def region_graph(n_goods: int, rng: np.random.Generator, remove_neighbor: float = 0.1,
-                 additional_neighbor: float = 0.2) -> np.ndarray:
+def region_graph(
+    n_goods: int, rng: np.random.Generator, remove_neighbor: float = 0.1, additional_neighbor: float = 0.2
+) -> np.ndarray:
     """The regions distribution's good x good adjacency (symmetric boolean), redrawn until connected to
     at least one neighbour everywhere."""
     cols = math.ceil(math.sqrt(n_goods))
@@ -109,25 +144,66 @@ def region_graph(n_goods: int, rng: np.random.Generator, remove_neighbor: float 
             return adj
 
 
-def arbitrary(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_good_value: float = 100.0,
-              deviation: float = 0.5, additional_location: float = 0.9, additivity: float = 0.2,
-              max_substitutable: int = 5, budget_factor: float = 1.5, resale_factor: float = 0.5,
-              max_bundle: int | None = None) -> Generated:
+def arbitrary(
+    n_goods: int,
+    n_bids: int,
+    rng: np.random.Generator,
+    *,
+    max_good_value: float = 100.0,
+    deviation: float = 0.5,
+    additional_location: float = 0.9,
+    additivity: float = 0.2,
+    max_substitutable: int = 5,
+    budget_factor: float = 1.5,
+    resale_factor: float = 0.5,
+    max_bundle: int | None = None,
+) -> Generated:
     """CATS "arbitrary": like regions, but every pair of goods is related with a strength U(0, 1] (no jumps)."""
     _check_counts(n_goods, n_bids)
-    params = dict(max_good_value=max_good_value, deviation=deviation,
-                           additional_location=additional_location, additivity=additivity,
-                           max_substitutable=max_substitutable, budget_factor=budget_factor,
-                           resale_factor=resale_factor)
+    params = dict(
+        max_good_value=max_good_value,
+        deviation=deviation,
+        additional_location=additional_location,
+        additivity=additivity,
+        max_substitutable=max_substitutable,
+        budget_factor=budget_factor,
+        resale_factor=resale_factor,
+    )
     upper = np.triu(1.0 - rng.random((n_goods, n_goods)), 1)  # U(0, 1]: no pair has zero weight
     weight = upper + upper.T
-    bids = _bidders(n_goods, n_bids, rng, weight, max_good_value, deviation, additional_location, 0.0,
-                    additivity, max_substitutable, budget_factor, resale_factor, max_bundle)
+    bids = _bidders(
+        n_goods,
+        n_bids,
+        rng,
+        weight,
+        max_good_value,
+        deviation,
+        additional_location,
+        0.0,
+        additivity,
+        max_substitutable,
+        budget_factor,
+        resale_factor,
+        max_bundle,
+    )
     return Generated("arbitrary", WDPInstance.from_bids(n_goods, bids), params, {"weight": weight})
 
 
-def _bidders(n, n_bids, rng, weight, max_good_value, deviation, additional_location, jump_prob, additivity,
-             max_substitutable, budget_factor, resale_factor, max_bundle) -> list[Bid]:
+def _bidders(
+    n,
+    n_bids,
+    rng,
+    weight,
+    max_good_value,
+    deviation,
+    additional_location,
+    jump_prob,
+    additivity,
+    max_substitutable,
+    budget_factor,
+    resale_factor,
+    max_bundle,
+) -> list[Bid]:
     """The bidder loop of regions and arbitrary.
 
     Common values c ~ U(1, max_good_value) per good. Each bidder draws private values
@@ -189,14 +265,16 @@ def _draw(p: np.ndarray, rng: np.random.Generator) -> int:
     return int(min(np.searchsorted(c, rng.random() * c[-1], side="right"), p.size - 1))
 
 
-def _grow(bundle: list[int], size: int | None, weight, pref, rng, additional_location, jump_prob,
-          cap: int) -> list[int]:
+def _grow(
+    bundle: list[int], size: int | None, weight, pref, rng, additional_location, jump_prob, cap: int
+) -> list[int]:
     """Grow ``bundle`` to ``size`` goods if given, else while U(0, 1) <= additional_location; stop early
     when no related good is left (where CATS would loop for ever) or at ``cap`` goods."""
     items = np.empty(pref.size, np.int64)
     items[: len(bundle)] = bundle
-    count = _grow_kernel(items, len(bundle), -1 if size is None else size, weight, pref, rng,
-                         additional_location, jump_prob, cap)
+    count = _grow_kernel(
+        items, len(bundle), -1 if size is None else size, weight, pref, rng, additional_location, jump_prob, cap
+    )
     return items[:count].tolist()
 
 
@@ -250,9 +328,17 @@ def _grow_kernel(items, count, size, weight, pref, rng, additional_location, jum
 
 
 # ------------------------------------------------------------------------------------------------ paths
-def paths(n_goods: int, n_bids: int, rng: np.random.Generator, *, initial_connections: int = 2,
-          edge_density: float = 3.0, building_penalty: float = 1.7, shipping_cost_factor: float = 1.5,
-          max_bid_set_size: int = 5) -> Generated:
+def paths(
+    n_goods: int,
+    n_bids: int,
+    rng: np.random.Generator,
+    *,
+    initial_connections: int = 2,
+    edge_density: float = 3.0,
+    building_penalty: float = 1.7,
+    shipping_cost_factor: float = 1.5,
+    max_bid_set_size: int = 5,
+) -> Generated:
     """CATS "paths" (2.x): bids for shipping routes through a road network; the roads are the goods.
 
     Cities lie uniformly in the unit square, ``int(1.2 * n_goods / edge_density)`` of them. Roads join each
@@ -267,9 +353,13 @@ def paths(n_goods: int, n_bids: int, rng: np.random.Generator, *, initial_connec
     bids reach ``n_bids`` before that is rebuilt with one more city.
     """
     _check_counts(n_goods, n_bids)
-    params = dict(initial_connections=initial_connections, edge_density=edge_density,
-                           building_penalty=building_penalty, shipping_cost_factor=shipping_cost_factor,
-                           max_bid_set_size=max_bid_set_size)
+    params = dict(
+        initial_connections=initial_connections,
+        edge_density=edge_density,
+        building_penalty=building_penalty,
+        shipping_cost_factor=shipping_cost_factor,
+        max_bid_set_size=max_bid_set_size,
+    )
     n_cities = max(initial_connections + 1, int(1.2 * n_goods / edge_density))
     while True:
         net = _road_network(n_cities, rng, initial_connections, edge_density)
@@ -393,7 +483,7 @@ def _cheapest_paths(ptr, nbr, xy, src, dst, maxcost, k):
         keys = np.empty(seg.size)
         for i in range(seg.size):
             keys[i] = to_dst[nbr[seg[i]]]
-        order[ptr[u]:ptr[u + 1]] = seg[np.argsort(keys)]
+        order[ptr[u] : ptr[u + 1]] = seg[np.argsort(keys)]
     costs = np.full(k, np.inf)
     routes = np.zeros((k, n), np.int64)
     lengths = np.zeros(k, np.int64)
@@ -448,17 +538,28 @@ def _cheapest_paths(ptr, nbr, xy, src, dst, maxcost, k):
 
 
 # ------------------------------------------------------------------------------------------- scheduling
-def scheduling(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_length: int = 10,
-               deviation: float = 0.5, prob_additional_deadline: float = 0.7,
-               additivity: float = 0.2) -> Generated:
+def scheduling(
+    n_goods: int,
+    n_bids: int,
+    rng: np.random.Generator,
+    *,
+    max_length: int = 10,
+    deviation: float = 0.5,
+    prob_additional_deadline: float = 0.7,
+    additivity: float = 0.2,
+) -> Generated:
     """CATS "scheduling": goods are the time slots of one machine; each bidder has a job of length l ~
     U{1..max_length} and a first deadline d1 ~ U{l-1..n-1}; it bids, in one XOR group, on every run of l
     contiguous slots ending by a deadline, worth dev * l^(1 + additivity) * d1 / deadline (times from 1; dev ~ U(1 -
     deviation, 1 + deviation)); with ``prob_additional_deadline`` a later deadline adds the runs that end
     after the last one (each run is bid once, at its earliest deadline)."""
     _check_counts(n_goods, n_bids)
-    params = dict(max_length=max_length, deviation=deviation,
-                           prob_additional_deadline=prob_additional_deadline, additivity=additivity)
+    params = dict(
+        max_length=max_length,
+        deviation=deviation,
+        prob_additional_deadline=prob_additional_deadline,
+        additivity=additivity,
+    )
     max_length = min(max_length, n_goods)
     bids: list[Bid] = []
     group = 0
@@ -494,10 +595,19 @@ NO_FLIGHT = {(2, 3), (3, 2)}
 MAX_LONGEST_FLIGHT = 10
 
 
-def matching(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_airport_price: float = 5.0,
-             deviation: float = 0.5, early_takeoff_deviation: int = 1, late_takeoff_deviation: int = 2,
-             late_land_deviation: int = 2, delay_coeff: float = 0.9,
-             amount_late_coeff: float = 0.75) -> Generated:
+def matching(
+    n_goods: int,
+    n_bids: int,
+    rng: np.random.Generator,
+    *,
+    max_airport_price: float = 5.0,
+    deviation: float = 0.5,
+    early_takeoff_deviation: int = 1,
+    late_takeoff_deviation: int = 2,
+    late_land_deviation: int = 2,
+    delay_coeff: float = 0.9,
+    amount_late_coeff: float = 0.75,
+) -> Generated:
     """CATS "matching": airport take-off and landing slots; good (t - 1) * 4 + a is slot t (1..n/4) at
     airport a. Each airport has a cost U(0, max_airport_price). A bidder flies between two airports; its
     flight takes the longest flight (min(10, slots - 1)) scaled by the distance over the longest distance,
@@ -510,10 +620,15 @@ def matching(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_airport
     _check_counts(n_goods, n_bids)
     if n_goods % 4:
         raise InstanceError(f"matching: goods must be a multiple of the 4 airports, got {n_goods}")
-    params = dict(max_airport_price=max_airport_price, deviation=deviation,
-                           early_takeoff_deviation=early_takeoff_deviation,
-                           late_takeoff_deviation=late_takeoff_deviation, late_land_deviation=late_land_deviation,
-                           delay_coeff=delay_coeff, amount_late_coeff=amount_late_coeff)
+    params = dict(
+        max_airport_price=max_airport_price,
+        deviation=deviation,
+        early_takeoff_deviation=early_takeoff_deviation,
+        late_takeoff_deviation=late_takeoff_deviation,
+        late_land_deviation=late_land_deviation,
+        delay_coeff=delay_coeff,
+        amount_late_coeff=amount_late_coeff,
+    )
     slots = n_goods // 4
     if slots < 2:
         raise InstanceError(f"matching: needs at least 2 time slots (8 goods), got {n_goods} goods")
@@ -536,7 +651,7 @@ def matching(n_goods: int, n_bids: int, rng: np.random.Generator, *, max_airport
             for land in range(takeoff + flight, min(start + flight + late_land_deviation, slots) + 1):
                 late = max(land - (start + flight), 0)
                 delay = max(land - takeoff - flight, 0)
-                value = dev * (cost[a] + cost[b]) * delay_coeff ** delay * amount_late_coeff ** late
+                value = dev * (cost[a] + cost[b]) * delay_coeff**delay * amount_late_coeff**late
                 offer.append(([(takeoff - 1) * 4 + a, (land - 1) * 4 + b], value))
         offer = [(g, v) for g, v in offer if v > 0][: n_bids - len(bids)]
         xor = group if len(offer) > 1 else -1

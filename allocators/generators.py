@@ -14,8 +14,9 @@ import numpy as np
 from fatigue_auction.allocators.instance import Bid, WDPInstance
 
 
-def random_instance(n_tasks: int, n_bids: int, rng: np.random.Generator, max_bundle: int = 5,
-                    weighted: bool = False, n_agents: int = 1) -> WDPInstance:
+def random_instance(
+    n_tasks: int, n_bids: int, rng: np.random.Generator, max_bundle: int = 5, weighted: bool = False, n_agents: int = 1
+) -> WDPInstance:
     bids = []
     for _ in range(n_bids):
         k = int(rng.integers(1, min(max_bundle, n_tasks) + 1))
@@ -26,8 +27,9 @@ def random_instance(n_tasks: int, n_bids: int, rng: np.random.Generator, max_bun
     return WDPInstance.from_bids(n_tasks, bids, n_agents=n_agents)
 
 
-def cell_instance(n_tasks: int, n_bids: int, rng: np.random.Generator, horizon: float = 25.0,
-                  xor: bool = False) -> WDPInstance:
+def cell_instance(
+    n_tasks: int, n_bids: int, rng: np.random.Generator, horizon: float = 25.0, xor: bool = False
+) -> WDPInstance:
     """Two agents (0 human, 1 robot), task durations ~ N(10 s, 2 s) per agent, capacity ``horizon`` seconds.
 
     With ``xor`` each agent's bids on the same first task form an xor group (substitutable bundles).

@@ -61,9 +61,21 @@ def order_by(scores: np.ndarray, backend: str = DEFAULT_BACKEND) -> np.ndarray:
 def fill(inst: WDPInstance, order: np.ndarray, state: State, backend: str = DEFAULT_BACKEND) -> int:
     """Take every admissible bid of ``order`` into ``state``; returns how many were taken."""
     scan = _kernels.scan if backend == "numba" else _kernels.scan.py_func
-    return scan(order, inst.bid_ptr, inst.bid_tasks, *inst.kernel_agents, inst.durations, inst.capacities,
-                inst.xor_group, state.task_owner, state.used, state.group_owner, state.chosen, -1,
-                np.empty(inst.n_bids, np.int64))
+    return scan(
+        order,
+        inst.bid_ptr,
+        inst.bid_tasks,
+        *inst.kernel_agents,
+        inst.durations,
+        inst.capacities,
+        inst.xor_group,
+        state.task_owner,
+        state.used,
+        state.group_owner,
+        state.chosen,
+        -1,
+        np.empty(inst.n_bids, np.int64),
+    )
 
 
 def greedy(inst: WDPInstance, scores: np.ndarray, backend: str = DEFAULT_BACKEND) -> Allocation:
@@ -76,12 +88,31 @@ def compiled_greedy(inst: WDPInstance, los: bool) -> Allocation:
     """The same allocation as ``greedy`` with the paper's or LOS's scores, in one compiled call."""
     if inst.has_coalitions:
         winners, welfare = _kernels.coalition_greedy_allocation(
-            los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations, inst.capacities,
-            inst.xor_group, inst.values, inst.n_tasks, inst.n_groups)
+            los,
+            inst.bid_ptr,
+            inst.bid_tasks,
+            inst.bid_agent_ptr,
+            inst.bid_agents,
+            inst.durations,
+            inst.capacities,
+            inst.xor_group,
+            inst.values,
+            inst.n_tasks,
+            inst.n_groups,
+        )
     else:  # the lead agents alone: two array arguments fewer to dispatch
-        winners, welfare = _kernels.greedy_allocation(los, inst.bid_ptr, inst.bid_tasks, inst.bid_agent,
-                                                      inst.durations, inst.capacities, inst.xor_group, inst.values,
-                                                      inst.n_tasks, inst.n_groups)
+        winners, welfare = _kernels.greedy_allocation(
+            los,
+            inst.bid_ptr,
+            inst.bid_tasks,
+            inst.bid_agent,
+            inst.durations,
+            inst.capacities,
+            inst.xor_group,
+            inst.values,
+            inst.n_tasks,
+            inst.n_groups,
+        )
     return Allocation(winners, welfare)
 
 

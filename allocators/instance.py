@@ -14,9 +14,10 @@ On an instance without coalitions that CSR is the trivial one (``bid_agent_ptr``
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar, Iterable, NamedTuple, Sequence
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -146,12 +147,13 @@ class WDPInstance:
 
         sizes = np.diff(ptr)
         _first_bad(sizes <= 0, "empty bundle")
-        _first_bad((agent < 0) | (agent >= self.n_agents),
-                   lambda j: f"agent {agent[j]} out of range 0..{self.n_agents - 1}")
-        _first_bad(~np.isfinite(values) | (values <= 0),
-                   lambda j: f"value must be finite and > 0, got {values[j]}")
-        _first_bad(~np.isfinite(durations) | (durations < 0),
-                   lambda j: f"duration must be finite and >= 0, got {durations[j]}")
+        _first_bad(
+            (agent < 0) | (agent >= self.n_agents), lambda j: f"agent {agent[j]} out of range 0..{self.n_agents - 1}"
+        )
+        _first_bad(~np.isfinite(values) | (values <= 0), lambda j: f"value must be finite and > 0, got {values[j]}")
+        _first_bad(
+            ~np.isfinite(durations) | (durations < 0), lambda j: f"duration must be finite and >= 0, got {durations[j]}"
+        )
         owner = np.repeat(np.arange(m), sizes)
         out = (tasks < 0) | (tasks >= self.n_tasks)
         if out.any():
@@ -197,9 +199,13 @@ class WDPInstance:
         if out.any():
             k = int(np.argmax(out))
             raise InstanceError(f"bid {owner[k]}: agent {agents[k]} out of range 0..{self.n_agents - 1}")
-        _first_bad(agents[aptr[:-1]] != agent,
-                   lambda j: f"bid_agents must list the lead agent bid_agent[j] = {agent[j]} first, got "
-                             f"{agents[aptr[j]:aptr[j + 1]].tolist()}")
+        _first_bad(
+            agents[aptr[:-1]] != agent,
+            lambda j: (
+                f"bid_agents must list the lead agent bid_agent[j] = {agent[j]} first, got "
+                f"{agents[aptr[j] : aptr[j + 1]].tolist()}"
+            ),
+        )
         key = owner * self.n_agents + agents
         key.sort()
         dup = np.flatnonzero(key[1:] == key[:-1])
@@ -233,8 +239,9 @@ class WDPInstance:
                     f"bid {j}: expected (agent, tasks, value[, duration[, xor[, partners]]]), got {b!r}"
                 ) from None
         if n_agents is None:
-            n_agents = len(capacities) if capacities is not None else 1 + max(
-                (max(b.agents) for b in parsed), default=0)
+            n_agents = (
+                len(capacities) if capacities is not None else 1 + max((max(b.agents) for b in parsed), default=0)
+            )
         caps = np.full(n_agents, np.inf) if capacities is None else capacities
         sizes = [len(b.tasks) for b in parsed]
         agent_sets: dict[str, object] = {}
@@ -293,10 +300,20 @@ class WDPInstance:
         # trivial agent CSR and the empty groups are shared read-only views (has_coalitions: the class's False).
         small = m <= 256
         fields = vars(inst)
-        fields.update(bid_agent=bid_agent, bid_ptr=bid_ptr, bid_tasks=bid_tasks, values=values, durations=durations,
-                      capacities=capacities, n_tasks=n_tasks, n_agents=n_agents,
-                      xor_group=_NO_GROUP_VIEWS[m] if small else _no_groups(m), n_groups=0,
-                      bid_agent_ptr=_ONE_AGENT_PTRS[m] if small else _trivial_agent_ptr(m), bid_agents=bid_agent)
+        fields.update(
+            bid_agent=bid_agent,
+            bid_ptr=bid_ptr,
+            bid_tasks=bid_tasks,
+            values=values,
+            durations=durations,
+            capacities=capacities,
+            n_tasks=n_tasks,
+            n_agents=n_agents,
+            xor_group=_NO_GROUP_VIEWS[m] if small else _no_groups(m),
+            n_groups=0,
+            bid_agent_ptr=_ONE_AGENT_PTRS[m] if small else _trivial_agent_ptr(m),
+            bid_agents=bid_agent,
+        )
         if bid_agents is not None:
             fields.update(bid_agent_ptr=bid_agent_ptr, bid_agents=bid_agents, has_coalitions=bid_agents.size > m)
         return inst
@@ -313,14 +330,21 @@ class WDPInstance:
         if self.has_coalitions:
             counts = np.diff(self.bid_agent_ptr)[js]
             agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum(counts)])
-            agent_sets["bid_agents"] = np.concatenate(
-                [self.agents_of(j) for j in js]) if js.size else np.zeros(0, np.int64)
+            agent_sets["bid_agents"] = (
+                np.concatenate([self.agents_of(j) for j in js]) if js.size else np.zeros(0, np.int64)
+            )
         return WDPInstance(
-            n_tasks=self.n_tasks, n_agents=self.n_agents, bid_agent=self.bid_agent[js],
+            n_tasks=self.n_tasks,
+            n_agents=self.n_agents,
+            bid_agent=self.bid_agent[js],
             bid_ptr=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
             bid_tasks=np.concatenate([self.bundle(j) for j in js]) if js.size else np.zeros(0, np.int64),
-            values=self.values[js], durations=self.durations[js], capacities=self.capacities,
-            xor_group=self.xor_group[js], **agent_sets)
+            values=self.values[js],
+            durations=self.durations[js],
+            capacities=self.capacities,
+            xor_group=self.xor_group[js],
+            **agent_sets,
+        )
 
     # ------------------------------------------------------------------------------------------- accessors
     @property
@@ -354,8 +378,14 @@ class WDPInstance:
         if self.has_coalitions:
             partners = [tuple(self.agents_of(j)[1:].tolist()) for j in range(self.n_bids)]
         return [
-            Bid(int(self.bid_agent[j]), self.bundle(j).tolist(), float(self.values[j]),
-                float(self.durations[j]), int(self.xor_group[j]), partners[j])
+            Bid(
+                int(self.bid_agent[j]),
+                self.bundle(j).tolist(),
+                float(self.values[j]),
+                float(self.durations[j]),
+                int(self.xor_group[j]),
+                partners[j],
+            )
             for j in range(self.n_bids)
         ]
 
@@ -375,12 +405,35 @@ class WDPInstance:
         """Whether ``violations(winners)`` is empty, in one compiled call (no messages built)."""
         w = np.asarray(winners, dtype=np.int64)
         if self.has_coalitions:
-            return bool(_kernels.is_feasible_coalitions(w, self.bid_ptr, self.bid_tasks, self.bid_agent_ptr,
-                                                        self.bid_agents, self.durations, self.capacities,
-                                                        self.xor_group, self.n_tasks, self.n_groups, CAPACITY_TOL))
-        return bool(_kernels.is_feasible(w, self.bid_ptr, self.bid_tasks, self.bid_agent, self.durations,
-                                         self.capacities, self.xor_group, self.n_tasks, self.n_groups,
-                                         CAPACITY_TOL))
+            return bool(
+                _kernels.is_feasible_coalitions(
+                    w,
+                    self.bid_ptr,
+                    self.bid_tasks,
+                    self.bid_agent_ptr,
+                    self.bid_agents,
+                    self.durations,
+                    self.capacities,
+                    self.xor_group,
+                    self.n_tasks,
+                    self.n_groups,
+                    CAPACITY_TOL,
+                )
+            )
+        return bool(
+            _kernels.is_feasible(
+                w,
+                self.bid_ptr,
+                self.bid_tasks,
+                self.bid_agent,
+                self.durations,
+                self.capacities,
+                self.xor_group,
+                self.n_tasks,
+                self.n_groups,
+                CAPACITY_TOL,
+            )
+        )
 
     def violations(self, winners: np.ndarray) -> list[str]:
         """Why ``winners`` is not a feasible allocation (an empty list when it is)."""

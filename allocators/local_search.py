@@ -13,7 +13,15 @@ import time
 import numpy as np
 
 from fatigue_auction.allocators import _kernels
-from fatigue_auction.allocators.greedy import DEFAULT_BACKEND, Allocation, State, fill, los_scores, order_by, paper_scores
+from fatigue_auction.allocators.greedy import (
+    DEFAULT_BACKEND,
+    Allocation,
+    State,
+    fill,
+    los_scores,
+    order_by,
+    paper_scores,
+)
 from fatigue_auction.allocators.instance import WDPInstance
 
 
@@ -23,12 +31,29 @@ def local_search(inst: WDPInstance, time_budget: float | None = None, backend: s
         # The same steps as below in one compiled call (tests check the two paths agree).
         if inst.has_coalitions:
             winners, welfare = _kernels.coalition_local_search_allocation(
-                inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations, inst.capacities,
-                inst.xor_group, inst.values, inst.n_tasks, inst.n_groups)
+                inst.bid_ptr,
+                inst.bid_tasks,
+                inst.bid_agent_ptr,
+                inst.bid_agents,
+                inst.durations,
+                inst.capacities,
+                inst.xor_group,
+                inst.values,
+                inst.n_tasks,
+                inst.n_groups,
+            )
         else:
             winners, welfare = _kernels.local_search_allocation(
-                inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
-                inst.values, inst.n_tasks, inst.n_groups)
+                inst.bid_ptr,
+                inst.bid_tasks,
+                inst.bid_agent,
+                inst.durations,
+                inst.capacities,
+                inst.xor_group,
+                inst.values,
+                inst.n_tasks,
+                inst.n_groups,
+            )
         return Allocation(winners, welfare)
     deadline = None if time_budget is None else time.perf_counter() + time_budget
     best: tuple[float, State, np.ndarray] | None = None
@@ -44,8 +69,9 @@ def local_search(inst: WDPInstance, time_budget: float | None = None, backend: s
     return state.allocation(inst)
 
 
-def improve(inst: WDPInstance, order: np.ndarray, state: State, backend: str = DEFAULT_BACKEND,
-            deadline: float | None = None) -> None:
+def improve(
+    inst: WDPInstance, order: np.ndarray, state: State, backend: str = DEFAULT_BACKEND, deadline: float | None = None
+) -> None:
     """Sweep both move types over the maximal allocation in ``state`` (refills follow ``order``) until a
     sweep gains nothing or ``time.perf_counter()`` passes ``deadline``; ``state`` is updated in place."""
     sweep = _kernels.local_search_pass if backend == "numba" else _kernels.local_search_pass.py_func
@@ -57,8 +83,25 @@ def improve(inst: WDPInstance, order: np.ndarray, state: State, backend: str = D
     grp_ptr, grp_bids = lists(inst.xor_group, inst.n_groups)
     eps = 1e-12 * max(1.0, float(inst.values.sum()))
     while deadline is None or time.perf_counter() < deadline:
-        gained = sweep(order, rank, inc_ptr, inc_bids, grp_ptr, grp_bids, inst.bid_ptr, inst.bid_tasks,
-                       *inst.kernel_agents, inst.durations, inst.capacities, inst.xor_group,
-                       inst.values, state.task_owner, state.used, state.group_owner, state.chosen, eps)
+        gained = sweep(
+            order,
+            rank,
+            inc_ptr,
+            inc_bids,
+            grp_ptr,
+            grp_bids,
+            inst.bid_ptr,
+            inst.bid_tasks,
+            *inst.kernel_agents,
+            inst.durations,
+            inst.capacities,
+            inst.xor_group,
+            inst.values,
+            state.task_owner,
+            state.used,
+            state.group_owner,
+            state.chosen,
+            eps,
+        )
         if gained <= 0.0:
             break

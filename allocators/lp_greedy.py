@@ -69,15 +69,17 @@ def exact_lp_relaxation(inst: WDPInstance) -> np.ndarray:
         bid_of = np.repeat(np.arange(m), np.diff(inst.bid_agent_ptr))
         k = np.flatnonzero(np.isin(inst.bid_agents, capped) & (inst.durations[bid_of] > 0))
         j = bid_of[k]
-        rows.append(csr_matrix((inst.durations[j], (np.searchsorted(capped, inst.bid_agents[k]), j)),
-                               shape=(capped.size, m)))
+        rows.append(
+            csr_matrix((inst.durations[j], (np.searchsorted(capped, inst.bid_agents[k]), j)), shape=(capped.size, m))
+        )
         upper.append(inst.capacities[capped])
     if inst.n_groups:
         j = np.flatnonzero(inst.xor_group >= 0)
         rows.append(csr_matrix((np.ones(j.size), (inst.xor_group[j], j)), shape=(inst.n_groups, m)))
         upper.append(np.ones(inst.n_groups))
-    res = linprog(-inst.values, A_ub=vstack(rows, format="csr"), b_ub=np.concatenate(upper), bounds=(0.0, 1.0),
-                  method="highs-ds")
+    res = linprog(
+        -inst.values, A_ub=vstack(rows, format="csr"), b_ub=np.concatenate(upper), bounds=(0.0, 1.0), method="highs-ds"
+    )
     if res.status != 0:  # x = 0 is always feasible and the objective bounded: anything else is a solver fault
         raise RuntimeError(f"LP relaxation failed: {res.message}")
     return np.asarray(res.x)
@@ -88,10 +90,20 @@ def lp_relaxation(inst: WDPInstance, eps: float = LP_EPS, max_sweeps: int = MAX_
     when ``max_sweeps`` sweeps do not certify it."""
     if inst.n_bids == 0:
         return LPSolution(np.zeros(0), 0.0, 0.0, True)
-    x, lower, upper, _ = _packing.packing_lp(order_by(los_scores(inst)), inst.bid_ptr, inst.bid_tasks,
-                                             *inst.kernel_agents, inst.durations, inst.capacities,
-                                             inst.xor_group, inst.values, inst.n_tasks, inst.n_groups, eps,
-                                             max_sweeps)
+    x, lower, upper, _ = _packing.packing_lp(
+        order_by(los_scores(inst)),
+        inst.bid_ptr,
+        inst.bid_tasks,
+        *inst.kernel_agents,
+        inst.durations,
+        inst.capacities,
+        inst.xor_group,
+        inst.values,
+        inst.n_tasks,
+        inst.n_groups,
+        eps,
+        max_sweeps,
+    )
     if lower >= (1.0 - eps) * upper:
         return LPSolution(x, lower, upper, False)
     x = exact_lp_relaxation(inst)
@@ -111,13 +123,32 @@ def lp_greedy(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
         return Allocation(np.zeros(0, np.int64), 0.0)
     if backend == "numba":
         if inst.has_coalitions:
-            arrays = (inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations,
-                      inst.capacities, inst.xor_group, inst.values, inst.n_tasks, inst.n_groups)
+            arrays = (
+                inst.bid_ptr,
+                inst.bid_tasks,
+                inst.bid_agent_ptr,
+                inst.bid_agents,
+                inst.durations,
+                inst.capacities,
+                inst.xor_group,
+                inst.values,
+                inst.n_tasks,
+                inst.n_groups,
+            )
             lp_greedy_allocation = _packing.coalition_lp_greedy_allocation
             ordered_local_search = _kernels.coalition_ordered_local_search
         else:  # the lead agents alone: two array arguments fewer to dispatch
-            arrays = (inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations, inst.capacities, inst.xor_group,
-                      inst.values, inst.n_tasks, inst.n_groups)
+            arrays = (
+                inst.bid_ptr,
+                inst.bid_tasks,
+                inst.bid_agent,
+                inst.durations,
+                inst.capacities,
+                inst.xor_group,
+                inst.values,
+                inst.n_tasks,
+                inst.n_groups,
+            )
             lp_greedy_allocation = _packing.lp_greedy_allocation
             ordered_local_search = _kernels.ordered_local_search
         certified, winners, welfare = lp_greedy_allocation(*arrays, LP_EPS, MAX_SWEEPS, LP_VALUE_DIGITS)

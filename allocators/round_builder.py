@@ -15,15 +15,23 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import accumulate
-from typing import Callable, Mapping, NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from fatigue_auction.allocators.agents import AgentKind
-from fatigue_auction.allocators.bids import (BidConfig, BidWeights, PricedBid, human_bid_valued, joint_bid_valued,
-                                             robot_bid_valued, robot_costs)
+from fatigue_auction.allocators.bids import (
+    BidConfig,
+    BidWeights,
+    PricedBid,
+    human_bid_valued,
+    joint_bid_valued,
+    robot_bid_valued,
+    robot_costs,
+)
 from fatigue_auction.allocators.bundles import candidate_bundles
 from fatigue_auction.allocators.instance import WDPInstance
 
@@ -37,13 +45,13 @@ class TaskView:
     caller can keep one view per task; the round builder then recognises an unchanged round by identity."""
 
     id: int
-    human_station: str    # "" if the human may not do it
-    robot_station: str    # "" if the robot may not do it
+    human_station: str  # "" if the human may not do it
+    robot_station: str  # "" if the robot may not do it
     product: int
-    order: float          # execution order and age: release order (older products first, then stage)
-    ready_t: float        # when it became ready: it has waited now - ready_t
+    order: float  # execution order and age: release order (older products first, then stage)
+    ready_t: float  # when it became ready: it has waited now - ready_t
     complexity: int
-    human_s: float        # drawn work time for a human, before fatigue and skill
+    human_s: float  # drawn work time for a human, before fatigue and skill
     robot_work_s: float
     loads: dict[str, float]
     # The collaborative mode, if the task allows it: the human's loads there (None: no joint mode) and the
@@ -59,20 +67,20 @@ class BidderView(NamedTuple):
     An idle agent may bid for a single task longer than its capacity: such a bid uses the whole capacity, so
     the agent takes it alone (without this, a task longer than the commitment horizon would never be done)."""
 
-    index: int            # agent index in the instance (the bidders are agents 0..n-1)
+    index: int  # agent index in the instance (the bidders are agents 0..n-1)
     kind: AgentKind
-    slot: int             # index among the agents of its kind (the cell's robot / human number)
+    slot: int  # index among the agents of its kind (the cell's robot / human number)
     start_station: str | None
     capacity_s: float
-    idle: bool = False    # runs no task
+    idle: bool = False  # runs no task
 
 
 @dataclass
 class RoundInstance:
     instance: WDPInstance
-    task_ids: list[int]                # the workflow task id of each instance task position
+    task_ids: list[int]  # the workflow task id of each instance task position
     bid_agent: list[int]
-    bid_tasks: list[tuple[int, ...]]   # per bid: workflow task ids in execution order
+    bid_tasks: list[tuple[int, ...]]  # per bid: workflow task ids in execution order
     bids: list[PricedBid]
     durations: list[float]
     # Per bid, the robot of a joint bid (its lead agent, bid_agent, is the human), -1 for a bid of one agent.
@@ -80,14 +88,19 @@ class RoundInstance:
     # Per bid, the shield's peak fatigue over its human's bundle (NaN for a robot's bid); None without a shield.
     peaks: list[float] | None = None
 
-    def subset(self, keep: Sequence[bool]) -> "RoundInstance":
+    def subset(self, keep: Sequence[bool]) -> RoundInstance:
         """The round with only the bids where ``keep`` holds (e.g. the bids the shield admits)."""
         js = [j for j, k in enumerate(keep) if k]
-        return RoundInstance(self.instance.subset(np.asarray(keep, dtype=bool)), list(self.task_ids),
-                             [self.bid_agent[j] for j in js], [self.bid_tasks[j] for j in js],
-                             [self.bids[j] for j in js], [self.durations[j] for j in js],
-                             [self.bid_partner[j] for j in js],
-                             None if self.peaks is None else [self.peaks[j] for j in js])
+        return RoundInstance(
+            self.instance.subset(np.asarray(keep, dtype=bool)),
+            list(self.task_ids),
+            [self.bid_agent[j] for j in js],
+            [self.bid_tasks[j] for j in js],
+            [self.bids[j] for j in js],
+            [self.durations[j] for j in js],
+            [self.bid_partner[j] for j in js],
+            None if self.peaks is None else [self.peaks[j] for j in js],
+        )
 
 
 @dataclass(frozen=True)
@@ -100,10 +113,10 @@ class Pricing:
 
     # (robot, station, work_s, start) -> (seconds, joules), or None when that robot cannot reach the station
     robot_plan: Callable[[int, str, float, str | None], tuple[float, float] | None]
-    walk_time: Callable[[int, str, str | None], float]    # (human, station, start) -> walking seconds
-    human_work: Callable[[int, float], float]             # (bidder index, drawn seconds) -> work seconds now
-    station_distance: Callable[[str, str], float]         # (robot pose, human station) -> metres
-    fatigue_now: Callable[[int], float]                   # human bidder index -> f
+    walk_time: Callable[[int, str, str | None], float]  # (human, station, start) -> walking seconds
+    human_work: Callable[[int, float], float]  # (bidder index, drawn seconds) -> work seconds now
+    station_distance: Callable[[str, str], float]  # (robot pose, human station) -> metres
+    fatigue_now: Callable[[int], float]  # human bidder index -> f
     # (human bidder index, plans) -> per plan, the predicted fatigue after each of its tasks
     predict_fatigue: Callable[[int, list[list[PlannedTask]]], list[list[float]]]
     # The fatigue shield, if any: (human bidder index, plans of (walk s, loads, drawn work s)) -> per plan the
@@ -113,10 +126,10 @@ class Pricing:
 
 
 class _HumanBundle(NamedTuple):
-    agent: int                   # the bidder's agent index
-    positions: tuple[int, ...]   # task positions in the round, in execution order
+    agent: int  # the bidder's agent index
+    positions: tuple[int, ...]  # task positions in the round, in execution order
     ids: tuple[int, ...]
-    walks: tuple[float, ...]     # walking seconds before each task
+    walks: tuple[float, ...]  # walking seconds before each task
     complexity: tuple[int, ...]
     loads: tuple[dict[str, float], ...]  # the tasks' loads, for the look-ahead
 
@@ -133,16 +146,16 @@ class _JointBundle(NamedTuple):
     """One task for a human and a robot together: the robot travels to its pose (``travel_s``, ``travel_j``),
     then the human walks to its station (``walk``) while the robot waits there, then both work."""
 
-    agent: int                   # the human's agent index (the bid's lead agent)
-    partner: int                 # the robot's
+    agent: int  # the human's agent index (the bid's lead agent)
+    partner: int  # the robot's
     positions: tuple[int]
     ids: tuple[int]
     walk: float
     travel_s: float
     travel_j: float
-    standby_w: float             # the robot's power while it waits and works at its pose
+    standby_w: float  # the robot's power while it waits and works at its pose
     complexity: tuple[int]
-    loads: dict[str, float]      # the human's loads in the joint mode
+    loads: dict[str, float]  # the human's loads in the joint mode
 
 
 class _Layout(NamedTuple):
@@ -155,7 +168,7 @@ class _Layout(NamedTuple):
     ptr: np.ndarray
     positions: np.ndarray
     bid_partner: list[int]
-    agent_ptr: np.ndarray | None   # the agents of each bid (CSR), when a joint bid is among them
+    agent_ptr: np.ndarray | None  # the agents of each bid (CSR), when a joint bid is among them
     agents: np.ndarray | None
 
 
@@ -204,14 +217,16 @@ class RoundBuilder:
         if self._structure is None or key != self._key:
             if len(self._candidates) >= 4096:  # the tasks of an episode come and go
                 self._candidates.clear()
-            self._structure = _structure(tasks, bidders, human_stations, self.weights, self.config, pricing,
-                                         self._candidates)
+            self._structure = _structure(
+                tasks, bidders, human_stations, self.weights, self.config, pricing, self._candidates
+            )
             cacheable = all(b.start_station is not None for b in bidders)
             self._key = key if cacheable else None
         return self._price(now, tasks, bidders, pricing)
 
-    def _price(self, now: float, tasks: Sequence[TaskView], bidders: Sequence[BidderView],
-               pricing: Pricing) -> RoundInstance | None:
+    def _price(
+        self, now: float, tasks: Sequence[TaskView], bidders: Sequence[BidderView], pricing: Pricing
+    ) -> RoundInstance | None:
         config, weights, structure = self.config, self.weights, self._structure
         values = config.task_values(now, structure.ready_t)
         kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid; their bids and durations:
@@ -234,8 +249,12 @@ class RoundBuilder:
                 if charged is not None:  # a bundle that does not fit needs no look-ahead
                     fitting.append((bundle, charged))
                     if not literal:
-                        plans.append([(walk, loads, work[p])
-                                      for p, walk, loads in zip(bundle.positions, bundle.walks, bundle.loads)])
+                        plans.append(
+                            [
+                                (walk, loads, work[p])
+                                for p, walk, loads in zip(bundle.positions, bundle.walks, bundle.loads)
+                            ]
+                        )
             if not fitting:
                 continue
             if literal:
@@ -245,16 +264,21 @@ class RoundBuilder:
             f_now = pricing.fatigue_now(index)
             first = len(kept)
             for (bundle, duration), predicted in zip(fitting, after):
-                bid = human_bid_valued(_value(values, bundle.positions), bundle.complexity, f_now, predicted,
-                                       weights, config)
+                bid = human_bid_valued(
+                    _value(values, bundle.positions), bundle.complexity, f_now, predicted, weights, config
+                )
                 if bid.bid > 0 and math.isfinite(bid.bid):
                     kept.append(bundle)
                     bids.append(bid)
                     durations.append(duration)
             if pricing.shield_peaks is not None and len(kept) > first:
-                peaks += pricing.shield_peaks(index, [
-                    [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
-                    for b in kept[first:]])
+                peaks += pricing.shield_peaks(
+                    index,
+                    [
+                        [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
+                        for b in kept[first:]
+                    ],
+                )
         for b, bundles in structure.robots:
             bidder = bidders[b]
             for bundle in bundles:
@@ -277,13 +301,29 @@ class RoundBuilder:
             layout = structure.layouts[key] = _layout(kept)
         instance = _instance(len(tasks), [b.capacity_s for b in bidders], layout, bids, durations)
         # Fresh lists: a caller may keep or change a round's lists without touching the next round's.
-        return RoundInstance(instance, list(structure.task_ids), list(layout.bid_agent), list(layout.bid_tasks),
-                             bids, durations, list(layout.bid_partner),
-                             peaks if pricing.shield_peaks is not None else None)
+        return RoundInstance(
+            instance,
+            list(structure.task_ids),
+            list(layout.bid_agent),
+            list(layout.bid_tasks),
+            bids,
+            durations,
+            list(layout.bid_partner),
+            peaks if pricing.shield_peaks is not None else None,
+        )
 
-    def _price_joints(self, tasks: Sequence[TaskView], bidders: Sequence[BidderView], pricing: Pricing,
-                      values: list[float], drawn: dict[int, float], kept: list, bids: list[PricedBid],
-                      durations: list[float], peaks: list[float]) -> None:
+    def _price_joints(
+        self,
+        tasks: Sequence[TaskView],
+        bidders: Sequence[BidderView],
+        pricing: Pricing,
+        values: list[float],
+        drawn: dict[int, float],
+        kept: list,
+        bids: list[PricedBid],
+        durations: list[float],
+        peaks: list[float],
+    ) -> None:
         """Price the joint bundles (a human and a robot on one task) and append those that keep a bid. The bid
         uses both agents' capacity for the whole of it: the robot's travel, the human's walk, the joint work."""
         config, weights, structure = self.config, self.weights, self._structure
@@ -316,16 +356,21 @@ class RoundBuilder:
             for (bundle, charged, duration, work), predicted in zip(fitting, after):
                 energy = bundle.travel_j + bundle.standby_w * (bundle.walk + work)
                 costs = robot_costs(duration, energy, (), weights, config)
-                bid = joint_bid_valued(values[bundle.positions[0]], costs, bundle.complexity, f_now, predicted,
-                                       weights, config)
+                bid = joint_bid_valued(
+                    values[bundle.positions[0]], costs, bundle.complexity, f_now, predicted, weights, config
+                )
                 if bid.bid > 0 and math.isfinite(bid.bid):
                     kept.append(bundle)
                     bids.append(bid)
                     durations.append(charged)
             if pricing.shield_peaks is not None and len(kept) > first:
-                peaks += pricing.shield_peaks(index, [
-                    [(bb.travel_s + bb.walk, bb.loads, drawn[bb.positions[0]] * tasks[bb.positions[0]].joint_time)]
-                    for bb in kept[first:]])
+                peaks += pricing.shield_peaks(
+                    index,
+                    [
+                        [(bb.travel_s + bb.walk, bb.loads, drawn[bb.positions[0]] * tasks[bb.positions[0]].joint_time)]
+                        for bb in kept[first:]
+                    ],
+                )
 
 
 def _charged(duration: float, capacity: float, idle: bool, lone: bool) -> float | None:
@@ -341,8 +386,14 @@ def _charged(duration: float, capacity: float, idle: bool, lone: bool) -> float 
 def _structure(tasks, bidders, human_stations, weights, config, pricing, candidates) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
-    out = _Structure([], [], [], [(p, t.human_s) for p, t in enumerate(tasks) if t.human_station],
-                     [t.id for t in tasks], [t.ready_t for t in tasks])
+    out = _Structure(
+        [],
+        [],
+        [],
+        [(p, t.human_s) for p, t in enumerate(tasks) if t.human_station],
+        [t.id for t in tasks],
+        [t.ready_t for t in tasks],
+    )
     for kind in AgentKind:
         # Bundles share a station of the agent kind that would do them: the human's station for the
         # human, the robot's pose for the robot.
@@ -350,8 +401,11 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
         if not eligible:
             continue
         stations = sorted({_station(tasks[p], kind) for p in eligible})
-        groups = (tuple(stations.index(_station(tasks[p], kind)) for p in eligible),
-                  tuple(tasks[p].product for p in eligible), tuple(tasks[p].order for p in eligible))
+        groups = (
+            tuple(stations.index(_station(tasks[p], kind)) for p in eligible),
+            tuple(tasks[p].product for p in eligible),
+            tuple(tasks[p].order for p in eligible),
+        )
         combos = candidates.get(groups)
         if combos is None:
             combos = candidates[groups] = candidate_bundles(*groups, config.bundle_size, config.group_limit)
@@ -362,16 +416,24 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
             if kind is AgentKind.HUMAN:
                 out.humans.append((b, [_human(tasks, combo, bidder, pricing) for combo in combos]))
             else:
-                priced = (_robot(tasks, combo, bidder, human_stations, weights, config, pricing)
-                          for combo in combos)
+                priced = (_robot(tasks, combo, bidder, human_stations, weights, config, pricing) for combo in combos)
                 out.robots.append((b, [r for r in priced if r is not None]))  # None: a station out of reach
     joint = [p for p, t in enumerate(tasks) if t.joint_loads is not None]
     if joint:
         robots = [r for r in bidders if r.kind is AgentKind.ROBOT]
         for b, bidder in enumerate(bidders):
             if bidder.kind is AgentKind.HUMAN:
-                out.joints.append((b, [j for robot in robots for p in joint
-                                       if (j := _joint(tasks[p], p, bidder, robot, pricing)) is not None]))
+                out.joints.append(
+                    (
+                        b,
+                        [
+                            j
+                            for robot in robots
+                            for p in joint
+                            if (j := _joint(tasks[p], p, bidder, robot, pricing)) is not None
+                        ],
+                    )
+                )
     return out
 
 
@@ -382,8 +444,18 @@ def _joint(task: TaskView, p: int, human: BidderView, robot: BidderView, pricing
     # The robot's power at its pose: the energy of one more second there (the cell's plans are linear in it).
     standby_w = pricing.robot_plan(robot.slot, task.robot_station, 1.0, robot.start_station)[1] - travel[1]
     walk = pricing.walk_time(human.slot, task.human_station, human.start_station)
-    return _JointBundle(human.index, robot.index, (p,), (task.id,), walk, travel[0], travel[1], standby_w,
-                        (task.complexity,), task.joint_loads)
+    return _JointBundle(
+        human.index,
+        robot.index,
+        (p,),
+        (task.id,),
+        walk,
+        travel[0],
+        travel[1],
+        standby_w,
+        (task.complexity,),
+        task.joint_loads,
+    )
 
 
 def _value(values: list[float], positions: tuple[int, ...]) -> float:
@@ -407,10 +479,16 @@ def _robot(tasks, positions, bidder, human_stations, weights, config, pricing) -
         energy_j += plan[1]
         at = t.robot_station
     # The proximity term looks at the nearest human's current work.
-    distances = [min((pricing.station_distance(t.robot_station, o) for o in human_stations), default=np.inf)
-                 for t in bundle]
-    return _RobotBundle(bidder.index, positions, tuple(t.id for t in bundle), time_s,
-                        robot_costs(time_s, energy_j, distances, weights, config))
+    distances = [
+        min((pricing.station_distance(t.robot_station, o) for o in human_stations), default=np.inf) for t in bundle
+    ]
+    return _RobotBundle(
+        bidder.index,
+        positions,
+        tuple(t.id for t in bundle),
+        time_s,
+        robot_costs(time_s, energy_j, distances, weights, config),
+    )
 
 
 def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
@@ -420,8 +498,14 @@ def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
     for t in bundle:
         walks.append(pricing.walk_time(bidder.slot, t.human_station, at))
         at = t.human_station
-    return _HumanBundle(bidder.index, positions, tuple(t.id for t in bundle), tuple(walks),
-                        tuple(t.complexity for t in bundle), tuple(t.loads for t in bundle))
+    return _HumanBundle(
+        bidder.index,
+        positions,
+        tuple(t.id for t in bundle),
+        tuple(walks),
+        tuple(t.complexity for t in bundle),
+        tuple(t.loads for t in bundle),
+    )
 
 
 def _layout(kept: Sequence[_HumanBundle | _RobotBundle | _JointBundle]) -> _Layout:
@@ -435,29 +519,61 @@ def _layout(kept: Sequence[_HumanBundle | _RobotBundle | _JointBundle]) -> _Layo
     agent_ptr = agents = None
     if any(q >= 0 for q in partner):  # the agents of each bid: its lead, then its partner
         agent_ptr = np.array(list(accumulate((1 + (q >= 0) for q in partner), initial=0)), dtype=np.int64)
-        agents = np.array([a for lead, q in zip(bid_agent, partner) for a in ((lead, q) if q >= 0 else (lead,))],
-                          dtype=np.int64)
+        agents = np.array(
+            [a for lead, q in zip(bid_agent, partner) for a in ((lead, q) if q >= 0 else (lead,))], dtype=np.int64
+        )
         agent_ptr.flags.writeable = agents.flags.writeable = False
-    return _Layout(bid_agent, [bundle.ids for bundle in kept], ints[:m], ints[m:2 * m + 1], ints[2 * m + 1:],
-                   partner, agent_ptr, agents)
+    return _Layout(
+        bid_agent,
+        [bundle.ids for bundle in kept],
+        ints[:m],
+        ints[m : 2 * m + 1],
+        ints[2 * m + 1 :],
+        partner,
+        agent_ptr,
+        agents,
+    )
 
 
-def _instance(n_tasks: int, capacities: list[float], layout: _Layout, bids: list[PricedBid],
-              durations: list[float]) -> WDPInstance:
+def _instance(
+    n_tasks: int, capacities: list[float], layout: _Layout, bids: list[PricedBid], durations: list[float]
+) -> WDPInstance:
     m, n = len(bids), len(capacities)
     # Bundles, agents and values are valid by construction; durations and capacities come from the twin's
     # measurements, so a bad one goes through the validating constructor, whose error names it.
     if not (all(c >= 0.0 for c in capacities) and all(0.0 <= d < math.inf for d in durations)):
-        return WDPInstance(n_tasks, n, layout.agent, layout.ptr, layout.positions, [b.bid for b in bids], durations,
-                           capacities, [-1] * m, layout.agent_ptr, layout.agents)
+        return WDPInstance(
+            n_tasks,
+            n,
+            layout.agent,
+            layout.ptr,
+            layout.positions,
+            [b.bid for b in bids],
+            durations,
+            capacities,
+            [-1] * m,
+            layout.agent_ptr,
+            layout.agents,
+        )
     # One read-only buffer for the float arrays too: the doubles packed into bytes, which numpy reads in place
     # (a third of the time of an array from a list and freezing it).
     pack = _PACK.get(2 * m + n)
     if pack is None:
         pack = _PACK[2 * m + n] = struct.Struct(f"{2 * m + n}d").pack
     floats = np.frombuffer(pack(*[b.bid for b in bids], *durations, *capacities), np.float64)
-    return WDPInstance.trusted(n_tasks, n, layout.agent, layout.ptr, layout.positions, floats[:m], floats[m:2 * m],
-                               floats[2 * m:], frozen=True, bid_agent_ptr=layout.agent_ptr, bid_agents=layout.agents)
+    return WDPInstance.trusted(
+        n_tasks,
+        n,
+        layout.agent,
+        layout.ptr,
+        layout.positions,
+        floats[:m],
+        floats[m : 2 * m],
+        floats[2 * m :],
+        frozen=True,
+        bid_agent_ptr=layout.agent_ptr,
+        bid_agents=layout.agents,
+    )
 
 
 _PACK: dict[int, Callable[..., bytes]] = {}  # per number of doubles, its packer

@@ -20,7 +20,7 @@ Fatigue, energy and distances are not weighed: that is what makes them the rules
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -38,9 +38,16 @@ def least_time(i: int, candidates: list[int], left: list[float], durations: list
     return min(candidates, key=lambda a: (durations[a][i], -left[a], a))
 
 
-def assign_in_order(order: Sequence[float], durations, capacity: Sequence[float], idle: Sequence[bool] | None,
-                    eligible: Eligible, pick: Pick, pairs: Sequence[tuple[int, int]] = (),
-                    joint: dict[int, tuple[int, int]] | None = None) -> dict[int, list[int]]:
+def assign_in_order(
+    order: Sequence[float],
+    durations,
+    capacity: Sequence[float],
+    idle: Sequence[bool] | None,
+    eligible: Eligible,
+    pick: Pick,
+    pairs: Sequence[tuple[int, int]] = (),
+    joint: dict[int, tuple[int, int]] | None = None,
+) -> dict[int, list[int]]:
     """Agent -> the positions of the tasks it is given, in the order they are to be done: each task, by
     ``order``, to ``pick``'s choice among the first group of ``eligible`` options (agents, then ``pairs``)
     where it fits (or, fitting none of a group, where an idle option has been given nothing yet). The tasks
@@ -56,8 +63,11 @@ def assign_in_order(order: Sequence[float], durations, capacity: Sequence[float]
         for group in eligible(i):
             candidates = [o for o in group if durations[o][i] <= room[o] + 1e-12]
             if not candidates and idle is not None:
-                candidates = [o for o in group if all(idle[m] and not queues[m] for m in members[o])
-                              and durations[o][i] < math.inf]
+                candidates = [
+                    o
+                    for o in group
+                    if all(idle[m] and not queues[m] for m in members[o]) and durations[o][i] < math.inf
+                ]
             if candidates:
                 o = pick(i, candidates, room, durations)
                 for m in members[o]:
@@ -69,21 +79,35 @@ def assign_in_order(order: Sequence[float], durations, capacity: Sequence[float]
     return queues
 
 
-def fastest_assign(order: Sequence[float], durations, capacity: Sequence[float],
-                   idle: Sequence[bool] | None = None, pairs: Sequence[tuple[int, int]] = (),
-                   joint: dict[int, tuple[int, int]] | None = None) -> dict[int, list[int]]:
+def fastest_assign(
+    order: Sequence[float],
+    durations,
+    capacity: Sequence[float],
+    idle: Sequence[bool] | None = None,
+    pairs: Sequence[tuple[int, int]] = (),
+    joint: dict[int, tuple[int, int]] | None = None,
+) -> dict[int, list[int]]:
     """Each task to the agent, or the pair of a human and a robot together, that needs the least time for it
     (ties: the most capacity left, then the lowest index)."""
     everyone = [list(range(len(capacity) + len(pairs)))]
     return assign_in_order(order, durations, capacity, idle, lambda i: everyone, least_time, pairs, joint)
 
 
-def threshold_assign(order: Sequence[float], durations, agent_kind: Sequence[int], capacity: Sequence[float],
-                     rested: Sequence[bool], idle: Sequence[bool] | None = None) -> dict[int, list[int]]:
+def threshold_assign(
+    order: Sequence[float],
+    durations,
+    agent_kind: Sequence[int],
+    capacity: Sequence[float],
+    rested: Sequence[bool],
+    idle: Sequence[bool] | None = None,
+) -> dict[int, list[int]]:
     """Each task to a human (kind 0) that is ``rested`` (its fatigue below the orange band), else to a robot
     (kind 1), else to a human that is not (so that work no robot can do still gets done); within each, the one
     with the most capacity left."""
     humans = [a for a, k in enumerate(agent_kind) if k == 0]
-    groups = [[a for a in humans if rested[a]], [a for a, k in enumerate(agent_kind) if k == 1],
-              [a for a in humans if not rested[a]]]
+    groups = [
+        [a for a in humans if rested[a]],
+        [a for a, k in enumerate(agent_kind) if k == 1],
+        [a for a in humans if not rested[a]],
+    ]
     return assign_in_order(order, durations, capacity, idle, lambda i: groups, most_capacity_left)

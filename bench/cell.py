@@ -51,8 +51,12 @@ def run_cycles(cell: Cell, cycles: int) -> tuple[np.ndarray, np.ndarray, dict[st
                 h_at[j] += 1
                 human_cmds[j] = HumanCommand(HUMAN_LOOPS[j][h_at[j] % 2], 0.0, reach=False)
         classes[obs.cycle_class] = classes.get(obs.cycle_class, 0) + 1
-        near_moving.append(any(r.moving and obs.humans[r.closest_human].walking
-                               and r.min_distance < r.slowdown_distance for r in obs.robots))
+        near_moving.append(
+            any(
+                r.moving and obs.humans[r.closest_human].walking and r.min_distance < r.slowdown_distance
+                for r in obs.robots
+            )
+        )
     return times, cpu, classes, np.asarray(near_moving)
 
 
@@ -100,13 +104,17 @@ def main() -> None:
     print(f"{'  p99 cycle, wall (us)':44s} {np.percentile(sel2, 99):12.1f}")
     for name, count in sorted(classes2.items()):
         print(f"{'  class ' + name:44s} {count:12d}")
-    print(json.dumps({
-        "cycle_us": round(float(np.median(sel)), 1),
-        "cycle_us_p99": round(float(np.percentile(sel, 99)), 1),
-        "cycle_us_2x2": round(float(np.median(sel2)), 1),
-        "plan_task_us": round(plan_us, 2),
-        "substeps": substeps,
-    }))
+    print(
+        json.dumps(
+            {
+                "cycle_us": round(float(np.median(sel)), 1),
+                "cycle_us_p99": round(float(np.percentile(sel, 99)), 1),
+                "cycle_us_2x2": round(float(np.median(sel2)), 1),
+                "plan_task_us": round(plan_us, 2),
+                "substeps": substeps,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

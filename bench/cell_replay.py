@@ -17,7 +17,7 @@ import dataclasses
 import hashlib
 import json
 import time
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -98,8 +98,10 @@ def main() -> None:
     args = parser.parse_args()
     scenarios = {"1x1": load_scenario(), "2x2": load_scenario().with_overrides(TWO_BY_TWO)}
     result: dict[str, dict[str, float]] = {}
-    print(f"{'scenario':8s} {'setting':16s} {'cycles':>7s} {'median us/cycle':>16s} {'range':>16s} {'gain':>6s} "
-          f"{'queries/cycle':>14s}")
+    print(
+        f"{'scenario':8s} {'setting':16s} {'cycles':>7s} {'median us/cycle':>16s} {'range':>16s} {'gain':>6s} "
+        f"{'queries/cycle':>14s}"
+    )
     for label, scenario in scenarios.items():
         episodes = record(scenario, args.episodes, args.cycles, args.method)
         n = sum(len(calls) for calls in episodes)
@@ -124,8 +126,10 @@ def main() -> None:
         for name, us in times.items():
             median = float(np.median(us))
             result[label][name] = round(median, 1)
-            print(f"{label:8s} {name:16s} {n:7d} {median:16.1f} {min(us):7.1f}-{max(us):<8.1f} {median / base:6.2f} "
-                  f"{asked[name] / n:14.3f}")
+            print(
+                f"{label:8s} {name:16s} {n:7d} {median:16.1f} {min(us):7.1f}-{max(us):<8.1f} {median / base:6.2f} "
+                f"{asked[name] / n:14.3f}"
+            )
     print(json.dumps(result))
 
 

@@ -62,9 +62,11 @@ def main() -> None:
     timed_episode("paper", "highs", args.cycles, 0)  # a worker's steady state: caches warm, moves planned
 
     rows, parts = {}, {}
-    for label, method, oracle in (("paper, oracle every round", "paper", "highs"),
-                                  ("paper, oracle off", "paper", "off"),
-                                  ("baseline", "baseline", "off")):
+    for label, method, oracle in (
+        ("paper, oracle every round", "paper", "highs"),
+        ("paper, oracle off", "paper", "off"),
+        ("baseline", "baseline", "off"),
+    ):
         walls = []
         for seed in range(args.repeats):
             wall, ep, log = timed_episode(method, oracle, args.cycles, seed + 1)
@@ -91,20 +93,27 @@ def main() -> None:
     print(f"{'part':22s}" + "".join(f"{label[:26]:>28s}" for label in parts))
     for name in names:
         print(f"{name:22s}" + "".join(f"{parts[label][name]:28.1f}" for label in parts))
-    print(f"\nprojected study campaign (2 x {PAPER_EPISODES} x {PAPER_CYCLES} cycles, oracle every round, "
-          f"{cores} cores): {projected_min:.1f} min from the episodes above, {measured_min:.1f} min from a real "
-          f"campaign of 2 x {args.campaign_episodes} episodes ({campaign_s:.1f} s, start-up included)")
+    print(
+        f"\nprojected study campaign (2 x {PAPER_EPISODES} x {PAPER_CYCLES} cycles, oracle every round, "
+        f"{cores} cores): {projected_min:.1f} min from the episodes above, {measured_min:.1f} min from a real "
+        f"campaign of 2 x {args.campaign_episodes} episodes ({campaign_s:.1f} s, start-up included)"
+    )
     oracle_parts = parts["paper, oracle every round"]
-    print(json.dumps({
-        "rtf_oracle": round(rows["paper, oracle every round"][1], 1),
-        "rtf_no_oracle": round(rows["paper, oracle off"][1], 1),
-        "rtf_baseline": round(rows["baseline"][1], 1),
-        "cycle_us": {k: round(v, 1) for k, v in oracle_parts.items()} | {"total": round(sum(oracle_parts.values()), 1)},
-        "campaign_minutes_paper_scale": round(campaign_min, 1),
-        "campaign_minutes_projected": round(projected_min, 1),
-        "campaign_minutes_measured": round(measured_min, 1),
-        "cycles": args.cycles,
-    }))
+    print(
+        json.dumps(
+            {
+                "rtf_oracle": round(rows["paper, oracle every round"][1], 1),
+                "rtf_no_oracle": round(rows["paper, oracle off"][1], 1),
+                "rtf_baseline": round(rows["baseline"][1], 1),
+                "cycle_us": {k: round(v, 1) for k, v in oracle_parts.items()}
+                | {"total": round(sum(oracle_parts.values()), 1)},
+                "campaign_minutes_paper_scale": round(campaign_min, 1),
+                "campaign_minutes_projected": round(projected_min, 1),
+                "campaign_minutes_measured": round(measured_min, 1),
+                "cycles": args.cycles,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -18,8 +18,8 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from fatigue_auction.fmus.build import fmu_path
 from fatigue_auction.fmus.isolated import IsolatedFatigueUnit
@@ -49,6 +49,7 @@ def wrapper_steps(unit) -> Callable[[int], None]:
             unit.set_load(0.3 if i & 1 else 0.2)
             unit.step(H)
             _ = unit.fatigue
+
     return run
 
 
@@ -56,6 +57,7 @@ def wrapper_predict(unit) -> Callable[[int], None]:
     def run(n: int) -> None:
         for _ in range(n):
             unit.predict(BUNDLE)
+
     return run
 
 
@@ -67,8 +69,9 @@ def fmpy_highlevel_steps(path: Path) -> tuple[Callable[[int], None], Callable[[]
     md = read_model_description(str(path))
     tmp = tempfile.mkdtemp(prefix="bench-fmpy-")
     unzipdir = extract(str(path), tmp)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="bench")
+    fmu = FMU2Slave(
+        guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench"
+    )
     vrs = {v.name: v.valueReference for v in md.modelVariables}
     region = next(v for v in md.modelVariables if v.name == REGION_PARAMETER)
     shoulder = next(int(item.value) for item in region.declaredType.items if item.name == PARAMS[REGION_PARAMETER])
@@ -122,8 +125,9 @@ def main() -> int:
     print(f"{'measure':26s} {'median us':>10s} {'min us':>8s} {'target':>8s}")
     for key, values in rows.items():
         target = TARGETS.get(key)
-        print(f"{key:26s} {statistics.median(values):10.2f} {min(values):8.2f} "
-              f"{('<= %g' % target) if target else '':>8s}")
+        print(
+            f"{key:26s} {statistics.median(values):10.2f} {min(values):8.2f} {('<= %g' % target) if target else '':>8s}"
+        )
     keys = ["step_us_fmi2", "step_us_fmi3", "step_us_isolated", "step_us_fmpy_highlevel", "predict_bundle_us"]
     print(json.dumps({k: round(statistics.median(rows[k]), 2) for k in keys}))
     return 0

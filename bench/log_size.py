@@ -73,24 +73,32 @@ def main() -> None:
             write_parquet(table, path)
             write_s[name] = time.perf_counter() - t0
             sizes[name] = path.stat().st_size / MB
-            print(f"{name:14s} {sizes[name]:8.3f} MB  {table.num_rows:7d} rows  "
-                  f"written in {write_s[name] * 1e3:6.1f} ms")
+            print(
+                f"{name:14s} {sizes[name]:8.3f} MB  {table.num_rows:7d} rows  written in {write_s[name] * 1e3:6.1f} ms"
+            )
             for column, size, physical, encodings in column_sizes(path):
                 print(f"    {column:28s} {size / MB:8.3f} MB  {physical:10s} {','.join(encodings)}")
                 if name == "cycles" and column.startswith("fatigue") and physical == "FLOAT":
                     fatigue_columns.append(size)
     hours = cycles / scenario.section("episode", EpisodeConfig).frequency_hz / 3600
     cycles_mb = sizes.get("cycles", 0.0)
-    print(json.dumps({
-        "scenario": args.scenario or "study", "hours": round(hours, 4), "cycles": cycles, "run_s": round(run_s, 1),
-        "cycles_mb": round(cycles_mb, 3),
-        "cycles_mb_per_shift": round(cycles_mb * SHIFT_HOURS / hours, 3),
-        "target_cycles_mb_per_shift": TARGET_CYCLES_MB,
-        "tables_mb": {k: round(v, 3) for k, v in sizes.items()},
-        "total_mb": round(sum(sizes.values()), 3),
-        "write_ms": {k: round(v * 1e3, 1) for k, v in write_s.items()},
-        "float32_fatigue_column_mb": round(max(fatigue_columns) / MB, 3) if fatigue_columns else None,
-    }))
+    print(
+        json.dumps(
+            {
+                "scenario": args.scenario or "study",
+                "hours": round(hours, 4),
+                "cycles": cycles,
+                "run_s": round(run_s, 1),
+                "cycles_mb": round(cycles_mb, 3),
+                "cycles_mb_per_shift": round(cycles_mb * SHIFT_HOURS / hours, 3),
+                "target_cycles_mb_per_shift": TARGET_CYCLES_MB,
+                "tables_mb": {k: round(v, 3) for k, v in sizes.items()},
+                "total_mb": round(sum(sizes.values()), 3),
+                "write_ms": {k: round(v * 1e3, 1) for k, v in write_s.items()},
+                "float32_fatigue_column_mb": round(max(fatigue_columns) / MB, 3) if fatigue_columns else None,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

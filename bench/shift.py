@@ -64,8 +64,12 @@ def cell_clock(into: dict[str, float]):
 def episode(scenario, engine: str, cycles: int, seed: int) -> tuple[float, dict[str, float], Episode, object]:
     """(wall seconds, seconds per part, the episode, its output)."""
     parts = {"cell_moving": 0.0, "cell_still": 0.0}
-    ep = Episode(scenario, EpisodeOptions(method="paper", seed=seed, cycles=cycles, cadence="event", engine=engine,
-                                          oracle="highs", oracle_every=1))
+    ep = Episode(
+        scenario,
+        EpisodeOptions(
+            method="paper", seed=seed, cycles=cycles, cadence="event", engine=engine, oracle="highs", oracle_every=1
+        ),
+    )
     with cell_clock(parts):
         t0 = time.perf_counter()
         log = ep.run()
@@ -95,16 +99,33 @@ def compare(scenario, cycles: int, repeats: int, seed: int) -> dict:
             raise RuntimeError("the two engines wrote different tables")
         ratios.append(walls["step"][-1] / walls["event"][-1])
     hours = cycles / HOUR
-    split = {engine: {part: round(statistics.median(p[part] for p in runs_) / hours, 2) for part in runs_[0]}
-             for engine, runs_ in parts.items()}
-    return {"ratio": round(statistics.median(ratios), 2), "ratio_range": [round(min(ratios), 2), round(max(ratios), 2)],
-            "step_s": round(statistics.median(walls["step"]), 2), "event_s": round(statistics.median(walls["event"]), 2),
-            "spanned_pct": round(100 * ep.cycles_spanned / ep.cycles, 1), "s_per_hour_by_part": split}
+    split = {
+        engine: {part: round(statistics.median(p[part] for p in runs_) / hours, 2) for part in runs_[0]}
+        for engine, runs_ in parts.items()
+    }
+    return {
+        "ratio": round(statistics.median(ratios), 2),
+        "ratio_range": [round(min(ratios), 2), round(max(ratios), 2)],
+        "step_s": round(statistics.median(walls["step"]), 2),
+        "event_s": round(statistics.median(walls["event"]), 2),
+        "spanned_pct": round(100 * ep.cycles_spanned / ep.cycles, 1),
+        "s_per_hour_by_part": split,
+    }
 
 
 def machine() -> str:
-    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    cpu = (
+        next(
+            (
+                line.split(":", 1)[1].strip()
+                for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")
+            ),
+            platform.processor(),
+        )
+        if Path("/proc/cpuinfo").exists()
+        else ""
+    )
     return f"{platform.machine()} {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
@@ -132,23 +153,43 @@ def main() -> None:
 
     print(f"machine: {machine()}")
     for label, c in ((f"{args.scenario}, {args.hours:g} h", shift_cmp), (f"study cell, {args.hours:g} h", study_cmp)):
-        print(f"\n{label}: step {c['step_s']} s, event {c['event_s']} s, step/event {c['ratio']} "
-              f"(range {c['ratio_range'][0]}-{c['ratio_range'][1]}, {args.repeats} pairs); "
-              f"{c['spanned_pct']} % of cycles crossed in still spans")
+        print(
+            f"\n{label}: step {c['step_s']} s, event {c['event_s']} s, step/event {c['ratio']} "
+            f"(range {c['ratio_range'][0]}-{c['ratio_range'][1]}, {args.repeats} pairs); "
+            f"{c['spanned_pct']} % of cycles crossed in still spans"
+        )
         print(f"  {'part (s per simulated hour)':30s} {'step':>8s} {'event':>8s}")
         for part in c["s_per_hour_by_part"]["step"]:
-            print(f"  {part:30s} {c['s_per_hour_by_part']['step'][part]:8.2f} {c['s_per_hour_by_part']['event'][part]:8.2f}")
-    print(f"\none {args.shift_hours:g}-hour episode of {args.scenario}, event engine: {shift_wall:.1f} s "
-          f"({ep.log.n_rounds} rounds, {100 * ep.cycles_spanned / ep.cycles:.1f} % of cycles spanned); "
-          f"tables MB: {sizes}")
-    print(json.dumps({
-        "event_over_step": shift_cmp["ratio"], "event_over_step_range": shift_cmp["ratio_range"],
-        "study_event_over_step": study_cmp["ratio"], "study_event_over_step_range": study_cmp["ratio_range"],
-        "shift_s": round(shift_wall, 1), "cycles_mb_per_shift": sizes["cycles"], "tables_mb_per_shift": sizes,
-        "shift_parts_s": {k: round(v, 2) for k, v in shift_parts.items()},
-        "parts_s_per_hour": {"shift": shift_cmp["s_per_hour_by_part"], "study": study_cmp["s_per_hour_by_part"]},
-        "scenario": args.scenario, "hours": args.hours, "shift_hours": args.shift_hours, "machine": machine(),
-    }))
+            print(
+                f"  {part:30s} {c['s_per_hour_by_part']['step'][part]:8.2f} {c['s_per_hour_by_part']['event'][part]:8.2f}"
+            )
+    print(
+        f"\none {args.shift_hours:g}-hour episode of {args.scenario}, event engine: {shift_wall:.1f} s "
+        f"({ep.log.n_rounds} rounds, {100 * ep.cycles_spanned / ep.cycles:.1f} % of cycles spanned); "
+        f"tables MB: {sizes}"
+    )
+    print(
+        json.dumps(
+            {
+                "event_over_step": shift_cmp["ratio"],
+                "event_over_step_range": shift_cmp["ratio_range"],
+                "study_event_over_step": study_cmp["ratio"],
+                "study_event_over_step_range": study_cmp["ratio_range"],
+                "shift_s": round(shift_wall, 1),
+                "cycles_mb_per_shift": sizes["cycles"],
+                "tables_mb_per_shift": sizes,
+                "shift_parts_s": {k: round(v, 2) for k, v in shift_parts.items()},
+                "parts_s_per_hour": {
+                    "shift": shift_cmp["s_per_hour_by_part"],
+                    "study": study_cmp["s_per_hour_by_part"],
+                },
+                "scenario": args.scenario,
+                "hours": args.hours,
+                "shift_hours": args.shift_hours,
+                "machine": machine(),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

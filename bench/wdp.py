@@ -87,8 +87,10 @@ VARIANTS: dict[str, tuple[dict, bool]] = {
 
 def small_rounds(seed: int, count: int):
     rng = np.random.default_rng(seed)
-    return [cell_instance(int(rng.integers(2, 11)), int(rng.integers(5, 61)), rng, xor=bool(rng.integers(2)))
-            for _ in range(count)]
+    return [
+        cell_instance(int(rng.integers(2, 11)), int(rng.integers(5, 61)), rng, xor=bool(rng.integers(2)))
+        for _ in range(count)
+    ]
 
 
 def study_variant(name: str, seed: int, count: int) -> None:
@@ -115,9 +117,19 @@ def round_sequences(seed: int, count: int, repeats: int = 10) -> list:
         base = cell_instance(int(rng.integers(2, 8)), int(rng.integers(2, 17)), rng, xor=bool(rng.integers(2)))
         for _ in range(repeats):
             drift = lambda a: a * rng.uniform(0.95, 1.05, a.size)  # noqa: E731
-            out.append(WDPInstance(base.n_tasks, base.n_agents, base.bid_agent, base.bid_ptr, base.bid_tasks,
-                                   drift(base.values), drift(base.durations), drift(base.capacities),
-                                   base.xor_group))
+            out.append(
+                WDPInstance(
+                    base.n_tasks,
+                    base.n_agents,
+                    base.bid_agent,
+                    base.bid_ptr,
+                    base.bid_tasks,
+                    drift(base.values),
+                    drift(base.durations),
+                    drift(base.capacities),
+                    base.xor_group,
+                )
+            )
     return out
 
 
@@ -127,8 +139,11 @@ def check_study(seed: int, count: int) -> dict[str, dict]:
     rounds = round_sequences(seed, count)
     incumbents = [ALLOCATORS["local_search"](i).winners for i in rounds]
     out = {}
-    for label, limits in (("enumeration", EnumerationLimits()), ("ties kept", EnumerationLimits(tie_tol=0.0)),
-                          ("HiGHS MIP only", EnumerationLimits(max_bids=0))):
+    for label, limits in (
+        ("enumeration", EnumerationLimits()),
+        ("ties kept", EnumerationLimits(tie_tol=0.0)),
+        ("HiGHS MIP only", EnumerationLimits(max_bids=0)),
+    ):
         oracle = HighsOracle(enumeration=limits)
         for inst, inc in zip(rounds[:20], incumbents):
             oracle.check(inst, inc)  # load compiled code, start HiGHS
@@ -139,22 +154,33 @@ def check_study(seed: int, count: int) -> dict[str, dict]:
             result, _ = oracle.check(inst, inc)
             by_cert.setdefault(result.certificate, []).append((time.perf_counter() - t0) * 1e6)
         every = [t for v in by_cert.values() for t in v]
-        out[label] = {"mean_us": float(np.mean(every)),
-                      **{f"{c}_median_us": float(np.median(v)) for c, v in sorted(by_cert.items())},
-                      **{f"{c}_share": len(v) / len(every) for c, v in sorted(by_cert.items())}}
+        out[label] = {
+            "mean_us": float(np.mean(every)),
+            **{f"{c}_median_us": float(np.median(v)) for c, v in sorted(by_cert.items())},
+            **{f"{c}_share": len(v) / len(every) for c, v in sorted(by_cert.items())},
+        }
     return out
 
 
 def option_study(seed: int, count: int) -> dict[str, dict]:
     raw = {}
     for name in VARIANTS:
-        proc = subprocess.run([sys.executable, __file__, "--study-variant", name, "--seed", str(seed),
-                               "--count", str(count)], capture_output=True, text=True, check=True)
+        proc = subprocess.run(
+            [sys.executable, __file__, "--study-variant", name, "--seed", str(seed), "--count", str(count)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         raw[name] = json.loads(proc.stdout.strip().splitlines()[-1])
     ref = np.array(raw["defaults"]["optima"])
-    return {name: {"median_ms": float(np.median(r["ms"])), "p90_ms": float(np.percentile(r["ms"], 90)),
-                   "same_optimum": bool(np.allclose(r["optima"], ref, rtol=1e-9, atol=1e-9))}
-            for name, r in raw.items()}
+    return {
+        name: {
+            "median_ms": float(np.median(r["ms"])),
+            "p90_ms": float(np.percentile(r["ms"], 90)),
+            "same_optimum": bool(np.allclose(r["optima"], ref, rtol=1e-9, atol=1e-9)),
+        }
+        for name, r in raw.items()
+    }
 
 
 def main() -> None:
@@ -177,10 +203,12 @@ def main() -> None:
     lp_vs_oracle: dict[str, tuple[list[float], list[float]]] = {}  # 100x1000: (lp_greedy ms, oracle ms)
     ratios = {name: [] for name in ALLOCATORS}
     oracle = HighsOracle(time_limit=ORACLE_LIMIT_S)
-    print(f"{'instances':<22} {'n':>3} {'paper us':>9} {'los us':>9} {'LS us':>10} {'LP us':>10} {'oracle ms':>10} "
-          f"{'cvxpy ms':>9} {'solved':>6} " + " ".join(f"{n + ' med/min':>19}" for n in ALLOCATORS))
+    print(
+        f"{'instances':<22} {'n':>3} {'paper us':>9} {'los us':>9} {'LS us':>10} {'LP us':>10} {'oracle ms':>10} "
+        f"{'cvxpy ms':>9} {'solved':>6} " + " ".join(f"{n + ' med/min':>19}" for n in ALLOCATORS)
+    )
     for kind in ("random", "regions", *NEW_KINDS):
-        for n, m in (SIZES if kind in ("random", "regions") else NEW_SIZES):
+        for n, m in SIZES if kind in ("random", "regions") else NEW_SIZES:
             key = f"{n}x{m}" if kind == "random" else f"{kind}-{n}x{m}"
             insts = [make(kind, n, m, rng) for _ in range(counts[(n, m)])]
             g = [per_call_us(ALLOCATORS["paper"], i, repeat[(n, m)]) for i in insts]
@@ -216,23 +244,29 @@ def main() -> None:
                 if cvx_ms:
                     out["cvxpy_ms"][key] = float(np.median(cvx_ms))
             fmt = lambda v: f"{np.median(v):.3f}/{min(v):.3f}" if v else "-"
-            print(f"{kind + ' ' + key.split('-')[-1]:<22} {len(insts):>3} {np.median(g):>9.1f} {np.median(lo):>9.1f} "
-                  f"{np.median(ls):>10.1f} {np.median(lp):>10.1f} {np.median(orc_ms) if orc_ms else float('nan'):>10.2f} "
-                  f"{np.median(cvx_ms) if cvx_ms else float('nan'):>9.2f} {solved:>6} "
-                  + " ".join(f"{fmt(rows[name]):>19}" for name in ALLOCATORS))
+            print(
+                f"{kind + ' ' + key.split('-')[-1]:<22} {len(insts):>3} {np.median(g):>9.1f} {np.median(lo):>9.1f} "
+                f"{np.median(ls):>10.1f} {np.median(lp):>10.1f} {np.median(orc_ms) if orc_ms else float('nan'):>10.2f} "
+                f"{np.median(cvx_ms) if cvx_ms else float('nan'):>9.2f} {solved:>6} "
+                + " ".join(f"{fmt(rows[name]):>19}" for name in ALLOCATORS)
+            )
 
     # Target: lp_greedy at 100x1000 below a tenth of the oracle's median (all its solves, time limits included).
     print("\nlp_greedy against the exact oracle at 100x1000, same instances (median ms)")
     lp_share = {}
     for kind, (lp_ms, orc) in lp_vs_oracle.items():
         lp_share[kind] = float(np.median(lp_ms) / np.median(orc))
-        print(f"{kind:<12} lp_greedy {np.median(lp_ms):8.2f}  oracle {np.median(orc):9.2f}  ratio {lp_share[kind]:.3f}  "
-              f"{'< 1/10: yes' if lp_share[kind] < 0.1 else '< 1/10: NO'}")
+        print(
+            f"{kind:<12} lp_greedy {np.median(lp_ms):8.2f}  oracle {np.median(orc):9.2f}  ratio {lp_share[kind]:.3f}  "
+            f"{'< 1/10: yes' if lp_share[kind] < 0.1 else '< 1/10: NO'}"
+        )
     pooled_lp = [t for lp_ms, _ in lp_vs_oracle.values() for t in lp_ms]
     pooled_orc = [t for _, orc in lp_vs_oracle.values() for t in orc]
     lp_share["all"] = float(np.median(pooled_lp) / np.median(pooled_orc))
-    print(f"{'all':<12} lp_greedy {np.median(pooled_lp):8.2f}  oracle {np.median(pooled_orc):9.2f}  ratio "
-          f"{lp_share['all']:.3f}  {'< 1/10: yes' if lp_share['all'] < 0.1 else '< 1/10: NO'}")
+    print(
+        f"{'all':<12} lp_greedy {np.median(pooled_lp):8.2f}  oracle {np.median(pooled_orc):9.2f}  ratio "
+        f"{lp_share['all']:.3f}  {'< 1/10: yes' if lp_share['all'] < 0.1 else '< 1/10: NO'}"
+    )
 
     # The co-simulation's rounds: small, with capacities; the path the master calls ~25,000 times an episode.
     small = small_rounds(args.seed, n_small)
@@ -240,7 +274,7 @@ def main() -> None:
     print(f"\nsmall rounds ({len(small)}: 2-10 tasks, 5-60 bids, 2 agents, capacities, some xor)")
     print(f"{'HiGHS options':<26} {'median ms':>10} {'p90 ms':>8} {'same optimum as defaults':>25}")
     for name, s in study.items():
-        print(f"{name:<26} {s['median_ms']:>10.2f} {s['p90_ms']:>8.2f} {str(s['same_optimum']):>25}")
+        print(f"{name:<26} {s['median_ms']:>10.2f} {s['p90_ms']:>8.2f} {s['same_optimum']!s:>25}")
     small_ratios = {name: [] for name in ALLOCATORS}
     fast = HighsOracle()
     for inst in small:
@@ -254,8 +288,7 @@ def main() -> None:
     checks = check_study(args.seed, 10 * n_small)
     print(f"\nHighsOracle.check on {10 * n_small} rounds in sequences of 10 with one structure")
     for label, c in checks.items():
-        print(f"{label:<16} " + "  ".join(f"{k} {v:.1f}" if k.endswith("us") else f"{k} {v:.2f}"
-                                          for k, v in c.items()))
+        print(f"{label:<16} " + "  ".join(f"{k} {v:.1f}" if k.endswith("us") else f"{k} {v:.2f}" for k, v in c.items()))
 
     speedup = out["cvxpy_ms"].get("20x200", float("nan")) / out["oracle_ms"].get("20x200", float("nan"))
     result = {

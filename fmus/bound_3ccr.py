@@ -43,13 +43,26 @@ If k <= a (only with absurd custom parameters) the bound falls back to MA <= max
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["BundleBound", "Params3CCR", "SegmentBound", "State3CCR", "bundle_bound", "bundle_peak",
-           "fatigue_of", "human_bound", "mf_bound", "parameters_of", "segment_bound", "state_of"]
+__all__ = [
+    "BundleBound",
+    "Params3CCR",
+    "SegmentBound",
+    "State3CCR",
+    "bundle_bound",
+    "bundle_peak",
+    "fatigue_of",
+    "human_bound",
+    "mf_bound",
+    "parameters_of",
+    "segment_bound",
+    "state_of",
+]
 
 # The FMU variables the bound reads (fmus/3ccr/FMI2.xml): the values in use after the preset and rate_scale.
 PARAMETER_VARIABLES = ("F_effective", "R_effective", "r_effective", "LR", "fatigue_offset", "rest_threshold")
@@ -101,8 +114,9 @@ def parameters_of(unit: Any) -> Params3CCR:
     """The parameters a 3CC-r unit runs with, read from the FMU (a :class:`~fatigue_auction.fmus.unit.FatigueUnit`
     or anything with its ``values(names)``)."""
     v = unit.values(PARAMETER_VARIABLES)
-    return Params3CCR(v["F_effective"], v["R_effective"], v["r_effective"], v["LR"], v["fatigue_offset"],
-                      v["rest_threshold"])
+    return Params3CCR(
+        v["F_effective"], v["R_effective"], v["r_effective"], v["LR"], v["fatigue_offset"], v["rest_threshold"]
+    )
 
 
 def state_of(unit: Any) -> State3CCR:
@@ -169,8 +183,13 @@ def segment_bound(mf0: float, ma0: float, load: float, duration: float, params: 
     return SegmentBound(end, min(1.0, peak), ma_end)
 
 
-def bundle_bound(state: State3CCR | tuple[float, float], segments: Sequence[tuple[float, float]],
-                 params: Params3CCR, *, then_rest: bool = True) -> BundleBound:
+def bundle_bound(
+    state: State3CCR | tuple[float, float],
+    segments: Sequence[tuple[float, float]],
+    params: Params3CCR,
+    *,
+    then_rest: bool = True,
+) -> BundleBound:
     """Upper bounds of the ``fatigue`` output over the (load, duration) ``segments`` from ``state`` (MF, MA):
     at the end and at the peak; ``then_rest`` extends the peak over the rest that follows the bundle."""
     mf, ma = state
@@ -189,14 +208,24 @@ def bundle_bound(state: State3CCR | tuple[float, float], segments: Sequence[tupl
     return BundleBound(fatigue_of(mf, params), fatigue_of(peak, params), end_state)
 
 
-def bundle_peak(state: State3CCR | tuple[float, float], segments: Sequence[tuple[float, float]],
-                params: Params3CCR, *, then_rest: bool = True) -> float:
+def bundle_peak(
+    state: State3CCR | tuple[float, float],
+    segments: Sequence[tuple[float, float]],
+    params: Params3CCR,
+    *,
+    then_rest: bool = True,
+) -> float:
     """The upper bound of the ``fatigue`` output over the whole bundle (see :func:`bundle_bound`)."""
     return bundle_bound(state, segments, params, then_rest=then_rest).peak
 
 
-def human_bound(states: Mapping[str, State3CCR | tuple[float, float]], params: Mapping[str, Params3CCR],
-                tasks: Sequence[tuple[float, Mapping[str, float], float]], *, then_rest: bool = True) -> BundleBound:
+def human_bound(
+    states: Mapping[str, State3CCR | tuple[float, float]],
+    params: Mapping[str, Params3CCR],
+    tasks: Sequence[tuple[float, Mapping[str, float], float]],
+    *,
+    then_rest: bool = True,
+) -> BundleBound:
     """Upper bounds of a human's scalar fatigue (the largest region output) over planned ``tasks`` of (walk
     seconds, loads per region, work seconds), as ``twin.human.HumanFatigue.predict`` takes them: each region
     rests while walking and wherever a task does not load it. ``states`` and ``params`` are per region (read
@@ -212,8 +241,11 @@ def human_bound(states: Mapping[str, State3CCR | tuple[float, float]], params: M
             load = max(loads.values(), default=0.0) if single else float(loads.get(region, 0.0))
             segments += [(0.0, walk), (load, work)]
         b = bundle_bound(state, segments, params[region], then_rest=then_rest)
-        best = b if best is None else BundleBound(max(best.end, b.end), max(best.peak, b.peak),
-                                                  b.state if b.end > best.end else best.state)
+        best = (
+            b
+            if best is None
+            else BundleBound(max(best.end, b.end), max(best.peak, b.peak), b.state if b.end > best.end else best.state)
+        )
     if best is None:
         raise ValueError("a human needs at least one fatigue region")
     return best

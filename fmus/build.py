@@ -16,8 +16,8 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import fmpy
 
@@ -137,8 +137,15 @@ def _entry(name: str) -> zipfile.ZipInfo:
 
 
 def _inputs(folder: Path, fmi: int) -> list[Path]:
-    names = [SHELL_DIR / "shell.h", SHELL_DIR / "shell.c", SHELL_DIR / f"fmi{fmi}.c",
-             folder / "config.h", folder / "model.c", folder / f"FMI{fmi}.xml", folder / "readme.md"]
+    names = [
+        SHELL_DIR / "shell.h",
+        SHELL_DIR / "shell.c",
+        SHELL_DIR / f"fmi{fmi}.c",
+        folder / "config.h",
+        folder / "model.c",
+        folder / f"FMI{fmi}.xml",
+        folder / "readme.md",
+    ]
     if fmi == 3:
         names.append(folder / "buildDescription.xml")
     missing = [str(p) for p in names if not p.is_file()]

@@ -17,9 +17,10 @@ import stat
 import tempfile
 import threading
 import zipfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
-from typing import Any, Literal, Mapping, Sequence
+from typing import Any, Literal
 
 import fmpy
 from fmpy import read_model_description
@@ -32,8 +33,16 @@ from fatigue_auction.fmus.findings import Finding, blocking, classify_fmpy, find
 DEFAULT_MAX_BYTES = 64 * 2**20
 # Top-level entries the FMI 2.0 / 3.0 standards define for an FMU archive.
 FMU_LAYOUT = frozenset(
-    {"modelDescription.xml", "binaries", "sources", "resources", "documentation", "model.png", "terminalsAndIcons",
-     "extra"}
+    {
+        "modelDescription.xml",
+        "binaries",
+        "sources",
+        "resources",
+        "documentation",
+        "model.png",
+        "terminalsAndIcons",
+        "extra",
+    }
 )
 FLOAT_TYPES = ("Real", "Float64")
 MAP_ROLES = ("load", "fatigue", "rest")
@@ -66,7 +75,7 @@ class VariableMap:
     rest: str | None = None
 
     @classmethod
-    def coerce(cls, value: "VariableMap | Mapping[str, Any] | str | None") -> "VariableMap | None":
+    def coerce(cls, value: VariableMap | Mapping[str, Any] | str | None) -> VariableMap | None:
         if value is None or isinstance(value, VariableMap):
             return value
         if isinstance(value, str):
@@ -130,8 +139,10 @@ def check_archive(path: str | Path, max_bytes: int = DEFAULT_MAX_BYTES) -> list[
     if not path.is_file():
         raise FMUCheckError(path, [finding("archive-unsafe", "no such file")])
     if path.stat().st_size > max_bytes:
-        raise FMUCheckError(path, [finding("archive-unsafe", f"archive is {path.stat().st_size} bytes, over the "
-                                           f"limit of {max_bytes} bytes")])
+        raise FMUCheckError(
+            path,
+            [finding("archive-unsafe", f"archive is {path.stat().st_size} bytes, over the limit of {max_bytes} bytes")],
+        )
     try:
         with zipfile.ZipFile(path) as zf:
             infos = zf.infolist()
@@ -161,11 +172,16 @@ def archive_findings(infos: Sequence[zipfile.ZipInfo], max_bytes: int = DEFAULT_
         if parts:
             names.add(parts[0])
             if parts[0] not in FMU_LAYOUT:
-                found.append(finding("archive-extra-file", f"extra file {name!r}: not part of the FMU layout "
-                                     f"({', '.join(sorted(FMU_LAYOUT))})"))
+                found.append(
+                    finding(
+                        "archive-extra-file",
+                        f"extra file {name!r}: not part of the FMU layout ({', '.join(sorted(FMU_LAYOUT))})",
+                    )
+                )
     if total > max_bytes:
-        found.append(finding("archive-unsafe",
-                             f"archive expands to {total} bytes, over the limit of {max_bytes} bytes"))
+        found.append(
+            finding("archive-unsafe", f"archive expands to {total} bytes, over the limit of {max_bytes} bytes")
+        )
     if "modelDescription.xml" not in names:
         found.append(finding("archive-no-model-description", "missing file modelDescription.xml"))
     return found
@@ -180,8 +196,9 @@ def extract_safely(path: str | Path, dest: str | Path, max_bytes: int = DEFAULT_
         for info in infos:
             target = (dest / info.filename).resolve()
             if not target.is_relative_to(dest):
-                raise FMUCheckError(path, [finding("archive-unsafe",
-                                                   f"zip entry {info.filename!r} escapes the extraction folder")])
+                raise FMUCheckError(
+                    path, [finding("archive-unsafe", f"zip entry {info.filename!r} escapes the extraction folder")]
+                )
             if info.is_dir():
                 target.mkdir(parents=True, exist_ok=True)
                 continue
@@ -191,8 +208,9 @@ def extract_safely(path: str | Path, dest: str | Path, max_bytes: int = DEFAULT_
                 while chunk := src.read(1 << 16):
                     written += len(chunk)
                     if written > max_bytes:
-                        raise FMUCheckError(path, [finding("archive-unsafe",
-                                                           f"archive expands beyond the limit of {max_bytes} bytes")])
+                        raise FMUCheckError(
+                            path, [finding("archive-unsafe", f"archive expands beyond the limit of {max_bytes} bytes")]
+                        )
                     out.write(chunk)
     return dest
 
@@ -216,8 +234,10 @@ def open_checked(
     try:
         md = read_model_description(str(unzipdir), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for unreadable XML
-        raise FMUCheckError(path, blocking(found) or [finding("model-description-unreadable",
-                                                              f"model description cannot be read: {exc}")]) from None
+        raise FMUCheckError(
+            path,
+            blocking(found) or [finding("model-description-unreadable", f"model description cannot be read: {exc}")],
+        ) from None
     if md.fmiVersion.split(".")[0] not in ("2", "3"):
         found.append(finding("fmi-version", f"FMI version {md.fmiVersion} is not supported (FMI 2.0 or 3.0)"))
         raise FMUCheckError(path, blocking(found))
@@ -233,8 +253,12 @@ def open_checked(
             found += _build_from_source(unzipdir, md, chosen)
             built = not blocking(found)
         else:
-            found.append(finding("binary-missing", f"missing binary {binary.relative_to(unzipdir)} for this platform "
-                                 "and no sources/ to build it from"))
+            found.append(
+                finding(
+                    "binary-missing",
+                    f"missing binary {binary.relative_to(unzipdir)} for this platform and no sources/ to build it from",
+                )
+            )
     if blocking(found, strict):
         raise FMUCheckError(path, blocking(found, strict))
     return CheckedFMU(path, unzipdir, md, vmap, built, chosen, tuple(found))
@@ -262,8 +286,11 @@ def choose_interface(md: ModelDescription, interface: Interface | None) -> Inter
     if interface is None:
         return offered[0]
     if interface not in offered:
-        return finding("no-interface", f"no {INTERFACE_NAMES[interface]} interface (--fmi-interface {interface}); "
-                       f"this FMU has {' and '.join(INTERFACE_NAMES[i] for i in offered)}")
+        return finding(
+            "no-interface",
+            f"no {INTERFACE_NAMES[interface]} interface (--fmi-interface {interface}); "
+            f"this FMU has {' and '.join(INTERFACE_NAMES[i] for i in offered)}",
+        )
     return interface
 
 
@@ -287,8 +314,11 @@ def checked_fmu(
     process; the extraction is shared by every unit opened from it and kept until the process ends. A file
     changed in place is checked and extracted again; a failed check is not remembered."""
     path = check_path(Path(path), max_bytes)
-    vmap = variable_map if variable_map is None or isinstance(variable_map, (str, VariableMap)) \
+    vmap = (
+        variable_map
+        if variable_map is None or isinstance(variable_map, (str, VariableMap))
         else tuple(sorted(variable_map.items()))
+    )
     key = (str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest(), vmap, max_bytes, interface, strict)
     with _CHECKED_LOCK:
         if key not in _CHECKED:
@@ -314,18 +344,33 @@ def check_variable_map(md: ModelDescription, vmap: VariableMap) -> list[Finding]
         var = variables.get(name)
         if var is None:
             near = ", ".join(v.name for v in md.modelVariables if v.causality == causality) or "none"
-            found.append(finding("map-variable-missing", f"{role} variable {name!r} does not exist (variables with "
-                                 f"causality {causality}: {near})"))
+            found.append(
+                finding(
+                    "map-variable-missing",
+                    f"{role} variable {name!r} does not exist (variables with causality {causality}: {near})",
+                )
+            )
             continue
         if var.causality != causality:
-            found.append(finding("map-variable-kind",
-                                 f"{role} variable {name!r} has causality {var.causality!r}, needs {causality!r}"))
+            found.append(
+                finding(
+                    "map-variable-kind",
+                    f"{role} variable {name!r} has causality {var.causality!r}, needs {causality!r}",
+                )
+            )
         if var.type not in types:
-            found.append(finding("map-variable-kind",
-                                 f"{role} variable {name!r} is of type {var.type}, needs {' or '.join(types)}"))
+            found.append(
+                finding(
+                    "map-variable-kind", f"{role} variable {name!r} is of type {var.type}, needs {' or '.join(types)}"
+                )
+            )
         if var.variability in ("constant", "fixed", "tunable"):  # a load or fatigue that cannot change over time
-            found.append(finding("map-variable-kind", f"{role} variable {name!r} has variability "
-                                 f"{var.variability!r}, needs 'continuous' or 'discrete'"))
+            found.append(
+                finding(
+                    "map-variable-kind",
+                    f"{role} variable {name!r} has variability {var.variability!r}, needs 'continuous' or 'discrete'",
+                )
+            )
     return found
 
 
@@ -361,6 +406,9 @@ def _build_from_source(unzipdir: Path, md: ModelDescription, interface: Interfac
         return [finding("source-build-failed", f"source-only FMU could not be built for this platform: {exc}")]
     binary = binary_path(unzipdir, md, interface)
     if not binary.is_file():
-        return [finding("source-build-failed", f"source-only FMU built, but {binary.relative_to(unzipdir)} is still "
-                        "missing")]
+        return [
+            finding(
+                "source-build-failed", f"source-only FMU built, but {binary.relative_to(unzipdir)} is still missing"
+            )
+        ]
     return []

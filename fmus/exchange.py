@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import ctypes
 import math
-from typing import Any, Callable, Literal
+from collections.abc import Callable
+from typing import Any, Literal
 
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
@@ -21,7 +22,7 @@ from fmpy.fmi3 import FMU3Model
 from fatigue_auction.fmus.interface import FatigueFMUError
 from fatigue_auction.fmus.unit import FatigueUnit
 
-__all__ = ["ExchangeUnit", "SOLVERS"]
+__all__ = ["SOLVERS", "ExchangeUnit"]
 
 SOLVERS = ("cvode", "euler")
 Solver = Literal["cvode", "euler"]
@@ -49,8 +50,14 @@ class ExchangeUnit(FatigueUnit):
     interface = "me"
     _CLASSES = {2: FMU2Model, 3: FMU3Model}
 
-    def __init__(self, *args: Any, solver: Solver = "cvode", tolerance: float = DEFAULT_TOLERANCE,
-                 max_step: float | None = None, **options: Any):
+    def __init__(
+        self,
+        *args: Any,
+        solver: Solver = "cvode",
+        tolerance: float = DEFAULT_TOLERANCE,
+        max_step: float | None = None,
+        **options: Any,
+    ):
         if solver not in SOLVERS:
             raise ValueError(f"Model Exchange solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
         if not tolerance > 0 or (max_step is not None and not max_step > 0):
@@ -72,17 +79,28 @@ class ExchangeUnit(FatigueUnit):
 
     def _make_solver(self) -> Any:
         fmu, fmi2 = self._fmu, self.fmi == 2
-        args = dict(nx=self._nx, nz=self._nz, get_x=fmu.getContinuousStates, set_x=fmu.setContinuousStates,
-                    get_dx=fmu.getDerivatives if fmi2 else fmu.getContinuousStateDerivatives,
-                    get_z=fmu.getEventIndicators, input=_NoInputs())
+        args = dict(
+            nx=self._nx,
+            nz=self._nz,
+            get_x=fmu.getContinuousStates,
+            set_x=fmu.setContinuousStates,
+            get_dx=fmu.getDerivatives if fmi2 else fmu.getContinuousStateDerivatives,
+            get_z=fmu.getEventIndicators,
+            input=_NoInputs(),
+        )
         if self.solver == "euler":
             from fmpy.simulation import ForwardEuler
 
             return ForwardEuler(**args)
         from fmpy.sundials import CVodeSolver
 
-        return CVodeSolver(get_nominals=fmu.getNominalsOfContinuousStates, set_time=fmu.setTime,
-                           startTime=self.time, relativeTolerance=self.tolerance, **args)
+        return CVodeSolver(
+            get_nominals=fmu.getNominalsOfContinuousStates,
+            set_time=fmu.setTime,
+            startTime=self.time,
+            relativeTolerance=self.tolerance,
+            **args,
+        )
 
     def _settle(self) -> None:
         """Iterate the discrete states to a fixed point, then enter continuous-time mode."""
@@ -90,13 +108,18 @@ class ExchangeUnit(FatigueUnit):
         for _ in range(MAX_EVENT_ITERATIONS):
             needed, terminate, *_ = update()
             if terminate:
-                raise FatigueFMUError(self.path, "the FMU asked to terminate during an event", time=self.time,
-                                      fmu_log=self._fmu_log)
+                raise FatigueFMUError(
+                    self.path, "the FMU asked to terminate during an event", time=self.time, fmu_log=self._fmu_log
+                )
             if not needed:
                 break
         else:
-            raise FatigueFMUError(self.path, f"event iteration did not settle in {MAX_EVENT_ITERATIONS} passes",
-                                  time=self.time, fmu_log=self._fmu_log)
+            raise FatigueFMUError(
+                self.path,
+                f"event iteration did not settle in {MAX_EVENT_ITERATIONS} passes",
+                time=self.time,
+                fmu_log=self._fmu_log,
+            )
         self._fmu.enterContinuousTimeMode()
 
     def _bind_hot_path(self) -> None:

@@ -16,10 +16,11 @@ A message of fmpy's that no rule knows is blocking: an unknown deviation is not 
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal
 
-__all__ = ["ADVISORY", "BLOCKING", "Finding", "RULES", "Rule", "blocking", "classify_fmpy", "finding", "rule"]
+__all__ = ["ADVISORY", "BLOCKING", "RULES", "Finding", "Rule", "blocking", "classify_fmpy", "finding", "rule"]
 
 Severity = Literal["blocking", "advisory"]
 BLOCKING: Severity = "blocking"
@@ -68,66 +69,149 @@ _API = "FMI 2.0 §2.1; FMI 3.0 Application Programming Interface"
 # and the README lists the table (tests/fmus/test_findings.py checks that it lists every code).
 RULES: tuple[Rule, ...] = (
     # --- the archive (fmus.checks.check_archive) ---------------------------------------------------------------
-    Rule("archive-unsafe", BLOCKING, _ARCHIVE,
-         "not a zip, over the size limit, an entry escaping the folder, a link, a backslash in a path"),
-    Rule("archive-backslash", BLOCKING, _ARCHIVE, "a backslash in an entry's path (fmpy's check)",
-         r"^The file path .* contains a backslash"),
+    Rule(
+        "archive-unsafe",
+        BLOCKING,
+        _ARCHIVE,
+        "not a zip, over the size limit, an entry escaping the folder, a link, a backslash in a path",
+    ),
+    Rule(
+        "archive-backslash",
+        BLOCKING,
+        _ARCHIVE,
+        "a backslash in an entry's path (fmpy's check)",
+        r"^The file path .* contains a backslash",
+    ),
     Rule("archive-no-model-description", BLOCKING, _ARCHIVE, "no modelDescription.xml at the top"),
-    Rule("archive-extra-file", ADVISORY, _ARCHIVE,
-         "a top-level entry the standard does not define (extracted safely, never read)"),
+    Rule(
+        "archive-extra-file",
+        ADVISORY,
+        _ARCHIVE,
+        "a top-level entry the standard does not define (extracted safely, never read)",
+    ),
     # --- the model description ----------------------------------------------------------------------------------
     Rule("model-description-unreadable", BLOCKING, _MD, "the XML cannot be parsed"),
-    Rule("schema", BLOCKING, _MD, "the XML does not validate against the standard's schema",
-         r"^(ERROR|FATAL|WARNING) \(line \d+, column \d+\)"),
+    Rule(
+        "schema",
+        BLOCKING,
+        _MD,
+        "the XML does not validate against the standard's schema",
+        r"^(ERROR|FATAL|WARNING) \(line \d+, column \d+\)",
+    ),
     Rule("fmi-version", BLOCKING, _MD, "not FMI 2.0 or 3.0"),
-    Rule("no-interface", BLOCKING, _MD,
-         "neither Co-Simulation nor Model Exchange, or not the interface --fmi-interface asks for"),
-    Rule("variable-name-not-unique", BLOCKING, _VARS, "two variables of one name: the map could pick either",
-         r"^The variable name .* is not unique"),
-    Rule("value-reference-not-unique", BLOCKING, _VARS,
-         "two variables share a value reference: reading one may read the other",
-         r"has the same value reference as variable"),
-    Rule("derivative-reference", BLOCKING, _STRUCT,
-         "a state derivative that names no variable or lacks the derivative attribute (Model Exchange "
-         "integrates exactly these)",
-         r"(^The derivative attribute of model variable|must have the attribute \"derivative\")"),
-    Rule("start-value-missing", ADVISORY, _VARS,
-         "an input or exact/approx variable without a start value (the unit sets the load before the first step)",
-         r"has no start value\.$"),
-    Rule("causality-variability", ADVISORY, _VARS,
-         "an illegal causality/variability/initial combination on a variable the map does not use (the "
-         "mapped ones are checked separately)",
-         r"^The combination causality=.* is not allowed\.$"),
-    Rule("variability-of-type", ADVISORY, _VARS, "a non-real variable declared continuous",
-         r"must have variability != \"continuous\"\.$"),
-    Rule("start-on-calculated", ADVISORY, _VARS,
-         "a start value on a calculated or independent variable (ignored by the importer)",
-         r"(has initial=\"calculated\"|has causality=\"independent\") but provides a start value\.$"),
-    Rule("independent-variable", ADVISORY, _VARS, "not exactly one independent variable (the unit keeps time)",
-         r"^Exactly one independent variable must be defined\.$"),
-    Rule("unit-undefined", ADVISORY, _UNITS, "a unit or display unit that UnitDefinitions does not define",
-         r"^The (display )?unit .* is not defined\.$"),
-    Rule("outputs-list", ADVISORY, _STRUCT,
-         "ModelStructure/Outputs does not list every output (the unit reads outputs by value reference)",
-         r"^ModelStructure/Outputs must have exactly one entry"),
-    Rule("initial-unknowns", ADVISORY, _STRUCT,
-         "ModelStructure/InitialUnknowns lists other variables than the standard expects (pythonfmu 0.7 omits "
-         "its outputs; nothing here uses the list)",
-         r"^ModelStructure/InitialUnknowns does not contain the expected set"),
-    Rule("dependencies", ADVISORY, _STRUCT, "dependencies and dependenciesKind do not match (unused here)",
-         r"(dependenciesKind|dependencies and dependenciesKind)"),
-    Rule("variable-name", ADVISORY, _NAMES, "a name illegal under the declared naming convention",
-         r"(is not a legal variable name for naming convention|contains an illegal .* character)"),
+    Rule(
+        "no-interface",
+        BLOCKING,
+        _MD,
+        "neither Co-Simulation nor Model Exchange, or not the interface --fmi-interface asks for",
+    ),
+    Rule(
+        "variable-name-not-unique",
+        BLOCKING,
+        _VARS,
+        "two variables of one name: the map could pick either",
+        r"^The variable name .* is not unique",
+    ),
+    Rule(
+        "value-reference-not-unique",
+        BLOCKING,
+        _VARS,
+        "two variables share a value reference: reading one may read the other",
+        r"has the same value reference as variable",
+    ),
+    Rule(
+        "derivative-reference",
+        BLOCKING,
+        _STRUCT,
+        "a state derivative that names no variable or lacks the derivative attribute (Model Exchange "
+        "integrates exactly these)",
+        r"(^The derivative attribute of model variable|must have the attribute \"derivative\")",
+    ),
+    Rule(
+        "start-value-missing",
+        ADVISORY,
+        _VARS,
+        "an input or exact/approx variable without a start value (the unit sets the load before the first step)",
+        r"has no start value\.$",
+    ),
+    Rule(
+        "causality-variability",
+        ADVISORY,
+        _VARS,
+        "an illegal causality/variability/initial combination on a variable the map does not use (the "
+        "mapped ones are checked separately)",
+        r"^The combination causality=.* is not allowed\.$",
+    ),
+    Rule(
+        "variability-of-type",
+        ADVISORY,
+        _VARS,
+        "a non-real variable declared continuous",
+        r"must have variability != \"continuous\"\.$",
+    ),
+    Rule(
+        "start-on-calculated",
+        ADVISORY,
+        _VARS,
+        "a start value on a calculated or independent variable (ignored by the importer)",
+        r"(has initial=\"calculated\"|has causality=\"independent\") but provides a start value\.$",
+    ),
+    Rule(
+        "independent-variable",
+        ADVISORY,
+        _VARS,
+        "not exactly one independent variable (the unit keeps time)",
+        r"^Exactly one independent variable must be defined\.$",
+    ),
+    Rule(
+        "unit-undefined",
+        ADVISORY,
+        _UNITS,
+        "a unit or display unit that UnitDefinitions does not define",
+        r"^The (display )?unit .* is not defined\.$",
+    ),
+    Rule(
+        "outputs-list",
+        ADVISORY,
+        _STRUCT,
+        "ModelStructure/Outputs does not list every output (the unit reads outputs by value reference)",
+        r"^ModelStructure/Outputs must have exactly one entry",
+    ),
+    Rule(
+        "initial-unknowns",
+        ADVISORY,
+        _STRUCT,
+        "ModelStructure/InitialUnknowns lists other variables than the standard expects (pythonfmu 0.7 omits "
+        "its outputs; nothing here uses the list)",
+        r"^ModelStructure/InitialUnknowns does not contain the expected set",
+    ),
+    Rule(
+        "dependencies",
+        ADVISORY,
+        _STRUCT,
+        "dependencies and dependenciesKind do not match (unused here)",
+        r"(dependenciesKind|dependencies and dependenciesKind)",
+    ),
+    Rule(
+        "variable-name",
+        ADVISORY,
+        _NAMES,
+        "a name illegal under the declared naming convention",
+        r"(is not a legal variable name for naming convention|contains an illegal .* character)",
+    ),
     # --- the variable map and the binary (fmus.checks) ----------------------------------------------------------
     Rule("map-variable-missing", BLOCKING, _VARS, "a mapped variable (load, fatigue, rest) does not exist"),
-    Rule("map-variable-kind", BLOCKING, _VARS,
-         "a mapped variable of the wrong causality, type or variability"),
+    Rule("map-variable-kind", BLOCKING, _VARS, "a mapped variable of the wrong causality, type or variability"),
     Rule("binary-missing", BLOCKING, _ARCHIVE, "no binary for this platform and no sources/ to build it from"),
     Rule("source-build-failed", BLOCKING, _ARCHIVE, "a source FMU that does not build on this machine"),
     # --- running it (fmus.unit, fmus.exchange, fatigue-auction fmu check) ---------------------------------------
-    Rule("parameter", BLOCKING, _VARS,
-         "a parameter that does not exist, is of another type, cannot be set before initialisation, or is "
-         "overridden by the model's preset"),
+    Rule(
+        "parameter",
+        BLOCKING,
+        _VARS,
+        "a parameter that does not exist, is of another type, cannot be set before initialisation, or is "
+        "overridden by the model's preset",
+    ),
     Rule("instantiation", BLOCKING, _API, "instantiation or initialisation fails"),
     Rule("trial-output", BLOCKING, _API, "an error status, or a fatigue that is NaN or outside [0, 1], in the trial"),
     Rule("unclassified", BLOCKING, _MD, "a finding of fmpy's that no entry above knows (not assumed harmless)"),

@@ -8,8 +8,9 @@ simulation time and the value in the message.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Protocol, Sequence
+from typing import Any, Protocol
 
 __all__ = ["FatigueFMUError", "FatigueModel"]
 
@@ -30,8 +31,17 @@ class FatigueFMUError(RuntimeError):
     """A fatigue FMU failed or produced an impossible value; names the FMU, variable, time and value. ``code``
     is the finding's kind where the raiser knows it (``fmus.findings``: ``parameter``, ...)."""
 
-    def __init__(self, path: str | Path, what: str, *, variable: str | None = None, time: float | None = None,
-                 value: Any = None, fmu_log: Sequence[str] = (), code: str | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        what: str,
+        *,
+        variable: str | None = None,
+        time: float | None = None,
+        value: Any = None,
+        fmu_log: Sequence[str] = (),
+        code: str | None = None,
+    ):
         self.path, self.variable, self.time, self.value, self.code = str(path), variable, time, value, code
         where = []
         if variable is not None:
@@ -49,8 +59,9 @@ class FatigueFMUError(RuntimeError):
         return (_rebuild_error, (type(self), str(self), self.path, self.variable, self.time, self.value, self.code))
 
 
-def _rebuild_error(cls: type, message: str, path: str, variable: Any, time: Any, value: Any,
-                   code: str | None = None) -> "FatigueFMUError":
+def _rebuild_error(
+    cls: type, message: str, path: str, variable: Any, time: Any, value: Any, code: str | None = None
+) -> FatigueFMUError:
     err = cls.__new__(cls)
     RuntimeError.__init__(err, message)
     err.path, err.variable, err.time, err.value, err.code = path, variable, time, value, code

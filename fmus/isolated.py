@@ -14,8 +14,9 @@ import multiprocessing
 import pickle
 import signal
 import struct
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fatigue_auction.fmus.checks import VariableMap
 from fatigue_auction.fmus.interface import FatigueFMUError
@@ -65,8 +66,15 @@ class IsolatedFatigueUnit:
         self._proc.start()
         child.close()
         try:
-            (self.fmi, self.can_save_state, self.variable_map, self.fatigue, self.advisories, self.interface,
-             self.solver) = self._call(None)
+            (
+                self.fmi,
+                self.can_save_state,
+                self.variable_map,
+                self.fatigue,
+                self.advisories,
+                self.interface,
+                self.solver,
+            ) = self._call(None)
         except BaseException:
             self.close()
             raise
@@ -99,15 +107,17 @@ class IsolatedFatigueUnit:
                 how = f"was killed by signal {-code}"
         else:
             how = f"exited with status {code}"
-        return FatigueFMUCrash(self.path, f"the isolated FMU process {how} while {doing}", time=self.time,
-                               value=self._load)
+        return FatigueFMUCrash(
+            self.path, f"the isolated FMU process {how} while {doing}", time=self.time, value=self._load
+        )
 
     # --- the FatigueUnit interface ---------------------------------------------------------------------
 
     def set_load(self, tl: float, rest: bool | None = None) -> None:
         if not (0.0 <= tl <= 1.0):
-            raise FatigueFMUError(self.path, "load outside [0, 1]", variable=self.variable_map.load,
-                                  time=self.time, value=tl)
+            raise FatigueFMUError(
+                self.path, "load outside [0, 1]", variable=self.variable_map.load, time=self.time, value=tl
+            )
         self._load, self._rest = float(tl), bool(rest)
 
     def step(self, h: float) -> float:
@@ -159,7 +169,7 @@ class IsolatedFatigueUnit:
                 proc.join()
         self._conn.close()
 
-    def __enter__(self) -> "IsolatedFatigueUnit":
+    def __enter__(self) -> IsolatedFatigueUnit:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -173,8 +183,20 @@ def _serve(conn: Any, path: str, vmap: Any, parameters: dict, name: str, options
     except Exception as exc:  # sent back to be raised in the parent, whatever it is
         conn.send(("error", _portable(exc)))
         return
-    conn.send(("ok", (unit.fmi, unit.can_save_state, unit.variable_map, unit.fatigue, unit.advisories, unit.interface,
-                      getattr(unit, "solver", None))))
+    conn.send(
+        (
+            "ok",
+            (
+                unit.fmi,
+                unit.can_save_state,
+                unit.variable_map,
+                unit.fatigue,
+                unit.advisories,
+                unit.interface,
+                getattr(unit, "solver", None),
+            ),
+        )
+    )
     snapshots: dict[int, Any] = {}
     try:
         while True:

@@ -7,8 +7,9 @@ for, else Co-Simulation where the FMU has it.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from fatigue_auction.fmus.checks import DEFAULT_MAX_BYTES, Interface, VariableMap, checked_fmu
 from fatigue_auction.fmus.exchange import ExchangeUnit

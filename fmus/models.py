@@ -8,11 +8,12 @@ written once; a test checks the table against each model's FMI2.xml and FMI3.xml
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Literal
 
-__all__ = ["MODELS", "ModelSpec", "PARAMETER_TYPES", "load_models"]
+__all__ = ["MODELS", "PARAMETER_TYPES", "ModelSpec", "load_models"]
 
 HERE = Path(__file__).resolve().parent
 TABLE = HERE / "models.toml"
@@ -50,11 +51,16 @@ class ModelSpec:
         if not custom or parameters.get(self.region_parameter) == self.presets[0]:
             return None
         region = parameters.get(self.region_parameter)
-        preset = (f"{self.region_parameter} = {region!r} uses its preset's values" if region is not None
-                  else "without it each body region uses its preset's values")
-        return (f"{', '.join(custom)} of model {self.name!r} count only with {self.region_parameter} = "
-                f"{self.presets[0]!r}; {preset} and yours would be ignored: also set {self.region_parameter} = "
-                f"{self.presets[0]!r} (every body region then uses your {', '.join(self.custom_parameters)})")
+        preset = (
+            f"{self.region_parameter} = {region!r} uses its preset's values"
+            if region is not None
+            else "without it each body region uses its preset's values"
+        )
+        return (
+            f"{', '.join(custom)} of model {self.name!r} count only with {self.region_parameter} = "
+            f"{self.presets[0]!r}; {preset} and yours would be ignored: also set {self.region_parameter} = "
+            f"{self.presets[0]!r} (every body region then uses your {', '.join(self.custom_parameters)})"
+        )
 
 
 def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
@@ -79,9 +85,18 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
         stray = [p for p in entry["custom_parameters"] if p not in params]
         if stray or (entry["custom_parameters"] and not region):
             raise ValueError(f"{where}: custom_parameters need a region_parameter and must be among its parameters")
-        models[name] = ModelSpec(name, HERE / entry["folder"], tuple(entry["fmi"]), bool(entry["per_region"]),
-                                 region, tuple(entry["presets"]), tuple(entry["custom_parameters"]),
-                                 entry["start_parameter"], entry["rate_parameter"], params)
+        models[name] = ModelSpec(
+            name,
+            HERE / entry["folder"],
+            tuple(entry["fmi"]),
+            bool(entry["per_region"]),
+            region,
+            tuple(entry["presets"]),
+            tuple(entry["custom_parameters"]),
+            entry["start_parameter"],
+            entry["rate_parameter"],
+            params,
+        )
     return models
 
 

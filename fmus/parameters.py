@@ -6,12 +6,13 @@ or a variable that cannot be set before initialisation fails with the variable n
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal, Mapping
+from typing import Any, Literal
 
 from fmpy.model_description import ModelDescription
 
-__all__ = ["ParameterError", "SETTABLE", "checked_parameters", "parse_parameter"]
+__all__ = ["SETTABLE", "ParameterError", "checked_parameters", "parse_parameter"]
 
 # Causalities whose start value an importer may set before initialisation (FMI 2.0 §2.2.7, FMI 3.0 §2.4.7).
 SETTABLE = ("parameter", "structuralParameter", "input")
@@ -77,8 +78,10 @@ def parse_parameter(text: str, option: str = "--fmu-param") -> tuple[str, Any]:
 def _setting(var: Any, value: Any) -> Setting:
     name, t = var.name, var.type
     if var.causality not in SETTABLE:
-        raise ValueError(f"variable {name!r} has causality {var.causality!r}: only a parameter or an input can be "
-                         "set (before initialisation)")
+        raise ValueError(
+            f"variable {name!r} has causality {var.causality!r}: only a parameter or an input can be "
+            "set (before initialisation)"
+        )
     if var.variability == "constant":
         raise ValueError(f"variable {name!r} is a constant and cannot be set")
     if t in _FLOAT:
@@ -97,8 +100,9 @@ def _setting(var: Any, value: Any) -> Setting:
         elif not isinstance(value, bool) and isinstance(value, int) and value in items.values():
             converted = value
         else:
-            raise ValueError(f"parameter {name!r} is an enumeration: {value!r} is none of its items "
-                             f"(items: {', '.join(items)})")
+            raise ValueError(
+                f"parameter {name!r} is an enumeration: {value!r} is none of its items (items: {', '.join(items)})"
+            )
         kind = "int"
     elif t in _INT:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -108,6 +112,8 @@ def _setting(var: Any, value: Any) -> Setting:
         raise ValueError(f"parameter {name!r} is of type {t}, which a fatigue unit does not set")
     low, high = (float(x) if x is not None else None for x in (var.min, var.max))
     if kind != "bool" and ((low is not None and converted < low) or (high is not None and converted > high)):
-        raise ValueError(f"parameter {name!r} = {value!r} is outside its declared range "
-                         f"[{var.min if low is not None else '-inf'}, {var.max if high is not None else 'inf'}]")
+        raise ValueError(
+            f"parameter {name!r} = {value!r} is outside its declared range "
+            f"[{var.min if low is not None else '-inf'}, {var.max if high is not None else 'inf'}]"
+        )
     return Setting(name, var.valueReference, kind, t, converted)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -33,9 +33,13 @@ def plan_peaks(unit: object, plans: Sequence[Sequence[Segment]], h: float) -> li
     for plan in plans:
         for load, seconds in plan:
             if not (0.0 <= load <= 1.0 and 0.0 <= seconds < math.inf):
-                raise FatigueFMUError(getattr(unit, "path", "fatigue unit"),
-                                      "shield look-ahead: a segment needs a load in [0, 1] and a finite duration "
-                                      ">= 0", variable=None, time=unit.time, value=(load, seconds))
+                raise FatigueFMUError(
+                    getattr(unit, "path", "fatigue unit"),
+                    "shield look-ahead: a segment needs a load in [0, 1] and a finite duration >= 0",
+                    variable=None,
+                    time=unit.time,
+                    value=(load, seconds),
+                )
     now = unit.fatigue
     if compiled(unit):
         return [max(now, p) for p in _compiled(unit, plans, h)]
@@ -76,11 +80,26 @@ def _compiled(unit, plans: Sequence[Sequence[Segment]], h: float) -> list[float]
     rest = unit._rest_vr is not None
     try:
         library().peak_plans(
-            unit._c.value, unit.fmi, _address(unit._do_step_c), _address(unit._get_float),
-            _address(unit._set_float), _address(unit._set_bool) if rest else None, _address(unit._set_state_c),
-            unit._predict_state.value, unit._fatigue_vr[0], unit._load_vr[0], unit._rest_vr[0] if rest else 0,
-            unit.time, h, len(plans), ptr.ctypes.data_as(i), loads.ctypes.data_as(dbl), seconds.ctypes.data_as(dbl),
-            peaks.ctypes.data_as(dbl), failure)
+            unit._c.value,
+            unit.fmi,
+            _address(unit._do_step_c),
+            _address(unit._get_float),
+            _address(unit._set_float),
+            _address(unit._set_bool) if rest else None,
+            _address(unit._set_state_c),
+            unit._predict_state.value,
+            unit._fatigue_vr[0],
+            unit._load_vr[0],
+            unit._rest_vr[0] if rest else 0,
+            unit.time,
+            h,
+            len(plans),
+            ptr.ctypes.data_as(i),
+            loads.ctypes.data_as(dbl),
+            seconds.ctypes.data_as(dbl),
+            peaks.ctypes.data_as(dbl),
+            failure,
+        )
         if failure[2]:
             _raise(unit, failure, peaks, h)
     finally:

@@ -10,8 +10,9 @@ all raise).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from fatigue_auction.fmus.checks import VariableMap
 from fatigue_auction.fmus.isolated import IsolatedFatigueUnit

@@ -20,8 +20,8 @@ import hashlib
 import os
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -55,15 +55,47 @@ def library() -> ctypes.CDLL:
     p = ctypes.POINTER
     lib.step_span.restype = ctypes.c_int
     lib.step_span.argtypes = [
-        ctypes.c_int, p(ctypes.c_void_p), p(ctypes.c_int), p(ctypes.c_void_p), p(ctypes.c_void_p),
-        p(ctypes.c_uint), p(ctypes.c_double), ctypes.c_double, ctypes.c_int, p(ctypes.c_int), ctypes.c_int,
-        ctypes.c_double, ctypes.c_double, p(ctypes.c_int), p(ctypes.c_double), p(ctypes.c_double), p(ctypes.c_int)]
+        ctypes.c_int,
+        p(ctypes.c_void_p),
+        p(ctypes.c_int),
+        p(ctypes.c_void_p),
+        p(ctypes.c_void_p),
+        p(ctypes.c_uint),
+        p(ctypes.c_double),
+        ctypes.c_double,
+        ctypes.c_int,
+        p(ctypes.c_int),
+        ctypes.c_int,
+        ctypes.c_double,
+        ctypes.c_double,
+        p(ctypes.c_int),
+        p(ctypes.c_double),
+        p(ctypes.c_double),
+        p(ctypes.c_int),
+    ]
     lib.peak_plans.restype = ctypes.c_int  # the shield's look-ahead (fmus/peaks.py)
     v = ctypes.c_void_p
     lib.peak_plans.argtypes = [
-        v, ctypes.c_int, v, v, v, v, v, v, ctypes.c_uint, ctypes.c_uint, ctypes.c_uint, ctypes.c_double,
-        ctypes.c_double, ctypes.c_int, p(ctypes.c_int), p(ctypes.c_double), p(ctypes.c_double), p(ctypes.c_double),
-        p(ctypes.c_int)]
+        v,
+        ctypes.c_int,
+        v,
+        v,
+        v,
+        v,
+        v,
+        v,
+        ctypes.c_uint,
+        ctypes.c_uint,
+        ctypes.c_uint,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_int,
+        p(ctypes.c_int),
+        p(ctypes.c_double),
+        p(ctypes.c_double),
+        p(ctypes.c_double),
+        p(ctypes.c_int),
+    ]
     return lib
 
 
@@ -91,6 +123,7 @@ class SpanStepper:
 
         def address(function: object) -> int:
             return ctypes.cast(function, ctypes.c_void_p).value
+
         self._lib = library()
         self._components = (ctypes.c_void_p * n)(*(u._c.value for u in units))
         self._fmi = (ctypes.c_int * n)(*(u.fmi for u in units))
@@ -124,9 +157,24 @@ class SpanStepper:
             want = min(CHUNK, max_steps - done)
             self._times[:] = [u.time for u in self.units]
             steps = self._lib.step_span(
-                len(self.units), self._components, self._fmi, self._do_step, self._get, self._vr, self._times, h,
-                want, self._human_of, self.n_humans, self.green_max, self.red_min, self._colours, self._out_arg,
-                self._scratch, self._failure)
+                len(self.units),
+                self._components,
+                self._fmi,
+                self._do_step,
+                self._get,
+                self._vr,
+                self._times,
+                h,
+                want,
+                self._human_of,
+                self.n_humans,
+                self.green_max,
+                self.red_min,
+                self._colours,
+                self._out_arg,
+                self._scratch,
+                self._failure,
+            )
             if self._failure[2]:
                 self._sync_failed(steps)
                 self._raise(h)

@@ -17,9 +17,10 @@ import ctypes
 import logging
 import math
 from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
@@ -99,8 +100,12 @@ class FatigueUnit:
         self.can_save_state = checked.can_save_state
         self.advisories: tuple[Finding, ...] = checked.advisories
         self._vars = {v.name: v for v in md.modelVariables}
-        common = dict(guid=md.guid, unzipDirectory=str(checked.unzipdir),
-                      modelIdentifier=checked.kind.modelIdentifier, instanceName=self.name)
+        common = dict(
+            guid=md.guid,
+            unzipDirectory=str(checked.unzipdir),
+            modelIdentifier=checked.kind.modelIdentifier,
+            instanceName=self.name,
+        )
         # fmpy binds every function of the interface here: a missing one raises (an AttributeError).
         self._fmu = self._guard("loading the binary", lambda: self._CLASSES[self.fmi](**common))
         if self.fmi == 2:
@@ -141,7 +146,7 @@ class FatigueUnit:
                 fmu.freeInstance()
         self._snapshots = []
 
-    def __enter__(self) -> "FatigueUnit":
+    def __enter__(self) -> FatigueUnit:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -153,8 +158,9 @@ class FatigueUnit:
         """Target load for the next steps; ``rest`` True means the human rests (load sent as 0 if the FMU
         has no rest input), None or False lets the FMU decide from the load."""
         if not (0.0 <= tl <= 1.0):
-            raise FatigueFMUError(self.path, "load outside [0, 1]", variable=self.variable_map.load,
-                                  time=self.time, value=tl)
+            raise FatigueFMUError(
+                self.path, "load outside [0, 1]", variable=self.variable_map.load, time=self.time, value=tl
+            )
         rest = bool(rest)
         if rest and self._rest_val is None:
             tl = 0.0
@@ -208,8 +214,12 @@ class FatigueUnit:
             self._no_set_prior = ctypes.c_bool(False)
             self._event, self._terminate, self._early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
             self._last_time = ctypes.c_double()
-            self._step_args = (ctypes.pointer(self._event), ctypes.pointer(self._terminate),
-                               ctypes.pointer(self._early), ctypes.pointer(self._last_time))
+            self._step_args = (
+                ctypes.pointer(self._event),
+                ctypes.pointer(self._terminate),
+                ctypes.pointer(self._early),
+                ctypes.pointer(self._last_time),
+            )
         self._bind_outputs()
         self._n1 = self._n_values()  # the trailing count argument of FMI 3 calls on one value (none in FMI 2)
         self._predict_state: ctypes.c_void_p | None = None
@@ -224,8 +234,12 @@ class FatigueUnit:
     def _push_inputs(self) -> None:
         status = self._set_float(self._c, self._load_vr, self._one, self._load_val, *self._n_values())
         if status > _OK_OR_WARNING:
-            self._status_error(f"fmi{self.fmi}Set{'Real' if self.fmi == 2 else 'Float64'}", status,
-                               self.variable_map.load, self._load_val[0])
+            self._status_error(
+                f"fmi{self.fmi}Set{'Real' if self.fmi == 2 else 'Float64'}",
+                status,
+                self.variable_map.load,
+                self._load_val[0],
+            )
         if self._rest_val is not None:
             status = self._set_bool(self._c, self._rest_vr, self._one, self._rest_val, *self._n_values())
             if status > _OK_OR_WARNING:
@@ -249,8 +263,14 @@ class FatigueUnit:
         """Raise for a failed doStep from ``t`` over ``h`` (an error status, or an FMI 3 FMU ending it early)."""
         if status > _OK_OR_WARNING:
             self._status_error(f"fmi{self.fmi}DoStep", status, self.variable_map.load, self._load_val[0], t, h)
-        raise FatigueFMUError(self.path, "FMU ended the step early or asked to terminate", time=t,
-                              variable=self.variable_map.load, value=self._load_val[0], fmu_log=self._fmu_log)
+        raise FatigueFMUError(
+            self.path,
+            "FMU ended the step early or asked to terminate",
+            time=t,
+            variable=self.variable_map.load,
+            value=self._load_val[0],
+            fmu_log=self._fmu_log,
+        )
 
     def _read_fatigue(self) -> float:
         status = self._get_float(self._c, self._fatigue_vr, self._one, self._fatigue_val, *self._n_values())
@@ -260,18 +280,33 @@ class FatigueUnit:
         """The fatigue read with ``status``, or the error of a failed read or of a value outside [0, 1] (the
         span stepper of ``fmus.span`` reports its reads through this too)."""
         if status > _OK_OR_WARNING:
-            self._status_error(f"fmi{self.fmi}Get{'Real' if self.fmi == 2 else 'Float64'}", status,
-                               self.variable_map.fatigue, None)
+            self._status_error(
+                f"fmi{self.fmi}Get{'Real' if self.fmi == 2 else 'Float64'}", status, self.variable_map.fatigue, None
+            )
         if not (0.0 <= f <= 1.0):  # NaN fails too
-            raise FatigueFMUError(self.path, "fatigue output is NaN or outside [0, 1]",
-                                  variable=self.variable_map.fatigue, time=self.time, value=f, fmu_log=self._fmu_log)
+            raise FatigueFMUError(
+                self.path,
+                "fatigue output is NaN or outside [0, 1]",
+                variable=self.variable_map.fatigue,
+                time=self.time,
+                value=f,
+                fmu_log=self._fmu_log,
+            )
         return f
 
-    def _status_error(self, function: str, status: int, variable: str | None, value: Any,
-                      t: float | None = None, h: float | None = None) -> None:
+    def _status_error(
+        self,
+        function: str,
+        status: int,
+        variable: str | None,
+        value: Any,
+        t: float | None = None,
+        h: float | None = None,
+    ) -> None:
         what = f"{function} returned {_STATUS.get(status, status)}" + (f" for a step of {h:g} s" if h else "")
-        raise FatigueFMUError(self.path, what, variable=variable, time=self.time if t is None else t, value=value,
-                              fmu_log=self._fmu_log)
+        raise FatigueFMUError(
+            self.path, what, variable=variable, time=self.time if t is None else t, value=value, fmu_log=self._fmu_log
+        )
 
     # --- outputs, state and look-ahead -----------------------------------------------------------------
 
@@ -302,16 +337,26 @@ class FatigueUnit:
     def _bind_outputs(self) -> None:
         # Float, Boolean and (FMI 2) Integer/Enumeration outputs, read with one raw call per type.
         dll, fmi2 = self._fmu.dll, self.fmi == 2
-        kinds = [(_FLOAT, f"fmi{self.fmi}Get{'Real' if fmi2 else 'Float64'}", ctypes.c_double),
-                 (("Boolean",), f"fmi{self.fmi}GetBoolean", ctypes.c_int if fmi2 else ctypes.c_bool),
-                 (("Integer", "Enumeration") if fmi2 else ("Int64", "Enumeration"),
-                  "fmi2GetInteger" if fmi2 else "fmi3GetInt64", ctypes.c_int if fmi2 else ctypes.c_int64)]
+        kinds = [
+            (_FLOAT, f"fmi{self.fmi}Get{'Real' if fmi2 else 'Float64'}", ctypes.c_double),
+            (("Boolean",), f"fmi{self.fmi}GetBoolean", ctypes.c_int if fmi2 else ctypes.c_bool),
+            (
+                ("Integer", "Enumeration") if fmi2 else ("Int64", "Enumeration"),
+                "fmi2GetInteger" if fmi2 else "fmi3GetInt64",
+                ctypes.c_int if fmi2 else ctypes.c_int64,
+            ),
+        ]
         self._output_groups = []
         for types, function, ctype in kinds:
             chosen = [v for v in self._vars.values() if v.causality == "output" and v.type in types]
-            self._output_groups.append((dll[function], [v.name for v in chosen],
-                                        (ctypes.c_uint * len(chosen))(*(v.valueReference for v in chosen)),
-                                        (ctype * len(chosen))()))
+            self._output_groups.append(
+                (
+                    dll[function],
+                    [v.name for v in chosen],
+                    (ctypes.c_uint * len(chosen))(*(v.valueReference for v in chosen)),
+                    (ctype * len(chosen))(),
+                )
+            )
 
     def snapshot(self) -> Snapshot:
         """Save the FMU state (and the wrapper's) so that :meth:`restore` can roll back to this moment."""
@@ -320,8 +365,14 @@ class FatigueUnit:
             self._push_inputs()
         state = ctypes.c_void_p()
         self._get_state(state)
-        snap = Snapshot(state, self.time, self.fatigue, self._load_val[0],
-                        bool(self._rest_val[0]) if self._rest_val is not None else False, id(self))
+        snap = Snapshot(
+            state,
+            self.time,
+            self.fatigue,
+            self._load_val[0],
+            bool(self._rest_val[0]) if self._rest_val is not None else False,
+            id(self),
+        )
         self._snapshots.append(snap)
         return snap
 
@@ -366,8 +417,10 @@ class FatigueUnit:
         costs fewer FMU calls than a call per plan; the unit is left exactly as it was.
         """
         if not self.can_save_state:
-            return [self._extrapolate([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2]
-                    for plan in plans]
+            return [
+                self._extrapolate([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2]
+                for plan in plans
+            ]
         if self._dirty:
             self._push_inputs()
         if self._predict_state is None:
@@ -400,8 +453,13 @@ class FatigueUnit:
                 after = []
                 for walk, tl, work in plan:
                     if not (walk >= 0.0 and work >= 0.0 and 0.0 <= tl <= 1.0):
-                        raise FatigueFMUError(self.path, "predict: segment needs a load in [0, 1] and a duration >= 0",
-                                              variable=self.variable_map.load, time=t, value=(walk, tl, work))
+                        raise FatigueFMUError(
+                            self.path,
+                            "predict: segment needs a load in [0, 1] and a duration >= 0",
+                            variable=self.variable_map.load,
+                            time=t,
+                            value=(walk, tl, work),
+                        )
                     for load, duration in ((0.0, walk), (tl, work)):
                         if duration > 0.0:
                             load_val[0] = load
@@ -418,9 +476,14 @@ class FatigueUnit:
                         status = get_float(*get_fatigue_args)
                         f = fatigue_val[0]
                         if status > _OK_OR_WARNING or not (0.0 <= f <= 1.0):
-                            raise FatigueFMUError(self.path, "predict: fatigue output is NaN or outside [0, 1]",
-                                                  variable=self.variable_map.fatigue, time=self.time, value=f,
-                                                  fmu_log=self._fmu_log)
+                            raise FatigueFMUError(
+                                self.path,
+                                "predict: fatigue output is NaN or outside [0, 1]",
+                                variable=self.variable_map.fatigue,
+                                time=self.time,
+                                value=f,
+                                fmu_log=self._fmu_log,
+                            )
                     after.append(f)
                 out.append(after)
         finally:
@@ -439,8 +502,7 @@ class FatigueUnit:
         self._predict_ref = ctypes.byref(self._predict_state)
         n1 = self._n1
         self._set_load_args = (self._c, self._load_vr, self._one, self._load_val, *n1)
-        self._unrest_args = (None if self._rest_val is None
-                             else (self._c, self._rest_vr, self._one, self._rest_val, *n1))
+        self._unrest_args = None if self._rest_val is None else (self._c, self._rest_vr, self._one, self._rest_val, *n1)
         self._get_fatigue_args = (self._c, self._fatigue_vr, self._one, self._fatigue_val, *n1)
         self._step_tail = (self._no_set_prior, *self._step_args)
 
@@ -456,8 +518,11 @@ class FatigueUnit:
 
     def _extrapolate(self, segments: Sequence[tuple[float, float]]) -> list[float]:
         if not self._extrapolation_logged:
-            log.warning("%s cannot save its state (canGetAndSetFMUstate false): fatigue predictions extrapolate "
-                        "the observed fatigue rates instead of stepping the FMU ahead", self.path)
+            log.warning(
+                "%s cannot save its state (canGetAndSetFMUstate false): fatigue predictions extrapolate "
+                "the observed fatigue rates instead of stepping the FMU ahead",
+                self.path,
+            )
             self._extrapolation_logged = True
         a = self._sum_work_df / self._sum_work_load_s if self._sum_work_load_s > 0 else 0.0
         b = self._sum_rest_df / self._sum_rest_s if self._sum_rest_s > 0 else 0.0
@@ -469,8 +534,9 @@ class FatigueUnit:
 
     def _require_state(self, what: str) -> None:
         if not self.can_save_state:
-            raise FatigueFMUError(self.path, f"{what}: the FMU cannot save its state (canGetAndSetFMUstate is false)",
-                                  time=self.time)
+            raise FatigueFMUError(
+                self.path, f"{what}: the FMU cannot save its state (canGetAndSetFMUstate is false)", time=self.time
+            )
 
     def _get_state(self, state: ctypes.c_void_p) -> None:
         status = self._get_state_c(self._c, ctypes.byref(state))
@@ -492,8 +558,9 @@ class FatigueUnit:
         try:
             settings = checked_parameters(self._checked.model_description, parameters)
         except ParameterError as exc:
-            raise FatigueFMUError(self.path, str(exc), variable=exc.variable, time=self.time, value=exc.value,
-                                  code="parameter") from None
+            raise FatigueFMUError(
+                self.path, str(exc), variable=exc.variable, time=self.time, value=exc.value, code="parameter"
+            ) from None
         for s in settings:
             if s.kind == "float":
                 setter = "setReal" if self.fmi == 2 else f"set{s.type}"
@@ -501,8 +568,12 @@ class FatigueUnit:
                 setter = "setBoolean"
             else:
                 setter = "setInteger" if self.fmi == 2 else f"set{'Int64' if s.type == 'Enumeration' else s.type}"
-            self._guard(f"set {s.name}", lambda: getattr(self._fmu, setter)([s.value_reference], [s.value]),
-                        variable=s.name, value=s.value)
+            self._guard(
+                f"set {s.name}",
+                lambda: getattr(self._fmu, setter)([s.value_reference], [s.value]),
+                variable=s.name,
+                value=s.value,
+            )
 
     def _start(self, name: str, default: float) -> float:
         start = self._vars[name].start
@@ -517,8 +588,14 @@ class FatigueUnit:
         except FatigueFMUError:
             raise
         except Exception as exc:  # fmpy raises FMICallException or plain Exception
-            raise FatigueFMUError(self.path, f"{what} failed: {exc}", variable=variable, time=self.time, value=value,
-                                  fmu_log=self._fmu_log) from None
+            raise FatigueFMUError(
+                self.path,
+                f"{what} failed: {exc}",
+                variable=variable,
+                time=self.time,
+                value=value,
+                fmu_log=self._fmu_log,
+            ) from None
 
     def _log_fmi2(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
         self._record(status, category, message)
@@ -529,6 +606,10 @@ class FatigueUnit:
     def _record(self, status: int, category: bytes, message: bytes) -> None:
         text = (message or b"").decode("utf-8", "replace")
         self._fmu_log.append(text)
-        log.log(logging.WARNING if status > 0 else logging.DEBUG, "%s [%s]: %s", self.path.name,
-                (category or b"").decode("utf-8", "replace"), text)
-
+        log.log(
+            logging.WARNING if status > 0 else logging.DEBUG,
+            "%s [%s]: %s",
+            self.path.name,
+            (category or b"").decode("utf-8", "replace"),
+            text,
+        )

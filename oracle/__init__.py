@@ -8,5 +8,16 @@ from fatigue_auction.oracle.cvx import CvxpyOracle, cvxpy_solve
 from fatigue_auction.oracle.highs import FAST_OPTIONS, HighsOracle, lp_bound
 from fatigue_auction.oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
-__all__ = ["CvxpyOracle", "EnumerationLimits", "FAST_OPTIONS", "OPTIMAL", "TIME_LIMIT", "HighsOracle", "OracleError", "OracleResult",
-           "branch_and_bound", "cvxpy_solve", "lp_bound"]
+__all__ = [
+    "FAST_OPTIONS",
+    "OPTIMAL",
+    "TIME_LIMIT",
+    "CvxpyOracle",
+    "EnumerationLimits",
+    "HighsOracle",
+    "OracleError",
+    "OracleResult",
+    "branch_and_bound",
+    "cvxpy_solve",
+    "lp_bound",
+]

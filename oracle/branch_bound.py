@@ -69,8 +69,9 @@ class SearchResult:
     tied: bool = False  # (complete searches with ``tie_tol`` > 0) another allocation is within it of the optimum
 
 
-def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray, max_nodes: int = EnumerationLimits.max_nodes,
-                     tie_tol: float = 0.0) -> SearchResult:
+def branch_and_bound(
+    inst: WDPInstance, incumbent: np.ndarray, max_nodes: int = EnumerationLimits.max_nodes, tie_tol: float = 0.0
+) -> SearchResult:
     """Maximise welfare over the feasible allocations of ``inst``, starting from the feasible ``incumbent``
     (bid indices). With ``tie_tol`` > 0, a second search asks whether another allocation is worth within
     ``tie_tol`` (relative) of the optimum (``SearchResult.tied``)."""
@@ -79,14 +80,39 @@ def branch_and_bound(inst: WDPInstance, incumbent: np.ndarray, max_nodes: int = 
         raise ValueError(f"incumbent is infeasible: {'; '.join(inst.violations(incumbent))}")
     if inst.has_coalitions:
         winners, complete, nodes, tied = _coalition_search(
-            inst.bid_ptr, inst.bid_tasks, inst.bid_agent_ptr, inst.bid_agents, inst.durations, inst.capacities,
-            inst.xor_group, inst.values, inst.n_tasks, inst.n_groups, incumbent, CAPACITY_TOL, IMPROVE_TOL, tie_tol,
-            max_nodes)
+            inst.bid_ptr,
+            inst.bid_tasks,
+            inst.bid_agent_ptr,
+            inst.bid_agents,
+            inst.durations,
+            inst.capacities,
+            inst.xor_group,
+            inst.values,
+            inst.n_tasks,
+            inst.n_groups,
+            incumbent,
+            CAPACITY_TOL,
+            IMPROVE_TOL,
+            tie_tol,
+            max_nodes,
+        )
     else:
-        winners, complete, nodes, tied = _search(inst.bid_ptr, inst.bid_tasks, inst.bid_agent, inst.durations,
-                                                 inst.capacities, inst.xor_group, inst.values, inst.n_tasks,
-                                                 inst.n_groups, incumbent, CAPACITY_TOL, IMPROVE_TOL, tie_tol,
-                                                 max_nodes)
+        winners, complete, nodes, tied = _search(
+            inst.bid_ptr,
+            inst.bid_tasks,
+            inst.bid_agent,
+            inst.durations,
+            inst.capacities,
+            inst.xor_group,
+            inst.values,
+            inst.n_tasks,
+            inst.n_groups,
+            incumbent,
+            CAPACITY_TOL,
+            IMPROVE_TOL,
+            tie_tol,
+            max_nodes,
+        )
     return SearchResult(winners, bool(complete), int(nodes), bool(tied))
 
 
@@ -104,16 +130,47 @@ def warm_up_branch_and_bound() -> None:
 
 
 @njit(cache=True)
-def _search(ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol, improve_tol, tie_tol,
-            max_nodes):
+def _search(
+    ptr, tasks, agent, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol, improve_tol, tie_tol, max_nodes
+):
     """``_coalition_search`` of an instance without coalitions (``agent``: each bid's one agent)."""
-    return _coalition_search(ptr, tasks, None, agent, dur, cap, group, values, n_tasks, n_groups,
-                             incumbent, cap_tol, improve_tol, tie_tol, max_nodes)
+    return _coalition_search(
+        ptr,
+        tasks,
+        None,
+        agent,
+        dur,
+        cap,
+        group,
+        values,
+        n_tasks,
+        n_groups,
+        incumbent,
+        cap_tol,
+        improve_tol,
+        tie_tol,
+        max_nodes,
+    )
 
 
 @njit(cache=True, inline="always")  # into the single-agent entry: no call between them
-def _coalition_search(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks, n_groups, incumbent, cap_tol,
-                      improve_tol, tie_tol, max_nodes):
+def _coalition_search(
+    ptr,
+    tasks,
+    aptr,
+    agents,
+    dur,
+    cap,
+    group,
+    values,
+    n_tasks,
+    n_groups,
+    incumbent,
+    cap_tol,
+    improve_tol,
+    tie_tol,
+    max_nodes,
+):
     m = values.size
     limit = np.empty(cap.size)  # the capacity a winning set may reach, as violations() allows it
     for a in range(cap.size):
@@ -129,21 +186,72 @@ def _coalition_search(ptr, tasks, aptr, agents, dur, cap, group, values, n_tasks
     for j in range(m):
         total += values[j]
     eps = improve_tol * max(1.0, total)
-    best_value, nodes, status = _dfs(False, 0.0, best, best_value, eps, max_nodes, order, ptr, tasks, aptr, agents,
-                                     dur, group, values, limit, n_tasks, n_groups)
+    best_value, nodes, status = _dfs(
+        False,
+        0.0,
+        best,
+        best_value,
+        eps,
+        max_nodes,
+        order,
+        ptr,
+        tasks,
+        aptr,
+        agents,
+        dur,
+        group,
+        values,
+        limit,
+        n_tasks,
+        n_groups,
+    )
     tied = False
     if status == 0 and tie_tol > 0.0:
         threshold = best_value - tie_tol * max(1.0, abs(best_value))
-        _, more, status = _dfs(True, threshold, best, best_value, eps, max_nodes - nodes, order, ptr, tasks, aptr,
-                               agents, dur, group, values, limit, n_tasks, n_groups)
+        _, more, status = _dfs(
+            True,
+            threshold,
+            best,
+            best_value,
+            eps,
+            max_nodes - nodes,
+            order,
+            ptr,
+            tasks,
+            aptr,
+            agents,
+            dur,
+            group,
+            values,
+            limit,
+            n_tasks,
+            n_groups,
+        )
         nodes += more
         tied = status == 2
     return np.flatnonzero(best), status != 1, nodes, tied
 
 
 @njit(cache=True)
-def _dfs(rival, threshold, best, best_value, eps, max_nodes, order, ptr, tasks, aptr, agents, dur, group, values,
-         limit, n_tasks, n_groups):
+def _dfs(
+    rival,
+    threshold,
+    best,
+    best_value,
+    eps,
+    max_nodes,
+    order,
+    ptr,
+    tasks,
+    aptr,
+    agents,
+    dur,
+    group,
+    values,
+    limit,
+    n_tasks,
+    n_groups,
+):
     """Depth-first search over take/leave decisions in ``order``; returns (best value, nodes, status).
 
     ``rival`` false: improve ``best`` (in place) while an allocation beats it by more than ``eps``; status 0

@@ -55,9 +55,7 @@ def cvxpy_solve(inst: WDPInstance, time_limit: float | None = None) -> OracleRes
     info = problem.solver_stats.extra_stats  # HiGHS's HighsInfo
     # cvxpy hands HiGHS the negated (minimisation) problem, so HiGHS's dual bound comes back negated.
     bound = -float(info.mip_dual_bound)
-    has_primal = (
-        info.primal_solution_status == highspy.SolutionStatus.kSolutionStatusFeasible and x.value is not None
-    )
+    has_primal = info.primal_solution_status == highspy.SolutionStatus.kSolutionStatusFeasible and x.value is not None
     if problem.status == cp.OPTIMAL and has_primal:
         status = OPTIMAL
     elif problem.status == cp.USER_LIMIT:

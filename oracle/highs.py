@@ -6,7 +6,7 @@ import math
 import os
 import sys
 import time
-from typing import Mapping
+from collections.abc import Mapping
 
 import highspy
 import numpy as np
@@ -113,8 +113,13 @@ class HighsOracle:
     (:mod:`oracle.branch_bound`) rather than HiGHS's MIP; ``EnumerationLimits(max_bids=0)`` turns it off.
     """
 
-    def __init__(self, time_limit: float | None = None, options: Mapping[str, object] | None = None,
-                 warm_start: bool = True, enumeration: EnumerationLimits = EnumerationLimits()):
+    def __init__(
+        self,
+        time_limit: float | None = None,
+        options: Mapping[str, object] | None = None,
+        warm_start: bool = True,
+        enumeration: EnumerationLimits = EnumerationLimits(),
+    ):
         if time_limit is not None and not time_limit > 0:
             raise ValueError(f"time_limit must be > 0 seconds, got {time_limit!r}")
         self.time_limit = time_limit
@@ -129,8 +134,7 @@ class HighsOracle:
         self._mip = configured_highs(opts)
         self._lp: ReusedLP | None = None
 
-    def solve(self, inst: WDPInstance, start: np.ndarray | None = None,
-              arrays: IPArrays | None = None) -> OracleResult:
+    def solve(self, inst: WDPInstance, start: np.ndarray | None = None, arrays: IPArrays | None = None) -> OracleResult:
         """The optimum of ``inst``; ``start`` (winning bid indices, e.g. a greedy's) warm-starts the search;
         ``arrays`` are the model's constraint arrays when the caller built them already."""
         t0 = time.perf_counter()
@@ -184,8 +188,9 @@ class HighsOracle:
         welfare = inst.welfare(incumbent)
         if incumbent.size == inst.n_bids:
             # Every bid wins: nothing can be added, so this is optimal, and its welfare is the LP's value too.
-            return OracleResult(incumbent, welfare, OPTIMAL, welfare, (time.perf_counter() - t0) * 1e3,
-                                "all bids"), welfare
+            return OracleResult(
+                incumbent, welfare, OPTIMAL, welfare, (time.perf_counter() - t0) * 1e3, "all bids"
+            ), welfare
         lp = self.lp_bound(inst)
         if lp <= welfare + CERTIFY_TOL * max(1.0, abs(welfare)):
             return OracleResult(incumbent, welfare, OPTIMAL, lp, (time.perf_counter() - t0) * 1e3, "lp"), lp
@@ -193,11 +198,17 @@ class HighsOracle:
             found = branch_and_bound(inst, incumbent, self.enumeration.max_nodes, self.enumeration.tie_tol)
             if found.complete and not found.tied:
                 objective = _cross_checked(inst, found.winners, welfare, lp)
-                return OracleResult(found.winners, objective, OPTIMAL, objective, (time.perf_counter() - t0) * 1e3,
-                                    "enumeration"), lp
+                return OracleResult(
+                    found.winners, objective, OPTIMAL, objective, (time.perf_counter() - t0) * 1e3, "enumeration"
+                ), lp
         result = self.solve(inst, start=incumbent)
-        return OracleResult(result.winners, result.objective, result.status, min(result.dual_bound, lp),
-                            (time.perf_counter() - t0) * 1e3), lp
+        return OracleResult(
+            result.winners,
+            result.objective,
+            result.status,
+            min(result.dual_bound, lp),
+            (time.perf_counter() - t0) * 1e3,
+        ), lp
 
     def lp_bound(self, inst: WDPInstance) -> float:
         """Optimal value of the LP relaxation: an upper bound on the optimum."""
@@ -214,7 +225,9 @@ def _cross_checked(inst: WDPInstance, winners: np.ndarray, incumbent_welfare: fl
         raise OracleError(f"branch and bound returned an infeasible allocation: {'; '.join(inst.violations(winners))}")
     objective = inst.welfare(winners)
     if objective < incumbent_welfare:
-        raise OracleError(f"branch and bound's optimum {objective} is below the incumbent's welfare {incumbent_welfare}")
+        raise OracleError(
+            f"branch and bound's optimum {objective} is below the incumbent's welfare {incumbent_welfare}"
+        )
     if lp < objective - CROSS_CHECK_TOL * max(1.0, abs(objective)):
         raise OracleError(f"HiGHS's LP relaxation {lp} is below the optimum {objective} proven by branch and bound")
     return objective
@@ -285,8 +298,16 @@ class ReusedLP:
 def _structure(inst: WDPInstance) -> tuple:
     """What the LP's rows and matrix pattern depend on (not values, durations or capacities)."""
     coalitions = (inst.bid_agent_ptr.tobytes(), inst.bid_agents.tobytes()) if inst.has_coalitions else None
-    return (inst.n_tasks, inst.n_agents, inst.bid_agent.tobytes(), inst.bid_ptr.tobytes(), inst.bid_tasks.tobytes(),
-            inst.xor_group.tobytes(), (inst.durations > 0).tobytes(), coalitions)
+    return (
+        inst.n_tasks,
+        inst.n_agents,
+        inst.bid_agent.tobytes(),
+        inst.bid_ptr.tobytes(),
+        inst.bid_tasks.tobytes(),
+        inst.xor_group.tobytes(),
+        (inst.durations > 0).tobytes(),
+        coalitions,
+    )
 
 
 def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> highspy.HighsStatus:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
-from typing import Callable, Mapping
 
 from fatigue_auction.allocators.greedy import Allocation
 from fatigue_auction.allocators.instance import WDPInstance
@@ -57,9 +57,13 @@ def ratio(value: float, reference: float) -> float:
     return 1.0 if reference == 0.0 and value == 0.0 else value / reference
 
 
-def gap_report(inst: WDPInstance, name: str, allocators: Mapping[str, Callable[[WDPInstance], Allocation]],
-               solve: Callable[[WDPInstance], OracleResult],
-               lp_bound: Callable[[WDPInstance], float] = default_lp_bound) -> GapReport:
+def gap_report(
+    inst: WDPInstance,
+    name: str,
+    allocators: Mapping[str, Callable[[WDPInstance], Allocation]],
+    solve: Callable[[WDPInstance], OracleResult],
+    lp_bound: Callable[[WDPInstance], float] = default_lp_bound,
+) -> GapReport:
     result = solve(inst)
     lp = lp_bound(inst)
     reference = result.objective if result.status == OPTIMAL else min(result.dual_bound, lp)
@@ -69,5 +73,6 @@ def gap_report(inst: WDPInstance, name: str, allocators: Mapping[str, Callable[[
         alloc = allocate(inst)
         ms = (time.perf_counter() - t0) * 1e3
         scores[label] = AllocatorScore(alloc.welfare, ratio(alloc.welfare, reference), ms)
-    return GapReport(name, inst.n_tasks, inst.n_bids, result.objective, result.status, result.dual_bound,
-                     lp, result.ms, scores)
+    return GapReport(
+        name, inst.n_tasks, inst.n_bids, result.objective, result.status, result.dual_bound, lp, result.ms, scores
+    )

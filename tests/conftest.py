@@ -6,8 +6,8 @@ import re
 import subprocess
 import sys
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 
@@ -39,8 +39,12 @@ def vendor_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (pythonfmu 0.7: foreign names, Outputs listed but InitialUnknowns left out)."""
     folder = tmp_path_factory.mktemp("vendor")
     (folder / "vendor_fatigue.py").write_text(readme_example("vendor_fatigue.py"))
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", "vendor_fatigue.py"], cwd=folder, check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", "vendor_fatigue.py"],
+        cwd=folder,
+        check=True,
+        capture_output=True,
+    )
     return folder / "VendorFatigue.fmu"
 
 

@@ -43,8 +43,11 @@ def test_no_arrow_runs_back(package):
 
 def test_oracle_uses_no_private_name_of_the_allocators():
     for module, names in _imports("oracle").items():
-        private = sorted(n for n in names if n.startswith(f"{ROOT}.allocators.")
-                         and any(part.startswith("_") for part in n.split(".")[2:]))
+        private = sorted(
+            n
+            for n in names
+            if n.startswith(f"{ROOT}.allocators.") and any(part.startswith("_") for part in n.split(".")[2:])
+        )
         assert not private, f"{module} imports {private}"
 
 

@@ -12,9 +12,14 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # The repository's folders and the subpackages they become (pyproject.toml, [tool.setuptools.package-dir]).
-MAPPED = {"package": "fatigue_auction", "allocators": "fatigue_auction/allocators", "fmus": "fatigue_auction/fmus",
-          "oracle": "fatigue_auction/oracle", "twin": "fatigue_auction/twin",
-          "validation": "fatigue_auction/validation"}
+MAPPED = {
+    "package": "fatigue_auction",
+    "allocators": "fatigue_auction/allocators",
+    "fmus": "fatigue_auction/fmus",
+    "oracle": "fatigue_auction/oracle",
+    "twin": "fatigue_auction/twin",
+    "validation": "fatigue_auction/validation",
+}
 # Top-level entries of a working checkout that the build does not read.
 SKIPPED = {".git", "build", "docs", "results", ".hypothesis", ".pytest_cache"}
 
@@ -29,8 +34,23 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> list[str]:
     source = out / "source"
     shutil.copytree(ROOT, source, ignore=lambda folder, names: SKIPPED & set(names) if folder == str(ROOT) else ())
     # No build isolation: the test extra installs the build backend, so nothing is downloaded here.
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
-                    "--wheel-dir", str(out), str(source)], check=True, capture_output=True, cwd=out)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--quiet",
+            "--wheel-dir",
+            str(out),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=out,
+    )
     (path,) = out.glob("fatigue_auction-*.whl")
     with zipfile.ZipFile(path) as archive:
         return archive.namelist()

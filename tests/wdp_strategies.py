@@ -11,8 +11,15 @@ from fatigue_auction.allocators.instance import Bid, WDPInstance
 
 
 @st.composite
-def instances(draw, max_tasks: int = 8, max_bids: int = 20, capacities: bool = True, xor: bool = True,
-              min_bids: int = 0, coalitions: float = 0.0):
+def instances(
+    draw,
+    max_tasks: int = 8,
+    max_bids: int = 20,
+    capacities: bool = True,
+    xor: bool = True,
+    min_bids: int = 0,
+    coalitions: float = 0.0,
+):
     """Small instances with ties (values from a short list), capacities and xor groups; at least ``min_bids``
     bids. ``coalitions`` > 0: 2-4 agents, and about that share of the bids are coalition bids (one or more
     partners besides the lead agent); 0 draws exactly what it drew before coalitions existed."""
@@ -30,8 +37,7 @@ def instances(draw, max_tasks: int = 8, max_bids: int = 20, capacities: bool = T
             others = [a for a in range(n_agents) if a != agent]
             partners = tuple(draw(st.lists(st.sampled_from(others), min_size=1, max_size=len(others), unique=True)))
         bids.append(Bid(agent, tasks, draw(value), dur, group, partners))
-    caps = [draw(st.sampled_from([math.inf, 0.0, 2.0, 3.0, 5.0])) if capacities else math.inf
-            for _ in range(n_agents)]
+    caps = [draw(st.sampled_from([math.inf, 0.0, 2.0, 3.0, 5.0])) if capacities else math.inf for _ in range(n_agents)]
     return WDPInstance.from_bids(n_tasks, bids, capacities=caps)
 
 
@@ -51,8 +57,11 @@ def subset_optimum(inst: WDPInstance) -> float:
         for b in chosen:
             for a in b.agents:
                 used[a] += b.duration
-        if len(set(tasks)) == len(tasks) and len(set(groups)) == len(groups) and all(
-                u <= c * (1 + 1e-9) for u, c in zip(used, caps)):
+        if (
+            len(set(tasks)) == len(tasks)
+            and len(set(groups)) == len(groups)
+            and all(u <= c * (1 + 1e-9) for u, c in zip(used, caps))
+        ):
             best = max(best, sum(b.value for b in chosen))
     return best
 
@@ -73,8 +82,9 @@ def brute_force_optimum(inst: WDPInstance) -> float:
     return best
 
 
-def random_instances(n: int, seed: int, n_tasks=(2, 12), n_bids=(1, 40), coalitions: float = 0.0,
-                     n_agents: int = 2) -> list[WDPInstance]:
+def random_instances(
+    n: int, seed: int, n_tasks=(2, 12), n_bids=(1, 40), coalitions: float = 0.0, n_agents: int = 2
+) -> list[WDPInstance]:
     """Seeded numpy instances with capacities and xor groups, for solver cross-checks. ``coalitions`` > 0:
     that share of the bids (in expectation) also names one or two partners among the ``n_agents`` agents; with
     0 (and 2 agents) the draws are the ones made before coalitions existed."""
@@ -86,8 +96,13 @@ def random_instances(n: int, seed: int, n_tasks=(2, 12), n_bids=(1, 40), coaliti
         bids = []
         for _ in range(m):
             k = int(rng.integers(1, min(5, t) + 1))
-            bid = Bid(int(rng.integers(n_agents)), rng.choice(t, k, replace=False).tolist(),
-                      float(rng.uniform(0.5, 2.0) * k), float(rng.uniform(0.5, 3.0)), int(rng.integers(-1, 4)))
+            bid = Bid(
+                int(rng.integers(n_agents)),
+                rng.choice(t, k, replace=False).tolist(),
+                float(rng.uniform(0.5, 2.0) * k),
+                float(rng.uniform(0.5, 3.0)),
+                int(rng.integers(-1, 4)),
+            )
             if coalitions and rng.random() < coalitions:
                 others = [a for a in range(n_agents) if a != bid.agent]
                 size = int(rng.integers(1, min(2, len(others)) + 1))

@@ -18,8 +18,16 @@ import time
 import numpy as np
 
 from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
-from fatigue_auction.twin.tables import (CYCLES, DECISIONS, PROPOSALS, ROUND_TIMINGS, ROUNDS, TASKS, TIMING_PARTS,
-                                         numpy_dtype)
+from fatigue_auction.twin.tables import (
+    CYCLES,
+    DECISIONS,
+    PROPOSALS,
+    ROUND_TIMINGS,
+    ROUNDS,
+    TASKS,
+    TIMING_PARTS,
+    numpy_dtype,
+)
 
 HUMAN_STATES = ("idle", "walking", "working")
 
@@ -33,7 +41,7 @@ _VALUE_COLUMNS = tuple((name, f"value_{name}") for name in ("paper", "los", "loc
 class CycleTimer:
     """Accumulates wall-clock laps of one cycle into the timings columns."""
 
-    def __init__(self, log: "EpisodeLog", cycle: int) -> None:
+    def __init__(self, log: EpisodeLog, cycle: int) -> None:
         self._laps, self._cycle, self._t = log._laps, cycle, time.perf_counter()
 
     def lap(self, part: str) -> None:
@@ -75,8 +83,19 @@ class EpisodeLog:
         for part, s in seconds.items():
             self._laps[part][cycle] += s * 1e6
 
-    def cycle(self, i: int, t: float, fatigue: float, colour: int, obs, workflow, auction: bool, n_bids: int,
-              regions: dict[str, float] | None = None, humans: list[float] | None = None) -> None:
+    def cycle(
+        self,
+        i: int,
+        t: float,
+        fatigue: float,
+        colour: int,
+        obs,
+        workflow,
+        auction: bool,
+        n_bids: int,
+        regions: dict[str, float] | None = None,
+        humans: list[float] | None = None,
+    ) -> None:
         """Log the state after cycle ``i``. With several agents: ``robot_active`` is any robot,
         ``human_state`` and ``human_station`` are human 0's, ``speed_scale`` robot 0's, and the counts say how
         many; ``regions`` is the fatigue per region (the largest over humans), ``humans`` each human's (given
@@ -88,8 +107,17 @@ class EpisodeLog:
         for name, value in self._fatigue_columns(regions, humans):
             self._float_column(name)[i] = value
 
-    def still_cycles(self, first: int, t: np.ndarray, fatigue: np.ndarray, colour: np.ndarray, obs, workflow,
-                     regions: dict[str, np.ndarray], humans: list[np.ndarray] | None = None) -> None:
+    def still_cycles(
+        self,
+        first: int,
+        t: np.ndarray,
+        fatigue: np.ndarray,
+        colour: np.ndarray,
+        obs,
+        workflow,
+        regions: dict[str, np.ndarray],
+        humans: list[np.ndarray] | None = None,
+    ) -> None:
         """Log the cycles of a still span at once, from ``first`` on, one per value of ``t``: in each, all but
         the time and the fatigue columns are as after the span (``obs``, ``workflow``), with no auction."""
         self._check_order(first)
@@ -97,7 +125,7 @@ class EpisodeLog:
         self._spans.append((first, n, self._row(math.nan, math.nan, 0, obs, workflow, False, 0), t, fatigue, colour))
         self._logged += n
         for name, values in self._fatigue_columns(regions, humans):
-            self._float_column(name)[first:first + n] = values
+            self._float_column(name)[first : first + n] = values
 
     @staticmethod
     def _fatigue_columns(regions, humans):
@@ -118,11 +146,25 @@ class EpisodeLog:
         robots, humans = obs.robots, obs.humans
         h0 = humans[0]
         return (
-            t, fatigue, colour, any(r.active for r in robots), sum(r.active for r in robots),
-            sum(h.working for h in humans), 1 if h0.walking else (2 if h0.working else 0),
-            robots[0].speed_scale, obs.min_distance, obs.protective_distance, _CLASS_CODE[obs.cycle_class],
-            obs.closest_region or "", h0.station or "", obs.robot_energy_j, len(workflow.pending()),
-            len(self.task_rows["task"]), workflow.products_done, auction, n_bids,
+            t,
+            fatigue,
+            colour,
+            any(r.active for r in robots),
+            sum(r.active for r in robots),
+            sum(h.working for h in humans),
+            1 if h0.walking else (2 if h0.working else 0),
+            robots[0].speed_scale,
+            obs.min_distance,
+            obs.protective_distance,
+            _CLASS_CODE[obs.cycle_class],
+            obs.closest_region or "",
+            h0.station or "",
+            obs.robot_energy_j,
+            len(workflow.pending()),
+            len(self.task_rows["task"]),
+            workflow.products_done,
+            auction,
+            n_bids,
         )
 
     @property
@@ -136,7 +178,7 @@ class EpisodeLog:
             if rows:
                 column[at] = [row[k] for row in rows]
             for first, count, template, *varying in self._spans:  # t, fatigue and colour vary in a span
-                column[first:first + count] = varying[k] if k < len(varying) else template[k]
+                column[first : first + count] = varying[k] if k < len(varying) else template[k]
             out[name] = column
         return out
 
@@ -169,19 +211,31 @@ class EpisodeLog:
             self.round_timings["oracle_us"].append(math.nan)
         r["lp_bound"].append(float(lp))
         # The instance's own arrays (never written after it is built): the results table takes them whole.
-        for column, array in (("bid_agent", inst.bid_agent), ("bid_ptr", inst.bid_ptr), ("bid_tasks", inst.bid_tasks),
-                              ("bid_values", inst.values), ("bid_durations", inst.durations),
-                              ("capacities", inst.capacities)):
+        for column, array in (
+            ("bid_agent", inst.bid_agent),
+            ("bid_ptr", inst.bid_ptr),
+            ("bid_tasks", inst.bid_tasks),
+            ("bid_values", inst.values),
+            ("bid_durations", inst.durations),
+            ("capacities", inst.capacities),
+        ):
             r[column].append(array)
         self.round_timings["cycle"].append(cycle)
         self.round_timings["allocator_us"].append(alloc_s * 1e6)
 
-    def proposal(self, cycle: int, agent: str, tasks: tuple[int, ...], peak: float, admissible: bool,
-                 intervened: bool) -> None:
+    def proposal(
+        self, cycle: int, agent: str, tasks: tuple[int, ...], peak: float, admissible: bool, intervened: bool
+    ) -> None:
         """A human bundle the method would choose without the shield, and what the shield made of it."""
         p = self.proposal_rows
-        for column, value in (("cycle", cycle), ("agent", agent), ("tasks", self._tasks_text(tasks)), ("peak", peak),
-                              ("admissible", admissible), ("intervened", intervened)):
+        for column, value in (
+            ("cycle", cycle),
+            ("agent", agent),
+            ("tasks", self._tasks_text(tasks)),
+            ("peak", peak),
+            ("admissible", admissible),
+            ("intervened", intervened),
+        ):
             p[column].append(value)
 
     def _tasks_text(self, tasks: tuple[int, ...]) -> str:
@@ -198,8 +252,9 @@ class EpisodeLog:
             bid, tasks = rnd.bids[j], rnd.bid_tasks[j]
             d["cycle"].append(cycle)
             partner = rnd.bid_partner[j] if rnd.bid_partner else -1
-            d["agent"].append(agent_ids[rnd.bid_agent[j]] if partner < 0
-                              else f"{agent_ids[rnd.bid_agent[j]]}+{agent_ids[partner]}")
+            d["agent"].append(
+                agent_ids[rnd.bid_agent[j]] if partner < 0 else f"{agent_ids[rnd.bid_agent[j]]}+{agent_ids[partner]}"
+            )
             d["tasks"].append(self._tasks_text(tasks))
             d["bid"].append(bid.bid)
             for column, value in zip(term_columns, bid.terms):
@@ -210,10 +265,17 @@ class EpisodeLog:
 
     def task_done(self, task, agent_id: str, kind: str) -> None:
         t = self.task_rows
-        for key, value in (("task", task.id), ("product", task.product), ("type", task.type),
-                           ("complexity", task.complexity), ("agent", kind), ("agent_id", agent_id),
-                           ("ready_t", task.ready_t),
-                           ("start_t", task.start_t), ("done_t", task.done_t)):
+        for key, value in (
+            ("task", task.id),
+            ("product", task.product),
+            ("type", task.type),
+            ("complexity", task.complexity),
+            ("agent", kind),
+            ("agent_id", agent_id),
+            ("ready_t", task.ready_t),
+            ("start_t", task.start_t),
+            ("done_t", task.done_t),
+        ):
             t[key].append(value)
 
 

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import hashlib
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fatigue_auction.fmus.models import MODELS, ModelSpec
 from fatigue_auction.twin.human import ALL_REGIONS, HumanFatigue
@@ -31,8 +32,7 @@ def fatigue_model(scenario: Scenario) -> tuple[ModelSpec, int]:
         raise ScenarioError(f"{scenario.source}: fatigue.model: must be one of {', '.join(MODELS)}, got {model!r}")
     spec = MODELS[model]
     if fmi not in spec.fmi:
-        raise ScenarioError(f"{scenario.source}: fatigue.fmi: must be {' or '.join(map(str, spec.fmi))}, "
-                            f"got {fmi!r}")
+        raise ScenarioError(f"{scenario.source}: fatigue.fmi: must be {' or '.join(map(str, spec.fmi))}, got {fmi!r}")
     return spec, fmi
 
 
@@ -42,28 +42,37 @@ def rate_scale(scenario: Scenario, fatigue_fmu: str | None = None) -> float:
     if not scale > 0:
         raise ScenarioError(f"{scenario.source}: fatigue.rate_scale: must be > 0, got {scale!r}")
     if fatigue_fmu and scale != 1.0:
-        warnings.warn(f"fatigue.rate_scale = {scale:g} is ignored: the third-party FMU {Path(fatigue_fmu).name} "
-                      f"has no rate_scale parameter (only the project's FMUs do)", stacklevel=2)
+        warnings.warn(
+            f"fatigue.rate_scale = {scale:g} is ignored: the third-party FMU {Path(fatigue_fmu).name} "
+            f"has no rate_scale parameter (only the project's FMUs do)",
+            stacklevel=2,
+        )
     return scale
 
 
-def fmu_parameters(scenario: Scenario, fatigue_fmu: str | None = None,
-                   fmu_params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def fmu_parameters(
+    scenario: Scenario, fatigue_fmu: str | None = None, fmu_params: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The user's FMU parameters: the scenario's ``[fatigue.parameters]`` with ``--fmu-param`` over them, checked
     for kind and, for the project's model, against the model table (a parameter its preset would override)."""
     own = {k: v for k, v in scenario.data["fatigue"]["parameters"].items() if k != "_open"}
     for key, value in own.items():
         if isinstance(value, (list, dict)):
-            raise ScenarioError(f"{scenario.source}: fatigue.parameters.{key}: must be a number, true/false or an "
-                                f"enumeration item, got {value!r}")
+            raise ScenarioError(
+                f"{scenario.source}: fatigue.parameters.{key}: must be a number, true/false or an "
+                f"enumeration item, got {value!r}"
+            )
     params = {**own, **(fmu_params or {})}
     if not fatigue_fmu:
         spec, _ = fatigue_model(scenario)
         why = spec.overridden(params)
         if why:
             given = [p for p in spec.custom_parameters if p in params]
-            where = ("--fmu-param" if any(p in (fmu_params or {}) for p in given)
-                     else f"{scenario.source}: fatigue.parameters")
+            where = (
+                "--fmu-param"
+                if any(p in (fmu_params or {}) for p in given)
+                else f"{scenario.source}: fatigue.parameters"
+            )
             raise ScenarioError(f"{where}: {why}")
     return params
 
@@ -78,9 +87,20 @@ def fmu_files(scenario: Scenario, fatigue_fmu: str | None) -> list[Path]:
     return [fmu_path(spec.name, fmi)]
 
 
-def human_fatigue(scenario: Scenario, regions: Sequence[str], f0: float, fatigue_fmu: str | None,
-                  fmu_map: str | None, isolate: bool, name: str, *, fmu_params: Mapping[str, Any] | None = None,
-                  interface: str | None = None, strict: bool = False, load_factor: float = 1.0) -> HumanFatigue:
+def human_fatigue(
+    scenario: Scenario,
+    regions: Sequence[str],
+    f0: float,
+    fatigue_fmu: str | None,
+    fmu_map: str | None,
+    isolate: bool,
+    name: str,
+    *,
+    fmu_params: Mapping[str, Any] | None = None,
+    interface: str | None = None,
+    strict: bool = False,
+    load_factor: float = 1.0,
+) -> HumanFatigue:
     """The human's fatigue units: ``interface`` ("cs", "me"; None: the FMU's Co-Simulation if it has one) and
     ``strict`` (refuse advisory findings) as ``--fmi-interface`` and ``--strict`` say."""
     from fatigue_auction.fmus.runtime import open_fatigue_unit
@@ -90,12 +110,18 @@ def human_fatigue(scenario: Scenario, regions: Sequence[str], f0: float, fatigue
     user = fmu_parameters(scenario, fatigue_fmu, fmu_params)
     opts = dict(isolate=isolate, interface=interface, strict=strict)
     if fatigue_fmu:
-        return HumanFatigue([ALL_REGIONS], lambda r: open_fatigue_unit(
-            path, fmu_map, user, f"{name}:{path.name}", **opts), load_factor)
+        return HumanFatigue(
+            [ALL_REGIONS], lambda r: open_fatigue_unit(path, fmu_map, user, f"{name}:{path.name}", **opts), load_factor
+        )
     spec, _ = fatigue_model(scenario)
     per_region = list(regions) if spec.per_region else [ALL_REGIONS]
-    return HumanFatigue(per_region, lambda r: open_fatigue_unit(
-        path, None, {**spec.unit_parameters(r, f0, scale), **user}, f"{name}:{spec.name}:{r}", **opts), load_factor)
+    return HumanFatigue(
+        per_region,
+        lambda r: open_fatigue_unit(
+            path, None, {**spec.unit_parameters(r, f0, scale), **user}, f"{name}:{spec.name}:{r}", **opts
+        ),
+        load_factor,
+    )
 
 
 @dataclass(frozen=True)
@@ -120,12 +146,19 @@ def preflight(scenario: Scenario, options: Mapping[str, Any]) -> Preflight:
         spec, _ = fatigue_model(scenario)
         region = spec.presets[-1] if spec.presets else ""
         user = {**spec.unit_parameters(region, 0.0, 1.0), **user}
-    with open_fatigue_unit(paths[0], options.get("fmu_map"), user, "preflight",
-                           interface=options.get("fmi_interface"), strict=bool(options.get("strict_fmu"))) as unit:
+    with open_fatigue_unit(
+        paths[0],
+        options.get("fmu_map"),
+        user,
+        "preflight",
+        interface=options.get("fmi_interface"),
+        strict=bool(options.get("strict_fmu")),
+    ) as unit:
         advisories = [f.as_record() for f in unit.advisories]
     for record in advisories:
-        warnings.warn(f"{paths[0].name}: advisory: {record['message']} [{record['code']}; {record['clause']}]",
-                      stacklevel=2)
+        warnings.warn(
+            f"{paths[0].name}: advisory: {record['message']} [{record['code']}; {record['clause']}]", stacklevel=2
+        )
     return Preflight(paths, {paths[0].name: advisories} if advisories else {})
 
 

@@ -7,7 +7,7 @@ largest load of the current task.
 
 from __future__ import annotations
 
-from typing import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from fatigue_auction.allocators.round_builder import PlannedTask
 from fatigue_auction.fmus.interface import FatigueModel
@@ -18,8 +18,9 @@ ALL_REGIONS = "all"
 
 
 class HumanFatigue:
-    def __init__(self, regions: Sequence[str], make_unit: Callable[[str], FatigueModel],
-                 load_factor: float = 1.0) -> None:
+    def __init__(
+        self, regions: Sequence[str], make_unit: Callable[[str], FatigueModel], load_factor: float = 1.0
+    ) -> None:
         """``load_factor`` scales every task load this human receives (capped at 1: all of MVC)."""
         if not regions:
             raise ValueError("a human needs at least one fatigue region")
@@ -111,7 +112,7 @@ class HumanFatigue:
                 if r in loaded:
                     regions.append((r, len(sequences[r])))
                     if len(plan) == 1:  # most plans: one task
-                        (walk, _, work), = plan
+                        ((walk, _, work),) = plan
                         sequences[r].append(((walk, projected[0][r], work),))
                     else:
                         sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
@@ -154,7 +155,7 @@ class HumanFatigue:
         region steps each plan that loads it, and the bookkeeping is one pass over the plans."""
         sequences: dict[str, list[tuple]] = {}  # per loaded region: its one-task plans, in plan order
         wanted = []  # per plan: the units it leaves at rest, its regions with its number in their sequences
-        for (walk, loads, work), in plans:
+        for ((walk, loads, work),) in plans:
             pairs, resting = self._loaded(loads)
             regions = []
             for r, tl in pairs:
@@ -190,8 +191,10 @@ class HumanFatigue:
             for k, plan in enumerate(projected):
                 if any(loads[region] > 0.0 for _, loads, _ in plan):
                     wanted.append(k)
-                    segments.append([seg for walk, loads, work in plan for seg in ((0.0, walk), (loads[region], work))]
-                                    + [(0.0, rest_after_s)])
+                    segments.append(
+                        [seg for walk, loads, work in plan for seg in ((0.0, walk), (loads[region], work))]
+                        + [(0.0, rest_after_s)]
+                    )
             for k, peak in zip(wanted, plan_peaks(unit, segments, h) if segments else ()):
                 out[k] = max(out[k], peak)
         return out
@@ -207,5 +210,6 @@ def _predict_tasks(unit: FatigueModel, plans: list[tuple]) -> list[list[float]]:
     batch = getattr(unit, "predict_tasks", None)
     if batch is not None:
         return batch(plans)
-    return [unit.predict_each([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2]
-            for plan in plans]
+    return [
+        unit.predict_each([seg for walk, tl, work in plan for seg in ((0.0, walk), (tl, work))])[1::2] for plan in plans
+    ]

@@ -22,12 +22,28 @@ _Y_TO_Z = (-math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))  # capsule axis along the 
 # Segment mass fractions of body mass (Winter, Biomechanics and Motor Control of Human Movement, 4th ed.).
 # The avatar is never stepped, so these only make the multibody well formed.
 BODY_MASS_KG = 78.0
-MASS_FRACTION = {"pelvis": 0.142, "torso": 0.355, "head": 0.081, "upper_arm": 0.028, "forearm": 0.022,
-                 "thigh": 0.100, "shank": 0.0465, "foot": 0.0145}
+MASS_FRACTION = {
+    "pelvis": 0.142,
+    "torso": 0.355,
+    "head": 0.081,
+    "upper_arm": 0.028,
+    "forearm": 0.022,
+    "thigh": 0.100,
+    "shank": 0.0465,
+    "foot": 0.0145,
+}
 FRAME_MASS = 1e-3
 # ISO/TS 15066 Annex A body region of each avatar segment.
-REGION = {"pelvis": "pelvis", "torso": "chest", "head": "skull", "upper_arm": "upper_arm",
-          "forearm": "lower_arm", "thigh": "thigh", "shank": "lower_leg", "foot": "lower_leg"}
+REGION = {
+    "pelvis": "pelvis",
+    "torso": "chest",
+    "head": "skull",
+    "upper_arm": "upper_arm",
+    "forearm": "lower_arm",
+    "thigh": "thigh",
+    "shank": "lower_leg",
+    "foot": "lower_leg",
+}
 MAX_LEAN = 0.6  # rad of forward trunk flexion the reach solver may use
 # Gait amplitudes (rad): hip flexion, knee flexion in swing, ankle, arm swing.
 HIP_SWING, KNEE_SWING, ANKLE_SWING, ARM_SWING = 0.35, 0.6, 0.15, 0.3
@@ -37,17 +53,44 @@ R_TORSO, R_UPPER_ARM, R_FOREARM, R_THIGH, R_SHANK = 0.13, 0.045, 0.04, 0.07, 0.0
 
 # Joint order (indices into the 22-vector); a compound joint is a chain of revolute axes.
 JOINTS = (
-    "waist_flex", "waist_bend", "waist_twist", "neck_flex",
-    "r_shoulder_flex", "r_shoulder_abd", "r_shoulder_rot", "r_elbow",
-    "l_shoulder_flex", "l_shoulder_abd", "l_shoulder_rot", "l_elbow",
-    "r_hip_flex", "r_hip_abd", "r_hip_rot", "r_knee", "r_ankle",
-    "l_hip_flex", "l_hip_abd", "l_hip_rot", "l_knee", "l_ankle",
+    "waist_flex",
+    "waist_bend",
+    "waist_twist",
+    "neck_flex",
+    "r_shoulder_flex",
+    "r_shoulder_abd",
+    "r_shoulder_rot",
+    "r_elbow",
+    "l_shoulder_flex",
+    "l_shoulder_abd",
+    "l_shoulder_rot",
+    "l_elbow",
+    "r_hip_flex",
+    "r_hip_abd",
+    "r_hip_rot",
+    "r_knee",
+    "r_ankle",
+    "l_hip_flex",
+    "l_hip_abd",
+    "l_hip_rot",
+    "l_knee",
+    "l_ankle",
 )
 J = {name: i for i, name in enumerate(JOINTS)}
 # The joints the gait swings (looked up once: a walking human makes a posture per sub-step).
 _R_HIP, _L_HIP, _R_KNEE, _L_KNEE, _R_ANKLE, _L_ANKLE, _R_SHOULDER, _L_SHOULDER = (
-    J[name] for name in ("r_hip_flex", "l_hip_flex", "r_knee", "l_knee", "r_ankle", "l_ankle", "r_shoulder_flex",
-                         "l_shoulder_flex"))
+    J[name]
+    for name in (
+        "r_hip_flex",
+        "l_hip_flex",
+        "r_knee",
+        "l_knee",
+        "r_ankle",
+        "l_ankle",
+        "r_shoulder_flex",
+        "l_shoulder_flex",
+    )
+)
 
 
 def _standing_joints() -> tuple[float, ...]:
@@ -82,8 +125,9 @@ def body_links(b: HumanBody) -> tuple[Shape, list[LinkSpec], dict[int, str]]:
     links: list[LinkSpec] = []
     segments: dict[int, str] = {-1: "pelvis"}
 
-    def add(name: str, parent: int, origin: Vec3, axis: Vec3, shape: Shape | None, mass: float,
-            segment: str | None = None) -> int:
+    def add(
+        name: str, parent: int, origin: Vec3, axis: Vec3, shape: Shape | None, mass: float, segment: str | None = None
+    ) -> int:
         links.append(LinkSpec(name, parent, origin, axis, shape, mass))
         if segment:
             segments[len(links) - 1] = segment
@@ -91,34 +135,84 @@ def body_links(b: HumanBody) -> tuple[Shape, list[LinkSpec], dict[int, str]]:
 
     w1 = add("waist_flex", -1, (0, 0, b.waist_above_pelvis), (0, 1, 0), None, FRAME_MASS)
     w2 = add("waist_bend", w1, (0, 0, 0), (1, 0, 0), None, FRAME_MASS)
-    torso = add("torso", w2, (0, 0, 0), (0, 0, 1),
-                Shape("capsule", radius=R_TORSO, length=torso_len - R_TORSO, offset=(0, 0, torso_len / 2)),
-                m["torso"], "torso")
-    add("head", torso, (0, 0, b.neck_above_waist), (0, 1, 0),
-        Shape("sphere", radius=0.11, offset=(0, 0, 0.13)), m["head"], "head")
+    torso = add(
+        "torso",
+        w2,
+        (0, 0, 0),
+        (0, 0, 1),
+        Shape("capsule", radius=R_TORSO, length=torso_len - R_TORSO, offset=(0, 0, torso_len / 2)),
+        m["torso"],
+        "torso",
+    )
+    add(
+        "head",
+        torso,
+        (0, 0, b.neck_above_waist),
+        (0, 1, 0),
+        Shape("sphere", radius=0.11, offset=(0, 0, 0.13)),
+        m["head"],
+        "head",
+    )
     for side, sign in (("r", -1.0), ("l", 1.0)):
-        s1 = add(f"{side}_shoulder_flex", torso, (0, sign * b.shoulder_width / 2, b.shoulder_above_waist),
-                 (0, -1, 0), None, FRAME_MASS)
+        s1 = add(
+            f"{side}_shoulder_flex",
+            torso,
+            (0, sign * b.shoulder_width / 2, b.shoulder_above_waist),
+            (0, -1, 0),
+            None,
+            FRAME_MASS,
+        )
         s2 = add(f"{side}_shoulder_abd", s1, (0, 0, 0), (1, 0, 0), None, FRAME_MASS)
-        upper = add(f"{side}_upper_arm", s2, (0, 0, 0), (0, 0, 1),
-                    Shape("capsule", radius=R_UPPER_ARM, length=b.upper_arm, offset=(0, 0, -b.upper_arm / 2)),
-                    m["upper_arm"], "upper_arm")
+        upper = add(
+            f"{side}_upper_arm",
+            s2,
+            (0, 0, 0),
+            (0, 0, 1),
+            Shape("capsule", radius=R_UPPER_ARM, length=b.upper_arm, offset=(0, 0, -b.upper_arm / 2)),
+            m["upper_arm"],
+            "upper_arm",
+        )
         reach = b.forearm + b.hand
-        add(f"{side}_forearm", upper, (0, 0, -b.upper_arm), (0, -1, 0),
-            Shape("capsule", radius=R_FOREARM, length=reach, offset=(0, 0, -reach / 2)), m["forearm"], "forearm")
+        add(
+            f"{side}_forearm",
+            upper,
+            (0, 0, -b.upper_arm),
+            (0, -1, 0),
+            Shape("capsule", radius=R_FOREARM, length=reach, offset=(0, 0, -reach / 2)),
+            m["forearm"],
+            "forearm",
+        )
     for side, sign in (("r", -1.0), ("l", 1.0)):
         h1 = add(f"{side}_hip_flex", -1, (0, sign * b.hip_width / 2, -0.05), (0, -1, 0), None, FRAME_MASS)
         h2 = add(f"{side}_hip_abd", h1, (0, 0, 0), (1, 0, 0), None, FRAME_MASS)
-        thigh = add(f"{side}_thigh", h2, (0, 0, 0), (0, 0, 1),
-                    Shape("capsule", radius=R_THIGH, length=b.thigh, offset=(0, 0, -b.thigh / 2)),
-                    m["thigh"], "thigh")
-        shank = add(f"{side}_shank", thigh, (0, 0, -b.thigh), (0, 1, 0),
-                    Shape("capsule", radius=R_SHANK, length=b.shank, offset=(0, 0, -b.shank / 2)),
-                    m["shank"], "shank")
+        thigh = add(
+            f"{side}_thigh",
+            h2,
+            (0, 0, 0),
+            (0, 0, 1),
+            Shape("capsule", radius=R_THIGH, length=b.thigh, offset=(0, 0, -b.thigh / 2)),
+            m["thigh"],
+            "thigh",
+        )
+        shank = add(
+            f"{side}_shank",
+            thigh,
+            (0, 0, -b.thigh),
+            (0, 1, 0),
+            Shape("capsule", radius=R_SHANK, length=b.shank, offset=(0, 0, -b.shank / 2)),
+            m["shank"],
+            "shank",
+        )
         foot_h = 0.06
-        add(f"{side}_foot", shank, (0, 0, -b.shank), (0, 1, 0),
+        add(
+            f"{side}_foot",
+            shank,
+            (0, 0, -b.shank),
+            (0, 1, 0),
             Shape("box", size=(FOOT_LENGTH, 0.09, foot_h), offset=(0.05, 0, -(b.ankle_height - foot_h / 2))),
-            m["foot"], "foot")
+            m["foot"],
+            "foot",
+        )
     return pelvis, links, segments
 
 
@@ -126,9 +220,13 @@ def body_links(b: HumanBody) -> tuple[Shape, list[LinkSpec], dict[int, str]]:
 def _joint_link_order(links: list[LinkSpec]) -> list[int]:
     by_joint = {"torso": "waist_twist", "head": "neck_flex"}
     for side in "rl":
-        by_joint |= {f"{side}_upper_arm": f"{side}_shoulder_rot", f"{side}_forearm": f"{side}_elbow",
-                     f"{side}_thigh": f"{side}_hip_rot", f"{side}_shank": f"{side}_knee",
-                     f"{side}_foot": f"{side}_ankle"}
+        by_joint |= {
+            f"{side}_upper_arm": f"{side}_shoulder_rot",
+            f"{side}_forearm": f"{side}_elbow",
+            f"{side}_thigh": f"{side}_hip_rot",
+            f"{side}_shank": f"{side}_knee",
+            f"{side}_foot": f"{side}_ankle",
+        }
     names = [by_joint.get(link.name, link.name) for link in links]
     return [names.index(j) for j in JOINTS]
 
@@ -241,8 +339,10 @@ class HumanAvatar:
             q[J["r_shoulder_rot"]] = 0.0
             q[J["r_elbow"]] = elbow
             return Posture((station.stand[0], station.stand[1], b.pelvis_height), yaw, tuple(q))
-        raise ValueError(f"human station with stand {station.stand} cannot reach {station.reach} "
-                         f"(arm {l1 + l2:.3f} m, trunk lean up to {MAX_LEAN} rad)")
+        raise ValueError(
+            f"human station with stand {station.stand} cannot reach {station.reach} "
+            f"(arm {l1 + l2:.3f} m, trunk lean up to {MAX_LEAN} rad)"
+        )
 
     def hand_position(self) -> Vec3:
         """World position of the right palm centre in the current pose (for checks and rendering)."""
@@ -253,11 +353,13 @@ class HumanAvatar:
 
 def _matrix(q: tuple[float, float, float, float]) -> np.ndarray:
     x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 class WalkPath:

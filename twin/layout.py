@@ -51,8 +51,11 @@ class HumanBody:
         for name, value in vars(self).items():
             require(value > 0, name, f"must be > 0, got {value}")
         legs = self.thigh + self.shank + self.ankle_height
-        require(abs(legs - self.pelvis_height) < 0.1, "pelvis_height",
-                f"must be within 0.1 m of thigh + shank + ankle_height ({legs:.3f} m)")
+        require(
+            abs(legs - self.pelvis_height) < 0.1,
+            "pelvis_height",
+            f"must be within 0.1 m of thigh + shank + ankle_height ({legs:.3f} m)",
+        )
 
 
 @dataclass(frozen=True)
@@ -113,40 +116,50 @@ class CellLayout:
             require(role in self.stations, f"stations.{role}", "missing")
         for op in ROBOT_OPERATIONS:
             require(op in self.robot_stations, f"robot_stations.{op}", "missing")
-        require(len(self.robot_bases) >= self.robots, "robot_bases",
-                f"lists {len(self.robot_bases)} base(s) but agents.robots = {self.robots} needs one per robot")
-        require(len(self.human_starts) >= self.humans, "human_starts",
-                f"lists {len(self.human_starts)} station(s) but agents.humans = {self.humans} needs one per "
-                "human")
+        require(
+            len(self.robot_bases) >= self.robots,
+            "robot_bases",
+            f"lists {len(self.robot_bases)} base(s) but agents.robots = {self.robots} needs one per robot",
+        )
+        require(
+            len(self.human_starts) >= self.humans,
+            "human_starts",
+            f"lists {len(self.human_starts)} station(s) but agents.humans = {self.humans} needs one per human",
+        )
         px, py, _ = self.pedestal_size
         bases = self.robot_bases[: self.robots]
         for i, a in enumerate(bases):
             for k, b in enumerate(bases[:i]):
-                require(abs(a[0] - b[0]) >= px or abs(a[1] - b[1]) >= py, f"robot_bases[{i}]",
-                        f"pedestal overlaps robot_bases[{k}]'s (pedestal_size {px} x {py} m)")
+                require(
+                    abs(a[0] - b[0]) >= px or abs(a[1] - b[1]) >= py,
+                    f"robot_bases[{i}]",
+                    f"pedestal overlaps robot_bases[{k}]'s (pedestal_size {px} x {py} m)",
+                )
         starts = self.human_starts[: self.humans]
         for j, start in enumerate(starts):
-            require(start in self.stations, f"human_starts[{j}]",
-                    f"must name a human station, got '{start}'")
-            require(start not in starts[:j], f"human_starts[{j}]",
-                    f"'{start}' is human {starts.index(start)}'s start too: two bodies in one place")
+            require(start in self.stations, f"human_starts[{j}]", f"must name a human station, got '{start}'")
+            require(
+                start not in starts[:j],
+                f"human_starts[{j}]",
+                f"'{start}' is human {starts.index(start)}'s start too: two bodies in one place",
+            )
         require(HOME not in self.robot_stations, f"robot_stations.{HOME}", "is the robot's start pose, reserved")
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario | None = None) -> "CellLayout":
+    def from_scenario(cls, scenario: Scenario | None = None) -> CellLayout:
         """The ``[cell]`` section, with the human's walking speed from ``human.walk_speed_m_s`` and the
         number of robots and humans from ``agents.robots`` and ``agents.humans``."""
         scenario = scenario or load_scenario()
         speed = scenario.data.get("human", {}).get("walk_speed_m_s")
         if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0 < speed <= 2.0:
-            raise ScenarioError(f"{scenario.source}: human.walk_speed_m_s: must be a number in (0, 2] m/s, "
-                                f"got {speed!r}")
+            raise ScenarioError(
+                f"{scenario.source}: human.walk_speed_m_s: must be a number in (0, 2] m/s, got {speed!r}"
+            )
         counts = {}
         for key in ("robots", "humans"):
             n = scenario.data.get("agents", {}).get(key)
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-                raise ScenarioError(f"{scenario.source}: agents.{key}: the robot cell needs an integer >= 1, "
-                                    f"got {n!r}")
+                raise ScenarioError(f"{scenario.source}: agents.{key}: the robot cell needs an integer >= 1, got {n!r}")
             counts[key] = n
         section = dict(scenario.data.get("cell", {}))
         section["human_body"] = {**section.get("human_body", {}), "walking_speed": float(speed)}

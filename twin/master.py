@@ -21,17 +21,18 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
 from fatigue_auction.allocators import ALLOCATORS, Allocation, warm_up
 from fatigue_auction.allocators.agents import JOINT, AgentKind, agent_id
 from fatigue_auction.allocators.baseline import baseline_assign
-from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 from fatigue_auction.allocators.bids import TERMS, BidConfig, BidWeights
 from fatigue_auction.allocators.round_builder import BidderView, Pricing, RoundBuilder, RoundInstance, TaskView
+from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_log import EpisodeLog
 from fatigue_auction.twin.human import HumanFatigue
@@ -139,9 +140,9 @@ class EpisodeOptions:
 
     method: str = "paper"
     seed: int = 0
-    cycles: int | None = None           # overrides episode.cycles
+    cycles: int | None = None  # overrides episode.cycles
     oracle: Literal["highs", "cvxpy", "off"] = "highs"
-    oracle_every: int | None = None     # overrides oracle.every
+    oracle_every: int | None = None  # overrides oracle.every
     cadence: Literal["cycle", "event"] | None = None
     engine: Literal["step", "event"] | None = None  # None: "event" for the event cadence, else "step"
     fatigue_fmu: str | None = None
@@ -149,9 +150,9 @@ class EpisodeOptions:
     isolate_fmu: bool = False
     fmu_params: dict[str, Any] | None = None  # --fmu-param, over the scenario's [fatigue.parameters]
     fmi_interface: Literal["cs", "me"] | None = None  # None: the FMU's Co-Simulation interface if it has one
-    strict_fmu: bool = False             # --strict: refuse an FMU with advisory findings too
+    strict_fmu: bool = False  # --strict: refuse an FMU with advisory findings too
     gui: bool = False
-    gui_speed: float = 1.0               # --gui-speed: x real time (inf: as fast as possible)
+    gui_speed: float = 1.0  # --gui-speed: x real time (inf: as fast as possible)
 
     def __post_init__(self) -> None:
         check_method(self.method)
@@ -171,7 +172,7 @@ class JointRun:
     ("ready") the human walks to its station while the robot waits, then both work ("work"); the task is done
     when both are."""
 
-    human: int   # agent indices
+    human: int  # agent indices
     robot: int
     phase: Literal["travel", "ready", "work"] = "travel"
     done: set[int] = field(default_factory=set)
@@ -181,14 +182,14 @@ class JointRun:
 class AgentState:
     id: str
     kind: AgentKind
-    index: int                    # position among all agents (the instance's agent index)
-    slot: int                     # index among the agents of its kind (the cell's robot / human index)
+    index: int  # position among all agents (the instance's agent index)
+    slot: int  # index among the agents of its kind (the cell's robot / human index)
     queue: list[int] = field(default_factory=list)
-    current: int | None = None    # running task id
-    station: str | None = None    # where the current or last task is done (None: where it started)
+    current: int | None = None  # running task id
+    station: str | None = None  # where the current or last task is done (None: where it started)
     came_from: str | None = None  # where the running task's travel started
     started_t: float = 0.0
-    expected_s: float = 0.0       # planned duration of the running task, for the commitment horizon
+    expected_s: float = 0.0  # planned duration of the running task, for the commitment horizon
 
     def remaining(self, t: float) -> float:
         return max(0.0, self.started_t + self.expected_s - t) if self.current is not None else 0.0
@@ -208,8 +209,10 @@ class _IdleCell(threading.local):
         from fatigue_auction.twin.safety import SafetyParams
 
         cell, self.cell = self.cell, None
-        if cell is not None and (cell.layout, cell.safety) == (CellLayout.from_scenario(scenario),
-                                                               SafetyParams.from_scenario(scenario)):
+        if cell is not None and (cell.layout, cell.safety) == (
+            CellLayout.from_scenario(scenario),
+            SafetyParams.from_scenario(scenario),
+        ):
             return cell
         if cell is not None:
             cell.close()
@@ -252,8 +255,10 @@ class Episode:
         # The shield, if the method's suffix or the scenario asks for it (twin/shield.py)
         self.shield = Shield(shield, self.semaphore.red_min, self.h) if suffix or shield.enabled else None
         if self.engine == "event" and self.cadence != "event":
-            raise ValueError("the event engine needs the event cadence (--cadence event): with an auction every "
-                             "cycle no step is still")
+            raise ValueError(
+                "the event engine needs the event cadence (--cadence event): with an auction every "
+                "cycle no step is still"
+            )
         self.agents: list[AgentState] = []
         for kind, count in ((AgentKind.HUMAN, self.agents_cfg.humans), (AgentKind.ROBOT, self.agents_cfg.robots)):
             for slot in range(count):
@@ -266,7 +271,7 @@ class Episode:
         self._distance: dict[tuple[str, str], float] = {}
         self._views: dict[int, TaskView] = {}  # per pending task: its view is fixed while it waits
         self._rounds = RoundBuilder(self.weights, self.bids)
-        self._fatigue: dict[int, float] = {}   # the humans' fatigue observed this cycle (for the pricing)
+        self._fatigue: dict[int, float] = {}  # the humans' fatigue observed this cycle (for the pricing)
         self._checked_revision = -1  # the workflow revision the conservation check last saw
         self._loads_of: dict[int, int | None] = {}  # per human: the task whose loads its FMUs have (None: rest)
         self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
@@ -304,14 +309,26 @@ class Episode:
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
                 self.humans[agent.index] = human_fatigue(
-                    self.scenario, self.workflow_cfg.regions, self.human_cfg.fatigue_start, o.fatigue_fmu,
-                    o.fmu_map, o.isolate_fmu, name=agent.id, fmu_params=o.fmu_params, interface=o.fmi_interface,
-                    strict=o.strict_fmu, load_factor=self._load_factor[agent.slot])
+                    self.scenario,
+                    self.workflow_cfg.regions,
+                    self.human_cfg.fatigue_start,
+                    o.fatigue_fmu,
+                    o.fmu_map,
+                    o.isolate_fmu,
+                    name=agent.id,
+                    fmu_params=o.fmu_params,
+                    interface=o.fmi_interface,
+                    strict=o.strict_fmu,
+                    load_factor=self._load_factor[agent.slot],
+                )
         if self.engine == "event":
             from fatigue_auction.fmus.span import SpanStepper
 
-            self._stepper = SpanStepper([list(op.units.values()) for op in self.humans.values()],
-                                        self.semaphore.green_max, self.semaphore.red_min)
+            self._stepper = SpanStepper(
+                [list(op.units.values()) for op in self.humans.values()],
+                self.semaphore.green_max,
+                self.semaphore.red_min,
+            )
             regions = list(next(iter(self.humans.values())).units)
             n = len(regions)
             self._region_units = {r: [k * n + i for k in range(len(self.humans))] for i, r in enumerate(regions)}
@@ -323,8 +340,11 @@ class Episode:
             # exact method is "HiGHS as the allocator"); the other methods use only the optimum's value, the
             # same for every tied allocation, so the branch and bound's own choice is enough.
             ties = EnumerationLimits() if self.method == "exact" else EnumerationLimits(tie_tol=0.0)
-            self.oracle = CvxpyOracle(time_limit=limit) if self.options.oracle == "cvxpy" else HighsOracle(
-                time_limit=limit, enumeration=ties)
+            self.oracle = (
+                CvxpyOracle(time_limit=limit)
+                if self.options.oracle == "cvxpy"
+                else HighsOracle(time_limit=limit, enumeration=ties)
+            )
 
     def close(self, failed: bool = False) -> None:
         for op in self.humans.values():
@@ -375,8 +395,13 @@ class Episode:
         breaks_changed, self._on_break = on_break != self._on_break, on_break
         timer.lap("fmu")
         # 2. auction
-        due = (self.cadence == "cycle" or bool(newly_ready) or self._freed or colours != self._colours_before
-               or breaks_changed)
+        due = (
+            self.cadence == "cycle"
+            or bool(newly_ready)
+            or self._freed
+            or colours != self._colours_before
+            or breaks_changed
+        )
         pending = self.workflow.pending() if due else []
         n_bids = self._auction(cycle, t, fatigue, pending, timer) if pending else 0
         self._colours_before = colours
@@ -396,8 +421,9 @@ class Episode:
         self._freed = self._complete(obs, t_end)
         # 5. log (the state after the step)
         regions, after, each = self._logged_fatigue()
-        self.log.cycle(cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow, n_bids > 0, n_bids,
-                       regions, each)
+        self.log.cycle(
+            cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow, n_bids > 0, n_bids, regions, each
+        )
         self._check_conservation(cycle)
         timer.lap("logging")
         return not (robots or humans or loads_changed or self._freed) and self.cell.still_steps_taken > still_before
@@ -416,8 +442,10 @@ class Episode:
         colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
         if colours != self._colours_before:  # cycle `first` auctions
             return 0
-        last = min(self.workflow.first_release_cycle(first, self.cycles, h),
-                   *(self.breaks.first_change_cycle(k, first, self.cycles, h) for k in range(len(self._on_break))))
+        last = min(
+            self.workflow.first_release_cycle(first, self.cycles, h),
+            *(self.breaks.first_change_cycle(k, first, self.cycles, h) for k in range(len(self._on_break))),
+        )
         limit = self.cell.still_steps_ahead(h, last - first)
         if limit <= 0:
             return 0
@@ -431,11 +459,13 @@ class Episode:
         after = each.max(axis=1)  # the most tired human's
         colour = self.semaphore.colours(after)
         t_end = np.arange(first + 1, first + steps + 1) * h  # (cycle + 1) * h, as step by step
-        self.log.still_cycles(first, t_end, after, colour, obs, self.workflow, regions,
-                              list(each.T) if len(self.humans) > 1 else None)
+        self.log.still_cycles(
+            first, t_end, after, colour, obs, self.workflow, regions, list(each.T) if len(self.humans) > 1 else None
+        )
         self.cycles_spanned += steps
-        self.log.add_wall(first, fmu=fmu_done - started, cell=cell_done - fmu_done,
-                          logging=time.perf_counter() - cell_done)
+        self.log.add_wall(
+            first, fmu=fmu_done - started, cell=cell_done - fmu_done, logging=time.perf_counter() - cell_done
+        )
         return steps
 
     def _logged_fatigue(self) -> tuple[dict[str, float], float, list[float] | None]:
@@ -462,10 +492,19 @@ class Episode:
                 tt = self.workflow_cfg.tasks[task.type]
                 loads = {r: tl[task.complexity] for r, tl in tt.loads.items()}
                 view = views[i] = TaskView(
-                    id=i, human_station=tt.human_station, robot_station=tt.robot_station, product=task.product,
-                    order=task.id, ready_t=task.ready_t, complexity=task.complexity, human_s=task.human_s,
-                    robot_work_s=task.robot_s, loads=loads, joint_loads=self._joint_loads(loads) if tt.joint else None,
-                    joint_time=self.workflow_cfg.joint_time_factor)
+                    id=i,
+                    human_station=tt.human_station,
+                    robot_station=tt.robot_station,
+                    product=task.product,
+                    order=task.id,
+                    ready_t=task.ready_t,
+                    complexity=task.complexity,
+                    human_s=task.human_s,
+                    robot_work_s=task.robot_s,
+                    loads=loads,
+                    joint_loads=self._joint_loads(loads) if tt.joint else None,
+                    joint_time=self.workflow_cfg.joint_time_factor,
+                )
             out.append(view)
         return out
 
@@ -482,10 +521,19 @@ class Episode:
     def _bidders(self, t: float) -> list[BidderView]:
         # A task longer than the horizon, taken when idle, leaves no capacity until it nears its end.
         # A human on a break bids on nothing: no capacity, and not idle (an idle bidder may take a long task).
-        return [BidderView(a.index, a.kind, a.slot, a.station, 0.0, False) if self._resting(a) else
-                BidderView(a.index, a.kind, a.slot, a.station,
-                           max(0.0, self.agents_cfg.horizon(a.kind) - a.remaining(t)), a.current is None)
-                for a in self.agents]
+        return [
+            BidderView(a.index, a.kind, a.slot, a.station, 0.0, False)
+            if self._resting(a)
+            else BidderView(
+                a.index,
+                a.kind,
+                a.slot,
+                a.station,
+                max(0.0, self.agents_cfg.horizon(a.kind) - a.remaining(t)),
+                a.current is None,
+            )
+            for a in self.agents
+        ]
 
     def _resting(self, agent: AgentState) -> bool:
         """A human on a break."""
@@ -537,8 +585,10 @@ class Episode:
         prefix = []
         if a.current is not None and a.remaining(self._now) > 0.0:
             prefix = [(0.0, self._task_loads(a.current), a.remaining(self._now))]
-        return self.shield.peaks(self.humans[index], [
-            prefix + [(walk, loads, self._work_s(a, drawn, limit)) for walk, loads, drawn in plan] for plan in plans])
+        return self.shield.peaks(
+            self.humans[index],
+            [prefix + [(walk, loads, self._work_s(a, drawn, limit)) for walk, loads, drawn in plan] for plan in plans],
+        )
 
     def _auction(self, cycle: int, t: float, fatigue: dict[int, float], pending: list[int], timer) -> int:
         """One auction round over the ``pending`` tasks; returns the number of bids (0 when nothing could be
@@ -552,8 +602,7 @@ class Episode:
             self._rule(cycle, t, pending, fatigue)
             return 0
         self._fatigue = fatigue
-        rnd = self._rounds.build(t, self._task_views(pending), self._bidders(t), self._human_stations(),
-                                 self._price)
+        rnd = self._rounds.build(t, self._task_views(pending), self._bidders(t), self._human_stations(), self._price)
         timer.lap("bidding")
         if rnd is None:
             return 0
@@ -593,10 +642,12 @@ class Episode:
         self._queue_winners(rnd, chosen)
         timer.lap("bidding")
         if self.shield is not None:
-            self._log_proposals(cycle, unshielded or rnd, chosen if unshielded is None else self._choose(unshielded),
-                                rnd, chosen)
-        self.log.round(cycle, inst, rnd.task_ids, self.options.method, chosen, allocator_s, greedy, checked, lp,
-                       rnd.bid_partner)
+            self._log_proposals(
+                cycle, unshielded or rnd, chosen if unshielded is None else self._choose(unshielded), rnd, chosen
+            )
+        self.log.round(
+            cycle, inst, rnd.task_ids, self.options.method, chosen, allocator_s, greedy, checked, lp, rnd.bid_partner
+        )
         self.log.decisions(cycle, rnd, chosen, [a.id for a in self.agents], TERMS)
         timer.lap("logging")
         return inst.n_bids
@@ -609,10 +660,12 @@ class Episode:
         checked, _ = self.oracle.check(rnd.instance, incumbent)
         return Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
 
-    def _log_proposals(self, cycle: int, full: RoundInstance, proposed: Allocation, shielded: RoundInstance,
-                       chosen: Allocation | None) -> None:
+    def _log_proposals(
+        self, cycle: int, full: RoundInstance, proposed: Allocation, shielded: RoundInstance, chosen: Allocation | None
+    ) -> None:
         """Log each human bid the method would win without the shield (a proposal), with its peak and whether
         the shielded allocation gives that human that bundle (if not: an intervention)."""
+
         def key(rnd: RoundInstance, j: int) -> tuple:  # who gets which tasks (a joint bid: its human and robot)
             return rnd.bid_agent[j], rnd.bid_partner[j], rnd.bid_tasks[j]
 
@@ -622,8 +675,9 @@ class Episode:
             if a.kind is AgentKind.HUMAN:
                 peak = full.peaks[j]
                 who = a.id if partner < 0 else f"{a.id}+{self.agents[partner].id}"
-                self.log.proposal(cycle, who, full.bid_tasks[j], peak, not peak > self.shield.limit,
-                                  key(full, j) not in won)
+                self.log.proposal(
+                    cycle, who, full.bid_tasks[j], peak, not peak > self.shield.limit, key(full, j) not in won
+                )
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> None:
         # An agent works through its winning bundles in stage order, each bundle in its own order.
@@ -650,8 +704,11 @@ class Episode:
         # A pair is an option when both of its agents are free: a human held for a robot that is busy elsewhere
         # would idle meanwhile.
         free = [a for a in self.agents if a.current is None and not self._resting(a)]
-        pairs = ([(h.index, r.index) for h in humans if h in free for r in robots if r in free]
-                 if any(v.joint_loads is not None for v in views) else [])
+        pairs = (
+            [(h.index, r.index) for h in humans if h in free for r in robots if r in free]
+            if any(v.joint_loads is not None for v in views)
+            else []
+        )
         # A task an option cannot do (or reach) takes forever for it, so the rule never queues it there. Per
         # (option, task) a human takes part in: its plan for the shield (rest or walk s, loads, drawn work s).
         durations = [[math.inf] * len(views) for _ in range(len(self.agents) + len(pairs))]
@@ -670,8 +727,11 @@ class Episode:
         for q, (hi, ri) in enumerate(pairs):  # together: the robot travels, the human walks, both work
             h, r, o = self.agents[hi], self.agents[ri], len(self.agents) + q
             for j, v in enumerate(views):
-                travel = (self._price.robot_plan(r.slot, v.robot_station, 0.0, r.station)
-                          if v.joint_loads is not None else None)
+                travel = (
+                    self._price.robot_plan(r.slot, v.robot_station, 0.0, r.station)
+                    if v.joint_loads is not None
+                    else None
+                )
                 if travel is not None:
                     walk = self.cell.plan_human_path(v.human_station, h.station, human=h.slot)
                     drawn = v.human_s * v.joint_time
@@ -688,8 +748,9 @@ class Episode:
             elif method == "fastest":
                 queues = fastest_assign(order, durations, capacity, idle, pairs, joint)
             else:  # threshold: a human below the orange band, else a robot
-                rested = [a.kind is AgentKind.HUMAN and fatigue[a.index] <= self.semaphore.green_max
-                          for a in self.agents]
+                rested = [
+                    a.kind is AgentKind.HUMAN and fatigue[a.index] <= self.semaphore.green_max for a in self.agents
+                ]
                 queues = threshold_assign(order, durations, kinds, capacity, rested, idle)
             owner = {p: a for a, positions in queues.items() for p in positions if p not in joint}
             owner.update({p: len(self.agents) + pairs.index(pair) for p, pair in joint.items()})
@@ -711,14 +772,20 @@ class Episode:
                 if not new:
                     break
                 refused |= new
-                queues, owner = assign([[math.inf if (o, j) in refused else d for j, d in enumerate(row)]
-                                        for o, row in enumerate(durations)])
+                queues, owner = assign(
+                    [
+                        [math.inf if (o, j) in refused else d for j, d in enumerate(row)]
+                        for o, row in enumerate(durations)
+                    ]
+                )
             for p, o in sorted(proposed_owner.items()):
                 if (o, p) in plans:  # a human's proposal, alone or with a robot
-                    who = self.agents[o].id if o < len(self.agents) else "+".join(
-                        self.agents[i].id for i in pairs[o - len(self.agents)])
-                    self.log.proposal(cycle, who, (views[p].id,), peaks[o, p], (o, p) not in refused,
-                                      owner.get(p) != o)
+                    who = (
+                        self.agents[o].id
+                        if o < len(self.agents)
+                        else "+".join(self.agents[i].id for i in pairs[o - len(self.agents)])
+                    )
+                    self.log.proposal(cycle, who, (views[p].id,), peaks[o, p], (o, p) not in refused, owner.get(p) != o)
         for index, positions in queues.items():
             self.agents[index].queue = [views[p].id for p in positions]
         for p, o in owner.items():
@@ -838,8 +905,13 @@ class Episode:
             reach = math.dist(layout.station(here).reach, status.tool)
             taken = {self._place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
             robot_places = {p for o in self.agents if o.kind is AgentKind.ROBOT for p in self._occupied(o)}
-            away = [s for s in layout.stations if s not in taken and math.dist(layout.station(s).reach, status.tool)
-                    > reach and not any(self._conflict(p, s) for p in robot_places)]
+            away = [
+                s
+                for s in layout.stations
+                if s not in taken
+                and math.dist(layout.station(s).reach, status.tool) > reach
+                and not any(self._conflict(p, s) for p in robot_places)
+            ]
             if away:
                 target = min(away, key=lambda s: (self.cell.plan_human_path(s, here, human=h.slot), s))
                 commands[h.slot] = HumanCommand(target, 0.0, reach=False)
@@ -866,7 +938,9 @@ class Episode:
         if a == b:
             return True
         layout = self.cell.layout
-        return math.dist(layout.robot_station(a).tool, layout.robot_station(b).tool) < self.agents_cfg.station_interlock_m
+        return (
+            math.dist(layout.robot_station(a).tool, layout.robot_station(b).tool) < self.agents_cfg.station_interlock_m
+        )
 
     def _occupied(self, o: AgentState) -> tuple[str | None, ...]:
         # Where an agent works or last worked is occupied (an idle agent stays where it finished); a robot
@@ -878,10 +952,15 @@ class Episode:
         ``partner`` left out: the two work side by side by design)."""
         others = [a for a in self.agents if a is not agent and a is not partner]
         if agent.kind is AgentKind.ROBOT:
-            return any(self._conflict(station, self._place(o)) if o.kind is AgentKind.HUMAN
-                       else any(self._robots_clash(station, place) for place in self._occupied(o)) for o in others)
-        return any(self._conflict(place, station) for o in others if o.kind is AgentKind.ROBOT
-                   for place in self._occupied(o))
+            return any(
+                self._conflict(station, self._place(o))
+                if o.kind is AgentKind.HUMAN
+                else any(self._robots_clash(station, place) for place in self._occupied(o))
+                for o in others
+            )
+        return any(
+            self._conflict(place, station) for o in others if o.kind is AgentKind.ROBOT for place in self._occupied(o)
+        )
 
     def _park_robots(self, human_station: str) -> dict[int, object]:
         """Send idle robots that stand in the human's way to their home pose."""
@@ -907,15 +986,24 @@ class Episode:
         from fatigue_auction.twin.cell import HumanCommand
 
         commands: dict[int, object] = {}
-        robot_places = {robot_station,
-                        *(p for r in self.agents if r.kind is AgentKind.ROBOT for p in self._occupied(r))}
+        robot_places = {
+            robot_station,
+            *(p for r in self.agents if r.kind is AgentKind.ROBOT for p in self._occupied(r)),
+        }
         for h in self.agents:
-            if (h.kind is not AgentKind.HUMAN or h.current is not None or h.queue
-                    or not self._conflict(robot_station, self._place(h))):
+            if (
+                h.kind is not AgentKind.HUMAN
+                or h.current is not None
+                or h.queue
+                or not self._conflict(robot_station, self._place(h))
+            ):
                 continue
             taken = {self._place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
-            clear = [s for s in self.cell.layout.stations
-                     if s not in taken and not any(self._conflict(p, s) for p in robot_places)]
+            clear = [
+                s
+                for s in self.cell.layout.stations
+                if s not in taken and not any(self._conflict(p, s) for p in robot_places)
+            ]
             if clear:
                 target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self._place(h), human=h.slot), s))
                 commands[h.slot] = HumanCommand(target, 0.0, reach=False)
@@ -1001,8 +1089,19 @@ class Episode:
                 position, fatigue, colour = self.cell.layout.robot_bases[a.slot], None, None
             task = self.workflow.tasks[a.current] if a.current is not None else None
             activity = "travelling" if travelling else ("working" if task is not None else "idle")
-            views.append(AgentView(a.id, a.kind.value, activity, status.station or a.station, a.current,
-                                   task.type if task is not None else None, fatigue, colour, tuple(position),
-                                   len(a.queue)))
+            views.append(
+                AgentView(
+                    a.id,
+                    a.kind.value,
+                    activity,
+                    status.station or a.station,
+                    a.current,
+                    task.type if task is not None else None,
+                    fatigue,
+                    colour,
+                    tuple(position),
+                    len(a.queue),
+                )
+            )
         self._viewer.show(views)
         self._pacer.pace(t)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 def check_speed(speed: float) -> float:
@@ -35,8 +35,13 @@ class Pacer:
     first :meth:`pace` call (or :meth:`start`): the set-up before the first cycle is not made up for.
     """
 
-    def __init__(self, speed: float = 1.0, *, clock: Callable[[], float] = time.perf_counter,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        speed: float = 1.0,
+        *,
+        clock: Callable[[], float] = time.perf_counter,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         if speed != 0:
             check_speed(speed)
         self.speed = float(speed)

@@ -23,7 +23,7 @@ BODY = "robot"
 QUINTIC_PEAK = 1.875
 TOOL_DOWN = (1.0, 0.0, 0.0, 0.0)  # tool0 z axis along world -z
 IK_TOLERANCE_M = 1e-4
-_MOTIONS: dict[tuple, "Motion"] = {}  # (arm, q0, q1) -> its move, for the process (see Robot.plan)
+_MOTIONS: dict[tuple, Motion] = {}  # (arm, q0, q1) -> its move, for the process (see Robot.plan)
 _MOTIONS_KEPT = 4096
 
 
@@ -82,8 +82,9 @@ class Robot:
     ``name`` is the body's name in the simulator (a cell with several arms numbers them).
     """
 
-    def __init__(self, sim: Simulator, base: Vec3, speed_fraction: float, energy_sample_hz: float,
-                 name: str = BODY) -> None:
+    def __init__(
+        self, sim: Simulator, base: Vec3, speed_fraction: float, energy_sample_hz: float, name: str = BODY
+    ) -> None:
         self.sim = sim
         self.name = name
         sim.load_urdf(name, URDF, base)
@@ -127,8 +128,7 @@ class Robot:
             error = float(np.linalg.norm(np.asarray(self.tool_position(q)) - target))
             if error < IK_TOLERANCE_M:
                 break
-        outside = tuple(n for n, v, lo, hi in zip(self.joint_names, q, self.lower, self.upper)
-                        if not lo <= v <= hi)
+        outside = tuple(n for n, v, lo, hi in zip(self.joint_names, q, self.lower, self.upper) if not lo <= v <= hi)
         return IKSolution(q, error, outside)
 
     def solve_ik(self, point: Vec3, seed: np.ndarray, label: str) -> np.ndarray:

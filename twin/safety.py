@@ -63,23 +63,36 @@ class SafetyParams:
         n = len(self.stop_speeds)
         require(n >= 2, "stop_speeds", "needs at least two points")
         require(self.stop_speeds[0] == 0.0, "stop_speeds", "must start at 0 (the robot at rest)")
-        require(all(b > a for a, b in zip(self.stop_speeds, self.stop_speeds[1:])), "stop_speeds",
-                "must increase strictly")
+        require(
+            all(b > a for a, b in zip(self.stop_speeds, self.stop_speeds[1:])), "stop_speeds", "must increase strictly"
+        )
         for name in ("stop_times_s", "stop_distances_m"):
             values = getattr(self, name)
             require(len(values) == n, name, f"must have one value per stop_speeds entry ({n})")
-            require(min(values) >= 0 and all(b >= a for a, b in zip(values, values[1:])), name,
-                    "must be >= 0 and non-decreasing with speed")
-        for name in ("intrusion_m", "human_uncertainty_m",
-                     "robot_uncertainty_m", "close_range_m", "exclusion_zone_m", "orange_widening_m",
-                     "red_widening_m"):
+            require(
+                min(values) >= 0 and all(b >= a for a, b in zip(values, values[1:])),
+                name,
+                "must be >= 0 and non-decreasing with speed",
+            )
+        for name in (
+            "intrusion_m",
+            "human_uncertainty_m",
+            "robot_uncertainty_m",
+            "close_range_m",
+            "exclusion_zone_m",
+            "orange_widening_m",
+            "red_widening_m",
+        ):
             require(getattr(self, name) >= 0, name, "must be >= 0")
-        require(self.red_widening_m >= self.orange_widening_m, "red_widening_m",
-                "must be >= orange_widening_m (a redder semaphore never narrows the band)")
+        require(
+            self.red_widening_m >= self.orange_widening_m,
+            "red_widening_m",
+            "must be >= orange_widening_m (a redder semaphore never narrows the band)",
+        )
         require(1 <= self.substeps <= 100, "substeps", f"must be in 1..100, got {self.substeps}")
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario | None = None) -> "SafetyParams":
+    def from_scenario(cls, scenario: Scenario | None = None) -> SafetyParams:
         return (scenario or load_scenario()).section("safety", cls)
 
 
@@ -92,8 +105,7 @@ def stopping(robot_speed: float, p: SafetyParams) -> tuple[float, float]:
         i += 1
     w = (robot_speed - speeds[i - 1]) / (speeds[i] - speeds[i - 1])  # (both columns share the segment)
     times, distances = p.stop_times_s, p.stop_distances_m
-    return (times[i - 1] + (times[i] - times[i - 1]) * w,
-            distances[i - 1] + (distances[i] - distances[i - 1]) * w)
+    return (times[i - 1] + (times[i] - times[i - 1]) * w, distances[i - 1] + (distances[i] - distances[i - 1]) * w)
 
 
 def protective_distance(robot_speed: float, p: SafetyParams) -> float:
@@ -231,8 +243,9 @@ def _quat_matrix(q: np.ndarray, m: np.ndarray) -> None:
     m[2, 0], m[2, 1], m[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
 
 
-def bounding_capsule(kind: str, dims: Vec3, pos: Vec3, orn: tuple[float, float, float, float]
-                     ) -> tuple[np.ndarray, np.ndarray, float]:
+def bounding_capsule(
+    kind: str, dims: Vec3, pos: Vec3, orn: tuple[float, float, float, float]
+) -> tuple[np.ndarray, np.ndarray, float]:
     """A capsule (end points in the link frame, radius) containing the primitive; exact for spheres and
     capsules, enclosing for boxes (along the longest edge, radius the half-diagonal of the other two)."""
     if kind == "sphere":
@@ -278,8 +291,12 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
                 # the minimum is at an end of one of the segments (for nearly parallel ones, to within the
                 # rounding that made them look parallel): the smallest of the four ends' distances.
                 best = np.inf
-                for s, t in ((0.0, min(max(f / e, 0.0), 1.0)), (1.0, min(max((b + f) / e, 0.0), 1.0)),
-                             (min(max(-c / a, 0.0), 1.0), 0.0), (min(max((b - c) / a, 0.0), 1.0), 1.0)):
+                for s, t in (
+                    (0.0, min(max(f / e, 0.0), 1.0)),
+                    (1.0, min(max((b + f) / e, 0.0), 1.0)),
+                    (min(max(-c / a, 0.0), 1.0), 0.0),
+                    (min(max((b - c) / a, 0.0), 1.0), 1.0),
+                ):
                     gx = rx + d1x * s - d2x * t
                     gy = ry + d1y * s - d2y * t
                     gz = rz + d1z * s - d2z * t
@@ -365,13 +382,13 @@ def _mul_at(a, ia, b, ib, out, io) -> None:  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True)
-def forward_kinematics(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos,
-                       inertial_rot):  # pragma: no cover - jitted
+def forward_kinematics(
+    base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot
+):  # pragma: no cover - jitted
     """World inertial frames (positions (n, 3), rotations (n, 3, 3)) of every link; see KinematicTree."""
     n = len(parent)
     pos, rot, scratch = _fk_buffers(n)
-    _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot,
-             scratch)
+    _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot, scratch)
     return pos[:n], rot[:n], rot[n]
 
 
@@ -383,8 +400,9 @@ def _fk_buffers(n: int):  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True)
-def _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot,
-             scratch):  # pragma: no cover - jitted
+def _fk_into(
+    base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot, scratch
+):  # pragma: no cover - jitted
     """forward_kinematics into ``pos`` and ``rot`` (see _fk_buffers: entry n is the base's). The monitor poses
     every instant in the same buffers, by index: no allocation and no array view per link."""
     n = len(parent)
@@ -413,14 +431,33 @@ def _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial
 
 
 @numba.njit(cache=True)
-def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot,
-              links, c0, c1, box_pos, box_rot, half, fk, w0, w1, bp, br):  # pragma: no cover - jitted
+def _capsules(
+    base_pos,
+    base_orn,
+    q,
+    parent,
+    joint_pos,
+    joint_rot,
+    axis,
+    inertial_pos,
+    inertial_rot,
+    links,
+    c0,
+    c1,
+    box_pos,
+    box_rot,
+    half,
+    fk,
+    w0,
+    w1,
+    bp,
+    br,
+):  # pragma: no cover - jitted
     """World end points of every link's capsule (into ``w0``, ``w1``) and world frames of the boxes (into
     ``bp``, ``br``; the other links' entries are left alone). ``fk``: forward kinematics buffers (see
     _fk_buffers)."""
     pos, rot, scratch = fk
-    _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot,
-             scratch)
+    _fk_into(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertial_pos, inertial_rot, pos, rot, scratch)
     n = len(parent)
     for i in range(len(links)):
         li = n if links[i] < 0 else links[i]
@@ -435,8 +472,7 @@ def _capsules(base_pos, base_orn, q, parent, joint_pos, joint_rot, axis, inertia
 def _to_frame(origin: np.ndarray, rot: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``x`` in the frame (origin, rotation): rot^T (x - origin)."""
     for r in range(3):
-        out[r] = (rot[0, r] * (x[0] - origin[0]) + rot[1, r] * (x[1] - origin[1])
-                  + rot[2, r] * (x[2] - origin[2]))
+        out[r] = rot[0, r] * (x[0] - origin[0]) + rot[1, r] * (x[1] - origin[1]) + rot[2, r] * (x[2] - origin[2])
 
 
 @numba.njit(cache=True)
@@ -451,8 +487,9 @@ def _box_bound(origin, rot, half, p0, p1, radius, l0, l1, ts) -> float:  # pragm
 
 
 @numba.njit(cache=True)
-def _box_refined(i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1,
-                 ts) -> float:  # pragma: no cover - jitted
+def _box_refined(
+    i, j, v, a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1, ts
+) -> float:  # pragma: no cover - jitted
     """Pair (i, j)'s capsule distance ``v`` raised by the exact box-capsule distance where a box is apart."""
     if a_half[i, 0] > 0.0:
         v = max(v, _box_bound(abp[i], abr[i], a_half[i], b0[j], b1[j], b_rad[j], l0, l1, ts))
@@ -482,8 +519,9 @@ def _displacement(w0, w1, e0, e1, out) -> None:  # pragma: no cover - jitted
 
 
 @numba.njit(cache=True)
-def _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior, out, loose,
-         l0, l1, ts) -> float:  # pragma: no cover - jitted
+def _row(
+    a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior, out, loose, l0, l1, ts
+) -> float:  # pragma: no cover - jitted
     """One instant's pair bounds into ``out`` (and the capsule or sphere distances before any box is
     refined into ``loose``); returns their minimum. ``prior`` holds lower bounds known beforehand (or -inf);
     ``ac``, ``ar`` and ``bc``, ``br`` the bounding spheres of a's and b's capsules (see _spheres).
@@ -511,8 +549,9 @@ def _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_hal
         if n == 0 or loose[p] < best + CULL_M:
             i, j = p // nb, p % nb
             loose[p] = segment_distance(a0[i], a1[i], b0[j], b1[j]) - a_rad[i] - b_rad[j]
-            out[p] = _box_refined(i, j, loose[p], a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr,
-                                  b_half, l0, l1, ts)
+            out[p] = _box_refined(
+                i, j, loose[p], a0, a1, a_rad, abp, abr, a_half, b0, b1, b_rad, bbp, bbr, b_half, l0, l1, ts
+            )
             best = min(best, out[p])
         else:
             out[p] = loose[p]
@@ -538,14 +577,54 @@ def _same_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int, m: int) 
 def _link_buffers(n: int):  # pragma: no cover - jitted
     """Per-link work space of one body in _pair_bounds: capsule end points (current and spare), box frames
     (zero for links without a box), bounding spheres (centres, radii) and displacements."""
-    return (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.zeros((n, 3)),
-            np.zeros((n, 3, 3)), np.empty((n, 3)), np.empty(n), np.zeros(n))
+    return (
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.zeros((n, 3)),
+        np.zeros((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty(n),
+        np.zeros(n),
+    )
 
 
 @numba.njit(cache=True)
-def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0, a_c1,
-                 a_rad, a_bpos, a_brot, a_half, b_pos, b_orn, b_q, b_parent, b_jpos, b_jrot, b_axis, b_ipos,
-                 b_irot, b_links, b_c0, b_c1, b_rad, b_bpos, b_brot, b_half):  # pragma: no cover - jitted
+def _pair_bounds(
+    a_pos,
+    a_orn,
+    a_q,
+    a_parent,
+    a_jpos,
+    a_jrot,
+    a_axis,
+    a_ipos,
+    a_irot,
+    a_links,
+    a_c0,
+    a_c1,
+    a_rad,
+    a_bpos,
+    a_brot,
+    a_half,
+    b_pos,
+    b_orn,
+    b_q,
+    b_parent,
+    b_jpos,
+    b_jrot,
+    b_axis,
+    b_ipos,
+    b_irot,
+    b_links,
+    b_c0,
+    b_c1,
+    b_rad,
+    b_bpos,
+    b_brot,
+    b_half,
+):  # pragma: no cover - jitted
     """Pair bounds (m, na * nb) and each row's smallest for m pose pairs (row k: a's and b's k-th pose).
 
     The last instant first, then backwards, each instant with the next one's capsule (or sphere) distances,
@@ -564,14 +643,76 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
     fa, fb = _fk_buffers(len(a_parent)), _fk_buffers(len(b_parent))
     a0, a1, an0, an1, abp, abr, ac, ar, da = _link_buffers(na)
     b0, b1, bn0, bn1, bbp, bbr, bc, br, db = _link_buffers(nb)
-    _capsules(a_pos[m - 1], a_orn[m - 1], a_q[m - 1], a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links,
-              a_c0, a_c1, a_bpos, a_brot, a_half, fa, a0, a1, abp, abr)
-    _capsules(b_pos[m - 1], b_orn[m - 1], b_q[m - 1], b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot, b_links,
-              b_c0, b_c1, b_bpos, b_brot, b_half, fb, b0, b1, bbp, bbr)
+    _capsules(
+        a_pos[m - 1],
+        a_orn[m - 1],
+        a_q[m - 1],
+        a_parent,
+        a_jpos,
+        a_jrot,
+        a_axis,
+        a_ipos,
+        a_irot,
+        a_links,
+        a_c0,
+        a_c1,
+        a_bpos,
+        a_brot,
+        a_half,
+        fa,
+        a0,
+        a1,
+        abp,
+        abr,
+    )
+    _capsules(
+        b_pos[m - 1],
+        b_orn[m - 1],
+        b_q[m - 1],
+        b_parent,
+        b_jpos,
+        b_jrot,
+        b_axis,
+        b_ipos,
+        b_irot,
+        b_links,
+        b_c0,
+        b_c1,
+        b_bpos,
+        b_brot,
+        b_half,
+        fb,
+        b0,
+        b1,
+        bbp,
+        bbr,
+    )
     _spheres(a0, a1, a_rad, ac, ar)
     _spheres(b0, b1, b_rad, bc, br)
-    lowest[m - 1] = _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior,
-                         out[m - 1], loose, l0, l1, ts)
+    lowest[m - 1] = _row(
+        a0,
+        a1,
+        a_rad,
+        abp,
+        abr,
+        a_half,
+        ac,
+        ar,
+        b0,
+        b1,
+        b_rad,
+        bbp,
+        bbr,
+        b_half,
+        bc,
+        br,
+        prior,
+        out[m - 1],
+        loose,
+        l0,
+        l1,
+        ts,
+    )
     for k in range(m - 2, -1, -1):
         a_same = _same_pose(a_pos, a_orn, a_q, k, k + 1)
         b_same = _same_pose(b_pos, b_orn, b_q, k, k + 1)
@@ -583,24 +724,86 @@ def _pair_bounds(a_pos, a_orn, a_q, a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_
         if a_same:
             da[:] = 0.0
         else:  # this instant's capsules into the spare buffers, then those are the current ones
-            _capsules(a_pos[k], a_orn[k], a_q[k], a_parent, a_jpos, a_jrot, a_axis, a_ipos, a_irot, a_links, a_c0,
-                      a_c1, a_bpos, a_brot, a_half, fa, an0, an1, abp, abr)
+            _capsules(
+                a_pos[k],
+                a_orn[k],
+                a_q[k],
+                a_parent,
+                a_jpos,
+                a_jrot,
+                a_axis,
+                a_ipos,
+                a_irot,
+                a_links,
+                a_c0,
+                a_c1,
+                a_bpos,
+                a_brot,
+                a_half,
+                fa,
+                an0,
+                an1,
+                abp,
+                abr,
+            )
             _displacement(an0, an1, a0, a1, da)
             a0, a1, an0, an1 = an0, an1, a0, a1
             _spheres(a0, a1, a_rad, ac, ar)
         if b_same:
             db[:] = 0.0
         else:
-            _capsules(b_pos[k], b_orn[k], b_q[k], b_parent, b_jpos, b_jrot, b_axis, b_ipos, b_irot, b_links, b_c0,
-                      b_c1, b_bpos, b_brot, b_half, fb, bn0, bn1, bbp, bbr)
+            _capsules(
+                b_pos[k],
+                b_orn[k],
+                b_q[k],
+                b_parent,
+                b_jpos,
+                b_jrot,
+                b_axis,
+                b_ipos,
+                b_irot,
+                b_links,
+                b_c0,
+                b_c1,
+                b_bpos,
+                b_brot,
+                b_half,
+                fb,
+                bn0,
+                bn1,
+                bbp,
+                bbr,
+            )
             _displacement(bn0, bn1, b0, b1, db)
             b0, b1, bn0, bn1 = bn0, bn1, b0, b1
             _spheres(b0, b1, b_rad, bc, br)
         for i in range(na):
             for j in range(nb):
                 prior[i * nb + j] = loose_next[i * nb + j] - da[i] - db[j]
-        lowest[k] = _row(a0, a1, a_rad, abp, abr, a_half, ac, ar, b0, b1, b_rad, bbp, bbr, b_half, bc, br, prior,
-                         out[k], loose, l0, l1, ts)
+        lowest[k] = _row(
+            a0,
+            a1,
+            a_rad,
+            abp,
+            abr,
+            a_half,
+            ac,
+            ar,
+            b0,
+            b1,
+            b_rad,
+            bbp,
+            bbr,
+            b_half,
+            bc,
+            br,
+            prior,
+            out[k],
+            loose,
+            l0,
+            l1,
+            ts,
+        )
     return out, lowest
 
 
@@ -642,16 +845,30 @@ class _Body:
                 box_pos[i], box_rot[i], half[i] = pos, _rotations(np.asarray([orn], dtype=float))[0], dims
                 half[i] /= 2
         self.n_joints = len(tree.parent)
-        self.data = (tree.parent, tree.joint_pos, tree.joint_rot, tree.axis, tree.inertial_pos,
-                     tree.inertial_rot, np.array(self.links, dtype=np.int64),
-                     np.array([c[0] for c in caps]), np.array([c[1] for c in caps]),
-                     np.array([c[2] for c in caps]), box_pos, box_rot, half)
+        self.data = (
+            tree.parent,
+            tree.joint_pos,
+            tree.joint_rot,
+            tree.axis,
+            tree.inertial_pos,
+            tree.inertial_rot,
+            np.array(self.links, dtype=np.int64),
+            np.array([c[0] for c in caps]),
+            np.array([c[1] for c in caps]),
+            np.array([c[2] for c in caps]),
+            box_pos,
+            box_rot,
+            half,
+        )
 
 
 def make_poses(position, orientation, joints) -> Poses:
     """One pose as a batch of one."""
-    return (np.asarray([position], dtype=float), np.asarray([orientation], dtype=float),
-            np.asarray([joints], dtype=float))
+    return (
+        np.asarray([position], dtype=float),
+        np.asarray([orientation], dtype=float),
+        np.asarray([joints], dtype=float),
+    )
 
 
 class DistanceMonitor:
@@ -666,8 +883,7 @@ class DistanceMonitor:
     minimum.
     """
 
-    def __init__(self, sim: Simulator, robot: str, robot_links: list[int], human: str,
-                 human_links: list[int]) -> None:
+    def __init__(self, sim: Simulator, robot: str, robot_links: list[int], human: str, human_links: list[int]) -> None:
         self.sim, self.robot, self.human = sim, robot, human
         self._r = _Body(sim, robot, robot_links)
         self._h = _Body(sim, human, human_links)

@@ -14,9 +14,10 @@ import dataclasses
 import tomllib
 import types
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, TypeVar
+from typing import Any, TypeVar
 
 BUNDLED = Path(__file__).with_name("scenarios")
 PAPER_SCENARIO = BUNDLED / "paper.toml"
@@ -41,7 +42,7 @@ class Scenario:
             raise ScenarioError(f"{self.source}: no section [{name}]")
         return build(cls, self.data[name], where=f"{self.source}: {name}")
 
-    def with_overrides(self, overrides: Mapping[str, Any], label: str = "override") -> "Scenario":
+    def with_overrides(self, overrides: Mapping[str, Any], label: str = "override") -> Scenario:
         """A copy with ``overrides`` (a nested mapping, or dotted keys) laid over it, validated the same way."""
         merged = copy.deepcopy(dict(self.data))
         _overlay(merged, _undot(overrides), label, ())

@@ -52,8 +52,12 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     for task, tt in workflow.tasks.items():
         # The cell raises on an unknown station only when a task is dispatched there, mid-episode.
         if tt.human_station and tt.human_station not in layout.stations:
-            raise ScenarioError(f"{scenario.source}: workflow.tasks.{task}.human_station: '{tt.human_station}' "
-                                f"is not a human station of the cell (known: {', '.join(layout.stations)})")
+            raise ScenarioError(
+                f"{scenario.source}: workflow.tasks.{task}.human_station: '{tt.human_station}' "
+                f"is not a human station of the cell (known: {', '.join(layout.stations)})"
+            )
         if tt.robot_station and tt.robot_station not in layout.robot_stations:
-            raise ScenarioError(f"{scenario.source}: workflow.tasks.{task}.robot_station: '{tt.robot_station}' "
-                                f"is not a robot station of the cell (known: {', '.join(layout.robot_stations)})")
+            raise ScenarioError(
+                f"{scenario.source}: workflow.tasks.{task}.robot_station: '{tt.robot_station}' "
+                f"is not a robot station of the cell (known: {', '.join(layout.robot_stations)})"
+            )

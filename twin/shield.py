@@ -15,8 +15,9 @@ counted as work under its loads (walking is rest), and each task's work time is 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, Sequence
+from typing import TYPE_CHECKING, Literal
 
 from fatigue_auction.twin.scenario import require
 
@@ -68,25 +69,29 @@ class Shield:
         self.threshold = config.threshold_value(red_min)
         self._params: dict[int, dict] = {}  # certified: per human (by id), its regions' 3CC-r parameters
 
-    def peaks(self, human: "HumanFatigue", plans: Sequence[Sequence["PlannedTask"]]) -> list[float]:
+    def peaks(self, human: HumanFatigue, plans: Sequence[Sequence[PlannedTask]]) -> list[float]:
         if self.config.mode == "lookahead":
             return human.predict_peaks(plans, self.h, REST_TAIL_S)
         from fatigue_auction.fmus.bound_3ccr import human_bound, state_of
 
         params = self._parameters(human)
         states = {r: state_of(u) for r, u in human.units.items()}
-        return [human_bound(states, params, [(walk, human.project(loads), work) for walk, loads, work in plan]).peak
-                for plan in plans]
+        return [
+            human_bound(states, params, [(walk, human.project(loads), work) for walk, loads, work in plan]).peak
+            for plan in plans
+        ]
 
-    def _parameters(self, human: "HumanFatigue") -> dict:
+    def _parameters(self, human: HumanFatigue) -> dict:
         params = self._params.get(id(human))
         if params is None:
             from fatigue_auction.fmus.bound_3ccr import parameters_of
 
             params = {}
             for region, unit in human.units.items():
-                where = f"shield.mode = 'certified' needs the project's 3CC-r FMU (fmus/3ccr) in every region; " \
-                        f"{getattr(unit, 'path', region)}"
+                where = (
+                    f"shield.mode = 'certified' needs the project's 3CC-r FMU (fmus/3ccr) in every region; "
+                    f"{getattr(unit, 'path', region)}"
+                )
                 try:
                     params[region] = parameters_of(unit)
                     outputs = set(unit.outputs())

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Sequence
 
 import numpy as np
 
@@ -25,6 +25,7 @@ def _import_pybullet() -> ModuleType:
         saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
     except OSError:  # no stderr to mute
         import pybullet
+
         return pybullet
     try:
         os.dup2(devnull, 2)
@@ -120,8 +121,14 @@ class Simulator:
 
     def load_urdf(self, name: str, path: Path | str, position: Vec3, orientation: Quat = IDENTITY) -> None:
         """A fixed-base URDF body with the inertias written in the file."""
-        body = pb.loadURDF(str(path), position, orientation, useFixedBase=True,
-                           flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=self._cid)
+        body = pb.loadURDF(
+            str(path),
+            position,
+            orientation,
+            useFixedBase=True,
+            flags=pb.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=self._cid,
+        )
         self._register(name, body)
 
     def _shape(self, shape: Shape | None, rgba: Sequence[float]) -> tuple[int, int]:
@@ -136,12 +143,19 @@ class Simulator:
             geom, args = pb.GEOM_BOX, {"halfExtents": [s / 2 for s in shape.size]}
         else:
             raise ValueError(f"unknown shape kind '{shape.kind}'")
-        col = pb.createCollisionShape(geom, collisionFramePosition=shape.offset,
-                                      collisionFrameOrientation=shape.orientation, **args, **kw)
+        col = pb.createCollisionShape(
+            geom, collisionFramePosition=shape.offset, collisionFrameOrientation=shape.orientation, **args, **kw
+        )
         args = {"length": shape.length, **args} if geom == pb.GEOM_CAPSULE else args
         args.pop("height", None)
-        vis = pb.createVisualShape(geom, rgbaColor=rgba, visualFramePosition=shape.offset,
-                                   visualFrameOrientation=shape.orientation, **args, **kw)
+        vis = pb.createVisualShape(
+            geom,
+            rgbaColor=rgba,
+            visualFramePosition=shape.offset,
+            visualFrameOrientation=shape.orientation,
+            **args,
+            **kw,
+        )
         return col, vis
 
     def add_box(self, name: str, center: Vec3, size: Vec3, rgba: Sequence[float] = (0.6, 0.6, 0.6, 1)) -> None:
@@ -154,14 +168,18 @@ class Simulator:
         vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=radius, rgbaColor=rgba, physicsClientId=self._cid)
         self._register(name, pb.createMultiBody(0, -1, vis, position, physicsClientId=self._cid))
 
-    def add_multibody(self, name: str, base: Shape, base_mass: float, links: Sequence[LinkSpec],
-                      rgba: Sequence[float]) -> None:
+    def add_multibody(
+        self, name: str, base: Shape, base_mass: float, links: Sequence[LinkSpec], rgba: Sequence[float]
+    ) -> None:
         """A multibody of revolute joints built from primitives (the human avatar)."""
         base_col, base_vis = self._shape(base, rgba)
         shapes = [self._shape(link.shape, rgba) for link in links]
         body = pb.createMultiBody(
-            baseMass=base_mass, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
-            basePosition=(0, 0, 1), baseOrientation=IDENTITY,
+            baseMass=base_mass,
+            baseCollisionShapeIndex=base_col,
+            baseVisualShapeIndex=base_vis,
+            basePosition=(0, 0, 1),
+            baseOrientation=IDENTITY,
             linkMasses=[link.mass for link in links],
             linkCollisionShapeIndices=[c for c, _ in shapes],
             linkVisualShapeIndices=[v for _, v in shapes],
@@ -177,8 +195,9 @@ class Simulator:
         self._register(name, body)
         # Kinematic avatar: switch the default velocity motors off so nothing ever drives the joints.
         indices = list(range(len(links)))
-        pb.setJointMotorControlArray(body, indices, pb.VELOCITY_CONTROL, forces=[0.0] * len(links),
-                                     physicsClientId=self._cid)
+        pb.setJointMotorControlArray(
+            body, indices, pb.VELOCITY_CONTROL, forces=[0.0] * len(links), physicsClientId=self._cid
+        )
 
     def close(self) -> None:
         if self._cid >= 0:
@@ -194,8 +213,18 @@ class Simulator:
         out = []
         for j in range(pb.getNumJoints(body, physicsClientId=self._cid)):
             info = pb.getJointInfo(body, j, physicsClientId=self._cid)
-            out.append(JointInfo(j, info[1].decode(), info[2] == pb.JOINT_REVOLUTE, info[8], info[9],
-                                 info[11], info[10], info[12].decode()))
+            out.append(
+                JointInfo(
+                    j,
+                    info[1].decode(),
+                    info[2] == pb.JOINT_REVOLUTE,
+                    info[8],
+                    info[9],
+                    info[11],
+                    info[10],
+                    info[12].decode(),
+                )
+            )
         return out
 
     def link_mass(self, name: str, link: int) -> float:
@@ -215,9 +244,14 @@ class Simulator:
             axis.append(info[13] if info[2] == pb.JOINT_REVOLUTE else (0.0, 0.0, 0.0))
             ipos.append(dyn[3])
             irot.append(_matrix(dyn[4]))
-        return KinematicTree(np.array(parent, dtype=np.int64), np.array(jpos, dtype=float).reshape(-1, 3),
-                             np.array(jrot).reshape(-1, 3, 3), np.array(axis, dtype=float).reshape(-1, 3),
-                             np.array(ipos, dtype=float).reshape(-1, 3), np.array(irot).reshape(-1, 3, 3))
+        return KinematicTree(
+            np.array(parent, dtype=np.int64),
+            np.array(jpos, dtype=float).reshape(-1, 3),
+            np.array(jrot).reshape(-1, 3, 3),
+            np.array(axis, dtype=float).reshape(-1, 3),
+            np.array(ipos, dtype=float).reshape(-1, 3),
+            np.array(irot).reshape(-1, 3, 3),
+        )
 
     def base_pose(self, name: str) -> tuple[Vec3, Quat]:
         """World pose of the base's inertial frame."""
@@ -280,27 +314,34 @@ class Simulator:
         body = self._ids[name]
         return [pb.getAABB(body, link, physicsClientId=self._cid) for link in links]
 
-    def closest(self, a: str, link_a: int, b: str, link_b: int, max_distance: float
-                ) -> tuple[float, Vec3, Vec3] | None:
+    def closest(self, a: str, link_a: int, b: str, link_b: int, max_distance: float) -> tuple[float, Vec3, Vec3] | None:
         """Signed distance between two links' shapes and the witness points, or None beyond ``max_distance``."""
-        points = pb.getClosestPoints(self._ids[a], self._ids[b], max_distance, link_a, link_b,
-                                     physicsClientId=self._cid)
+        points = pb.getClosestPoints(
+            self._ids[a], self._ids[b], max_distance, link_a, link_b, physicsClientId=self._cid
+        )
         if not points:
             return None
         best = min(points, key=lambda c: c[8])
         return best[8], best[5], best[6]
 
-    def inverse_dynamics(self, name: str, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float]
-                         ) -> tuple[float, ...]:
-        return pb.calculateInverseDynamics(self._ids[name], list(q), list(qd), list(qdd),
-                                           physicsClientId=self._cid)
+    def inverse_dynamics(
+        self, name: str, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float]
+    ) -> tuple[float, ...]:
+        return pb.calculateInverseDynamics(self._ids[name], list(q), list(qd), list(qdd), physicsClientId=self._cid)
 
-    def inverse_kinematics(self, name: str, link: int, position: Vec3, orientation: Quat,
-                           iterations: int = 200) -> tuple[float, ...]:
+    def inverse_kinematics(
+        self, name: str, link: int, position: Vec3, orientation: Quat, iterations: int = 200
+    ) -> tuple[float, ...]:
         """Joint angles (all DoF) from the body's current pose; the null-space variant is less accurate."""
-        return pb.calculateInverseKinematics(self._ids[name], link, position, orientation,
-                                             maxNumIterations=iterations, residualThreshold=1e-10,
-                                             physicsClientId=self._cid)
+        return pb.calculateInverseKinematics(
+            self._ids[name],
+            link,
+            position,
+            orientation,
+            maxNumIterations=iterations,
+            residualThreshold=1e-10,
+            physicsClientId=self._cid,
+        )
 
     def set_color(self, name: str, rgba: Sequence[float], link: int = -1) -> None:
         pb.changeVisualShape(self._ids[name], link, rgbaColor=rgba, physicsClientId=self._cid)
@@ -316,13 +357,20 @@ class Simulator:
         """PyBullet's side panels (parameter sliders, synthetic camera views) on or off."""
         pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, int(visible), physicsClientId=self._cid)
 
-    def draw_text(self, text: str, position: Vec3, rgb: Sequence[float] = (0.0, 0.0, 0.0), size: float = 1.0,
-                  replace: int = -1) -> int:
+    def draw_text(
+        self, text: str, position: Vec3, rgb: Sequence[float] = (0.0, 0.0, 0.0), size: float = 1.0, replace: int = -1
+    ) -> int:
         """A text in the window at ``position`` (world frame, facing the camera); ``replace``: the id of an
         earlier text to overwrite in place (no flicker, no growing list). Returns the text's id (-1 without
         a window)."""
-        return pb.addUserDebugText(text, position, textColorRGB=list(rgb[:3]), textSize=size,
-                                   replaceItemUniqueId=replace, physicsClientId=self._cid)
+        return pb.addUserDebugText(
+            text,
+            position,
+            textColorRGB=list(rgb[:3]),
+            textSize=size,
+            replaceItemUniqueId=replace,
+            physicsClientId=self._cid,
+        )
 
     def erase(self, item: int) -> None:
         """Remove a text drawn by :meth:`draw_text`."""
@@ -333,6 +381,7 @@ class Simulator:
         """An RGB image (height x width x 3, uint8) from PyBullet's software renderer (works in DIRECT)."""
         view = pb.computeViewMatrix(eye, target, (0, 0, 1), physicsClientId=self._cid)
         proj = pb.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 20.0, physicsClientId=self._cid)
-        _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER,
-                                             physicsClientId=self._cid)
+        _, _, rgba, _, _ = pb.getCameraImage(
+            width, height, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=self._cid
+        )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()

@@ -56,7 +56,7 @@ class Column:
         if self.placeholder is None:
             return name == self.name
         head, tail = self.name.split(self.placeholder)
-        middle = name[len(head): len(name) - len(tail)]
+        middle = name[len(head) : len(name) - len(tail)]
         if self.placeholder == HUMAN and not middle.isdigit():
             return False
         return len(name) > len(head) + len(tail) and name.startswith(head) and name.endswith(tail)
@@ -81,94 +81,131 @@ class Table:
         raise KeyError(f"table '{self.name}' has no column '{name}' in twin/tables.py")
 
 
-CYCLES = Table("cycles", "communication step", (
-    Column("cycle", _I, "the step's index", _DELTA),
-    Column("t", _F, "end of the step", _BSS),
-    Column("fatigue", _F32, "the most tired human's fatigue (float32: steps <= 6e-8 in [0, 1])", _BSS),
-    Column("semaphore", pa.int8(), "its colour: 0 green, 1 orange, 2 red"),
-    Column("robot_active", _B, "any robot moving or working", _PLAIN),  # (bit-packed: no dictionary for bools)
-    Column("robots_active", pa.int16(), "robots moving or working"),
-    Column("humans_working", pa.int16(), "humans working at a station"),
-    Column("human_state", pa.int8(), "human 0: 0 idle, 1 walking, 2 working"),
-    Column("speed_scale", _F, "robot speed scale that separation monitoring allowed"),
-    Column("min_distance", _F, "exact minimum human-robot distance over the sub-steps; <= 0 is contact"),
-    Column("protective_distance", _F, "ISO/TS 15066 protective separation distance S_p"),
-    Column("cycle_class", pa.int8(), "0 safe, 1 throttled, 2 separation violation, 3 collision"),
-    Column("closest_region", _S, "the human's body region closest to a robot"),
-    Column("human_station", _S, "human 0's station: target while walking, station while working or idle there"),
-    Column("robot_energy_j", _F, "robot energy drawn during the step"),
-    Column("pending", pa.int16(), "tasks ready and not started"),
-    Column("tasks_done", _I, "tasks finished so far", _DELTA),
-    Column("products_done", _I, "products finished so far", _DELTA),
-    Column("auction", _B, "an auction round with bids ran this step", _PLAIN),
-    Column("n_bids", _I, "bids in this step's round"),
-    Column(f"fatigue_{REGION}", _F32, "fatigue per body region (the largest over humans; float32)", _BSS),
-    Column(f"human{HUMAN}_fatigue", _F32, "human k's fatigue, in cells of several humans (float32)", _BSS),
-))
-ROUNDS = Table("rounds", "auction round", (
-    Column("cycle", _I, "the step of the round", _DELTA),
-    Column("n_tasks", _I, "tasks in the instance"),
-    Column("n_bids", _I, "bids in the instance"),
-    Column("allocator", _S, "the method that allocated"),
-    Column("welfare", _F, "the method's welfare", _BSS),
-    Column("value_paper", _F, "the paper greedy's welfare on the same instance", _BSS),
-    Column("value_los", _F, "LOS greedy's welfare", _BSS),
-    Column("value_local_search", _F, "greedy + local search's welfare", _BSS),
-    Column("optimum", _F, "the oracle's optimum (NaN when unchecked)"),
-    Column("ratio", _F, "welfare / optimum"),
-    Column("lp_bound", _F, "the LP relaxation's bound"),
-    Column("dual_bound", _F, "the oracle's dual bound"),
-    Column("status", _S, "optimal, time_limit or unchecked"),
-    Column("certificate", _S, "how the optimum was proven: all bids, lp, enumeration, mip"),
-    Column("task_ids", _LI, "the instance: workflow task id per task position", _DELTA),
-    Column("bid_agent", _LI, "agent index per bid (a joint bid's human)"),
-    Column("bid_partner", _LI, "per bid, a joint bid's robot (-1: a bid of one agent)"),
-    Column("bid_ptr", _LI, "CSR offsets of each bid's tasks"),
-    Column("bid_tasks", _LI, "task positions of the bids (CSR)"),
-    Column("bid_values", _LF, "bid values", _BSS),
-    Column("bid_durations", _LF, "capacity each bid uses (s): its duration; a lone task too long for an idle "
-                                    "agent uses its whole capacity", _PLAIN),
-    Column("capacities", _LF, "agent capacities (s)"),
-))
-DECISIONS = Table("decisions", "winning bid", (
-    Column("cycle", _I, "the step of the round", _DELTA),
-    Column("agent", _S, "the winning agent, 'human<k>+robot<j>' for a joint bid (humans pseudonymised)"),
-    Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
-    Column("bid", _F, "the bid", _BSS),
-    *(Column(f"term_{t}", _F, f"the bid's {t} term", _PLAIN if t in ("time", "energy", "fatigue") else _DICT)
-      for t in ("value", "time", "energy", "proximity", "fatigue", "complexity")),
-    Column("synergy", _F, "bundle bid minus its singleton bids (0 for one task; NaN if one was not offered)"),
-))
-TASKS = Table("tasks", "finished task", (
-    Column("task", _I, "workflow task id", _DELTA),
-    Column("product", _I, "its product", _DELTA),
-    Column("type", _S, "task type"),
-    Column("complexity", _I, "0, 1 or 2"),
-    Column("agent", _S, "kind of agent that did it: human, robot or joint (a human and a robot together)"),
-    Column("agent_id", _S, "the agent, 'human<k>+robot<j>' for a joint task (humans pseudonymised)"),
-    Column("ready_t", _F, "when it became ready", _PLAIN),
-    Column("start_t", _F, "when work started", _PLAIN),
-    Column("done_t", _F, "when it was done", _PLAIN),
-))
-PROPOSALS = Table("proposals", "a human's bundle the method would choose without the shield (shielded runs)", (
-    Column("cycle", _I, "the step of the round", _DELTA),
-    Column("agent", _S, "the human (pseudonymised)"),
-    Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
-    Column("peak", _F, "the shield's peak fatigue over the bundle (look-ahead, or the certified bound)", _BSS),
-    Column("admissible", _B, "peak <= threshold - margin", _PLAIN),
-    Column("intervened", _B, "the shielded allocation does not give the human this bundle (an intervention)",
-           _PLAIN),
-))
-TIMINGS = Table("timings", "communication step", (
-    Column("cycle", _I, "the step's index", _DELTA),
-    *(Column(f"{part}_us", _F32, f"wall-clock microseconds spent in {part.replace('_', ' ')}")
-      for part in TIMING_PARTS),
-))
-ROUND_TIMINGS = Table("round_timings", "auction round", (
-    Column("cycle", _I, "the step of the round", _DELTA),
-    Column("allocator_us", _F, "wall-clock microseconds of the method's own allocator", _PLAIN),
-    Column("oracle_us", _F, "wall-clock microseconds of the oracle"),
-))
+CYCLES = Table(
+    "cycles",
+    "communication step",
+    (
+        Column("cycle", _I, "the step's index", _DELTA),
+        Column("t", _F, "end of the step", _BSS),
+        Column("fatigue", _F32, "the most tired human's fatigue (float32: steps <= 6e-8 in [0, 1])", _BSS),
+        Column("semaphore", pa.int8(), "its colour: 0 green, 1 orange, 2 red"),
+        Column("robot_active", _B, "any robot moving or working", _PLAIN),  # (bit-packed: no dictionary for bools)
+        Column("robots_active", pa.int16(), "robots moving or working"),
+        Column("humans_working", pa.int16(), "humans working at a station"),
+        Column("human_state", pa.int8(), "human 0: 0 idle, 1 walking, 2 working"),
+        Column("speed_scale", _F, "robot speed scale that separation monitoring allowed"),
+        Column("min_distance", _F, "exact minimum human-robot distance over the sub-steps; <= 0 is contact"),
+        Column("protective_distance", _F, "ISO/TS 15066 protective separation distance S_p"),
+        Column("cycle_class", pa.int8(), "0 safe, 1 throttled, 2 separation violation, 3 collision"),
+        Column("closest_region", _S, "the human's body region closest to a robot"),
+        Column("human_station", _S, "human 0's station: target while walking, station while working or idle there"),
+        Column("robot_energy_j", _F, "robot energy drawn during the step"),
+        Column("pending", pa.int16(), "tasks ready and not started"),
+        Column("tasks_done", _I, "tasks finished so far", _DELTA),
+        Column("products_done", _I, "products finished so far", _DELTA),
+        Column("auction", _B, "an auction round with bids ran this step", _PLAIN),
+        Column("n_bids", _I, "bids in this step's round"),
+        Column(f"fatigue_{REGION}", _F32, "fatigue per body region (the largest over humans; float32)", _BSS),
+        Column(f"human{HUMAN}_fatigue", _F32, "human k's fatigue, in cells of several humans (float32)", _BSS),
+    ),
+)
+ROUNDS = Table(
+    "rounds",
+    "auction round",
+    (
+        Column("cycle", _I, "the step of the round", _DELTA),
+        Column("n_tasks", _I, "tasks in the instance"),
+        Column("n_bids", _I, "bids in the instance"),
+        Column("allocator", _S, "the method that allocated"),
+        Column("welfare", _F, "the method's welfare", _BSS),
+        Column("value_paper", _F, "the paper greedy's welfare on the same instance", _BSS),
+        Column("value_los", _F, "LOS greedy's welfare", _BSS),
+        Column("value_local_search", _F, "greedy + local search's welfare", _BSS),
+        Column("optimum", _F, "the oracle's optimum (NaN when unchecked)"),
+        Column("ratio", _F, "welfare / optimum"),
+        Column("lp_bound", _F, "the LP relaxation's bound"),
+        Column("dual_bound", _F, "the oracle's dual bound"),
+        Column("status", _S, "optimal, time_limit or unchecked"),
+        Column("certificate", _S, "how the optimum was proven: all bids, lp, enumeration, mip"),
+        Column("task_ids", _LI, "the instance: workflow task id per task position", _DELTA),
+        Column("bid_agent", _LI, "agent index per bid (a joint bid's human)"),
+        Column("bid_partner", _LI, "per bid, a joint bid's robot (-1: a bid of one agent)"),
+        Column("bid_ptr", _LI, "CSR offsets of each bid's tasks"),
+        Column("bid_tasks", _LI, "task positions of the bids (CSR)"),
+        Column("bid_values", _LF, "bid values", _BSS),
+        Column(
+            "bid_durations",
+            _LF,
+            "capacity each bid uses (s): its duration; a lone task too long for an idle agent uses its whole capacity",
+            _PLAIN,
+        ),
+        Column("capacities", _LF, "agent capacities (s)"),
+    ),
+)
+DECISIONS = Table(
+    "decisions",
+    "winning bid",
+    (
+        Column("cycle", _I, "the step of the round", _DELTA),
+        Column("agent", _S, "the winning agent, 'human<k>+robot<j>' for a joint bid (humans pseudonymised)"),
+        Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
+        Column("bid", _F, "the bid", _BSS),
+        *(
+            Column(f"term_{t}", _F, f"the bid's {t} term", _PLAIN if t in ("time", "energy", "fatigue") else _DICT)
+            for t in ("value", "time", "energy", "proximity", "fatigue", "complexity")
+        ),
+        Column("synergy", _F, "bundle bid minus its singleton bids (0 for one task; NaN if one was not offered)"),
+    ),
+)
+TASKS = Table(
+    "tasks",
+    "finished task",
+    (
+        Column("task", _I, "workflow task id", _DELTA),
+        Column("product", _I, "its product", _DELTA),
+        Column("type", _S, "task type"),
+        Column("complexity", _I, "0, 1 or 2"),
+        Column("agent", _S, "kind of agent that did it: human, robot or joint (a human and a robot together)"),
+        Column("agent_id", _S, "the agent, 'human<k>+robot<j>' for a joint task (humans pseudonymised)"),
+        Column("ready_t", _F, "when it became ready", _PLAIN),
+        Column("start_t", _F, "when work started", _PLAIN),
+        Column("done_t", _F, "when it was done", _PLAIN),
+    ),
+)
+PROPOSALS = Table(
+    "proposals",
+    "a human's bundle the method would choose without the shield (shielded runs)",
+    (
+        Column("cycle", _I, "the step of the round", _DELTA),
+        Column("agent", _S, "the human (pseudonymised)"),
+        Column("tasks", _S, "its task ids, comma-separated", _PLAIN),
+        Column("peak", _F, "the shield's peak fatigue over the bundle (look-ahead, or the certified bound)", _BSS),
+        Column("admissible", _B, "peak <= threshold - margin", _PLAIN),
+        Column(
+            "intervened", _B, "the shielded allocation does not give the human this bundle (an intervention)", _PLAIN
+        ),
+    ),
+)
+TIMINGS = Table(
+    "timings",
+    "communication step",
+    (
+        Column("cycle", _I, "the step's index", _DELTA),
+        *(
+            Column(f"{part}_us", _F32, f"wall-clock microseconds spent in {part.replace('_', ' ')}")
+            for part in TIMING_PARTS
+        ),
+    ),
+)
+ROUND_TIMINGS = Table(
+    "round_timings",
+    "auction round",
+    (
+        Column("cycle", _I, "the step of the round", _DELTA),
+        Column("allocator_us", _F, "wall-clock microseconds of the method's own allocator", _PLAIN),
+        Column("oracle_us", _F, "wall-clock microseconds of the oracle"),
+    ),
+)
 TABLES: dict[str, Table] = {t.name: t for t in (CYCLES, ROUNDS, DECISIONS, TASKS, PROPOSALS, TIMINGS, ROUND_TIMINGS)}
 
 

@@ -8,9 +8,10 @@ running -> done), which the conservation test checks after every cycle of an epi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -21,8 +22,8 @@ from fatigue_auction.twin.scenario import Scenario, require
 @dataclass(frozen=True)
 class TaskType:
     stage: int
-    human_station: str      # human station where the human does it; "" if the human may not
-    robot_station: str      # robot pose where the robot does it; "" if the robot may not
+    human_station: str  # human station where the human does it; "" if the human may not
+    robot_station: str  # robot pose where the robot does it; "" if the robot may not
     baseline: Literal["human", "robot", "joint"]
     human_s: float
     robot_s: float
@@ -37,15 +38,24 @@ class TaskType:
     def __post_init__(self) -> None:
         require(self.stage >= 0, "stage", "must be >= 0")
         require(self.mean_interarrival_s >= 0, "mean_interarrival_s", "must be >= 0")
-        require(bool(self.human_station or self.robot_station), "human_station",
-                "a task needs a human_station, a robot_station or both")
-        require(not self.joint or bool(self.human_station and self.robot_station), "joint",
-                "a task done jointly needs both a human_station and a robot_station")
+        require(
+            bool(self.human_station or self.robot_station),
+            "human_station",
+            "a task needs a human_station, a robot_station or both",
+        )
+        require(
+            not self.joint or bool(self.human_station and self.robot_station),
+            "joint",
+            "a task done jointly needs both a human_station and a robot_station",
+        )
         if self.baseline == JOINT:
             require(self.joint, "baseline", "'joint' needs joint = true")
         else:
-            require(self.can(self.baseline), "baseline",
-                    f"'{self.baseline}' may not do this task (its {self.baseline}_station is empty)")
+            require(
+                self.can(self.baseline),
+                "baseline",
+                f"'{self.baseline}' may not do this task (its {self.baseline}_station is empty)",
+            )
         for kind in AgentKind:
             mean = getattr(self, f"{kind}_s")
             if self.can(kind):
@@ -84,22 +94,24 @@ class WorkflowConfig:
     def __post_init__(self) -> None:
         require(self.demand > 0, "demand", "must be > 0")
         if self.arrivals == "poisson":
-            require(bool(self.arriving), "arrivals",
-                    "poisson arrivals need a task type with mean_interarrival_s > 0")
+            require(bool(self.arriving), "arrivals", "poisson arrivals need a task type with mean_interarrival_s > 0")
         require(self.takt_s > 0, "takt_s", "must be > 0")
         require(self.max_products_in_flow >= 1, "max_products_in_flow", "must be >= 1")
         require(0 <= self.duration_sd_fraction < 1, "duration_sd_fraction", "must be in [0, 1)")
         w = self.complexity_weights
-        require(len(w) == 3 and all(x >= 0 for x in w) and sum(w) > 0, "complexity_weights",
-                "needs three non-negative weights for c = 0, 1, 2")
-        require(0 <= self.fatigue_slowdown, "fatigue_slowdown", "must be >= 0")
+        require(
+            len(w) == 3 and all(x >= 0 for x in w) and sum(w) > 0,
+            "complexity_weights",
+            "needs three non-negative weights for c = 0, 1, 2",
+        )
+        require(self.fatigue_slowdown >= 0, "fatigue_slowdown", "must be >= 0")
         require(0 <= self.skill_speedup < 1, "skill_speedup", "must be in [0, 1)")
         require(0 < self.joint_load_factor <= 1, "joint_load_factor", "must be in (0, 1]")
         require(0 < self.joint_time_factor <= 1, "joint_time_factor", "must be in (0, 1]")
         require(len(self.tasks) > 0, "tasks", "needs at least one task type")
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "WorkflowConfig":
+    def from_scenario(cls, scenario: Scenario) -> WorkflowConfig:
         return scenario.section("workflow", cls)
 
     @property
@@ -112,6 +124,7 @@ class WorkflowConfig:
         longest task done by the faster eligible agent at nominal work time (travel and waiting left out),
         so no product can be finished sooner after it enters the cell. With Poisson arrivals a product is
         one task: the shortest of the arriving types'."""
+
         def fastest(task: TaskType) -> float:
             return min(([task.human_s] if task.human_station else []) + ([task.robot_s] if task.robot_station else []))
 
@@ -151,12 +164,12 @@ class Task:
     type: str
     stage: int
     complexity: int
-    human_s: float          # drawn work time at the station for the human (before fatigue and skill)
-    robot_s: float          # drawn work time at the station for the robot (travel is added by the cell)
+    human_s: float  # drawn work time at the station for the human (before fatigue and skill)
+    robot_s: float  # drawn work time at the station for the robot (travel is added by the cell)
     released_t: float
     state: State = State.WAITING
     ready_t: float = math.nan
-    agent: str = ""         # agent id once started ("human0", "robot0")
+    agent: str = ""  # agent id once started ("human0", "robot0")
     start_t: float = math.nan
     done_t: float = math.nan
 
@@ -227,11 +240,18 @@ class Workflow:
         for name in names or cfg.type_names:
             tt = cfg.tasks[name]
             ids.append(len(self.tasks))
-            self.tasks.append(Task(
-                id=len(self.tasks), product=product, type=name, stage=tt.stage,
-                complexity=int(self.rng.choice(3, p=weights / weights.sum())),
-                human_s=self._draw(tt.human_s), robot_s=self._draw(tt.robot_s), released_t=t,
-            ))
+            self.tasks.append(
+                Task(
+                    id=len(self.tasks),
+                    product=product,
+                    type=name,
+                    stage=tt.stage,
+                    complexity=int(self.rng.choice(3, p=weights / weights.sum())),
+                    human_s=self._draw(tt.human_s),
+                    robot_s=self._draw(tt.robot_s),
+                    released_t=t,
+                )
+            )
         self._open_tasks[product] = ids
         self.revision += 1
         return self._promote(product, t)

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from wdp_strategies import brute_force_optimum, instances, random_instances
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, local_search, los, lp_greedy, paper
+from fatigue_auction.allocators.generators import cell_instance, random_instance
 from fatigue_auction.allocators.greedy import BACKENDS, los_scores, order_by, paper_scores
 from fatigue_auction.allocators.lp_greedy import LP_EPS, exact_lp_relaxation, lp_relaxation
 from fatigue_auction.allocators.reference import literal_greedy
-from fatigue_auction.allocators.generators import cell_instance, random_instance
-from wdp_strategies import brute_force_optimum, instances, random_instances
 
 INF = math.inf
 
@@ -72,9 +72,17 @@ def test_los_is_not_optimal_on_additive_bids():
 
 def test_capacity_hand_solved():
     # Robot (agent 1) has 10 s: {0,1} (8 s, 5.0) and {2} (4 s, 2.2) cannot both fit; {2} + {3} (6 s) can.
-    inst = WDPInstance.from_bids(4, [
-        (1, [0, 1], 5.0, 8.0), (1, [2], 2.2, 4.0), (1, [3], 2.9, 6.0), (0, [0], 1.0, 9.0), (0, [1], 0.9, 9.0),
-    ], capacities=[10.0, 10.0])
+    inst = WDPInstance.from_bids(
+        4,
+        [
+            (1, [0, 1], 5.0, 8.0),
+            (1, [2], 2.2, 4.0),
+            (1, [3], 2.9, 6.0),
+            (0, [0], 1.0, 9.0),
+            (0, [1], 0.9, 9.0),
+        ],
+        capacities=[10.0, 10.0],
+    )
     # b/|S| order: bid 2 (2.9), 0 (2.5), 1 (2.2), 3, 4. Takes 2 (6 s); 0 (8 s) no longer fits; takes 1 (10 s);
     # human: bid 3 (9 s), then bid 4 does not fit. Welfare 2.9 + 2.2 + 1.0 = 6.1.
     a = paper(inst)
@@ -87,9 +95,15 @@ def test_capacity_hand_solved():
 def test_local_search_evicts_by_capacity():
     # Greedy fills the robot's 10 s with two cheap 5 s bids; the best move swaps both for one 10 s bid.
     # The 5-task bid scores below 3.0 both per task (1.3) and per sqrt(task) (2.91), so both greedies miss it.
-    inst = WDPInstance.from_bids(7, [
-        (0, [0], 3.0, 5.0), (0, [1], 3.0, 5.0), (0, [2, 3, 4, 5, 6], 6.5, 10.0),
-    ], capacities=[10.0])
+    inst = WDPInstance.from_bids(
+        7,
+        [
+            (0, [0], 3.0, 5.0),
+            (0, [1], 3.0, 5.0),
+            (0, [2, 3, 4, 5, 6], 6.5, 10.0),
+        ],
+        capacities=[10.0],
+    )
     assert paper(inst).welfare == 6.0 and los(inst).welfare == 6.0
     a = local_search(inst)
     assert a.winners.tolist() == [2] and a.welfare == 6.5
@@ -97,9 +111,16 @@ def test_local_search_evicts_by_capacity():
 
 def test_xor_hand_solved():
     # One bidder's three substitutable bids (group 4) against a second bidder's singletons.
-    inst = WDPInstance.from_bids(3, [
-        (0, [0], 3.0, 0.0, 4), (0, [1], 2.8, 0.0, 4), (0, [0, 1, 2], 6.0, 0.0, 4), (1, [1], 1.0), (1, [2], 1.5),
-    ])
+    inst = WDPInstance.from_bids(
+        3,
+        [
+            (0, [0], 3.0, 0.0, 4),
+            (0, [1], 2.8, 0.0, 4),
+            (0, [0, 1, 2], 6.0, 0.0, 4),
+            (1, [1], 1.0),
+            (1, [2], 1.5),
+        ],
+    )
     # b/|S|: bid 0 (3.0) wins, group closes; bid 2 and bid 1 blocked; then 4 (1.5), 3 (1.0): 5.5.
     assert paper(inst).winners.tolist() == [0, 3, 4] and paper(inst).welfare == 5.5
     assert brute_force_optimum(inst) == 6.0
@@ -192,8 +213,12 @@ def test_local_search_ends_where_no_single_insertion_gains(inst):
     a = local_search(inst)
     won = set(a.winners.tolist())
     for j in set(range(inst.n_bids)) - won:
-        conflicts = {w for w in won if set(inst.bundle(w).tolist()) & set(inst.bundle(j).tolist())
-                     or (inst.xor_group[j] >= 0 and inst.xor_group[w] == inst.xor_group[j])}
+        conflicts = {
+            w
+            for w in won
+            if set(inst.bundle(w).tolist()) & set(inst.bundle(j).tolist())
+            or (inst.xor_group[j] >= 0 and inst.xor_group[w] == inst.xor_group[j])
+        }
         assert inst.values[j] <= sum(inst.values[w] for w in conflicts) + 1e-9
 
 
@@ -234,7 +259,7 @@ def test_compiled_sum_is_numpys_bit_for_bit():
     from fatigue_auction.allocators._kernels import numpy_sum
 
     rng = np.random.default_rng(9)
-    for n in list(range(0, 300)) + [1023, 1024, 1025, 4099, 20000]:
+    for n in list(range(300)) + [1023, 1024, 1025, 4099, 20000]:
         a = rng.uniform(0, 1, n) * 10.0 ** rng.integers(-3, 17, n)  # wide magnitudes: order matters
         assert numpy_sum(a) == a.sum()
 
@@ -254,9 +279,11 @@ def test_is_feasible_agrees_with_violations(inst, winners):
 # ---------------------------------------------------------------------------- LP-guided greedy
 def test_lp_greedy_solves_the_witnesses():
     # LP optima here are integral (the optimal bids at 1), so the LP order takes exactly them.
-    for bids, n, optimum in (([(0, [0], 1.01), (1, [0, 1], 2.00)], 2, 2.0),
-                             ([(0, [0], 1.01), (1, [0, 1, 2, 3, 4], 5.00)], 5, 5.0),
-                             ([(0, [0, 1, 2, 3, 4], 2.26)] + [(1, [t], 1.0) for t in range(5)], 5, 5.0)):
+    for bids, n, optimum in (
+        ([(0, [0], 1.01), (1, [0, 1], 2.00)], 2, 2.0),
+        ([(0, [0], 1.01), (1, [0, 1, 2, 3, 4], 5.00)], 5, 5.0),
+        ([(0, [0, 1, 2, 3, 4], 2.26)] + [(1, [t], 1.0) for t in range(5)], 5, 5.0),
+    ):
         assert lp_greedy(WDPInstance.from_bids(n, bids)).welfare == pytest.approx(optimum)
 
 

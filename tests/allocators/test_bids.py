@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fatigue_auction.allocators.baseline import baseline_assign
 from fatigue_auction.allocators.agents import AgentKind
+from fatigue_auction.allocators.baseline import baseline_assign
 from fatigue_auction.allocators.bids import BidConfig, BidWeights
 from fatigue_auction.allocators.bundles import candidate_bundles
 from fatigue_auction.allocators.round_builder import BidderView, Pricing, RoundBuilder, TaskView
@@ -34,11 +34,14 @@ def _pricing(robot_plan=None, distances=None, fatigue_now=0.0, predicted=None) -
     """Hand-made measurements: robot plans, each robot pose's distance to the human (9 m unless given), the
     human's fatigue now and predicted fatigue per plan (walking takes no time, work the drawn time)."""
     distances = distances or {}
-    return Pricing(robot_plan=robot_plan or (lambda robot, station, work_s, start: None),
-                   walk_time=lambda human, station, start: 0.0, human_work=lambda index, drawn: drawn,
-                   station_distance=lambda pose, station: distances.get(pose, 9.0),
-                   fatigue_now=lambda index: fatigue_now,
-                   predict_fatigue=lambda index, plans: [predicted(plan) for plan in plans])
+    return Pricing(
+        robot_plan=robot_plan or (lambda robot, station, work_s, start: None),
+        walk_time=lambda human, station, start: 0.0,
+        human_work=lambda index, drawn: drawn,
+        station_distance=lambda pose, station: distances.get(pose, 9.0),
+        fatigue_now=lambda index: fatigue_now,
+        predict_fatigue=lambda index, plans: [predicted(plan) for plan in plans],
+    )
 
 
 def _bids(tasks, kind, pricing, now=0.0, config=CFG, human_stations=("op",)) -> dict[tuple[int, ...], object]:
@@ -84,7 +87,7 @@ def test_shared_travel_makes_a_robot_bundle_worth_more_than_its_parts():
 
 def test_accumulating_fatigue_makes_a_human_bundle_worth_less_than_its_parts():
     tasks = [_task(0, "s", AgentKind.HUMAN, complexity=1), _task(1, "s", AgentKind.HUMAN, complexity=1)]
-    pricing = _pricing(fatigue_now=0.3, predicted=lambda plan: [0.32, 0.34][:len(plan)])
+    pricing = _pricing(fatigue_now=0.3, predicted=lambda plan: [0.32, 0.34][: len(plan)])
     bids = _bids(tasks, AgentKind.HUMAN, pricing)
     bundle = bids[(0, 1)].bid
     assert bundle < bids[(0,)].bid + bids[(1,)].bid
@@ -125,9 +128,17 @@ def test_bundles_by_hand():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.integers(1, 12).flatmap(lambda n: st.tuples(
-    st.lists(st.integers(0, 3), min_size=n, max_size=n), st.lists(st.integers(0, 3), min_size=n, max_size=n),
-    st.permutations(list(range(n))), st.integers(1, 4), st.integers(1, 6))))
+@given(
+    st.integers(1, 12).flatmap(
+        lambda n: st.tuples(
+            st.lists(st.integers(0, 3), min_size=n, max_size=n),
+            st.lists(st.integers(0, 3), min_size=n, max_size=n),
+            st.permutations(list(range(n))),
+            st.integers(1, 4),
+            st.integers(1, 6),
+        )
+    )
+)
 def test_bundle_properties(args):
     station, product, order, k, limit = args
     got = candidate_bundles(station, product, order, k, limit)
@@ -148,7 +159,7 @@ def test_bundle_properties(args):
 
 
 def test_baseline_follows_the_rule_whatever_the_state():
-    kinds = [0, 1]                 # agent 0 human, agent 1 robot
+    kinds = [0, 1]  # agent 0 human, agent 1 robot
     task_kind = [0, 1, 0, 1]
     durations = np.array([[10, 10, 10, 10], [5, 5, 5, 5]], float)
     q = baseline_assign(task_kind, [0, 1, 2, 3], durations, kinds, [30.0, 30.0])

@@ -28,8 +28,11 @@ dummy 2
 
 def same(a: WDPInstance, b: WDPInstance) -> bool:
     names = ("bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group")
-    return a.n_tasks == b.n_tasks and a.n_agents == b.n_agents and all(
-        np.array_equal(getattr(a, n), getattr(b, n)) for n in names)
+    return (
+        a.n_tasks == b.n_tasks
+        and a.n_agents == b.n_agents
+        and all(np.array_equal(getattr(a, n), getattr(b, n)) for n in names)
+    )
 
 
 def test_reads_a_cats_file():
@@ -41,11 +44,14 @@ def test_reads_a_cats_file():
     assert inst.n_agents == 1 and math.isinf(inst.capacities[0])
 
 
-@pytest.mark.parametrize("make", [
-    lambda rng: regions(25, 80, rng).instance,
-    lambda rng: arbitrary(12, 40, rng, max_bundle=4).instance,
-    lambda rng: cell_instance(8, 40, rng, xor=True),  # agents, durations, capacities via %! lines
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda rng: regions(25, 80, rng).instance,
+        lambda rng: arbitrary(12, 40, rng, max_bundle=4).instance,
+        lambda rng: cell_instance(8, 40, rng, xor=True),  # agents, durations, capacities via %! lines
+    ],
+)
 def test_round_trip_is_exact(tmp_path, make):
     inst = make(np.random.default_rng(0))
     path = tmp_path / "x.txt"
@@ -62,24 +68,27 @@ def test_plain_instances_write_plain_cats():
     assert text == "goods 3\nbids 2\ndummy 1\n\n0\t2.5\t0\t1\t#\n1\t1.0\t2\t3\t#\n"
 
 
-@pytest.mark.parametrize("body, needle", [
-    ("bids 1\n0 1.0 0 #\n", "x.txt:2: bid line before the 'goods N' header"),
-    ("goods 2\n0 1.0 0 #\n", "x.txt:2: bid line before the 'bids N' header"),
-    ("goods 2\n", "x.txt: missing header line 'bids N'"),
-    ("goods 2\nbids 1\n0 1.0 5 #\n", "x.txt:3: good 5 out of range 0..1 (goods 2, dummy 0)"),
-    ("goods 2\nbids 1\ndummy 1\n0 1.0 0 3 #\n", "x.txt:4: good 3 out of range 0..2"),
-    ("goods 2\nbids 1\n0 1.0 0 1\n", "x.txt:3: bid line does not end with '#'"),
-    ("goods 2\nbids 1\n0 abc 0 #\n", "x.txt:3: price 'abc' is not a number"),
-    ("goods 2\nbids 1\n0 -1 0 #\n", "x.txt:3: price must be finite and > 0"),
-    ("goods 2\nbids 1\n0 1.0 0 0 #\n", "x.txt:3: good 0 repeated in the bid"),
-    ("goods 2\nbids 1\n0 1.0 x #\n", "x.txt:3: good 'x' is not a non-negative integer"),
-    ("goods 2\nbids 1\ndummy 2\n0 1.0 0 2 3 #\n", "x.txt:4: bid names two dummy goods"),
-    ("goods 2\nbids 1\ndummy 1\n0 1.0 2 #\n", "x.txt:4: bid has no real good"),
-    ("goods 2\nbids 2\n0 1.0 0 #\n", "x.txt: header says bids 2 but the file has 1"),
-    ("goods two\n", "x.txt:1: expected 'goods <non-negative integer>'"),
-    ("goods 2\nbids 1\n%! capacity zero 3\n0 1.0 0 #\n", "x.txt:3: bad extension line"),
-    ("goods 2\nbids 1\n%! agents 1\n%! bid 0 3 1.0\n0 1.0 0 #\n", "x.txt: bid 0: agent 3 out of range"),
-])
+@pytest.mark.parametrize(
+    "body, needle",
+    [
+        ("bids 1\n0 1.0 0 #\n", "x.txt:2: bid line before the 'goods N' header"),
+        ("goods 2\n0 1.0 0 #\n", "x.txt:2: bid line before the 'bids N' header"),
+        ("goods 2\n", "x.txt: missing header line 'bids N'"),
+        ("goods 2\nbids 1\n0 1.0 5 #\n", "x.txt:3: good 5 out of range 0..1 (goods 2, dummy 0)"),
+        ("goods 2\nbids 1\ndummy 1\n0 1.0 0 3 #\n", "x.txt:4: good 3 out of range 0..2"),
+        ("goods 2\nbids 1\n0 1.0 0 1\n", "x.txt:3: bid line does not end with '#'"),
+        ("goods 2\nbids 1\n0 abc 0 #\n", "x.txt:3: price 'abc' is not a number"),
+        ("goods 2\nbids 1\n0 -1 0 #\n", "x.txt:3: price must be finite and > 0"),
+        ("goods 2\nbids 1\n0 1.0 0 0 #\n", "x.txt:3: good 0 repeated in the bid"),
+        ("goods 2\nbids 1\n0 1.0 x #\n", "x.txt:3: good 'x' is not a non-negative integer"),
+        ("goods 2\nbids 1\ndummy 2\n0 1.0 0 2 3 #\n", "x.txt:4: bid names two dummy goods"),
+        ("goods 2\nbids 1\ndummy 1\n0 1.0 2 #\n", "x.txt:4: bid has no real good"),
+        ("goods 2\nbids 2\n0 1.0 0 #\n", "x.txt: header says bids 2 but the file has 1"),
+        ("goods two\n", "x.txt:1: expected 'goods <non-negative integer>'"),
+        ("goods 2\nbids 1\n%! capacity zero 3\n0 1.0 0 #\n", "x.txt:3: bad extension line"),
+        ("goods 2\nbids 1\n%! agents 1\n%! bid 0 3 1.0\n0 1.0 0 #\n", "x.txt: bid 0: agent 3 out of range"),
+    ],
+)
 def test_malformed_files_name_file_and_line(tmp_path, body, needle):
     path = tmp_path / "x.txt"
     path.write_text(body)

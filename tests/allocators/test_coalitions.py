@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from wdp_strategies import instances, random_instances, subset_optimum
 
 from fatigue_auction.allocators import ALLOCATORS, Bid, InstanceError, WDPInstance, local_search, los, lp_greedy, paper
 from fatigue_auction.allocators.cats import CatsFormatError, format_cats, parse_cats
@@ -15,7 +16,6 @@ from fatigue_auction.allocators.greedy import BACKENDS, State, fill, order_by, p
 from fatigue_auction.allocators.local_search import improve
 from fatigue_auction.allocators.lp_greedy import LP_EPS, exact_lp_relaxation, lp_relaxation
 from fatigue_auction.allocators.reference import literal_greedy
-from wdp_strategies import instances, random_instances, subset_optimum
 
 INF = math.inf
 H0, H1, R = 0, 1, 2  # two operators and a robot
@@ -25,15 +25,19 @@ def hand_solved() -> WDPInstance:
     """Operators H0, H1 and the robot R, 10 s of capacity each; the joint bid (H0 with R on task 0) uses 6 s of
     both, so it excludes the robot's bundle {1, 2} (6 s: 12 > 10) and its task 3 (5 s: 11 > 10), and H0's task 3
     (5 s: 11 > 10), all through capacity."""
-    return WDPInstance.from_bids(4, [
-        Bid(H0, [0], 6.0, 6.0, partners=(R,)),  # 0: joint, H0 + R on task 0
-        Bid(R, [1, 2], 11.6, 6.0),              # 1: the robot's bundle
-        Bid(R, [3], 2.5, 5.0),                  # 2
-        Bid(H1, [1], 2.0, 5.0),                 # 3
-        Bid(H1, [2], 1.5, 5.0),                 # 4
-        Bid(H0, [0], 1.0, 4.0),                 # 5: H0 alone on task 0
-        Bid(H0, [3], 0.8, 5.0),                 # 6
-    ], capacities=[10.0, 10.0, 10.0])
+    return WDPInstance.from_bids(
+        4,
+        [
+            Bid(H0, [0], 6.0, 6.0, partners=(R,)),  # 0: joint, H0 + R on task 0
+            Bid(R, [1, 2], 11.6, 6.0),  # 1: the robot's bundle
+            Bid(R, [3], 2.5, 5.0),  # 2
+            Bid(H1, [1], 2.0, 5.0),  # 3
+            Bid(H1, [2], 1.5, 5.0),  # 4
+            Bid(H0, [0], 1.0, 4.0),  # 5: H0 alone on task 0
+            Bid(H0, [3], 0.8, 5.0),  # 6
+        ],
+        capacities=[10.0, 10.0, 10.0],
+    )
 
 
 # ---------------------------------------------------------------------------- the instance
@@ -46,8 +50,10 @@ def test_agent_csr_of_coalition_bids():
     assert inst.agents_of(0).tolist() == [H0, R] and inst.agents_of(1).tolist() == [R]
     assert inst.bids()[0] == Bid(H0, [0], 6.0, 6.0, -1, (R,)) and inst.bids()[0].agents == (H0, R)
     assert inst.bids()[1].partners == ()
-    assert WDPInstance.from_bids(4, inst.bids(), capacities=inst.capacities).bid_agents.tolist() == \
-        inst.bid_agents.tolist()
+    assert (
+        WDPInstance.from_bids(4, inst.bids(), capacities=inst.capacities).bid_agents.tolist()
+        == inst.bid_agents.tolist()
+    )
     for name in ("bid_agent_ptr", "bid_agents"):
         with pytest.raises(ValueError):
             getattr(inst, name)[0] = 1
@@ -74,24 +80,46 @@ def test_single_agent_instances_share_the_trivial_agent_csr():
 
 def test_trusted_instances_take_coalitions():
     inst = hand_solved()
-    t = WDPInstance.trusted(inst.n_tasks, inst.n_agents, inst.bid_agent, inst.bid_ptr, inst.bid_tasks, inst.values,
-                            inst.durations, inst.capacities, frozen=True, bid_agent_ptr=inst.bid_agent_ptr,
-                            bid_agents=inst.bid_agents)
+    t = WDPInstance.trusted(
+        inst.n_tasks,
+        inst.n_agents,
+        inst.bid_agent,
+        inst.bid_ptr,
+        inst.bid_tasks,
+        inst.values,
+        inst.durations,
+        inst.capacities,
+        frozen=True,
+        bid_agent_ptr=inst.bid_agent_ptr,
+        bid_agents=inst.bid_agents,
+    )
     assert t.has_coalitions and t.bids() == inst.bids()
     for allocate in ALLOCATORS.values():
         assert allocate(t).winners.tolist() == allocate(inst).winners.tolist()
-    plain = WDPInstance.trusted(inst.n_tasks, inst.n_agents, inst.bid_agent, inst.bid_ptr, inst.bid_tasks,
-                                inst.values, inst.durations, inst.capacities, frozen=True)
+    plain = WDPInstance.trusted(
+        inst.n_tasks,
+        inst.n_agents,
+        inst.bid_agent,
+        inst.bid_ptr,
+        inst.bid_tasks,
+        inst.values,
+        inst.durations,
+        inst.capacities,
+        frozen=True,
+    )
     assert not plain.has_coalitions and plain.bid_agent_ptr.tolist() == list(range(8))
 
 
-@pytest.mark.parametrize("bids, caps, needle", [
-    ([Bid(0, [0], 1.0, partners=(3,))], [1.0, 1.0, 1.0], "bid 0: agent 3 out of range 0..2"),
-    ([(0, [0], 1.0), Bid(1, [1], 1.0, partners=(-1,))], [1.0, 1.0], "bid 1: agent -1 out of range 0..1"),
-    ([(0, [0], 1.0), Bid(1, [1], 1.0, partners=(0, 1))], [1.0, 1.0], "bid 1: agent 1 named twice in the coalition"),
-    ([Bid(0, [0], 1.0, partners=(2, 2))], [1.0, 1.0, 1.0], "bid 0: agent 2 named twice"),
-    ([(0, [0], 1.0, 0.0, -1, 5)], None, "bid 0: expected (agent, tasks, value[, duration[, xor[, partners]]])"),
-])
+@pytest.mark.parametrize(
+    "bids, caps, needle",
+    [
+        ([Bid(0, [0], 1.0, partners=(3,))], [1.0, 1.0, 1.0], "bid 0: agent 3 out of range 0..2"),
+        ([(0, [0], 1.0), Bid(1, [1], 1.0, partners=(-1,))], [1.0, 1.0], "bid 1: agent -1 out of range 0..1"),
+        ([(0, [0], 1.0), Bid(1, [1], 1.0, partners=(0, 1))], [1.0, 1.0], "bid 1: agent 1 named twice in the coalition"),
+        ([Bid(0, [0], 1.0, partners=(2, 2))], [1.0, 1.0, 1.0], "bid 0: agent 2 named twice"),
+        ([(0, [0], 1.0, 0.0, -1, 5)], None, "bid 0: expected (agent, tasks, value[, duration[, xor[, partners]]])"),
+    ],
+)
 def test_coalition_validation_names_the_bid(bids, caps, needle):
     with pytest.raises(InstanceError) as err:
         WDPInstance.from_bids(3, bids, capacities=caps)
@@ -164,8 +192,9 @@ def test_local_search_inserting_a_coalition_checks_every_agent():
 
 def test_a_coalition_that_fits_one_agent_but_not_the_other_never_wins():
     # The joint bid fits the robot (3 s of 5) but not the operator (3 s of 2): only the robot's own bid wins.
-    inst = WDPInstance.from_bids(2, [Bid(0, [0, 1], 9.0, 3.0, partners=(1,)), Bid(1, [0], 1.0, 3.0)],
-                                 capacities=[2.0, 5.0])
+    inst = WDPInstance.from_bids(
+        2, [Bid(0, [0, 1], 9.0, 3.0, partners=(1,)), Bid(1, [0], 1.0, 3.0)], capacities=[2.0, 5.0]
+    )
     for allocate in ALLOCATORS.values():
         assert allocate(inst).winners.tolist() == [1]
     assert subset_optimum(inst) == 1.0

@@ -6,8 +6,17 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from fatigue_auction.allocators.cats import format_cats, parse_cats
-from fatigue_auction.allocators.distributions import (AIRPORTS, DISTRIBUTIONS, NO_FLIGHT, arbitrary, parse_spec,
-                                                      paths, regions, scheduling, matching)
+from fatigue_auction.allocators.distributions import (
+    AIRPORTS,
+    DISTRIBUTIONS,
+    NO_FLIGHT,
+    arbitrary,
+    matching,
+    parse_spec,
+    paths,
+    regions,
+    scheduling,
+)
 from fatigue_auction.allocators.instance import InstanceError
 
 
@@ -57,8 +66,10 @@ def test_regions_bundles_are_connected_in_the_region_graph():
 def test_regions_with_jumps_has_disconnected_bundles_and_caps_bundle_size():
     g = regions(64, 400, np.random.default_rng(9), jump_prob=0.5)
     adj, inst = g.structure["adjacency"], g.instance
-    disconnected = sum(connected_components(csr_matrix(adj[np.ix_(b, b)]), directed=False)[0] > 1
-                       for b in map(inst.bundle, range(inst.n_bids)))
+    disconnected = sum(
+        connected_components(csr_matrix(adj[np.ix_(b, b)]), directed=False)[0] > 1
+        for b in map(inst.bundle, range(inst.n_bids))
+    )
     assert disconnected > 0
     assert regions(64, 200, np.random.default_rng(1), max_bundle=3).instance.bundle_sizes.max() <= 3
 
@@ -88,8 +99,10 @@ def test_paths_bids_are_simple_paths_in_the_network():
         cities, degree = np.unique(e, return_counts=True)
         # A simple path: connected, two ends of degree 1, every other city of degree 2.
         assert sorted(degree.tolist()) == [1, 1] + [2] * (cities.size - 2), j
-        sub = csr_matrix((np.ones(len(e)), (np.searchsorted(cities, e[:, 0]), np.searchsorted(cities, e[:, 1]))),
-                         shape=(cities.size, cities.size))
+        sub = csr_matrix(
+            (np.ones(len(e)), (np.searchsorted(cities, e[:, 0]), np.searchsorted(cities, e[:, 1]))),
+            shape=(cities.size, cities.size),
+        )
         assert connected_components(sub, directed=False)[0] == 1
         ends = tuple(cities[degree == 1].tolist())
         ends_of.append(ends)
@@ -138,15 +151,21 @@ def test_matching_bids_name_one_slot_per_airport():
         matching(42, 10, np.random.default_rng(0))
 
 
-@pytest.mark.parametrize("spec, expected", [("regions:100x1000", ("regions", 100, 1000)),
-                                            ("paths:20x100", ("paths", 20, 100))])
+@pytest.mark.parametrize(
+    "spec, expected", [("regions:100x1000", ("regions", 100, 1000)), ("paths:20x100", ("paths", 20, 100))]
+)
 def test_parse_spec(spec, expected):
     assert parse_spec(spec) == expected
 
 
-@pytest.mark.parametrize("spec, needle", [("regions:100", "expected DIST:GOODSxBIDS"),
-                                          ("lines:10x10", "unknown distribution 'lines'"),
-                                          ("regions:0x10", "must be >= 1")])
+@pytest.mark.parametrize(
+    "spec, needle",
+    [
+        ("regions:100", "expected DIST:GOODSxBIDS"),
+        ("lines:10x10", "unknown distribution 'lines'"),
+        ("regions:0x10", "must be >= 1"),
+    ],
+)
 def test_parse_spec_errors(spec, needle):
     with pytest.raises(ValueError, match=needle):
         parse_spec(spec)

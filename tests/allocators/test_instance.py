@@ -9,8 +9,9 @@ from fatigue_auction.allocators import Bid, InstanceError, WDPInstance
 
 
 def test_from_bids_builds_csr_arrays():
-    inst = WDPInstance.from_bids(4, [(0, [2, 0], 3.0), (1, [1], 1.5, 2.0), Bid(1, [3, 1], 4.0, 1.0, 7)],
-                                 capacities=[math.inf, 2.5])
+    inst = WDPInstance.from_bids(
+        4, [(0, [2, 0], 3.0), (1, [1], 1.5, 2.0), Bid(1, [3, 1], 4.0, 1.0, 7)], capacities=[math.inf, 2.5]
+    )
     assert inst.n_bids == 3 and inst.n_agents == 2 and inst.n_tasks == 4
     assert inst.bid_ptr.tolist() == [0, 2, 3, 5]
     assert inst.bid_tasks.tolist() == [2, 0, 1, 3, 1]
@@ -77,13 +78,19 @@ def test_inconsistent_array_lengths_are_named():
 
 def test_violations_name_each_broken_constraint():
     inst = WDPInstance.from_bids(
-        3, [(0, [0, 1], 2.0, 2.0, 0), (0, [1], 1.0, 1.0), (1, [2], 1.0, 3.0, 0)], capacities=[2.5, 2.0])
+        3, [(0, [0, 1], 2.0, 2.0, 0), (0, [1], 1.0, 1.0), (1, [2], 1.0, 3.0, 0)], capacities=[2.5, 2.0]
+    )
     assert inst.violations([0]) == []
     problems = inst.violations([0, 1, 2])
     assert "task 1 won 2 times" in problems
     assert "agent 0 uses 3.0 > capacity 2.5" in problems
     assert "agent 1 uses 3.0 > capacity 2.0" in problems
     assert "xor group 0 has more than one winner" in problems
-    assert inst.violations([0, 0]) == ["a bid is listed twice", "task 0 won 2 times", "task 1 won 2 times",
-                                       "agent 0 uses 4.0 > capacity 2.5", "xor group 0 has more than one winner"]
+    assert inst.violations([0, 0]) == [
+        "a bid is listed twice",
+        "task 0 won 2 times",
+        "task 1 won 2 times",
+        "agent 0 uses 4.0 > capacity 2.5",
+        "xor group 0 has more than one winner",
+    ]
     assert inst.violations([5]) == ["bid index out of range 0..2"]

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from wdp_strategies import instances
 
 from fatigue_auction.allocators.agents import AgentKind, agent_id, kind_of
 from fatigue_auction.allocators.baseline import baseline_assign
@@ -19,7 +20,6 @@ from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.allocators.round_builder import BidderView, Pricing, RoundBuilder, TaskView
 from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
-from wdp_strategies import instances
 
 W = BidWeights(0.6, 0.4, 0.5, 0.5)
 CFG = BidConfig("fatigue_aware", 3, 4, 1.5, 0.01, 10.0, 1000.0, 0.3, 1.5)
@@ -63,15 +63,19 @@ def human_bid_by_hand(waited, complexity, fatigue_now, fatigue_after, weights, c
 
 
 def _arrays(inst: WDPInstance) -> list:
-    return [inst.n_tasks, inst.n_agents] + [getattr(inst, name).tolist() for name in (
-        "bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group")]
+    return [inst.n_tasks, inst.n_agents] + [
+        getattr(inst, name).tolist()
+        for name in ("bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group")
+    ]
 
 
 @settings(max_examples=150, deadline=None)
 @given(instances(xor=False))
 def test_trusted_instance_equals_the_validated_one(inst):
-    copies = [np.array(getattr(inst, name)) for name in
-              ("bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities")]
+    copies = [
+        np.array(getattr(inst, name))
+        for name in ("bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities")
+    ]
     fast = WDPInstance.trusted(inst.n_tasks, inst.n_agents, *copies)
     assert _arrays(fast) == _arrays(inst)
     assert fast.n_groups == inst.n_groups == 0
@@ -119,17 +123,36 @@ class FakeCell:
 def _tasks(draw_spec) -> list[TaskView]:
     views = []
     for i, (hs, rs, product, complexity, human_s, robot_s, ready) in enumerate(draw_spec):
-        views.append(TaskView(
-            id=10 + i, human_station=STATIONS[hs] if hs >= 0 else "", robot_station=STATIONS[rs] if rs >= 0 else "",
-            product=product, order=float(i), ready_t=ready, complexity=complexity, human_s=human_s,
-            robot_work_s=robot_s, loads={REGIONS[complexity % 2]: 0.1 + 0.05 * complexity}))
+        views.append(
+            TaskView(
+                id=10 + i,
+                human_station=STATIONS[hs] if hs >= 0 else "",
+                robot_station=STATIONS[rs] if rs >= 0 else "",
+                product=product,
+                order=float(i),
+                ready_t=ready,
+                complexity=complexity,
+                human_s=human_s,
+                robot_work_s=robot_s,
+                loads={REGIONS[complexity % 2]: 0.1 + 0.05 * complexity},
+            )
+        )
     return views
 
 
-task_specs = st.lists(st.tuples(st.integers(-1, 2), st.integers(-1, 2), st.integers(0, 2), st.integers(0, 2),
-                                st.sampled_from([2.0, 4.0, 6.0]), st.sampled_from([3.0, 5.0]),
-                                st.sampled_from([0.0, 1.0, 2.5])), min_size=1, max_size=6).filter(
-    lambda specs: all(hs >= 0 or rs >= 0 for hs, rs, *_ in specs))
+task_specs = st.lists(
+    st.tuples(
+        st.integers(-1, 2),
+        st.integers(-1, 2),
+        st.integers(0, 2),
+        st.integers(0, 2),
+        st.sampled_from([2.0, 4.0, 6.0]),
+        st.sampled_from([3.0, 5.0]),
+        st.sampled_from([0.0, 1.0, 2.5]),
+    ),
+    min_size=1,
+    max_size=6,
+).filter(lambda specs: all(hs >= 0 or rs >= 0 for hs, rs, *_ in specs))
 
 
 def _reference_round(tasks, bidders, human_stations, weights, config, pricing, now):
@@ -141,8 +164,13 @@ def _reference_round(tasks, bidders, human_stations, weights, config, pricing, n
         if not eligible:
             continue
         stations = sorted({station(t) for t in eligible})
-        combos = candidate_bundles([stations.index(station(t)) for t in eligible], [t.product for t in eligible],
-                                   [t.order for t in eligible], config.bundle_size, config.group_limit)
+        combos = candidate_bundles(
+            [stations.index(station(t)) for t in eligible],
+            [t.product for t in eligible],
+            [t.order for t in eligible],
+            config.bundle_size,
+            config.group_limit,
+        )
         for bidder in (b for b in bidders if b.kind == kind):
             for combo in combos:
                 bundle = [eligible[i] for i in combo]
@@ -159,8 +187,10 @@ def _reference_round(tasks, bidders, human_stations, weights, config, pricing, n
                     for p in plans:
                         duration += p[0]
                         energy += p[1]
-                    distances = [min((pricing.station_distance(t.robot_station, o) for o in human_stations),
-                                     default=np.inf) for t in bundle]
+                    distances = [
+                        min((pricing.station_distance(t.robot_station, o) for o in human_stations), default=np.inf)
+                        for t in bundle
+                    ]
                     bid = robot_bid_by_hand(waited, duration, energy, distances, weights, config)
                 else:
                     plan = []
@@ -170,10 +200,19 @@ def _reference_round(tasks, bidders, human_stations, weights, config, pricing, n
                         plan.append((walk, t.loads, work))
                         duration += walk + work
                         at = t.human_station
-                    after = ([0.0] * len(plan) if config.model == "paper_literal"
-                             else pricing.predict_fatigue(bidder.index, [plan])[0])
-                    bid = human_bid_by_hand(waited, [t.complexity for t in bundle], pricing.fatigue_now(bidder.index),
-                                            after, weights, config)
+                    after = (
+                        [0.0] * len(plan)
+                        if config.model == "paper_literal"
+                        else pricing.predict_fatigue(bidder.index, [plan])[0]
+                    )
+                    bid = human_bid_by_hand(
+                        waited,
+                        [t.complexity for t in bundle],
+                        pricing.fatigue_now(bidder.index),
+                        after,
+                        weights,
+                        config,
+                    )
                 if not (bid.bid > 0 and np.isfinite(bid.bid)):
                     continue
                 if duration <= bidder.capacity_s + 1e-9:
@@ -184,19 +223,27 @@ def _reference_round(tasks, bidders, human_stations, weights, config, pricing, n
 
 
 @settings(max_examples=100, deadline=None)
-@given(task_specs, st.sampled_from(["a", "b", "c"]), st.sampled_from(["a", "b", "c"]),
-       st.lists(st.sampled_from(["a", "b"]), max_size=1), st.sampled_from(["fatigue_aware", "paper_literal"]),
-       st.tuples(st.booleans(), st.booleans()))
+@given(
+    task_specs,
+    st.sampled_from(["a", "b", "c"]),
+    st.sampled_from(["a", "b", "c"]),
+    st.lists(st.sampled_from(["a", "b"]), max_size=1),
+    st.sampled_from(["fatigue_aware", "paper_literal"]),
+    st.tuples(st.booleans(), st.booleans()),
+)
 def test_kept_structure_prices_like_a_fresh_round(specs, human_at, robot_at, human_stations, model, idle):
     """Rounds priced by one builder over changing time, fatigue, capacity and idleness equal rounds priced
     afresh, and their instances pass the validating constructor unchanged."""
     config = BidConfig(model, 3, 4, 1.5, 0.01, 10.0, 1000.0, 0.3, 1.5)
     tasks = _tasks(specs)
     builder, cell = RoundBuilder(W, config), FakeCell(reach=("a", "b"))
-    for k, (now, f, caps) in enumerate([(3.0, 0.2, (12.0, 30.0)), (3.1, 0.25, (11.0, 28.0)),
-                                        (3.2, 0.3, (4.0, 9.0)), (3.3, 0.3, (30.0, 2.0))]):
-        bidders = [BidderView(0, HUMAN, 0, human_at, caps[0], idle[0] != (k == 2)),
-                   BidderView(1, ROBOT, 0, robot_at, caps[1], idle[1])]
+    for k, (now, f, caps) in enumerate(
+        [(3.0, 0.2, (12.0, 30.0)), (3.1, 0.25, (11.0, 28.0)), (3.2, 0.3, (4.0, 9.0)), (3.3, 0.3, (30.0, 2.0))]
+    ):
+        bidders = [
+            BidderView(0, HUMAN, 0, human_at, caps[0], idle[0] != (k == 2)),
+            BidderView(1, ROBOT, 0, robot_at, caps[1], idle[1]),
+        ]
         pricing = cell.pricing({0: f})
         kept = builder.build(now, tasks, bidders, human_stations, pricing)
         fresh = fresh_round(tasks, bidders, human_stations, config, pricing, now)
@@ -206,21 +253,31 @@ def test_kept_structure_prices_like_a_fresh_round(specs, human_at, robot_at, hum
             continue
         assert list(zip(fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations)) == reference
         assert (kept.task_ids, kept.bid_agent, kept.bid_tasks, kept.bids, kept.durations) == (
-            fresh.task_ids, fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations)
+            fresh.task_ids,
+            fresh.bid_agent,
+            fresh.bid_tasks,
+            fresh.bids,
+            fresh.durations,
+        )
         assert _arrays(kept.instance) == _arrays(fresh.instance)
         i = kept.instance
-        assert i.n_groups == 0 and not any(getattr(i, name).flags.writeable for name in (
-            "bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group"))
-        validated = WDPInstance(i.n_tasks, i.n_agents, i.bid_agent, i.bid_ptr, i.bid_tasks, i.values, i.durations,
-                                i.capacities, i.xor_group)
+        assert i.n_groups == 0 and not any(
+            getattr(i, name).flags.writeable
+            for name in ("bid_agent", "bid_ptr", "bid_tasks", "values", "durations", "capacities", "xor_group")
+        )
+        validated = WDPInstance(
+            i.n_tasks, i.n_agents, i.bid_agent, i.bid_ptr, i.bid_tasks, i.values, i.durations, i.capacities, i.xor_group
+        )
         assert _arrays(validated) == _arrays(i)
 
 
 def test_round_by_hand_and_structure_kept_until_it_changes():
     # Two tasks at station a (same product), one robot-only at b; the human at a, the robot at b.
-    tasks = [TaskView(0, "a", "a", 0, 0.0, 0.0, 1, 4.0, 3.0, {"grip": 0.2}),
-             TaskView(1, "a", "", 0, 1.0, 1.0, 0, 2.0, 0.0, {"shoulder": 0.1}),
-             TaskView(2, "", "b", 1, 2.0, 1.0, 0, 0.0, 5.0, {})]
+    tasks = [
+        TaskView(0, "a", "a", 0, 0.0, 0.0, 1, 4.0, 3.0, {"grip": 0.2}),
+        TaskView(1, "a", "", 0, 1.0, 1.0, 0, 2.0, 0.0, {"shoulder": 0.1}),
+        TaskView(2, "", "b", 1, 2.0, 1.0, 0, 0.0, 5.0, {}),
+    ]
     bidders = [BidderView(0, HUMAN, 0, "a", 15.0), BidderView(1, ROBOT, 0, "b", 30.0)]
     cell = FakeCell()
     pricing = cell.pricing({0: 0.2})
@@ -235,10 +292,10 @@ def test_round_by_hand_and_structure_kept_until_it_changes():
     assert rnd.bids[0] == human_bid_by_hand([now_wait[0]], [1], 0.2, [f0], W, CFG)
     assert rnd.durations[2] == 0.0 + work0 + 0.0 + work1
     travel = 1.0  # robot from b to a
-    assert rnd.bids[3] == robot_bid_by_hand([now_wait[0]], travel + 3.0, 50 * travel + 100 * (travel + 3.0), [0.0],
-                                            W, CFG)
-    assert rnd.bids[4].bid == pytest.approx(value_by_hand([1.0], CFG) - sum(
-        robot_costs(5.0, 500.0, [0.7], W, CFG)))
+    assert rnd.bids[3] == robot_bid_by_hand(
+        [now_wait[0]], travel + 3.0, 50 * travel + 100 * (travel + 3.0), [0.0], W, CFG
+    )
+    assert rnd.bids[4].bid == pytest.approx(value_by_hand([1.0], CFG) - sum(robot_costs(5.0, 500.0, [0.7], W, CFG)))
     calls = cell.calls
     # Same structure a cycle later: no robot plan asked again; the values follow the waiting time.
     later = builder.build(2.5, tasks, [b._replace(capacity_s=b.capacity_s - 0.5) for b in bidders], ["a"], pricing)
@@ -277,7 +334,8 @@ def _baseline_reference(task_kind, order, durations, agent_kind, capacity, idle)
     for i in np.argsort(np.asarray(order, float), kind="stable"):
         own = np.flatnonzero(kinds == task_kind[i])
         candidates = [a for a in own if durations[a, i] <= left[a] + 1e-12] or [
-            a for a in own if idle[a] and not queues[int(a)] and np.isfinite(durations[a, i])]
+            a for a in own if idle[a] and not queues[int(a)] and np.isfinite(durations[a, i])
+        ]
         if not candidates:
             continue
         a = max(candidates, key=lambda c: (left[c], -c))
@@ -287,19 +345,31 @@ def _baseline_reference(task_kind, order, durations, agent_kind, capacity, idle)
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.integers(1, 7).flatmap(lambda n: st.tuples(
-    st.lists(st.integers(0, 1), min_size=n, max_size=n), st.lists(st.integers(0, 5), min_size=n, max_size=n),
-    st.lists(st.lists(st.one_of(st.just(math.inf), st.floats(0.1, 20.0)), min_size=n, max_size=n),
-             min_size=3, max_size=3),
-    st.lists(st.floats(0.0, 40.0), min_size=3, max_size=3), st.lists(st.booleans(), min_size=3, max_size=3))))
+@given(
+    st.integers(1, 7).flatmap(
+        lambda n: st.tuples(
+            st.lists(st.integers(0, 1), min_size=n, max_size=n),
+            st.lists(st.integers(0, 5), min_size=n, max_size=n),
+            st.lists(
+                st.lists(st.one_of(st.just(math.inf), st.floats(0.1, 20.0)), min_size=n, max_size=n),
+                min_size=3,
+                max_size=3,
+            ),
+            st.lists(st.floats(0.0, 40.0), min_size=3, max_size=3),
+            st.lists(st.booleans(), min_size=3, max_size=3),
+        )
+    )
+)
 def test_baseline_rule_equals_the_numpy_reference(args):
     task_kind, order, durations, capacity, idle = args
     agent_kind = [0, 1, 1]
     assert baseline_assign(task_kind, order, durations, agent_kind, capacity, idle) == _baseline_reference(
-        task_kind, order, durations, agent_kind, capacity, idle)
+        task_kind, order, durations, agent_kind, capacity, idle
+    )
     if not any(idle):
         assert baseline_assign(task_kind, order, durations, agent_kind, capacity) == _baseline_reference(
-            task_kind, order, durations, agent_kind, capacity, idle)
+            task_kind, order, durations, agent_kind, capacity, idle
+        )
 
 
 def test_a_task_longer_than_the_horizon_goes_alone_to_an_idle_agent():
@@ -316,10 +386,19 @@ def test_a_task_longer_than_the_horizon_goes_alone_to_an_idle_agent():
 
 def test_candidate_bundles_in_positions_of_the_kind():
     # The builder maps candidate bundles over the eligible tasks back to round positions.
-    tasks = [TaskView(0, "a", "", 0, 0.0, 0.0, 0, 2.0, 0.0, {}), TaskView(1, "", "b", 0, 1.0, 0.0, 0, 0.0, 2.0, {}),
-             TaskView(2, "a", "b", 0, 2.0, 0.0, 0, 2.0, 2.0, {})]
-    rnd = fresh_round(tasks, [BidderView(0, HUMAN, 0, "a", 100.0), BidderView(1, ROBOT, 0, "b", 100.0)], [],
-                      CFG, FakeCell().pricing({0: 0.0}), 0.0)
+    tasks = [
+        TaskView(0, "a", "", 0, 0.0, 0.0, 0, 2.0, 0.0, {}),
+        TaskView(1, "", "b", 0, 1.0, 0.0, 0, 0.0, 2.0, {}),
+        TaskView(2, "a", "b", 0, 2.0, 0.0, 0, 2.0, 2.0, {}),
+    ]
+    rnd = fresh_round(
+        tasks,
+        [BidderView(0, HUMAN, 0, "a", 100.0), BidderView(1, ROBOT, 0, "b", 100.0)],
+        [],
+        CFG,
+        FakeCell().pricing({0: 0.0}),
+        0.0,
+    )
     human = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks) if a == 0]
     robot = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks) if a == 1]
     assert human == [tuple(2 * i for i in c) for c in candidate_bundles([0, 0], [0, 0], [0.0, 2.0], 3, 4)]
@@ -360,7 +439,12 @@ def test_a_builder_over_changing_tasks_prices_like_fresh_rounds(specs, pending_m
             assert kept is None
             continue
         assert (kept.task_ids, kept.bid_agent, kept.bid_tasks, kept.bids, kept.durations) == (
-            fresh.task_ids, fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations)
+            fresh.task_ids,
+            fresh.bid_agent,
+            fresh.bid_tasks,
+            fresh.bids,
+            fresh.durations,
+        )
         assert _arrays(kept.instance) == _arrays(fresh.instance)
 
 
@@ -374,8 +458,9 @@ def test_regrouped_tasks_get_their_own_candidate_bundles():
         kept = builder.build(3.0, pending, bidders, [], pricing)
         fresh = fresh_round(pending, bidders, [], CFG, pricing, 3.0)
         assert (kept.bid_agent, kept.bid_tasks, kept.bids) == (fresh.bid_agent, fresh.bid_tasks, fresh.bids)
-    assert (10, 11) in fresh.bid_tasks and (10, 12) not in fresh_round([t0, t2], bidders, [], CFG, pricing,
-                                                                        3.0).bid_tasks
+    assert (10, 11) in fresh.bid_tasks and (10, 12) not in fresh_round(
+        [t0, t2], bidders, [], CFG, pricing, 3.0
+    ).bid_tasks
 
 
 @given(st.sampled_from(list(AgentKind)), st.integers(0, 10_000))
@@ -392,18 +477,17 @@ def test_a_string_that_is_no_agent_id_is_refused(bad):
 def test_a_joint_bid_by_hand():
     """A task a human and a robot may do together: one coalition bid of both, its duration the robot's travel,
     the human's walk and the joint work; its value less the robot's time and energy and the human's costs."""
-    tasks = [TaskView(0, "a", "a", 0, 0.0, 0.0, 1, 4.0, 3.0, {"grip": 0.2}, joint_loads={"grip": 0.1},
-                      joint_time=0.8)]
+    tasks = [TaskView(0, "a", "a", 0, 0.0, 0.0, 1, 4.0, 3.0, {"grip": 0.2}, joint_loads={"grip": 0.1}, joint_time=0.8)]
     bidders = [BidderView(0, HUMAN, 0, "a", 15.0), BidderView(1, ROBOT, 0, "b", 30.0)]
     rnd = RoundBuilder(W, CFG).build(2.0, tasks, bidders, [], FakeCell().pricing({0: 0.2}))
     assert rnd.bid_tasks == [(0,), (0,), (0,)] and rnd.bid_agent == [0, 1, 0] and rnd.bid_partner == [-1, -1, 1]
     inst = rnd.instance
     assert inst.has_coalitions and inst.agents_of(2).tolist() == [0, 1] and inst.agents_of(0).tolist() == [0]
     work = 4.0 * (1.0 + 0.5 * 0.2) * 0.8  # the human's work time now, times the joint factor
-    travel, walk = 1.0, 0.0               # the robot from b to a; the human is at a
+    travel, walk = 1.0, 0.0  # the robot from b to a; the human is at a
     duration = travel + walk + work
     energy = (50 * travel + 100 * travel) + 100 * (walk + work)  # travel, then standing by at its pose
-    after = 0.2 + 0.01 * work * 0.1       # the fake look-ahead at the joint loads
+    after = 0.2 + 0.01 * work * 0.1  # the fake look-ahead at the joint loads
     time_term, energy_term, _ = robot_costs(duration, energy, [], W, CFG)
     human = human_bid_by_hand([2.0], [1], 0.2, [after], W, CFG)
     assert rnd.durations[2] == pytest.approx(duration)

@@ -13,9 +13,11 @@ from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 INF = math.inf
 # Agents 0 (human), 1 (human), 2 (robot); tasks 0..2 in order 0, 1, 2.
 KINDS = [0, 0, 1]
-DURATIONS = [[10.0, 8.0, INF],   # human 0
-             [12.0, 9.0, INF],   # human 1
-             [6.0, 20.0, 5.0]]   # robot (task 2: only the robot)
+DURATIONS = [
+    [10.0, 8.0, INF],  # human 0
+    [12.0, 9.0, INF],  # human 1
+    [6.0, 20.0, 5.0],
+]  # robot (task 2: only the robot)
 
 
 def test_fastest_by_hand():
@@ -25,21 +27,29 @@ def test_fastest_by_hand():
     assert fastest_assign([0, 1, 2], DURATIONS, [15.0, 15.0, 8.0]) == {0: [1], 1: [], 2: [0]}
     # Task 2 first (order 2, 1, 0): too long for the robot's 2 s, but the robot is idle and has nothing yet, so
     # it takes it alone (no capacity left); task 1 to human 0 (8 s, 7 s left), task 0 then fits only human 1.
-    assert fastest_assign([2, 1, 0], DURATIONS, [15.0, 15.0, 2.0], [False, False, True]) == {0: [1], 1: [0],
-                                                                                           2: [2]}
+    assert fastest_assign([2, 1, 0], DURATIONS, [15.0, 15.0, 2.0], [False, False, True]) == {0: [1], 1: [0], 2: [2]}
 
 
 def test_threshold_by_hand():
     # Human 0 rested, human 1 not: tasks go to human 0 while it has capacity, then to the robot.
     assert threshold_assign([0, 1, 2], DURATIONS, KINDS, [15.0, 15.0, 30.0], [True, False, False]) == {
-        0: [0], 1: [], 2: [1, 2]}
+        0: [0],
+        1: [],
+        2: [1, 2],
+    }
     # Nobody rested: the robot takes what fits its 30 s (6 + 20); task 2 (5 s more) waits.
     assert threshold_assign([0, 1, 2], DURATIONS, KINDS, [15.0, 15.0, 30.0], [False, False, False]) == {
-        0: [], 1: [], 2: [0, 1]}
+        0: [],
+        1: [],
+        2: [0, 1],
+    }
     # ... and work no robot can do still goes to a tired human.
     robotless = [[10.0, 8.0], [12.0, 9.0], [6.0, INF]]
     assert threshold_assign([0, 1], robotless, KINDS, [15.0, 15.0, 30.0], [False, False, False]) == {
-        0: [1], 1: [], 2: [0]}
+        0: [1],
+        1: [],
+        2: [0],
+    }
 
 
 def test_baseline_is_unchanged_by_the_shared_loop():
@@ -61,9 +71,11 @@ def test_every_rule_gives_each_task_once_to_an_agent_that_can_do_it_within_capac
     rested = [data.draw(st.booleans()) for _ in range(n_agents)]
     order = [data.draw(st.floats(0.0, 100.0)) for _ in range(n_tasks)]
     task_kind = [data.draw(st.integers(0, 1)) for _ in range(n_tasks)]
-    for queues in (fastest_assign(order, durations, capacity, idle),
-                   threshold_assign(order, durations, kinds, capacity, rested, idle),
-                   baseline_assign(task_kind, order, durations, kinds, capacity, idle)):
+    for queues in (
+        fastest_assign(order, durations, capacity, idle),
+        threshold_assign(order, durations, kinds, capacity, rested, idle),
+        baseline_assign(task_kind, order, durations, kinds, capacity, idle),
+    ):
         given_tasks = [i for q in queues.values() for i in q]
         assert len(given_tasks) == len(set(given_tasks))
         for a, q in queues.items():
@@ -84,19 +96,27 @@ def test_pairs_by_hand():
     # The pair fits only within both agents' capacity left: with the robot at 3 s, task 0 goes to human 0
     # (10 s), task 1 to human 1 (9 s), and task 2 (5 s) fits nobody.
     joint = {}
-    assert fastest_assign([0, 1, 2], durations, [15.0, 15.0, 3.0], pairs=[(0, 2)], joint=joint) == {
-        0: [0], 1: [1], 2: []} and joint == {}
+    assert (
+        fastest_assign([0, 1, 2], durations, [15.0, 15.0, 3.0], pairs=[(0, 2)], joint=joint) == {0: [0], 1: [1], 2: []}
+        and joint == {}
+    )
     # A task too long for everyone goes, alone, to an idle option given nothing yet: a pair when both of its
     # agents are (human 0 alone: 20 s, the pair: 16 s, against capacities of 15 and 3 s).
     joint = {}
     long = [[20.0], [INF], [INF], [16.0]]
     assert fastest_assign([0], long, [15.0, 15.0, 3.0], [True, True, True], pairs=[(0, 2)], joint=joint) == {
-        0: [0], 1: [], 2: [0]} and joint == {0: (0, 2)}
+        0: [0],
+        1: [],
+        2: [0],
+    } and joint == {0: (0, 2)}
     assert fastest_assign([0], long, [15.0, 15.0, 3.0], [True, True, False], pairs=[(0, 2)]) == {0: [0], 1: [], 2: []}
     # The baseline's kind 2 (joint) goes to a pair, kinds 0 and 1 as before (task 1 to the human with the most
     # capacity left: human 1, 15 s against human 0's 11 s after the joint task).
     joint = {}
-    assert baseline_assign([2, 0, 1], [0, 1, 2], durations, KINDS, [15.0, 15.0, 30.0], pairs=[(0, 2)],
-                           joint=joint) == {0: [0], 1: [1], 2: [0, 2]} and joint == {0: (0, 2)}
+    assert baseline_assign([2, 0, 1], [0, 1, 2], durations, KINDS, [15.0, 15.0, 30.0], pairs=[(0, 2)], joint=joint) == {
+        0: [0],
+        1: [1],
+        2: [0, 2],
+    } and joint == {0: (0, 2)}
     # Without a pair the joint task waits.
     assert baseline_assign([2, 0, 1], [0, 1, 2], DURATIONS, KINDS, [15.0, 15.0, 30.0]) == {0: [1], 1: [], 2: [2]}

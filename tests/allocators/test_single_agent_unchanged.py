@@ -6,12 +6,12 @@ import json
 from pathlib import Path
 
 import pytest
+from wdp_strategies import instance_digest, model_digest, recorded_cases
 
 from fatigue_auction.allocators import ALLOCATORS
 from fatigue_auction.allocators.local_search import local_search
 from fatigue_auction.oracle.branch_bound import TIE_TOL, branch_and_bound
 from fatigue_auction.oracle.model import ip_arrays
-from wdp_strategies import instance_digest, model_digest, recorded_cases
 
 RECORDED = json.loads((Path(__file__).parent / "data" / "single_agent_allocations.json").read_text())["cases"]
 CASES = recorded_cases()

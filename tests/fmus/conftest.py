@@ -6,8 +6,8 @@ import os
 import shutil
 import subprocess
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
@@ -73,7 +73,6 @@ const char *model_do_step(double v[N_VARS], double h) {
 """
 
 
-
 @pytest.fixture(scope="session")
 def faulty(tmp_path_factory) -> Path:
     """The faulty model as an FMI 2 FMU, built once per test session."""
@@ -95,9 +94,20 @@ def missing_symbol(tmp_path_factory) -> Path:
     (tmp / "hide.map").write_text("{ global: *; local: fmi2GetRealStatus; };\n")
     sources = unpacked / "sources"
     binary = next((unpacked / "binaries").glob("*/fatigue_linear.so"))
-    subprocess.run([os.environ.get("CC") or "cc", *CFLAGS, f"-I{sources}", f"-I{FMI_HEADERS}",
-                    *(str(sources / n) for n in ("shell.c", "fmi2.c", "model.c")), "-o", str(binary), "-lm",
-                    f"-Wl,--version-script={tmp / 'hide.map'}"], check=True)
+    subprocess.run(
+        [
+            os.environ.get("CC") or "cc",
+            *CFLAGS,
+            f"-I{sources}",
+            f"-I{FMI_HEADERS}",
+            *(str(sources / n) for n in ("shell.c", "fmi2.c", "model.c")),
+            "-o",
+            str(binary),
+            "-lm",
+            f"-Wl,--version-script={tmp / 'hide.map'}",
+        ],
+        check=True,
+    )
     out = tmp / "missing-symbol.fmu"
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
         for path in sorted(unpacked.rglob("*")):

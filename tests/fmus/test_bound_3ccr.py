@@ -45,6 +45,7 @@ def preset(region: str, LD: float = 10.0, LR: float = 10.0) -> tuple[Params3CCR,
 
 # --- an independent reference: the equations of reference/fatigue-models.md, integrated by scipy ------------
 
+
 def reference(state: tuple[float, float], segments, params: Params3CCR, LD: float, dt: float = 0.05):
     """MF of the full 3CC-r model over ``segments`` from ``state`` (MF, MA): per segment, (times from its start,
     MF there) on a grid of ``dt`` plus its ends, from scipy's LSODA (ODEPACK) at tight tolerances (within ~1e-11
@@ -72,8 +73,9 @@ def reference(state: tuple[float, float], segments, params: Params3CCR, LD: floa
 
         grid = np.unique(np.append(np.arange(0.0, duration, dt), duration))
         if duration > 0:
-            sol = solve_ivp(rhs, (0.0, duration), [ma, mf], method="LSODA", jac=jac, t_eval=grid,
-                            rtol=1e-11, atol=1e-13)
+            sol = solve_ivp(
+                rhs, (0.0, duration), [ma, mf], method="LSODA", jac=jac, t_eval=grid, rtol=1e-11, atol=1e-13
+            )
             assert sol.success
             out.append((sol.t, sol.y[1]))
             ma, mf = sol.y[0, -1], sol.y[1, -1]
@@ -121,12 +123,17 @@ def states(draw):
 
 # --- the bound against the reference integration ---------------------------------------------------------
 
+
 @settings(max_examples=200, deadline=None)
-@given(state=states(), load=st.floats(0.0, 1.0, allow_nan=False), duration=durations(300.0),
-       region=st.sampled_from(PRESETS))
+@given(
+    state=states(),
+    load=st.floats(0.0, 1.0, allow_nan=False),
+    duration=durations(300.0),
+    region=st.sampled_from(PRESETS),
+)
 def test_segment_bound_holds_at_every_step(state, load, duration, region):
     params, LD = preset(region)
-    (times, mf), = reference(state, [(load, duration)], params, LD)
+    ((times, mf),) = reference(state, [(load, duration)], params, LD)
     y = mf_bound(state.MF, state.MA, load, times, params)
     assert np.all(y >= mf - TOL), float(np.max(mf - y))
     end, peak, ma_end = segment_bound(state.MF, state.MA, load, duration, params)
@@ -148,8 +155,13 @@ def test_bundle_bound_holds_at_every_step(state, segments, region):
 
 
 @settings(max_examples=60, deadline=None)
-@given(state=states(), segments=bundle(rest_between=False, max_segments=3), region=st.sampled_from(PRESETS),
-       rest_threshold=st.sampled_from([0.0, 0.05, 0.2]), then=durations(30.0))
+@given(
+    state=states(),
+    segments=bundle(rest_between=False, max_segments=3),
+    region=st.sampled_from(PRESETS),
+    rest_threshold=st.sampled_from([0.0, 0.05, 0.2]),
+    then=durations(30.0),
+)
 def test_rest_threshold_and_the_rest_after_the_bundle(state, segments, region, rest_threshold, then):
     """Loads at or below rest_threshold are rest for the model (TL = 0, recovery r*R): so for the bound; the
     ``then_rest`` peak covers the relaxation after the bundle."""
@@ -170,18 +182,19 @@ def test_peak_of_a_relaxing_muscle_is_inside_the_segment():
     assert t_star == pytest.approx(0.1459, abs=1e-4)
     end, peak, _ = segment_bound(0.05, 0.3, 0.0, 10.0, params)
     assert peak == pytest.approx(0.050234, abs=1e-6) and peak > 0.05 > end
-    (_, mf), = reference((0.05, 0.3), [(0.0, 10.0)], params, LD, dt=0.001)
+    ((_, mf),) = reference((0.05, 0.3), [(0.0, 10.0)], params, LD, dt=0.001)
     assert mf.max() > 0.05 and peak >= mf.max()
     assert float(mf_bound(0.05, 0.3, 0.0, t_star, params)) == pytest.approx(peak, abs=1e-15)
 
 
 # --- known answers and tightness --------------------------------------------------------------------------
 
+
 def test_hand_computed_value():
     """Shoulder, 10 s at TL 0.3 from MF 0.2 (MA <= 0.3): 0.2 e^{-0.0168} + 3.25 (1 - e^{-0.0168}) = 0.2508120;
     the model (readme) ends at 0.2502."""
     params, _ = preset("shoulder")
-    assert params.F * 0.3 / params.R == pytest.approx(3.25)
+    assert pytest.approx(3.25) == params.F * 0.3 / params.R
     end, peak, ma_end = segment_bound(0.2, 0.0, 0.3, 10.0, params)
     assert end == peak == pytest.approx(0.2508120, abs=1e-7)
     assert ma_end == 0.3
@@ -194,8 +207,9 @@ def test_hand_computed_value():
 
 
 @settings(max_examples=50, deadline=None)
-@given(mf0=st.floats(0.0, 0.9), load=st.floats(0.01, 1.0), duration=st.floats(0.0, 600.0),
-       region=st.sampled_from(PRESETS))
+@given(
+    mf0=st.floats(0.0, 0.9), load=st.floats(0.01, 1.0), duration=st.floats(0.0, 600.0), region=st.sampled_from(PRESETS)
+)
 def test_the_bound_is_the_fast_controller_solution_when_ma_starts_at_the_load(mf0, load, duration, region):
     params, _ = preset(region)
     exact = mf0 * math.exp(-params.R * duration) + params.F * load / params.R * -math.expm1(-params.R * duration)
@@ -216,8 +230,9 @@ def test_tight_in_the_fast_controller_limit(region):
         params, LD = preset(region, rate, rate)
         mf, y = model_and_bound((0.2, 0.3), segments, params, LD, dt=0.1)
         assert np.all(y >= mf - TOL)
-        with FatigueUnit(fmu_path("3ccr"), parameters={"region": region, "LD": rate, "LR": rate,
-                                                        "MF_start": 0.2}) as unit:
+        with FatigueUnit(
+            fmu_path("3ccr"), parameters={"region": region, "LD": rate, "LR": rate, "MF_start": 0.2}
+        ) as unit:
             fmu_steps(unit, [(0.3, 20)])  # MA reaches the load
             state = state_of(unit)
             fatigue = fmu_steps(unit, steps)
@@ -228,6 +243,7 @@ def test_tight_in_the_fast_controller_limit(region):
 
 
 # --- the bound against the project's FMU, stepped by fmpy ---------------------------------------------------
+
 
 def fmu_steps(unit: FatigueUnit, segments) -> np.ndarray:
     """The FMU's fatigue output at every step of H through ``segments`` of (load, whole steps), loads 0 as rest,
@@ -247,21 +263,29 @@ def bound_per_step(state, segments, params: Params3CCR) -> np.ndarray:
     return fatigue_of(np.concatenate([[state[0]], curve]), params)
 
 
-fmu_bundle = st.lists(st.tuples(st.tuples(st.floats(0.0, 1.0), st.integers(0, 900)),
-                                st.tuples(st.just(0.0), st.integers(0, 300))), min_size=1, max_size=4).map(
-    lambda xs: [s for x in xs for s in x])
+fmu_bundle = st.lists(
+    st.tuples(st.tuples(st.floats(0.0, 1.0), st.integers(0, 900)), st.tuples(st.just(0.0), st.integers(0, 300))),
+    min_size=1,
+    max_size=4,
+).map(lambda xs: [s for x in xs for s in x])
 
 
 @settings(max_examples=30, deadline=None)
-@given(region=st.sampled_from(PRESETS), mf_start=st.floats(0.0, 0.6), offset=st.sampled_from([0.0, 0.2]),
-       history=st.tuples(st.floats(0.0, 1.0), st.integers(0, 600)), segments=fmu_bundle,
-       fmi=st.sampled_from([2, 3]))
+@given(
+    region=st.sampled_from(PRESETS),
+    mf_start=st.floats(0.0, 0.6),
+    offset=st.sampled_from([0.0, 0.2]),
+    history=st.tuples(st.floats(0.0, 1.0), st.integers(0, 600)),
+    segments=fmu_bundle,
+    fmi=st.sampled_from([2, 3]),
+)
 def test_bound_holds_for_the_fmu(region, mf_start, offset, history, segments, fmi):
     """From the FMU's own state (its MF and MA outputs after some history), the bound of its ``fatigue`` output
     holds at every communication step of a bundle, and after each segment of the FMU's own look-ahead
     (``predict_each``: one step per segment, loads 0 sent without the rest flag, as walking is)."""
-    with FatigueUnit(fmu_path("3ccr", fmi), parameters={"region": region, "MF_start": mf_start,
-                                                        "fatigue_offset": offset}) as unit:
+    with FatigueUnit(
+        fmu_path("3ccr", fmi), parameters={"region": region, "MF_start": mf_start, "fatigue_offset": offset}
+    ) as unit:
         fmu_steps(unit, [history])
         params, state = parameters_of(unit), state_of(unit)
         assert params.fatigue_offset == offset
@@ -272,7 +296,7 @@ def test_bound_holds_for_the_fmu(region, mf_start, offset, history, segments, fm
     y = bound_per_step(state, segments, params)
     assert np.all(y >= fatigue - TOL), float(np.max(fatigue - y))
     for k, after in enumerate(predicted):
-        assert bundle_bound(state, seconds[:k + 1], params).end >= after - TOL
+        assert bundle_bound(state, seconds[: k + 1], params).end >= after - TOL
     b = bundle_bound(state, seconds, params)
     assert b.peak >= fatigue.max() - TOL and b.end >= fatigue[-1] - TOL
 
@@ -282,8 +306,7 @@ def test_human_bound_is_the_largest_region_and_walks_rest():
     states = {"shoulder": State3CCR(0.3, 0.2), "grip": State3CCR(0.1, 0.0)}
     tasks = [(3.0, {"shoulder": 0.25}, 20.0), (2.0, {"grip": 0.3, "shoulder": 0.1}, 30.0)]
     b = human_bound(states, params, tasks)
-    shoulder = bundle_bound(states["shoulder"], [(0.0, 3.0), (0.25, 20.0), (0.0, 2.0), (0.1, 30.0)],
-                            params["shoulder"])
+    shoulder = bundle_bound(states["shoulder"], [(0.0, 3.0), (0.25, 20.0), (0.0, 2.0), (0.1, 30.0)], params["shoulder"])
     grip = bundle_bound(states["grip"], [(0.0, 3.0), (0.0, 20.0), (0.0, 2.0), (0.3, 30.0)], params["grip"])
     assert b.peak == max(shoulder.peak, grip.peak) and b.end == max(shoulder.end, grip.end)
     with pytest.raises(KeyError, match="knee"):
@@ -292,13 +315,16 @@ def test_human_bound_is_the_largest_region_and_walks_rest():
 
 # --- the shield -------------------------------------------------------------------------------------------
 
+
 def run_shield(seed: int, threshold: float, margin: float, offset: float, tasks: int = 40):
     """Random tasks (walk, loads on shoulder and grip, work) offered one by one to a human of two 3CC-r FMUs
     stepped at 0.1 s: admitted when the chained peak bound is at or below threshold - margin, else the operator
     idles 10 s. Returns (admitted, refused, the largest fatigue seen at any step)."""
     rng = np.random.default_rng(seed)
-    units = {r: FatigueUnit(fmu_path("3ccr"), parameters={"region": r, "fatigue_offset": offset, "MF_start": 0.02})
-             for r in ("shoulder", "grip")}
+    units = {
+        r: FatigueUnit(fmu_path("3ccr"), parameters={"region": r, "fatigue_offset": offset, "MF_start": 0.02})
+        for r in ("shoulder", "grip")
+    }
     try:
         params = {r: parameters_of(u) for r, u in units.items()}
         admitted = refused = 0
@@ -326,8 +352,12 @@ def run_shield(seed: int, threshold: float, margin: float, offset: float, tasks:
 
 
 @settings(max_examples=10, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), threshold=st.sampled_from([0.25, 0.40]),
-       margin=st.sampled_from([0.0, 0.02]), offset=st.sampled_from([0.0, 0.2]))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    threshold=st.sampled_from([0.25, 0.40]),
+    margin=st.sampled_from([0.0, 0.02]),
+    offset=st.sampled_from([0.0, 0.2]),
+)
 def test_shield_keeps_the_fmu_below_the_threshold(seed, threshold, margin, offset):
     """The proven bound: the shielded human's fatigue never exceeds threshold - margin (so never the threshold)
     at any step."""
@@ -345,8 +375,9 @@ def test_shield_admits_and_refuses(seed):
 
 def test_parameters_and_state_come_from_the_fmu():
     """The bound reads the values the FMU runs with (preset, rate_scale) and its MA, MF outputs."""
-    with FatigueUnit(fmu_path("3ccr", 3), parameters={"region": "grip", "rate_scale": 2.0, "LR": 20.0,
-                                                       "rest_threshold": 0.05}) as unit:
+    with FatigueUnit(
+        fmu_path("3ccr", 3), parameters={"region": "grip", "rate_scale": 2.0, "LR": 20.0, "rest_threshold": 0.05}
+    ) as unit:
         grip = preset("grip")[0]
         assert parameters_of(unit) == Params3CCR(2.0 * grip.F, grip.R, grip.r, 20.0, 0.0, 0.05)
         unit.set_load(0.4)

@@ -22,8 +22,10 @@ AGREEMENT = 1e-4
 @pytest.mark.parametrize("model", sorted(PARAMETERS))
 def test_model_exchange_follows_co_simulation(model, fmi):
     path = fmu_path(model, fmi)
-    with open_fatigue_unit(path, None, PARAMETERS[model], interface="cs") as cs, \
-            open_fatigue_unit(path, None, PARAMETERS[model], interface="me") as me:
+    with (
+        open_fatigue_unit(path, None, PARAMETERS[model], interface="cs") as cs,
+        open_fatigue_unit(path, None, PARAMETERS[model], interface="me") as me,
+    ):
         assert type(cs) is FatigueUnit and type(me) is ExchangeUnit
         worst = 0.0
         for load in LOADS:
@@ -32,8 +34,9 @@ def test_model_exchange_follows_co_simulation(model, fmi):
             worst = max(worst, abs(cs.step(0.1) - me.step(0.1)))
         assert worst < AGREEMENT
         assert abs(cs.outputs()["residual_capacity"] - me.outputs()["residual_capacity"]) < AGREEMENT
-        assert me.predict([(0.3, 10.0), (0.0, 5.0)]) == pytest.approx(cs.predict([(0.3, 10.0), (0.0, 5.0)]),
-                                                                       abs=AGREEMENT)
+        assert me.predict([(0.3, 10.0), (0.0, 5.0)]) == pytest.approx(
+            cs.predict([(0.3, 10.0), (0.0, 5.0)]), abs=AGREEMENT
+        )
 
 
 def test_tighter_tolerance_agrees_closer():
@@ -64,6 +67,5 @@ def test_snapshot_restore_and_euler():
 def test_errors_keep_the_unit_rules():
     with pytest.raises(ValueError, match="solver must be one of cvode, euler"):
         ExchangeUnit(fmu_path("linear"), solver="rk45")
-    with ExchangeUnit(fmu_path("linear")) as me:
-        with pytest.raises(FatigueFMUError, match="load outside"):
-            me.set_load(2.0)
+    with ExchangeUnit(fmu_path("linear")) as me, pytest.raises(FatigueFMUError, match="load outside"):
+        me.set_load(2.0)

@@ -27,15 +27,21 @@ def test_validates_and_simulates_with_plain_fmpy(model, fmi):
     names = zipfile.ZipFile(path).namelist()
     platform = fmpy.platform if fmi == 2 else fmpy.platform_tuple
     assert f"binaries/{platform}/fatigue_{model}.so" in names
-    assert {"sources/model.c", "sources/shell.c", f"sources/fmi{fmi}.c", "sources/config.h",
-            "documentation/readme.md"} <= set(names)
+    assert {
+        "sources/model.c",
+        "sources/shell.c",
+        f"sources/fmi{fmi}.c",
+        "sources/config.h",
+        "documentation/readme.md",
+    } <= set(names)
     if fmi == 3:
         assert "sources/buildDescription.xml" in names
     md = fmpy.read_model_description(str(path))
     assert md.coSimulation.canHandleVariableCommunicationStepSize and md.coSimulation.canGetAndSetFMUstate
     signal = np.array([(0.0, 0.3), (60.0, 0.3)], dtype=[("time", float), ("TL", float)])
-    result = fmpy.simulate_fmu(str(path), stop_time=60.0, output_interval=0.1, input=signal,
-                               output=["fatigue", "residual_capacity"])
+    result = fmpy.simulate_fmu(
+        str(path), stop_time=60.0, output_interval=0.1, input=signal, output=["fatigue", "residual_capacity"]
+    )
     assert result["fatigue"][0] == (0.2 if model == "linear" else 0.0)
     assert np.all(np.diff(result["fatigue"]) >= 0) and result["fatigue"][-1] > result["fatigue"][0]
     assert np.allclose(result["fatigue"] + result["residual_capacity"], 1.0) or model == "linear"
@@ -69,7 +75,8 @@ def test_concurrent_builds_are_safe(private_cache):
 def test_build_all_names(tmp_path):
     paths = build.build_all(tmp_path, fmi=(2, 3))
     assert sorted(p.name for p in paths) == sorted(
-        ["linear.fmu", "3ccr.fmu", "ma.fmu", "linear-fmi3.fmu", "3ccr-fmi3.fmu", "ma-fmi3.fmu"])
+        ["linear.fmu", "3ccr.fmu", "ma.fmu", "linear-fmi3.fmu", "3ccr-fmi3.fmu", "ma-fmi3.fmu"]
+    )
 
 
 def test_warnings_are_errors(tmp_path):

@@ -25,7 +25,10 @@ def test_project_fmus_pass(tmp_path):
         checked = open_checked(fmu_path("3ccr", fmi), tmp_path / f"ok{fmi}")
         assert checked.fmi_major == fmi and checked.can_save_state and not checked.built_from_source
         assert (checked.variable_map.load, checked.variable_map.fatigue, checked.variable_map.rest) == (
-            "TL", "fatigue", "rest")
+            "TL",
+            "fatigue",
+            "rest",
+        )
 
 
 def test_model_exchange_only_is_accepted_and_cs_is_then_refused(tmp_path, me_only_fmu):
@@ -47,8 +50,9 @@ def test_missing_binary_without_sources(tmp_path, craft):
     assert "missing binary binaries/linux64/fatigue_linear.so" in p and "no sources/" in p
 
 
-@pytest.mark.parametrize("entry", ["../evil.txt", "resources/../../evil.txt", "/etc/evil.txt", "C:/evil.txt",
-                                   "resources\\..\\evil.txt"])
+@pytest.mark.parametrize(
+    "entry", ["../evil.txt", "resources/../../evil.txt", "/etc/evil.txt", "C:/evil.txt", "resources\\..\\evil.txt"]
+)
 def test_entries_escaping_the_folder(tmp_path, entry, craft):
     info = zipfile.ZipInfo("placeholder")
     info.filename = entry  # ZipInfo would normalise some of these; keep the hostile name as written
@@ -78,7 +82,8 @@ def test_archive_size_limits(tmp_path, craft):
 def test_missing_and_extra_files(tmp_path, craft):
     src = fmu_path("linear")
     assert problems(craft("noxml.fmu", src, drop=("modelDescription.xml",)), tmp_path) == [
-        "missing file modelDescription.xml"]
+        "missing file modelDescription.xml"
+    ]
     # A file outside the layout is extracted safely and never read: advisory, an error only with strict.
     extra = craft("extra.fmu", src, add=[("notes.txt", b"hi")])
     (advisory,) = open_checked(extra, tmp_path / "lenient").advisories
@@ -104,8 +109,7 @@ def test_every_map_problem_at_once(tmp_path):
 
 
 def test_invalid_model_description_is_reported(tmp_path, craft):
-    path = craft("dup.fmu", fmu_path("linear"),
-                 edit_xml=lambda x: x.replace('name="working_time"', 'name="fatigue"'))
+    path = craft("dup.fmu", fmu_path("linear"), edit_xml=lambda x: x.replace('name="working_time"', 'name="fatigue"'))
     assert any("is not unique" in p for p in problems(path, tmp_path))
 
 
@@ -131,8 +135,10 @@ def test_third_party_map_drives_the_unit(tmp_path, craft):
 def test_source_only_fmu_is_built_through_fmpy(tmp_path, fmi, craft):
     path = craft(f"src{fmi}.fmu", fmu_path("3ccr", fmi), drop=("binaries/",))
     assert not any(n.startswith("binaries/") for n in zipfile.ZipFile(path).namelist())
-    with FatigueUnit(path, parameters={"region": "shoulder"}) as built, \
-            FatigueUnit(fmu_path("3ccr", fmi), parameters={"region": "shoulder"}) as ours:
+    with (
+        FatigueUnit(path, parameters={"region": "shoulder"}) as built,
+        FatigueUnit(fmu_path("3ccr", fmi), parameters={"region": "shoulder"}) as ours,
+    ):
         assert built._checked.built_from_source
         for unit in (built, ours):
             unit.set_load(0.3)

@@ -15,8 +15,10 @@ from fatigue_auction.fmus.unit import FatigueUnit
 def test_isolated_matches_in_process():
     params = {"region": "shoulder"}
     loads = [0.3, 0.0, 0.5, 0.1]
-    with FatigueUnit(fmu_path("3ccr", 3), parameters=params) as local, \
-            open_fatigue_unit(fmu_path("3ccr", 3), parameters=params, isolate=True) as remote:
+    with (
+        FatigueUnit(fmu_path("3ccr", 3), parameters=params) as local,
+        open_fatigue_unit(fmu_path("3ccr", 3), parameters=params, isolate=True) as remote,
+    ):
         assert isinstance(remote, IsolatedFatigueUnit)
         assert remote.fmi == 3 and remote.can_save_state
         for i in range(300):

@@ -30,6 +30,7 @@ def endurance(unit: FatigueUnit, tl: float, h: float = 0.1, limit: float = 1e4) 
 
 # --- 3CC-r ------------------------------------------------------------------------------------------------
 
+
 @pytest.fixture
 def shoulder():
     with FatigueUnit(fmu_path("3ccr"), parameters={"region": "shoulder"}) as unit:
@@ -144,9 +145,14 @@ def test_3ccr_100ms_and_10ms_agree(plan, region):
 
 # --- linear -----------------------------------------------------------------------------------------------
 
+
 @settings(max_examples=20, deadline=None)
-@given(plan=st.lists(st.tuples(st.sampled_from([0.0, 0.1, 0.3, 0.9]), st.booleans(), st.integers(1, 300)),
-                     min_size=1, max_size=10), fmi=st.sampled_from([2, 3]))
+@given(
+    plan=st.lists(
+        st.tuples(st.sampled_from([0.0, 0.1, 0.3, 0.9]), st.booleans(), st.integers(1, 300)), min_size=1, max_size=10
+    ),
+    fmi=st.sampled_from([2, 3]),
+)
 def test_linear_is_exact(plan, fmi):
     with FatigueUnit(fmu_path("linear", fmi)) as unit:
         assert unit.fatigue == 0.2
@@ -173,6 +179,7 @@ def test_linear_saturates_and_fails():
 
 
 # --- Ma et al. --------------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("x", [0.3, 0.5, 0.8])
 def test_ma_maximum_endurance_time(x):
@@ -207,11 +214,14 @@ def test_ma_fatigue_offset():
 
 # --- FMI 2 and FMI 3 builds agree ------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("model, params", [("linear", {}), ("3ccr", {"region": "knee"}), ("ma", {})])
 def test_fmi2_and_fmi3_trajectories_identical(model, params):
     loads = [0.0, 0.2, 0.45, 0.1, 0.0, 0.7, 0.3]
-    with FatigueUnit(fmu_path(model, 2), parameters=params) as a, \
-            FatigueUnit(fmu_path(model, 3), parameters=params) as b:
+    with (
+        FatigueUnit(fmu_path(model, 2), parameters=params) as a,
+        FatigueUnit(fmu_path(model, 3), parameters=params) as b,
+    ):
         for i in range(700):
             tl = loads[(i // 37) % len(loads)]
             a.set_load(tl)
@@ -221,6 +231,7 @@ def test_fmi2_and_fmi3_trajectories_identical(model, params):
 
 
 # --- rate_scale: the fatigue rate multiplier of every model (recovery unchanged) --------------------------
+
 
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_linear_rate_scale_is_exact(fmi):

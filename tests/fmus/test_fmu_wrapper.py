@@ -90,8 +90,11 @@ def test_rest_flag_stops_linear_fatigue():
 
 
 def test_extrapolation_when_fmu_cannot_save_state(tmp_path, caplog, craft):
-    path = craft("nostate.fmu", fmu_path("linear"),
-                 edit_xml=lambda x: x.replace('canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"'))
+    path = craft(
+        "nostate.fmu",
+        fmu_path("linear"),
+        edit_xml=lambda x: x.replace('canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"'),
+    )
     with FatigueUnit(path) as unit:
         assert not unit.can_save_state
         with pytest.raises(FatigueFMUError, match="cannot save its state"):
@@ -107,11 +110,14 @@ def test_extrapolation_when_fmu_cannot_save_state(tmp_path, caplog, craft):
         assert len(warnings) == 1 and str(path) in warnings[0].getMessage()
 
 
-@pytest.mark.parametrize("mode, pattern", [
-    (1, r"fatigue output is NaN.*variable 'fatigue', t = 1.1 s, value = nan"),
-    (2, r"outside \[0, 1\].*variable 'fatigue', t = 1.1 s, value = 1\.5"),
-    (3, r"fmi2DoStep returned Error.*variable 'TL', t = 1 s, value = 0\.8.*deliberate failure"),
-])
+@pytest.mark.parametrize(
+    "mode, pattern",
+    [
+        (1, r"fatigue output is NaN.*variable 'fatigue', t = 1.1 s, value = nan"),
+        (2, r"outside \[0, 1\].*variable 'fatigue', t = 1.1 s, value = 1\.5"),
+        (3, r"fmi2DoStep returned Error.*variable 'TL', t = 1 s, value = 0\.8.*deliberate failure"),
+    ],
+)
 def test_runtime_errors_name_fmu_variable_time_value(faulty, mode, pattern):
     with FatigueUnit(faulty, parameters={"k": mode}) as unit:
         unit.set_load(0.3)
@@ -204,8 +210,9 @@ def test_a_pool_worker_removes_its_extractions_when_it_ends():
     import concurrent.futures
     import multiprocessing
 
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
-                                      else "spawn")
+    ctx = multiprocessing.get_context(
+        "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    )
     with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as pool:
         folder = Path(pool.submit(_extraction_folder_of_a_unit, str(fmu_path("ma"))).result())
         assert folder.is_dir()
@@ -216,7 +223,11 @@ def test_parse_fmu_map():
     m = parse_fmu_map("load=u, fatigue=y,rest=idle")
     assert (m.load, m.fatigue, m.rest) == ("u", "y", "idle")
     assert parse_fmu_map("fatigue=y,load=u").rest is None
-    for bad, msg in [("load=u", "missing fatigue"), ("load=u,fatigue=y,speed=v", "unknown role 'speed'"),
-                     ("load=u,load=v,fatigue=y", "given twice"), ("load,fatigue=y", "not ROLE=VARIABLE")]:
+    for bad, msg in [
+        ("load=u", "missing fatigue"),
+        ("load=u,fatigue=y,speed=v", "unknown role 'speed'"),
+        ("load=u,load=v,fatigue=y", "given twice"),
+        ("load,fatigue=y", "not ROLE=VARIABLE"),
+    ]:
         with pytest.raises(ValueError, match=re.escape(msg)):
             parse_fmu_map(bad)

@@ -14,8 +14,12 @@ from fatigue_auction.twin.human import ALL_REGIONS
 from fatigue_auction.twin.scenario import load_scenario
 
 # The table's parameter types as the FMI 2 and FMI 3 model descriptions spell them.
-FMI_TYPES = {"float": {"Real", "Float64"}, "enum": {"Enumeration"}, "bool": {"Boolean"},
-             "int": {"Integer", "Int32", "Int64"}}
+FMI_TYPES = {
+    "float": {"Real", "Float64"},
+    "enum": {"Enumeration"},
+    "bool": {"Boolean"},
+    "int": {"Integer", "Int32", "Int64"},
+}
 
 
 def _description(folder, fmi, tmp_path):
@@ -46,8 +50,11 @@ def test_table_matches_the_model_descriptions(name, tmp_path):
 def test_table_by_hand():
     assert list(MODELS) == list(build.MODELS) == ["linear", "3ccr", "ma"]
     assert [m for m in MODELS if MODELS[m].per_region] == ["3ccr", "ma"]
-    assert MODELS["3ccr"].unit_parameters("grip", 0.1, 2.0) == {"region": "grip", "fatigue_offset": 0.1,
-                                                                "rate_scale": 2.0}
+    assert MODELS["3ccr"].unit_parameters("grip", 0.1, 2.0) == {
+        "region": "grip",
+        "fatigue_offset": 0.1,
+        "rate_scale": 2.0,
+    }
     assert MODELS["ma"].unit_parameters("grip", 0.1, 2.0) == {"fatigue_offset": 0.1, "rate_scale": 2.0}
     assert MODELS["linear"].unit_parameters(ALL_REGIONS, 0.2, 1.0) == {"fatigue_start": 0.2, "rate_scale": 1.0}
     assert build.model_dir("ma") == MODELS["ma"].folder
@@ -55,8 +62,10 @@ def test_table_by_hand():
 
 def test_a_broken_table_is_refused(tmp_path):
     path = tmp_path / "models.toml"
-    path.write_text('[m]\nfolder = "m"\nfmi = [2]\nper_region = false\nregion_parameter = ""\npresets = []\n'
-                    'start_parameter = "f0"\nrate_parameter = "scale"\nparameters = { f0 = "float" }\n')
+    path.write_text(
+        '[m]\nfolder = "m"\nfmi = [2]\nper_region = false\nregion_parameter = ""\npresets = []\n'
+        'start_parameter = "f0"\nrate_parameter = "scale"\nparameters = { f0 = "float" }\n'
+    )
     with pytest.raises(ValueError, match=r"\[m\]: scale not among its parameters"):
         load_models(path)
     path.write_text(path.read_text().replace('{ f0 = "float" }', '{ f0 = "float", scale = "double" }'))

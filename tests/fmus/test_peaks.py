@@ -33,8 +33,10 @@ def test_the_compiled_peaks_are_the_units_own_steps(fmi, plans):
     with shoulder(fmi) as unit, shoulder(fmi) as twin:
         peaks = plan_peaks(unit, plans, H)
         # By hand: the unit's own look-ahead over the same steps of h, the current value included.
-        expected = [max([twin.fatigue, *twin.predict_each(split(plan, H))]) if split(plan, H) else twin.fatigue
-                    for plan in plans]
+        expected = [
+            max([twin.fatigue, *twin.predict_each(split(plan, H))]) if split(plan, H) else twin.fatigue
+            for plan in plans
+        ]
         assert peaks == expected
         # The unit is left exactly as it was: its next steps are its twin's.
         assert (unit.time, unit.fatigue) == (twin.time, twin.fatigue)
@@ -66,12 +68,15 @@ def test_bad_segments_and_steps_are_refused():
             plan_peaks(unit, [[(0.2, 1.0)]], 0.0)
 
 
-@pytest.mark.parametrize("mode, load, pattern", [
-    (1, 0.8, r"fatigue output is NaN.*variable 'fatigue'.*value = nan"),
-    (2, 0.8, r"outside \[0, 1\].*variable 'fatigue'.*value = 1\.5"),
-    (3, 0.8, r"fmi2DoStep returned Error.*deliberate failure"),
-    (5, 0.2, r"fmi2DoStep returned Error.*after 50 steps"),
-])
+@pytest.mark.parametrize(
+    "mode, load, pattern",
+    [
+        (1, 0.8, r"fatigue output is NaN.*variable 'fatigue'.*value = nan"),
+        (2, 0.8, r"outside \[0, 1\].*variable 'fatigue'.*value = 1\.5"),
+        (3, 0.8, r"fmi2DoStep returned Error.*deliberate failure"),
+        (5, 0.2, r"fmi2DoStep returned Error.*after 50 steps"),
+    ],
+)
 def test_a_failing_look_ahead_raises_the_units_own_error_and_restores_it(faulty, mode, load, pattern):
     with FatigueUnit(faulty, parameters={"k": mode}) as unit:
         before = (unit.time, unit.fatigue)

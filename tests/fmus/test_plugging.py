@@ -97,19 +97,19 @@ FMPY_MESSAGES = {
     "variable-name-not-unique": 'The variable name "x" (line 4) is not unique.',
     "value-reference-not-unique": 'Variable "y" (line 5) has the same value reference as variable "x" (line 4).',
     "derivative-reference": "The derivative attribute of model variable der(x) (line 9) references value "
-                            "reference 7 which does not exist.",
+    "reference 7 which does not exist.",
     "start-value-missing": 'Variable "u" (line 6) has no start value.',
     "causality-variability": 'The combination causality="parameter" and variability="continuous" in variable '
-                             '"p" (line 7) is not allowed.',
+    '"p" (line 7) is not allowed.',
     "variability-of-type": 'The variable "b" (line 8) is of type Boolean and must have variability != "continuous".',
     "start-on-calculated": 'The variable "y" (line 8) has initial="calculated" but provides a start value.',
     "independent-variable": "Exactly one independent variable must be defined.",
     "unit-undefined": 'The unit "N" of variable "f" (line 9) is not defined.',
     "outputs-list": 'ModelStructure/Outputs must have exactly one entry for each variable with causality="output".',
     "initial-unknowns": "ModelStructure/InitialUnknowns does not contain the expected set of variables. "
-                        "Expected {strain} but was {}.",
+    "Expected {strain} but was {}.",
     "dependencies": "The number of elements in the dependencies and dependenciesKind attributes of the outputs "
-                    "(line 20) do not match.",
+    "(line 20) do not match.",
     "variable-name": '"1x" (line 4) is not a legal variable name for naming convention "structured". ...',
 }
 EXPECTED = {r.code: r.severity for r in RULES}
@@ -133,9 +133,18 @@ def test_an_unknown_fmpy_message_is_blocking():
 def test_the_advisory_entries_are_the_issue_s():
     # What the README promises: these deviations do not stop a run (and --strict refuses them).
     assert {r.code for r in RULES if r.severity == findings.ADVISORY} == {
-        "archive-extra-file", "start-value-missing", "causality-variability", "variability-of-type",
-        "start-on-calculated", "independent-variable", "unit-undefined", "outputs-list", "initial-unknowns",
-        "dependencies", "variable-name"}
+        "archive-extra-file",
+        "start-value-missing",
+        "causality-variability",
+        "variability-of-type",
+        "start-on-calculated",
+        "independent-variable",
+        "unit-undefined",
+        "outputs-list",
+        "initial-unknowns",
+        "dependencies",
+        "variable-name",
+    }
 
 
 def test_readme_lists_the_classification():

@@ -20,8 +20,9 @@ def units(fmi: int, loads: list[list[float]], start: float = 0.2) -> list[list[F
     for k, human in enumerate(loads):
         group = []
         for i, load in enumerate(human):
-            unit = FatigueUnit(fmu_path("3ccr", fmi), parameters={"region": "shoulder", "fatigue_offset": start},
-                               name=f"h{k}:{i}")
+            unit = FatigueUnit(
+                fmu_path("3ccr", fmi), parameters={"region": "shoulder", "fatigue_offset": start}, name=f"h{k}:{i}"
+            )
             unit.set_load(load, rest=load <= 0.0)
             group.append(unit)
         out.append(group)
@@ -39,9 +40,12 @@ def close(groups) -> None:
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(fmi=st.sampled_from([2, 3]), loads=st.lists(st.lists(st.sampled_from([0.0, 0.15, 0.3, 0.6]), min_size=1,
-                                                               max_size=3), min_size=1, max_size=3),
-       start=st.sampled_from([0.0, 0.2, 0.245, 0.39]), steps=st.integers(1, 700))
+@given(
+    fmi=st.sampled_from([2, 3]),
+    loads=st.lists(st.lists(st.sampled_from([0.0, 0.15, 0.3, 0.6]), min_size=1, max_size=3), min_size=1, max_size=3),
+    start=st.sampled_from([0.0, 0.2, 0.245, 0.39]),
+    steps=st.integers(1, 700),
+)
 def test_compiled_spans_step_as_the_units_do(fmi, loads, start, steps):
     compiled, by_hand = units(fmi, loads, start), units(fmi, loads, start)
     try:
@@ -75,12 +79,15 @@ def test_a_span_longer_than_a_chunk_and_the_python_loop_agree():
         close(b)
 
 
-@pytest.mark.parametrize("mode, load, pattern", [
-    (1, 0.8, r"fatigue output is NaN.*variable 'fatigue', t = 0.1 s, value = nan"),
-    (2, 0.8, r"outside \[0, 1\].*variable 'fatigue', t = 0.1 s, value = 1\.5"),
-    (3, 0.8, r"fmi2DoStep returned Error.*variable 'TL', t = 0 s, value = 0\.8.*deliberate failure"),
-    (5, 0.2, r"fmi2DoStep returned Error.*variable 'TL', t = 5 s, value = 0\.2.*after 50 steps"),
-])
+@pytest.mark.parametrize(
+    "mode, load, pattern",
+    [
+        (1, 0.8, r"fatigue output is NaN.*variable 'fatigue', t = 0.1 s, value = nan"),
+        (2, 0.8, r"outside \[0, 1\].*variable 'fatigue', t = 0.1 s, value = 1\.5"),
+        (3, 0.8, r"fmi2DoStep returned Error.*variable 'TL', t = 0 s, value = 0\.8.*deliberate failure"),
+        (5, 0.2, r"fmi2DoStep returned Error.*variable 'TL', t = 5 s, value = 0\.2.*after 50 steps"),
+    ],
+)
 def test_a_failing_step_raises_the_units_own_error(faulty, mode, load, pattern):
     for compiled in (True, False):
         with FatigueUnit(faulty, parameters={"k": mode}) as unit:

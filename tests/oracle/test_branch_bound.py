@@ -4,11 +4,11 @@ when an instance is too large or the two solvers disagree."""
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from wdp_strategies import brute_force_optimum, instances, random_instances
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, local_search
 from fatigue_auction.oracle import OPTIMAL, HighsOracle, OracleError
 from fatigue_auction.oracle.branch_bound import EnumerationLimits, branch_and_bound
-from wdp_strategies import brute_force_optimum, instances, random_instances
 
 
 @pytest.fixture(scope="module")
@@ -18,14 +18,29 @@ def mip():
 
 def test_hand_solved_capacity_and_xor():
     # Robot 10 s: {0,1} (8 s) excludes {2} (4 s) and {3} (6 s); best is {2},{3} plus the human's {0}.
-    inst = WDPInstance.from_bids(4, [
-        (1, [0, 1], 5.0, 8.0), (1, [2], 2.2, 4.0), (1, [3], 2.9, 6.0), (0, [0], 1.0, 9.0), (0, [1], 0.9, 9.0),
-    ], capacities=[10.0, 10.0])
+    inst = WDPInstance.from_bids(
+        4,
+        [
+            (1, [0, 1], 5.0, 8.0),
+            (1, [2], 2.2, 4.0),
+            (1, [3], 2.9, 6.0),
+            (0, [0], 1.0, 9.0),
+            (0, [1], 0.9, 9.0),
+        ],
+        capacities=[10.0, 10.0],
+    )
     r = branch_and_bound(inst, np.array([0]))
     assert r.complete and r.winners.tolist() == [1, 2, 3]
-    xor = WDPInstance.from_bids(3, [
-        (0, [0], 3.0, 0.0, 4), (0, [1], 2.8, 0.0, 4), (0, [0, 1, 2], 6.0, 0.0, 4), (1, [1], 1.0), (1, [2], 1.5),
-    ])
+    xor = WDPInstance.from_bids(
+        3,
+        [
+            (0, [0], 3.0, 0.0, 4),
+            (0, [1], 2.8, 0.0, 4),
+            (0, [0, 1, 2], 6.0, 0.0, 4),
+            (1, [1], 1.0),
+            (1, [2], 1.5),
+        ],
+    )
     assert branch_and_bound(xor, np.array([0, 4])).winners.tolist() == [2]
 
 
@@ -35,7 +50,11 @@ def test_triangle_goes_to_enumeration_with_the_lp_above_the_optimum():
     inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
     result, lp = HighsOracle().check(inst, np.array([0]))
     assert (result.certificate, result.status, result.winners.tolist(), result.objective) == (
-        "enumeration", OPTIMAL, [1], 2.5)
+        "enumeration",
+        OPTIMAL,
+        [1],
+        2.5,
+    )
     assert lp == pytest.approx(3.25) and result.dual_bound == 2.5
 
 

@@ -5,12 +5,12 @@ enumeration of every subset of bids."""
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from wdp_strategies import instances, random_instances, subset_optimum
 
 from fatigue_auction.allocators import ALLOCATORS, Bid, WDPInstance, local_search
 from fatigue_auction.oracle import OPTIMAL, HighsOracle, cvxpy_solve, lp_bound
 from fatigue_auction.oracle.branch_bound import EnumerationLimits, branch_and_bound
 from fatigue_auction.oracle.model import ip_arrays
-from wdp_strategies import instances, random_instances, subset_optimum
 
 H0, H1, R = 0, 1, 2
 
@@ -23,10 +23,19 @@ def fast():
 def hand_solved() -> WDPInstance:
     # As in tests/allocators/test_coalitions.py: the joint bid (H0 + R, 6 s of each) excludes the robot's
     # bundle and its task 3 through R's capacity, and H0's task 3 through H0's.
-    return WDPInstance.from_bids(4, [
-        Bid(H0, [0], 6.0, 6.0, partners=(R,)), Bid(R, [1, 2], 11.6, 6.0), Bid(R, [3], 2.5, 5.0),
-        Bid(H1, [1], 2.0, 5.0), Bid(H1, [2], 1.5, 5.0), Bid(H0, [0], 1.0, 4.0), Bid(H0, [3], 0.8, 5.0),
-    ], capacities=[10.0, 10.0, 10.0])
+    return WDPInstance.from_bids(
+        4,
+        [
+            Bid(H0, [0], 6.0, 6.0, partners=(R,)),
+            Bid(R, [1, 2], 11.6, 6.0),
+            Bid(R, [3], 2.5, 5.0),
+            Bid(H1, [1], 2.0, 5.0),
+            Bid(H1, [2], 1.5, 5.0),
+            Bid(H0, [0], 1.0, 4.0),
+            Bid(H0, [3], 0.8, 5.0),
+        ],
+        capacities=[10.0, 10.0, 10.0],
+    )
 
 
 def test_model_has_a_capacity_row_per_agent_over_the_bids_naming_it():
@@ -62,8 +71,9 @@ def test_hand_solved_optimum_on_every_path(fast):
 def test_joint_bid_that_only_fits_alone():
     # Operator 0 and robot 1 together (4 s of each) against each one's own task: the operator has 5 s, the
     # robot 6 s. Joint + robot's (4 + 3 = 7 > 6) does not fit; joint + operator's (4 + 2 = 6 > 5) neither.
-    inst = WDPInstance.from_bids(3, [Bid(0, [0], 5.0, 4.0, partners=(1,)), Bid(1, [1], 2.0, 3.0),
-                                     Bid(0, [2], 2.0, 2.0)], capacities=[5.0, 6.0])
+    inst = WDPInstance.from_bids(
+        3, [Bid(0, [0], 5.0, 4.0, partners=(1,)), Bid(1, [1], 2.0, 3.0), Bid(0, [2], 2.0, 2.0)], capacities=[5.0, 6.0]
+    )
     assert subset_optimum(inst) == 5.0
     for r in (HighsOracle().solve(inst), cvxpy_solve(inst)):
         assert r.winners.tolist() == [0]

@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from wdp_strategies import brute_force_optimum, instances, random_instances
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance
 from fatigue_auction.allocators.distributions import arbitrary, regions
 from fatigue_auction.allocators.generators import cell_instance, random_instance
 from fatigue_auction.oracle import OPTIMAL, TIME_LIMIT, CvxpyOracle, HighsOracle, cvxpy_solve, lp_bound
 from fatigue_auction.oracle.report import gap_report
-from wdp_strategies import brute_force_optimum, instances, random_instances
 
 
 @pytest.fixture(scope="module")
@@ -35,14 +35,29 @@ def test_witness_optima(fast):
 
 def test_capacity_and_xor_hand_solved(fast):
     # Robot 10 s: {0,1} (8 s) excludes {2} (4 s) and {3} (6 s); best is {2},{3} plus the human's {0}.
-    inst = WDPInstance.from_bids(4, [
-        (1, [0, 1], 5.0, 8.0), (1, [2], 2.2, 4.0), (1, [3], 2.9, 6.0), (0, [0], 1.0, 9.0), (0, [1], 0.9, 9.0),
-    ], capacities=[10.0, 10.0])
+    inst = WDPInstance.from_bids(
+        4,
+        [
+            (1, [0, 1], 5.0, 8.0),
+            (1, [2], 2.2, 4.0),
+            (1, [3], 2.9, 6.0),
+            (0, [0], 1.0, 9.0),
+            (0, [1], 0.9, 9.0),
+        ],
+        capacities=[10.0, 10.0],
+    )
     r = fast.solve(inst)
     assert r.winners.tolist() == [1, 2, 3] and r.objective == pytest.approx(6.1)
-    xor = WDPInstance.from_bids(3, [
-        (0, [0], 3.0, 0.0, 4), (0, [1], 2.8, 0.0, 4), (0, [0, 1, 2], 6.0, 0.0, 4), (1, [1], 1.0), (1, [2], 1.5),
-    ])
+    xor = WDPInstance.from_bids(
+        3,
+        [
+            (0, [0], 3.0, 0.0, 4),
+            (0, [1], 2.8, 0.0, 4),
+            (0, [0, 1, 2], 6.0, 0.0, 4),
+            (1, [1], 1.0),
+            (1, [2], 1.5),
+        ],
+    )
     assert fast.solve(xor).winners.tolist() == [2] and cvxpy_solve(xor).winners.tolist() == [2]
 
 
@@ -72,8 +87,10 @@ def test_highs_fast_path_equals_cvxpy_on_300_random_instances(fast):
 def tuning_instances():
     rng = np.random.default_rng(31)
     out = random_instances(150, seed=32)
-    out += [cell_instance(int(rng.integers(2, 11)), int(rng.integers(5, 61)), rng, xor=bool(rng.integers(2)))
-            for _ in range(150)]
+    out += [
+        cell_instance(int(rng.integers(2, 11)), int(rng.integers(5, 61)), rng, xor=bool(rng.integers(2)))
+        for _ in range(150)
+    ]
     out += [random_instance(20, 200, rng) for _ in range(5)]
     out += [random_instance(20, 60, rng, weighted=True) for _ in range(10)]
     out += [regions(16, 60, rng, max_bundle=5).instance for _ in range(5)]
@@ -217,23 +234,35 @@ def test_updated_lp_model_gives_the_fresh_models_value_while_the_structure_repea
     from fatigue_auction.oracle.highs import ReusedLP
 
     rng = np.random.default_rng(7)
-    bids = [(0, [0, 1], 0.0, 0.0), (0, [2], 0.0, 0.0), (0, [1, 2], 0.0, 0.0, 1), (0, [3], 0.0, 0.0, 1),
-            (1, [0], 0.0, 0.0), (1, [1, 3], 0.0, 0.0), (1, [2, 3], 0.0, 0.0), (1, [0, 2], 0.0, 0.0, 2),
-            (1, [1], 0.0, 0.0, 2)]
+    bids = [
+        (0, [0, 1], 0.0, 0.0),
+        (0, [2], 0.0, 0.0),
+        (0, [1, 2], 0.0, 0.0, 1),
+        (0, [3], 0.0, 0.0, 1),
+        (1, [0], 0.0, 0.0),
+        (1, [1, 3], 0.0, 0.0),
+        (1, [2, 3], 0.0, 0.0),
+        (1, [0, 2], 0.0, 0.0, 2),
+        (1, [1], 0.0, 0.0, 2),
+    ]
     lp = ReusedLP()
     values = []
     for k in range(60):
         caps = [float(rng.choice([math.inf, 2.0, rng.uniform(1.0, 6.0)])) for _ in range(2)]
-        inst = WDPInstance.from_bids(4, [(a, t, float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 2.5)), *g)
-                                         for a, t, _, _, *g in bids], capacities=caps)
+        inst = WDPInstance.from_bids(
+            4,
+            [(a, t, float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 2.5)), *g) for a, t, _, _, *g in bids],
+            capacities=caps,
+        )
         got, expected = lp.value(inst), fresh_lp_value(inst)
         assert got == pytest.approx(expected, rel=1e-12, abs=1e-12)
         values.append(got)
     assert lp.models_passed == 1  # every later round was an update of the first model
     assert len(set(np.round(values, 9))) > 50  # the rounds really differ
     # A new structure (one bid fewer) is passed as a new model, and its value is right too.
-    inst = WDPInstance.from_bids(4, [(0, [0, 1], 2.0, 1.0), (1, [1, 2], 2.5, 1.0), (1, [0, 2], 2.0, 1.0)],
-                                 capacities=[1.0, 1.5])
+    inst = WDPInstance.from_bids(
+        4, [(0, [0, 1], 2.0, 1.0), (1, [1, 2], 2.5, 1.0), (1, [0, 2], 2.0, 1.0)], capacities=[1.0, 1.5]
+    )
     assert lp.value(inst) == pytest.approx(fresh_lp_value(inst), rel=1e-12) and lp.models_passed == 2
 
 
@@ -244,9 +273,17 @@ def test_check_with_a_kept_lp_model_agrees_with_fresh_oracles_on_logged_like_rou
     kept = HighsOracle()
     for inst in tuning_instances()[:120]:
         for scale in (1.0, float(rng.uniform(0.8, 1.2))):
-            inst = WDPInstance(inst.n_tasks, inst.n_agents, inst.bid_agent, inst.bid_ptr, inst.bid_tasks,
-                               inst.values * rng.uniform(0.9, 1.1, inst.n_bids) * scale, inst.durations,
-                               inst.capacities, inst.xor_group)
+            inst = WDPInstance(
+                inst.n_tasks,
+                inst.n_agents,
+                inst.bid_agent,
+                inst.bid_ptr,
+                inst.bid_tasks,
+                inst.values * rng.uniform(0.9, 1.1, inst.n_bids) * scale,
+                inst.durations,
+                inst.capacities,
+                inst.xor_group,
+            )
             incumbent = ALLOCATORS["local_search"](inst).winners
             a, lp_a = kept.check(inst, incumbent)
             b, lp_b = HighsOracle().check(inst, incumbent)

@@ -7,6 +7,7 @@ import pytest
 from fatigue_auction.twin.cell import Cell
 from fatigue_auction.twin.scenario import Scenario, load_scenario
 
+
 @pytest.fixture(scope="session")
 def two_by_two() -> Scenario:
     """The bundled cell with two robots and two humans (twin/scenarios/cell_2x2.toml)."""

@@ -23,15 +23,24 @@ def test_the_schedule_by_hand():
 def test_a_bad_schedule_is_refused():
     with pytest.raises(ScenarioError, match="length_s"):
         load_scenario().with_overrides({"breaks.every_s": 600.0, "breaks.length_s": 600.0}).section(
-            "breaks", BreaksConfig)
+            "breaks", BreaksConfig
+        )
 
 
 @settings(max_examples=200, deadline=None)
-@given(every=st.sampled_from([0.0, 7.0, 60.0, 0.35]), length=st.floats(0.05, 0.9), first=st.floats(0.0, 50.0),
-       stagger=st.floats(0.0, 5.0), human=st.integers(0, 2), first_cycle=st.integers(1, 600),
-       span=st.integers(0, 400), h=st.sampled_from([0.1, 0.05, 1 / 3]))
-def test_the_first_change_is_the_first_cycle_whose_state_differs(every, length, first, stagger, human, first_cycle,
-                                                                 span, h):
+@given(
+    every=st.sampled_from([0.0, 7.0, 60.0, 0.35]),
+    length=st.floats(0.05, 0.9),
+    first=st.floats(0.0, 50.0),
+    stagger=st.floats(0.0, 5.0),
+    human=st.integers(0, 2),
+    first_cycle=st.integers(1, 600),
+    span=st.integers(0, 400),
+    h=st.sampled_from([0.1, 0.05, 1 / 3]),
+)
+def test_the_first_change_is_the_first_cycle_whose_state_differs(
+    every, length, first, stagger, human, first_cycle, span, h
+):
     b = BreaksConfig(every, length * every, first, stagger)
     last = first_cycle + span
     before = b.on_break(human, (first_cycle - 1) * h)
@@ -44,13 +53,17 @@ def test_no_human_starts_work_on_a_break_and_breaks_are_events():
     ep = Episode(scenario, EpisodeOptions(method="paper", seed=1, cycles=3000, cadence="event", oracle="off"))
     log = ep.run()
     tasks = log.task_rows
-    human_starts = [(int(a[len("human"):]), s) for a, s in zip(tasks["agent_id"], tasks["start_t"])
-                    if a.startswith("human")]
+    human_starts = [
+        (int(a[len("human") :]), s) for a, s in zip(tasks["agent_id"], tasks["start_t"]) if a.startswith("human")
+    ]
     assert len(human_starts) > 20
     assert not [(k, s) for k, s in human_starts if ep.breaks.on_break(k, s)]
     # Every break's start and end is an event: the cycle auctions when there is work pending.
     rounds = set(log.rounds["cycle"])
-    boundaries = [c for c in range(1, 3000) if any(ep.breaks.on_break(k, c * ep.h) != ep.breaks.on_break(
-        k, (c - 1) * ep.h) for k in range(2))]
+    boundaries = [
+        c
+        for c in range(1, 3000)
+        if any(ep.breaks.on_break(k, c * ep.h) != ep.breaks.on_break(k, (c - 1) * ep.h) for k in range(2))
+    ]
     pending = log.columns["pending"]
     assert all(c in rounds for c in boundaries if pending[c - 1] > 0)

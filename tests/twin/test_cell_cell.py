@@ -82,8 +82,11 @@ def test_unhindered_robot_task_takes_its_planned_time_and_energy(unmonitored):
 def test_throttling_costs_real_time(cell):
     cell.reset(0)
     # The human reaches into the shared zone at part transfer, next to the robot's pick point.
-    run_until(cell, lambda o: o.humans[0].working and cell.human_states[0].worked > 0.6,
-              humans={0: HumanCommand("part_transfer", 30.0)})
+    run_until(
+        cell,
+        lambda o: o.humans[0].working and cell.human_states[0].worked > 0.6,
+        humans={0: HumanCommand("part_transfer", 30.0)},
+    )
     plan = cell.plan_robot_task("pick", 0.0, robot=0)
     obs = run_until(cell, lambda o: o.robots[0].done, limit=200, robots={0: RobotCommand("pick", 0.0)})
     assert all(o.cycle_class != "collision" for o in obs)
@@ -111,13 +114,16 @@ def test_same_commands_give_identical_observations():
         with Cell() as c:
             c.reset(7)
             out = []
-            script = {0: (RobotCommand("pick", 0.5), HumanCommand("part_transfer", 1.5)),
-                      25: (RobotCommand("fasten", 1.0), HumanCommand("quality_inspection", 1.0)),
-                      50: (RobotCommand("place", 0.3), None)}
+            script = {
+                0: (RobotCommand("pick", 0.5), HumanCommand("part_transfer", 1.5)),
+                25: (RobotCommand("fasten", 1.0), HumanCommand("quality_inspection", 1.0)),
+                50: (RobotCommand("place", 0.3), None),
+            }
             for k in range(80):
                 robot, human = script.get(k, (None, None))
-                out.append(c.advance(H, robots={0: robot}, humans={0: human},
-                                     semaphores=["orange" if k > 40 else "green"]))
+                out.append(
+                    c.advance(H, robots={0: robot}, humans={0: human}, semaphores=["orange" if k > 40 else "green"])
+                )
             return out
 
     assert episode() == episode()
@@ -142,17 +148,22 @@ def test_observation_holds_plain_values_only(cell):
 def walk_into_the_sweeping_arm(substeps: int) -> list[CellObservation]:
     """The human walks from the aisle into the arm's sweep from place to pick while it moves at full
     speed (monitoring off; the test layout lets the walk cross the conveyor)."""
-    scenario = load_scenario().with_overrides({
-        "safety.monitoring": False,
-        "safety.substeps": substeps,
-        "cell.stations.part_transfer.stand": [0.75, 0.55],
-        "cell.stations.part_transfer.approach": [0.75, 1.5],
-        "cell.stations.quality_inspection.stand": [0.75, 1.5],
-    })
+    scenario = load_scenario().with_overrides(
+        {
+            "safety.monitoring": False,
+            "safety.substeps": substeps,
+            "cell.stations.part_transfer.stand": [0.75, 0.55],
+            "cell.stations.part_transfer.approach": [0.75, 1.5],
+            "cell.stations.quality_inspection.stand": [0.75, 1.5],
+        }
+    )
     with Cell(scenario) as c:
-        run_until(c, lambda o: not c.robot_states[0].busy and not c.human_states[0].busy,
-                  robots={0: RobotCommand("place", 0.0)},
-                  humans={0: HumanCommand("quality_inspection", 0.0, reach=False)})
+        run_until(
+            c,
+            lambda o: not c.robot_states[0].busy and not c.human_states[0].busy,
+            robots={0: RobotCommand("place", 0.0)},
+            humans={0: HumanCommand("quality_inspection", 0.0, reach=False)},
+        )
         obs = [c.advance(H, humans={0: HumanCommand("part_transfer", 3.0, reach=False)})]
         obs += [c.advance(H) for _ in range(3)]
         obs.append(c.advance(H, robots={0: RobotCommand("pick", 0.0)}))
@@ -232,16 +243,28 @@ def test_every_workflow_station_is_in_the_layout(cell):
 
 def test_records_import_without_pybullet():
     """A master or logger that only builds commands and reads observations starts no physics client."""
-    code = ("import sys; from fatigue_auction.twin.cell import CellObservation, HumanCommand, RobotCommand; "
-            "assert not [m for m in sys.modules if 'pybullet' in m or m.endswith('twin.sim')], sys.modules")
+    code = (
+        "import sys; from fatigue_auction.twin.cell import CellObservation, HumanCommand, RobotCommand; "
+        "assert not [m for m in sys.modules if 'pybullet' in m or m.endswith('twin.sim')], sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_observation_fields_are_cell_wide_and_per_agent(cell):
     obs = cell.reset(0)
     assert [f.name for f in dataclasses.fields(obs)] == [
-        "time_s", "min_distance", "closest_region", "closest_human_link", "closest_robot_link",
-        "protective_distance", "cycle_class", "robot_energy_j", "substeps_measured", "robots", "humans"]
+        "time_s",
+        "min_distance",
+        "closest_region",
+        "closest_human_link",
+        "closest_robot_link",
+        "protective_distance",
+        "cycle_class",
+        "robot_energy_j",
+        "substeps_measured",
+        "robots",
+        "humans",
+    ]
     assert len(obs.robots) == cell.n_robots and len(obs.humans) == cell.n_humans
 
 

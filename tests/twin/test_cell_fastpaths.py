@@ -23,8 +23,9 @@ def scripted(cell: Cell) -> list:
     humans = ["part_transfer", "quality_inspection", "tray_loading"]
     obs = [cell.reset(0)]
     r_at, h_at = [0] * cell.n_robots, [0] * cell.n_humans
-    robot_cmds = {i: RobotCommand(robots[i % 3], 0.6) for i in range(cell.n_robots)
-                  if cell.robot_can_reach(i, robots[i % 3])}
+    robot_cmds = {
+        i: RobotCommand(robots[i % 3], 0.6) for i in range(cell.n_robots) if cell.robot_can_reach(i, robots[i % 3])
+    }
     human_cmds = {j: HumanCommand(humans[j], 1.2, reach=True) for j in range(cell.n_humans)}
     for k in range(160):
         colours = ["green" if (k // 40) % 2 == 0 else "red"] * cell.n_humans
@@ -51,8 +52,9 @@ def test_still_agents_give_the_full_paths_observations(one_and_two_by_two):
     # The long way: no agent counts as still.
     with Cell(scenario, fast_paths=FastPaths.none()) as cell:
         full = scripted(cell)
-    assert [dataclasses.replace(o, substeps_measured=0) for o in fast] == \
-           [dataclasses.replace(o, substeps_measured=0) for o in full]
+    assert [dataclasses.replace(o, substeps_measured=0) for o in fast] == [
+        dataclasses.replace(o, substeps_measured=0) for o in full
+    ]
     # The shortcuts did skip work: steps with nothing measured, and fewer measurements overall.
     assert sum(o.substeps_measured == 0 for o in fast) > 20
     assert sum(o.substeps_measured for o in fast) < sum(o.substeps_measured for o in full)
@@ -69,20 +71,29 @@ def random_run(cell: Cell, seed: int, steps: int = 300) -> tuple[list[str], list
     obs, timers, still = [repr(cell.reset(0))], [], []
     o = None
     for k in range(steps):
-        robot_cmds = {i: RobotCommand(rng.choice(robots), rng.choice(dwells)) for i in range(cell.n_robots)
-                      if (o is None or not o.robots[i].active) and rng.random() < 0.06}
+        robot_cmds = {
+            i: RobotCommand(rng.choice(robots), rng.choice(dwells))
+            for i in range(cell.n_robots)
+            if (o is None or not o.robots[i].active) and rng.random() < 0.06
+        }
         robot_cmds = {i: c for i, c in robot_cmds.items() if cell.robot_can_reach(i, c.station)}
-        human_cmds = {j: HumanCommand(rng.choice(humans), rng.choice(dwells), reach=rng.random() < 0.5)
-                      for j in range(cell.n_humans) if (o is None or not o.humans[j].working) and rng.random() < 0.06}
+        human_cmds = {
+            j: HumanCommand(rng.choice(humans), rng.choice(dwells), reach=rng.random() < 0.5)
+            for j in range(cell.n_humans)
+            if (o is None or not o.humans[j].working) and rng.random() < 0.06
+        }
         colours = [rng.choice(["green", "orange", "red"]) if k % 30 == 0 else "green"] * cell.n_humans
         taken = cell.still_steps_taken
-        o = cell.advance(rng.choice([0.1, 0.1, 0.05, 0.13]), robots=robot_cmds, humans=human_cmds,
-                         semaphores=colours)
+        o = cell.advance(rng.choice([0.1, 0.1, 0.05, 0.13]), robots=robot_cmds, humans=human_cmds, semaphores=colours)
         if cell.still_steps_taken > taken:
             still.append(o)
         obs.append(repr(o))
-        timers.append(repr([(r.t, r.dwell_left, r.busy) for r in cell.robot_states] +
-                           [(hu.s, hu.worked, hu.dwell_left, hu.busy) for hu in cell.human_states]))
+        timers.append(
+            repr(
+                [(r.t, r.dwell_left, r.busy) for r in cell.robot_states]
+                + [(hu.s, hu.worked, hu.dwell_left, hu.busy) for hu in cell.human_states]
+            )
+        )
     return obs, timers, still
 
 
@@ -103,7 +114,7 @@ def test_still_steps_give_the_long_ways_observations_and_timers(one_and_two_by_t
 def box_distance_sampled(p0, p1, half, n=4001):
     t = np.linspace(0.0, 1.0, n)[:, None]
     gap = np.maximum(np.abs(p0 + t * (p1 - p0)) - half, 0.0)
-    return float(np.sqrt((gap ** 2).sum(1)).min())
+    return float(np.sqrt((gap**2).sum(1)).min())
 
 
 def test_segment_box_distance_known_answers():
@@ -118,9 +129,11 @@ def test_segment_box_distance_known_answers():
 
 
 @settings(max_examples=200, deadline=None)
-@given(half=st.lists(st.floats(0.01, 0.5), min_size=3, max_size=3),
-       p0=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
-       p1=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3))
+@given(
+    half=st.lists(st.floats(0.01, 0.5), min_size=3, max_size=3),
+    p0=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
+    p1=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
+)
 def test_segment_box_distance_is_the_minimum_over_the_segment(half, p0, p1):
     half, p0, p1 = np.array(half), np.array(p0), np.array(p1)
     d = segment_box_distance(p0, p1, half, np.empty(8))
@@ -146,15 +159,18 @@ def test_a_batch_bounds_every_instant_as_alone(cell):
         human = sep.human_batch(0, postures)
         bound, lowest = mon.bounds(robot, human)
         for k in range(5):
-            alone, low = mon.bounds(tuple(a[k:k + 1] for a in robot), tuple(a[k:k + 1] for a in human))
+            alone, low = mon.bounds(tuple(a[k : k + 1] for a in robot), tuple(a[k : k + 1] for a in human))
             assert lowest[k] == low[0] == bound[k].min()
         assert np.array_equal(bound[3], bound[4]), trial  # instants 3 and 4: both bodies hold their poses
         # Lower bounds against PyBullet at every instant.
         for k in range(5):
             arm.set_configuration(q[k])
             avatar.apply(postures[k])
-            exact = [cell.sim.closest("robot", i, "human", j, 100.0)[0]
-                     for i in arm.collision_links for j in avatar.collision_links]
+            exact = [
+                cell.sim.closest("robot", i, "human", j, 100.0)[0]
+                for i in arm.collision_links
+                for j in avatar.collision_links
+            ]
             assert np.all(bound[k] <= np.array(exact) + 1e-7)
     cell.scene.forget()
 

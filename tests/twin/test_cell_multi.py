@@ -83,8 +83,12 @@ def run(cell: Cell, cycles: int, **first) -> list[CellObservation]:
 def test_the_human_next_to_robot_1_slows_robot_1_only(scenario):
     with Cell(scenario(**{"safety.substeps": 1})) as c:
         c.reset(0)
-        obs = run(c, 25, robots={0: RobotCommand("place", 0.0), 1: RobotCommand("fasten", 0.0)},
-                  humans={1: HumanCommand("packaging", 30.0)})
+        obs = run(
+            c,
+            25,
+            robots={0: RobotCommand("place", 0.0), 1: RobotCommand("fasten", 0.0)},
+            humans={1: HumanCommand("packaging", 30.0)},
+        )
         p = c.safety
         for prev, o in zip(obs, obs[1:]):
             r0, r1 = o.robots
@@ -159,11 +163,14 @@ def test_two_by_two_is_deterministic(scenario):
     def episode() -> list[CellObservation]:
         with Cell(scenario()) as c:
             c.reset(5)
-            script = {0: dict(robots={0: RobotCommand("pick", 0.5), 1: RobotCommand("fasten", 1.0)},
-                              humans={0: HumanCommand("part_transfer", 1.5), 1: HumanCommand("packaging", 2.0)}),
-                      20: dict(robots={0: RobotCommand("place", 0.3)},
-                               humans={1: HumanCommand("quality_inspection", 1.0)}),
-                      35: dict(robots={1: RobotCommand("home", 0.0)}, semaphores=["orange", "red"])}
+            script = {
+                0: dict(
+                    robots={0: RobotCommand("pick", 0.5), 1: RobotCommand("fasten", 1.0)},
+                    humans={0: HumanCommand("part_transfer", 1.5), 1: HumanCommand("packaging", 2.0)},
+                ),
+                20: dict(robots={0: RobotCommand("place", 0.3)}, humans={1: HumanCommand("quality_inspection", 1.0)}),
+                35: dict(robots={1: RobotCommand("home", 0.0)}, semaphores=["orange", "red"]),
+            }
             return [c.advance(H, **script.get(k, {})) for k in range(50)]
 
     first = episode()
@@ -177,8 +184,7 @@ def test_render_with_several_humans(cell):
 
     def second_step(render: bool) -> CellObservation:
         cell.reset(0)
-        cell.advance(H, robots={1: RobotCommand("fasten", 0.0)},
-                     humans={1: HumanCommand("quality_inspection", 1.0)})
+        cell.advance(H, robots={1: RobotCommand("fasten", 0.0)}, humans={1: HumanCommand("quality_inspection", 1.0)})
         if render:
             cell.render("tray_loading", "red", 80, 60, human=0)
         return cell.advance(H)
@@ -212,6 +218,7 @@ def test_scenario_errors_name_the_key():
 def test_planning_between_steps_leaves_the_measured_state_alone():
     """Planning a new motion poses the arm in the simulator; the next step must still measure the arm
     where it really is (a fresh cell without the planning call gives the same observation)."""
+
     def step(plan_first: bool) -> CellObservation:
         with Cell() as c:
             c.reset(0)

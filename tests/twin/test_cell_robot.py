@@ -63,8 +63,12 @@ def test_reach_to_the_wrist_centre_is_911_mm(robot):
     j3s = np.radians(np.arange(-70, 213.1, 2.0))
     _, b2, b3 = max((reach(a, b), a, b) for a in j2s for b in j3s)
     fine = np.radians(np.arange(-2, 2.01, 0.05))
-    best = max(reach(b2 + a, b3 + b) for a in fine for b in fine
-               if robot.lower[1] <= b2 + a <= robot.upper[1] and robot.lower[2] <= b3 + b <= robot.upper[2])
+    best = max(
+        reach(b2 + a, b3 + b)
+        for a in fine
+        for b in fine
+        if robot.lower[1] <= b2 + a <= robot.upper[1] and robot.lower[2] <= b3 + b <= robot.upper[2]
+    )
     assert best == pytest.approx(0.911, abs=0.002)
 
 
@@ -79,8 +83,13 @@ def test_ik_reaches_every_robot_station_pointing_down(robot, station):
     assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
     pos, orn = robot.sim.link_pose(BODY, robot.tool_link)
     assert pos == pytest.approx(target, abs=1e-4)
-    z_axis = np.array([2 * (orn[0] * orn[2] + orn[1] * orn[3]), 2 * (orn[1] * orn[2] - orn[0] * orn[3]),
-                       1 - 2 * (orn[0] ** 2 + orn[1] ** 2)])
+    z_axis = np.array(
+        [
+            2 * (orn[0] * orn[2] + orn[1] * orn[3]),
+            2 * (orn[1] * orn[2] - orn[0] * orn[3]),
+            1 - 2 * (orn[0] ** 2 + orn[1] ** 2),
+        ]
+    )
     assert z_axis == pytest.approx([0, 0, -1], abs=1e-3)
 
 

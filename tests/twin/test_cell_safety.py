@@ -39,9 +39,17 @@ def test_protective_distance_matches_the_worked_examples(params):
 
 
 def test_close_approach_speed_applies_inside_half_a_metre():
-    p = load_scenario().with_overrides({"safety.stop_times_s": [0.0, 0.0, 0.0],
-                                        "safety.stop_distances_m": [0.0, 0.0, 0.0],
-                                        "safety.human_uncertainty_m": 0.0}).section("safety", SafetyParams)
+    p = (
+        load_scenario()
+        .with_overrides(
+            {
+                "safety.stop_times_s": [0.0, 0.0, 0.0],
+                "safety.stop_distances_m": [0.0, 0.0, 0.0],
+                "safety.human_uncertainty_m": 0.0,
+            }
+        )
+        .section("safety", SafetyParams)
+    )
     # 2.0 m/s * 0.1 s + 0.5 m/s * 0.1 s = 0.25 m <= 0.5 m: the ISO 13855 close-approach speed is kept.
     assert protective_distance(0.5, p) == pytest.approx(2.0 * 0.1 + 0.5 * 0.1)
 
@@ -109,9 +117,17 @@ def pair():
     """A capsule along z (one link on a fixed base) and a free sphere body, and their monitor."""
     sim = Simulator()
     tiny = Shape("sphere", radius=1e-3)
-    sim.add_multibody("a", tiny, 0.0, [LinkSpec("cap", -1, (0, 0, 0), (0, 0, 1),
-                                                Shape("capsule", radius=CAPSULE_RADIUS, length=CAPSULE_LENGTH),
-                                                1.0)], (1, 1, 1, 1))
+    sim.add_multibody(
+        "a",
+        tiny,
+        0.0,
+        [
+            LinkSpec(
+                "cap", -1, (0, 0, 0), (0, 0, 1), Shape("capsule", radius=CAPSULE_RADIUS, length=CAPSULE_LENGTH), 1.0
+            )
+        ],
+        (1, 1, 1, 1),
+    )
     sim.add_multibody("b", Shape("sphere", radius=SPHERE_RADIUS), 0.0, [], (1, 0, 0, 1))
     sim.set_base_pose("a", (0.0, 0.0, 1.0), (0, 0, 0, 1))
     sim.set_joints("a", [0], [[0.0]])
@@ -123,8 +139,10 @@ def pair():
 def test_sphere_gap_to_a_capsule_reads_back_exactly(pair, gap):
     sim, monitor = pair
     # Beside the capsule's cylinder, and beyond its spherical end cap.
-    for position in [(CAPSULE_RADIUS + SPHERE_RADIUS + gap, 0.0, 1.1),
-                     (0.0, 0.0, 1.0 + CAPSULE_LENGTH / 2 + CAPSULE_RADIUS + SPHERE_RADIUS + gap)]:
+    for position in [
+        (CAPSULE_RADIUS + SPHERE_RADIUS + gap, 0.0, 1.1),
+        (0.0, 0.0, 1.0 + CAPSULE_LENGTH / 2 + CAPSULE_RADIUS + SPHERE_RADIUS + gap),
+    ]:
         sim.set_base_pose("b", position, (0, 0, 0, 1))
         prox = monitor.measure()
         assert prox.distance == pytest.approx(gap, abs=1e-6)
@@ -154,8 +172,9 @@ point = st.tuples(coord, coord, coord)
 @settings(max_examples=200, deadline=None)
 @given(p0=point, p1=point, q0=point, q1=point, degenerate=st.sampled_from(["none", "p", "q", "both"]))
 # Nearly antiparallel segments touching end to end (found by hypothesis: the parallel case once took the wrong end).
-@example(p0=(0.0, 0.0, 0.0), p1=(1.0, 0.0, 0.0), q0=(1.0, 0.0, 0.0), q1=(0.0, 0.0, 1.1920928955078125e-07),
-         degenerate="none")
+@example(
+    p0=(0.0, 0.0, 0.0), p1=(1.0, 0.0, 0.0), q0=(1.0, 0.0, 0.0), q1=(0.0, 0.0, 1.1920928955078125e-07), degenerate="none"
+)
 def test_segment_distance_matches_dense_sampling(p0, p1, q0, q1, degenerate):
     p0, p1, q0, q1 = map(np.array, (p0, p1, q0, q1))
     if degenerate in ("p", "both"):
@@ -189,9 +208,17 @@ def test_forward_kinematics_matches_pybullet(cell, body):
         if body == "human":
             cell.sim.set_base_pose(body, tuple(rng.uniform(-1, 1, 3)), (0.0, 0.0, 0.6, 0.8))
         position, orientation = cell.sim.base_pose(body)
-        pos, rot, _ = forward_kinematics(np.array(position), np.array(orientation), q, tree.parent,
-                                         tree.joint_pos, tree.joint_rot, tree.axis, tree.inertial_pos,
-                                         tree.inertial_rot)
+        pos, rot, _ = forward_kinematics(
+            np.array(position),
+            np.array(orientation),
+            q,
+            tree.parent,
+            tree.joint_pos,
+            tree.joint_rot,
+            tree.axis,
+            tree.inertial_pos,
+            tree.inertial_rot,
+        )
         for j in range(n):
             assert pos[j] == pytest.approx(cell.sim.link_com(body, j), abs=1e-9)
             assert rot[j] == pytest.approx(cell.sim.inertial_rotation(body, j), abs=1e-9)
@@ -199,8 +226,13 @@ def test_forward_kinematics_matches_pybullet(cell, body):
 
 
 @settings(max_examples=25, deadline=None)
-@given(x=st.floats(-0.6, 1.2), y=st.floats(0.3, 1.4), yaw=st.floats(-3.1, 3.1),
-       q=st.lists(st.floats(-1.2, 1.2), min_size=6, max_size=6), phase=st.floats(0, 3))
+@given(
+    x=st.floats(-0.6, 1.2),
+    y=st.floats(0.3, 1.4),
+    yaw=st.floats(-3.1, 3.1),
+    q=st.lists(st.floats(-1.2, 1.2), min_size=6, max_size=6),
+    phase=st.floats(0, 3),
+)
 def test_monitor_bounds_and_minimum_against_every_pair(cell, x, y, yaw, q, phase):
     """Bounds never exceed the exact pair distances; the monitor's answer is the brute-force minimum."""
     mon, robot, avatar = cell.separation.monitor(0, 0), cell.robots[0], cell.avatars[0]

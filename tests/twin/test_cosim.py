@@ -14,17 +14,21 @@ from fatigue_auction.twin.master import Episode, EpisodeOptions
 from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
 from fatigue_auction.validation.campaign.engine import plan_campaign, run_campaign
-from fatigue_auction.validation.cli.main import main
 from fatigue_auction.validation.campaign.episode import episode_config, pseudonym, run_episode
 from fatigue_auction.validation.campaign.results import EpisodeSpec, read_episodes, read_failures, read_table
+from fatigue_auction.validation.cli.main import main
 
 SCENARIO = load_scenario()
 KEY = bytes(range(32))  # a test key: the campaigns here call the episode function directly
 # Fatigue must not change the timing of the work, so that an assignment difference can only come from
 # a decision: no slow-down of tired humans, no semaphore widening of the robot's slow-down distance.
 # A long human horizon keeps capacity from deciding alone who does the shared tasks.
-FROZEN = {"workflow.fatigue_slowdown": 0.0, "safety.orange_widening_m": 0.0, "safety.red_widening_m": 0.0,
-          "agents.human_horizon_s": 40.0}
+FROZEN = {
+    "workflow.fatigue_slowdown": 0.0,
+    "safety.orange_widening_m": 0.0,
+    "safety.red_widening_m": 0.0,
+    "agents.human_horizon_s": 40.0,
+}
 FRESH, TIRED = 0.05, 0.7
 
 
@@ -150,8 +154,9 @@ def test_decisions_are_explained_term_by_term():
     _, log = episode("paper", cycles=300)
     d = pd.DataFrame(log.decision_rows)
     assert len(d) > 0
-    fatigue_aware = d["term_value"] - d[["term_time", "term_energy", "term_proximity", "term_fatigue",
-                                          "term_complexity"]].sum(axis=1)
+    fatigue_aware = d["term_value"] - d[
+        ["term_time", "term_energy", "term_proximity", "term_fatigue", "term_complexity"]
+    ].sum(axis=1)
     assert np.allclose(fatigue_aware, d["bid"])
     assert (d.loc[d["agent"] == "robot0", "term_fatigue"] == 0).all()
     assert (d.loc[d["agent"] == "human0", "term_time"] == 0).all()
@@ -234,8 +239,28 @@ def test_run_command_rejects_bad_input_before_any_work(tmp_path, capsys):
 
 def test_run_command_hours_ask_for_cycles_at_the_scenarios_frequency(tmp_path, capsys):
     out = tmp_path / "h"
-    assert main(["run", "--episodes", "1", "--hours", "0.005", "--methods", "paper", "--workers", "1",
-                 "--out", str(out), "--no-progress", "--no-report", "--oracle", "off"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--episodes",
+                "1",
+                "--hours",
+                "0.005",
+                "--methods",
+                "paper",
+                "--workers",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+                "--no-report",
+                "--oracle",
+                "off",
+            ]
+        )
+        == 0
+    )
     assert read_episodes(out)["cycles"].tolist() == [180]  # 18 s at 10 Hz
     assert main(["run", "--hours", "0", "--out", str(tmp_path / "o")]) == 2
     assert "--hours: must be > 0, got 0.0" in capsys.readouterr().err
@@ -246,20 +271,44 @@ def test_run_command_hours_ask_for_cycles_at_the_scenarios_frequency(tmp_path, c
 
 def test_run_command_end_to_end(tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["run", "--episodes", "1", "--cycles", "120", "--workers", "1", "--out", str(out),
-                 "--no-progress"]) == 0
+    assert (
+        main(["run", "--episodes", "1", "--cycles", "120", "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    )
     text = capsys.readouterr().out
     assert "throughput (active cycles/min)" in text and "[study 360 ± 5]" in text
     assert (out / "episodes.parquet").exists()
     # The report of a real (small) campaign has every section, figures embedded, a picture per role.
     html = (out / "report.html").read_text()
-    for title in ("Table 2: the study&#x27;s claims", "Statistics", "Figures", "Optimality gap", "Why the winners won",
-                  "The cell", "Run manifest"):
+    for title in (
+        "Table 2: the study&#x27;s claims",
+        "Statistics",
+        "Figures",
+        "Optimality gap",
+        "Why the winners won",
+        "The cell",
+        "Run manifest",
+    ):
         assert f">{title}</h2>" in html, title
     assert html.count("<img alt='cell_") == 6 and html.count("data:image/png;base64,") >= 13
     # Running it again finds everything done.
-    assert main(["run", "--episodes", "1", "--cycles", "120", "--workers", "1", "--out", str(out),
-                 "--no-progress", "--no-report"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--episodes",
+                "1",
+                "--cycles",
+                "120",
+                "--workers",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+                "--no-report",
+            ]
+        )
+        == 0
+    )
     assert "0 episodes run, 2 already done" in capsys.readouterr().out
     shutil.rmtree(out)
 
@@ -268,10 +317,12 @@ def test_dask_cluster_writes_the_same_files_as_the_process_pool(campaign, tmp_pa
     """The `--scheduler` path on a local Dask cluster: the same episodes, byte for byte."""
     distributed = pytest.importorskip("distributed")
     out, specs = campaign
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=50) as cluster:
-        result = run_campaign(run_episode, specs, tmp_path / "dask", scheduler=cluster.scheduler_address,
-                              progress=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
+    ) as cluster:
+        result = run_campaign(
+            run_episode, specs, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+        )
     assert not result.failed
     a, b = tree_files(out), tree_files(tmp_path / "dask")
     assert a.keys() == b.keys()
@@ -290,11 +341,15 @@ def test_isolated_fmu_gives_the_same_episode():
 def test_two_humans_and_two_robots_share_the_work():
     """N humans and M robots from the scenario: each human has its own FMUs, every agent gets work,
     the oracle still bounds the allocation, and the conservation check holds every cycle."""
-    scenario = SCENARIO.with_overrides({
-        "agents.humans": 2, "agents.robots": 2, "workflow.takt_s": 15.0,
-        "cell.robot_bases": [[0.0, 0.0, 0.75], [1.0, 0.0, 0.75]],
-        "cell.human_starts": ["hmi_supervision", "packaging"],
-    })
+    scenario = SCENARIO.with_overrides(
+        {
+            "agents.humans": 2,
+            "agents.robots": 2,
+            "workflow.takt_s": 15.0,
+            "cell.robot_bases": [[0.0, 0.0, 0.75], [1.0, 0.0, 0.75]],
+            "cell.human_starts": ["hmi_supervision", "packaging"],
+        }
+    )
     ep, log = episode("paper", cycles=900, scenario=scenario)
     assert [a.id for a in ep.agents] == ["human0", "human1", "robot0", "robot1"]
     done = pd.DataFrame(log.task_rows)
@@ -302,9 +357,13 @@ def test_two_humans_and_two_robots_share_the_work():
     assert set(done.loc[done["agent_id"] == "robot1", "type"]) <= {"pick"}
     r = pd.DataFrame(log.rounds)
     assert (r["capacities"].map(len) == 4).all()
-    robot1_bids = {ep.workflow.tasks[row["task_ids"][p]].type for _, row in r.iterrows()
-                   for j, a in enumerate(row["bid_agent"]) if a == 3
-                   for p in row["bid_tasks"][row["bid_ptr"][j]:row["bid_ptr"][j + 1]]}
+    robot1_bids = {
+        ep.workflow.tasks[row["task_ids"][p]].type
+        for _, row in r.iterrows()
+        for j, a in enumerate(row["bid_agent"])
+        if a == 3
+        for p in row["bid_tasks"][row["bid_ptr"][j] : row["bid_ptr"][j + 1]]
+    }
     assert robot1_bids == {"pick"}
     checked = r[r["status"] == "optimal"]
     assert len(checked) == len(r) and (checked["optimum"] >= checked["welfare"] - 1e-9).all()
@@ -327,10 +386,15 @@ def test_a_task_longer_than_the_horizon_is_still_done(method):
 def test_an_idle_human_steps_out_of_a_robots_way():
     """The human starts idle at the only station where there is work, a robot-only task whose pose the
     station interlock keeps clear of the human: the human walks aside and the robot does the task."""
-    scenario = SCENARIO.with_overrides({
-        "cell.human_starts": ["tray_loading"], "workflow.tasks.material_delivery.human_station": "",
-        "workflow.tasks.material_delivery.robot_station": "tray_loading",
-        "workflow.tasks.material_delivery.robot_s": 4.0, "workflow.tasks.material_delivery.baseline": "robot"})
+    scenario = SCENARIO.with_overrides(
+        {
+            "cell.human_starts": ["tray_loading"],
+            "workflow.tasks.material_delivery.human_station": "",
+            "workflow.tasks.material_delivery.robot_station": "tray_loading",
+            "workflow.tasks.material_delivery.robot_s": 4.0,
+            "workflow.tasks.material_delivery.baseline": "robot",
+        }
+    )
     ep, log = episode("paper", cycles=300, scenario=scenario, cadence="event", oracle="off")
     tasks = pd.DataFrame(log.task_rows)
     first = tasks[tasks["type"] == "material_delivery"].iloc[0]
@@ -341,6 +405,7 @@ def test_an_idle_human_does_not_hold_a_travelling_robot_for_good():
     """In this 2x2 episode both humans end up idle at part_transfer, next to robot 0's way from home to
     place: the separation monitor holds the robot still there, with the work queued behind it. Without the
     step-aside rule (its delay set out of reach) no task is done after 548 s; with it the cell works on."""
+
     def last_done(after_s: float) -> tuple[float, int]:
         scenario = load_scenario("cell_2x2").with_overrides({"agents.step_aside_after_s": after_s})
         _, log = episode("paper", cycles=9000, seed=2, scenario=scenario, cadence="event", oracle="off")

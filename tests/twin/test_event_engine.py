@@ -22,12 +22,14 @@ EDGY = {"semaphore.green_max": 0.235}
 SCENARIOS = {name: load_scenario(name).with_overrides(EDGY) for name in ("paper", "cell_2x2", "cell_3x2", "shift")}
 # Staggered rest breaks: their starts and ends are events the spans must stop at.
 SCENARIOS["cell_2x2 with breaks"] = SCENARIOS["cell_2x2"].with_overrides(
-    {"breaks.every_s": 50.0, "breaks.length_s": 15.0, "breaks.first_s": 20.0, "breaks.stagger_s": 7.0})
+    {"breaks.every_s": 50.0, "breaks.length_s": 15.0, "breaks.first_s": 20.0, "breaks.stagger_s": 7.0}
+)
 
 
 def run(scenario, engine: str, method: str = "paper", seed: int = 1, cycles: int = 1500, **options):
-    ep = Episode(scenario, EpisodeOptions(method=method, seed=seed, cycles=cycles, cadence="event", engine=engine,
-                                          **options))
+    ep = Episode(
+        scenario, EpisodeOptions(method=method, seed=seed, cycles=cycles, cadence="event", engine=engine, **options)
+    )
     log = ep.run()
     tables = episode_output(log, ep.h, scenario, KEY).tables
     return ep, {name: table for name, table in tables.items() if not is_wall_clock(f"{name}/part-0.parquet")}
@@ -67,7 +69,9 @@ def test_the_study_episode_is_the_same(reference):
 
 def test_a_span_ended_one_step_late_is_caught(reference, monkeypatch):
     real = Workflow.first_release_cycle
-    monkeypatch.setattr(Workflow, "first_release_cycle", lambda self, first, last, h: min(last, real(self, first, last, h) + 1))
+    monkeypatch.setattr(
+        Workflow, "first_release_cycle", lambda self, first, last, h: min(last, real(self, first, last, h) + 1)
+    )
     _, event = run(SCENARIOS["paper"], "event", cycles=2500)
     assert "cycles" in differences(reference, event)
 
@@ -126,20 +130,35 @@ def test_run_command_takes_the_engine_and_refuses_it_without_the_event_cadence(t
     assert main(["run", "--engine", "event", "--out", str(tmp_path / "o")]) == 2  # the study's cadence: cycle
     assert "--engine event needs the event cadence" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
-    common = ["--episodes", "1", "--cycles", "600", "--methods", "paper", "--workers", "1", "--no-progress",
-              "--no-report", "--cadence", "event"]
+    common = [
+        "--episodes",
+        "1",
+        "--cycles",
+        "600",
+        "--methods",
+        "paper",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--no-report",
+        "--cadence",
+        "event",
+    ]
     for engine in ("step", "event"):
         assert main(["run", *common, "--engine", engine, "--out", str(tmp_path / engine)]) == 0
     step, event = (read_table(tmp_path / e, "cycles") for e in ("step", "event"))
     assert step.equals(event)
 
 
-@pytest.mark.parametrize("options, compiled", [
-    # a user's Co-Simulation FMU (here the project's 3CC-r built for FMI 3, given by path): the compiled loop
-    ({"fatigue_fmu": "3ccr-fmi3", "fmu_map": "load=TL,fatigue=fatigue,rest=rest"}, True),
-    # Model Exchange units integrate in Python: the span steps them in Python
-    ({"fmi_interface": "me"}, False),
-])
+@pytest.mark.parametrize(
+    "options, compiled",
+    [
+        # a user's Co-Simulation FMU (here the project's 3CC-r built for FMI 3, given by path): the compiled loop
+        ({"fatigue_fmu": "3ccr-fmi3", "fmu_map": "load=TL,fatigue=fatigue,rest=rest"}, True),
+        # Model Exchange units integrate in Python: the span steps them in Python
+        ({"fmi_interface": "me"}, False),
+    ],
+)
 def test_other_fmus_and_interfaces_give_the_same_episode(options, compiled):
     from fatigue_auction.fmus.build import fmu_path
 

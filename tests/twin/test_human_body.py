@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from fatigue_auction.twin.layout import ROLES, CellLayout, HumanStation, path_length
 from fatigue_auction.twin.human_body import BODY, JOINTS, HumanAvatar, WalkPath
+from fatigue_auction.twin.layout import ROLES, CellLayout, HumanStation, path_length
 from fatigue_auction.twin.sim import Simulator
 
 
@@ -58,7 +58,8 @@ def test_shoulder_position_matches_pybullet(avatar, layout):
     links = {name: i for i, name in avatar.link_names.items()}
     lean = posture.joints[JOINTS.index("waist_flex")]
     assert avatar.sim.link_pose(BODY, links["r_upper_arm"])[0] == pytest.approx(
-        tuple(avatar.shoulder_position(st.stand, st.facing, lean)), abs=1e-6)
+        tuple(avatar.shoulder_position(st.stand, st.facing, lean)), abs=1e-6
+    )
 
 
 def test_unreachable_work_point_is_reported(avatar):
@@ -69,8 +70,9 @@ def test_unreachable_work_point_is_reported(avatar):
 
 def test_standing_feet_rest_on_the_floor(avatar, layout):
     avatar.apply(avatar.standing((0.0, 3.0), 0.0))
-    lows = [avatar.sim.aabbs(BODY, [link])[0][0][2] for link in avatar.collision_links
-            if avatar.segments[link] == "foot"]
+    lows = [
+        avatar.sim.aabbs(BODY, [link])[0][0][2] for link in avatar.collision_links if avatar.segments[link] == "foot"
+    ]
     assert lows == pytest.approx([0.0, 0.0], abs=0.005)
 
 

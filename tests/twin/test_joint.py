@@ -68,7 +68,7 @@ def test_the_fastest_rule_gives_tasks_to_pairs_and_they_finish(fastest):
     assert out.summary["joint_tasks"] == kinds["joint"]
     assert out.summary["tasks_done"] == sum(kinds.values())
     # Both agents of a joint task are busy with it (the humans under their pseudonyms).
-    busy = {k[len("busy_pct_"):] for k in out.summary if k.startswith("busy_pct_")}
+    busy = {k[len("busy_pct_") :] for k in out.summary if k.startswith("busy_pct_")}
     assert {"robot0", "robot1"} <= busy and sum(b.startswith("op-") for b in busy) == 3 and len(busy) == 5
     decisions = out.tables["tasks"].column("agent_id").to_pylist()
     assert all(a.startswith("op-") and a.count("+robot") == 1 for a in decisions if "+" in a)
@@ -78,8 +78,11 @@ def test_a_joint_task_loads_its_human_at_the_joint_factor(fastest):
     ep, log, _, loads = fastest
     # The loads a station's task puts on a human alone (complexity 0, 1, 2), and at the joint factor.
     alone = {tuple(sorted((r, v[c]) for r, v in t.loads.items())) for t in FACTORS.tasks.values() for c in range(3)}
-    joint = {tuple(sorted((r, v[c] * FACTORS.joint_load_factor) for r, v in t.loads.items()))
-             for t in FACTORS.tasks.values() for c in range(3)}
+    joint = {
+        tuple(sorted((r, v[c] * FACTORS.joint_load_factor) for r, v in t.loads.items()))
+        for t in FACTORS.tasks.values()
+        for c in range(3)
+    }
     given = {tuple(sorted(l.items())) for _, l in loads if l}
     assert given & joint and given & alone and given <= alone | joint
 
@@ -105,12 +108,19 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
     highs, cvx = HighsOracle(), CvxpyOracle()
     for k in rounds[:: max(1, len(rounds) // 8)]:
         partner = list(r["bid_partner"][k])
-        inst = WDPInstance(n_tasks=r["n_tasks"][k], n_agents=len(r["capacities"][k]), bid_agent=r["bid_agent"][k],
-                           bid_ptr=r["bid_ptr"][k], bid_tasks=r["bid_tasks"][k], values=r["bid_values"][k],
-                           durations=r["bid_durations"][k], capacities=r["capacities"][k],
-                           xor_group=np.full(r["n_bids"][k], -1),
-                           bid_agent_ptr=np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])]),
-                           bid_agents=[a for a, q in zip(r["bid_agent"][k], partner) for a in ((a, q) if q >= 0 else (a,))])
+        inst = WDPInstance(
+            n_tasks=r["n_tasks"][k],
+            n_agents=len(r["capacities"][k]),
+            bid_agent=r["bid_agent"][k],
+            bid_ptr=r["bid_ptr"][k],
+            bid_tasks=r["bid_tasks"][k],
+            values=r["bid_values"][k],
+            durations=r["bid_durations"][k],
+            capacities=r["capacities"][k],
+            xor_group=np.full(r["n_bids"][k], -1),
+            bid_agent_ptr=np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])]),
+            bid_agents=[a for a, q in zip(r["bid_agent"][k], partner) for a in ((a, q) if q >= 0 else (a,))],
+        )
         assert inst.has_coalitions
         a, b = highs.solve(inst), cvx.solve(inst)
         assert a.objective == pytest.approx(b.objective, rel=1e-6, abs=1e-9) == pytest.approx(r["optimum"][k])
@@ -129,10 +139,14 @@ def test_the_shield_covers_joint_work():
 
 
 def test_joint_keys_are_checked():
-    for over, message in (({"workflow.tasks.station_1.baseline": "joint", "workflow.tasks.station_1.joint": False},
-                           "baseline.*joint = true"),
-                          ({"workflow.joint_load_factor": 0.0}, "joint_load_factor"),
-                          ({"workflow.joint_time_factor": 1.5}, "joint_time_factor")):
+    for over, message in (
+        (
+            {"workflow.tasks.station_1.baseline": "joint", "workflow.tasks.station_1.joint": False},
+            "baseline.*joint = true",
+        ),
+        ({"workflow.joint_load_factor": 0.0}, "joint_load_factor"),
+        ({"workflow.joint_time_factor": 1.5}, "joint_time_factor"),
+    ):
         with pytest.raises(ScenarioError, match=message):
             WorkflowConfig.from_scenario(SHIFT.with_overrides(over))
     lone = load_scenario().with_overrides({"workflow.tasks.material_delivery.joint": True})

@@ -94,10 +94,14 @@ def test_cli_scenario_command(tmp_path, capsys):
     assert "unknown key 'auction.bad'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("old, new", [("cell.operator_starts", "cell.human_starts"), ("cell.operator", "cell.human_body")])
+@pytest.mark.parametrize(
+    "old, new", [("cell.operator_starts", "cell.human_starts"), ("cell.operator", "cell.human_body")]
+)
 def test_a_renamed_key_names_its_new_name(old, new):
     value = ["packaging"] if old.endswith("starts") else {"stride": 1.4}
-    with pytest.raises(ScenarioError, match=rf"override: unknown key '{re.escape(old)}'; renamed to '{re.escape(new)}'"):
+    with pytest.raises(
+        ScenarioError, match=rf"override: unknown key '{re.escape(old)}'; renamed to '{re.escape(new)}'"
+    ):
         load_scenario().with_overrides({old: value})
 
 

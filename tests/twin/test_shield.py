@@ -37,8 +37,15 @@ def unshielded():
     return run("paper")
 
 
-@pytest.mark.parametrize("method, mode", [("paper+shield", "lookahead"), ("paper+shield", "certified"),
-                                          ("threshold+shield", "lookahead"), ("exact+shield", "certified")])
+@pytest.mark.parametrize(
+    "method, mode",
+    [
+        ("paper+shield", "lookahead"),
+        ("paper+shield", "certified"),
+        ("threshold+shield", "lookahead"),
+        ("exact+shield", "certified"),
+    ],
+)
 def test_shielded_humans_stay_at_or_below_the_limit(unshielded, method, mode):
     scenario = SHIFT.with_overrides({"shield.mode": mode})
     ep, log, out = run(method, scenario)
@@ -68,8 +75,12 @@ def test_the_certified_bound_lies_above_the_look_ahead():
     ep._open()
     try:
         human = next(iter(ep.humans))
-        plans = [[(w, {"shoulder": tl, "trunk": tl / 2}, d)] for w in (0.0, 5.0) for tl in (0.1, 0.3, 0.5)
-                 for d in (10.0, 45.0)]
+        plans = [
+            [(w, {"shoulder": tl, "trunk": tl / 2}, d)]
+            for w in (0.0, 5.0)
+            for tl in (0.1, 0.3, 0.5)
+            for d in (10.0, 45.0)
+        ]
         look = ep.shield.peaks(ep.humans[human], plans)
         ep.shield.config = ShieldConfig(True, 0.99, 0.0, "certified")
         bound = ep.shield.peaks(ep.humans[human], plans)
@@ -94,7 +105,13 @@ def test_the_scenario_can_turn_the_shield_on_for_any_method():
 def test_the_certified_mode_needs_the_3ccr_fmu():
     scenario = SHIFT.with_overrides({"shield.mode": "certified"})
     with pytest.raises(ValueError, match=r"certified.*3CC-r.*linear"):
-        run("paper+shield", scenario, cycles=3000, fatigue_fmu=str(fmu_path("linear")), fmu_map="load=TL,fatigue=fatigue")
+        run(
+            "paper+shield",
+            scenario,
+            cycles=3000,
+            fatigue_fmu=str(fmu_path("linear")),
+            fmu_map="load=TL,fatigue=fatigue",
+        )
 
 
 def test_method_names_and_the_shield_section_are_checked():
@@ -110,8 +127,12 @@ def test_method_names_and_the_shield_section_are_checked():
         check_methods([])
     with pytest.raises(ValueError, match="unknown method 'greedy'"):
         check_methods(["paper", "greedy"])
-    for key, value, message in (("shield.threshold", 1.5, "threshold"), ("shield.threshold", "blue", "threshold"),
-                                ("shield.margin", -0.1, "margin"), ("shield.mode", "guess", "mode")):
+    for key, value, message in (
+        ("shield.threshold", 1.5, "threshold"),
+        ("shield.threshold", "blue", "threshold"),
+        ("shield.margin", -0.1, "margin"),
+        ("shield.mode", "guess", "mode"),
+    ):
         with pytest.raises(ScenarioError, match=f"shield.{message}"):
             SHIFT.with_overrides({key: value}).section("shield", ShieldConfig)
     # "red" is the semaphore's red_min; a number is the threshold itself (a word default takes a number)
@@ -131,11 +152,14 @@ def test_the_event_engine_runs_the_shielded_episode_of_the_step_loop():
 
 
 def test_an_instance_subset_keeps_the_bids_it_names():
-    inst = WDPInstance.from_bids(3, [(0, (0, 1), 2.0, 5.0), (1, (1,), 1.0, 2.0), (0, (2,), 1.5, 1.0, -1, (1,))],
-                                 capacities=[10.0, 10.0])
+    inst = WDPInstance.from_bids(
+        3, [(0, (0, 1), 2.0, 5.0), (1, (1,), 1.0, 2.0), (0, (2,), 1.5, 1.0, -1, (1,))], capacities=[10.0, 10.0]
+    )
     sub = inst.subset(np.array([True, False, True]))
     assert [(b.agent, tuple(b.tasks), b.value, b.duration, tuple(b.partners)) for b in sub.bids()] == [
-        (0, (0, 1), 2.0, 5.0, ()), (0, (2,), 1.5, 1.0, (1,))]
+        (0, (0, 1), 2.0, 5.0, ()),
+        (0, (2,), 1.5, 1.0, (1,)),
+    ]
     assert sub.n_tasks == 3 and sub.capacities.tolist() == [10.0, 10.0] and sub.has_coalitions
     assert inst.subset(np.zeros(3, bool)).n_bids == 0
     with pytest.raises(ValueError, match="one flag per bid"):

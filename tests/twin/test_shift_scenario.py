@@ -18,8 +18,9 @@ SHIFT = load_scenario("shift")
 
 def arrivals(demand: float, hours: float, seed: int = 0) -> dict[str, int]:
     # Nobody works here: the work-in-progress cap is lifted so that every arrival enters.
-    cfg = WorkflowConfig.from_scenario(SHIFT.with_overrides({"workflow.demand": demand,
-                                                             "workflow.max_products_in_flow": 10**6}))
+    cfg = WorkflowConfig.from_scenario(
+        SHIFT.with_overrides({"workflow.demand": demand, "workflow.max_products_in_flow": 10**6})
+    )
     wf = Workflow(cfg, np.random.default_rng(seed))
     counts: dict[str, int] = {}
     for t in range(int(hours * 3600) + 1):  # every second
@@ -42,7 +43,7 @@ def test_each_station_receives_its_poisson_rate(demand):
 def test_every_arrival_is_a_product_of_one_ready_task():
     cfg = WorkflowConfig.from_scenario(SHIFT)
     wf = Workflow(cfg, np.random.default_rng(1))
-    ready = [i for t in range(0, 600) for i in wf.release_due(float(t))]
+    ready = [i for t in range(600) for i in wf.release_due(float(t))]
     assert ready and len({wf.tasks[i].product for i in ready}) == len(ready) == wf.products_released
     assert all(wf.tasks[i].ready_t == wf.tasks[i].released_t for i in ready)
     assert cfg.flow_time_s() == 25.0  # the shortest arriving task (stations 4 and 5, by the operator)

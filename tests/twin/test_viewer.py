@@ -69,8 +69,9 @@ def _camera_coordinates(view: CameraView, points) -> tuple[np.ndarray, np.ndarra
     eye."""
     cid = pb.connect(pb.DIRECT)
     try:
-        matrix = pb.computeViewMatrixFromYawPitchRoll(view.target, view.distance, view.yaw_deg, view.pitch_deg,
-                                                      0, 2, physicsClientId=cid)
+        matrix = pb.computeViewMatrixFromYawPitchRoll(
+            view.target, view.distance, view.yaw_deg, view.pitch_deg, 0, 2, physicsClientId=cid
+        )
     finally:
         pb.disconnect(cid)
     v = np.asarray(matrix).reshape(4, 4).T  # PyBullet's matrices are column-major
@@ -139,9 +140,19 @@ def test_in_direct_mode_the_window_calls_do_nothing_and_the_viewer_runs():
 
 # ---------------------------------------------------------------------------------------------- the texts
 
+
 def _view(**kw) -> AgentView:
-    base = dict(id="human0", kind="human", activity="idle", station="packaging", task_id=None, task_type=None,
-                fatigue=0.31, colour="orange", position=(1.0, 1.0, 0.95))
+    base = dict(
+        id="human0",
+        kind="human",
+        activity="idle",
+        station="packaging",
+        task_id=None,
+        task_type=None,
+        fatigue=0.31,
+        colour="orange",
+        position=(1.0, 1.0, 0.95),
+    )
     return AgentView(**(base | kw))
 
 
@@ -153,8 +164,16 @@ def test_what_each_agent_is_doing():
     idle_robot = _view(id="robot1", kind="robot", fatigue=None, colour=None, station="home")
     assert task_text(idle_robot) == "robot1: idle"
     assert task_text(_view(id="robot1", kind="robot", queued=2)) == "robot1: idle (2 queued)"
-    moving = _view(id="robot1", kind="robot", activity="travelling", station="pick", task_id=3, task_type="pick",
-                   fatigue=None, colour=None)
+    moving = _view(
+        id="robot1",
+        kind="robot",
+        activity="travelling",
+        station="pick",
+        task_id=3,
+        task_type="pick",
+        fatigue=None,
+        colour=None,
+    )
     assert task_text(moving) == "robot1: moving to pick (pick #3)"
     parking = _view(id="robot0", kind="robot", activity="travelling", station="home", fatigue=None, colour=None)
     assert task_text(parking) == "robot0: moving to home"
@@ -179,8 +198,17 @@ def test_texts_are_drawn_again_only_when_they_change():
     assert len(canvas.texts()) == labels + 3
     # The robot starts moving: only its text is drawn again, in place.
     robot_id = next(i + 1 for i, call in enumerate(canvas.texts()) if call[1] == "robot0: idle")
-    moving = _view(id="robot0", kind="robot", activity="travelling", station="pick", task_id=3, task_type="pick",
-                   fatigue=None, colour=None, position=(0.0, 0.0, 0.75))
+    moving = _view(
+        id="robot0",
+        kind="robot",
+        activity="travelling",
+        station="pick",
+        task_id=3,
+        task_type="pick",
+        fatigue=None,
+        colour=None,
+        position=(0.0, 0.0, 0.75),
+    )
     assert viewer.show([human, moving]) == 1
     call = canvas.texts()[-1]
     assert call[1] == "robot0: moving to pick (pick #3)" and call[4] == robot_id
@@ -189,8 +217,7 @@ def test_texts_are_drawn_again_only_when_they_change():
     assert viewer.show([tired, moving]) == 1
     assert canvas.texts()[-1][1] == "fatigue 0.81 (red)"
     # A walking human's texts follow it, in steps of move_m (not on every millimetre).
-    walk = [_view(activity="travelling", station="packaging", position=(1.0 + 0.001 * k, 1.0, 0.95))
-            for k in range(10)]
+    walk = [_view(activity="travelling", station="packaging", position=(1.0 + 0.001 * k, 1.0, 0.95)) for k in range(10)]
     drawn = sum(viewer.show([w, moving]) for w in walk)
     assert 2 <= drawn <= 4  # the new text and colour once, then at most one step of 5 cm in 1 cm
     assert viewer.draws == 3 + 1 + 1 + drawn
@@ -286,7 +313,8 @@ CYCLES = 300
 def test_a_watched_episode_shows_the_masters_state(monkeypatch):
     """An episode with ``gui`` on, its cell in DIRECT mode and its viewer on a recorder: every cycle the viewer
     gets one record per agent that says what the master's state says, and the pacer the cycle's end."""
-    from fatigue_auction.twin import cell as cell_package, pacer as pacer_module
+    from fatigue_auction.twin import cell as cell_package
+    from fatigue_auction.twin import pacer as pacer_module
     from fatigue_auction.twin.cell import viewer as viewer_module
 
     real_cell = cell_package.Cell
@@ -336,13 +364,20 @@ def test_a_watched_episode_shows_the_masters_state(monkeypatch):
                     assert a.current is not None
                 seen.add((v.kind, v.activity))
 
-    episode = Checked(load_scenario(), EpisodeOptions(method="paper", seed=3, cycles=CYCLES, oracle="off", gui=True,
-                                                     gui_speed=math.inf))
+    episode = Checked(
+        load_scenario(),
+        EpisodeOptions(method="paper", seed=3, cycles=CYCLES, oracle="off", gui=True, gui_speed=math.inf),
+    )
     episode.run()
     assert len(shown) == CYCLES
     assert paced == [(k + 1) * episode.h for k in range(CYCLES)]
-    assert {("human", "working"), ("human", "travelling"), ("robot", "travelling"), ("robot", "working"),
-            ("robot", "idle")} <= seen
+    assert {
+        ("human", "working"),
+        ("human", "travelling"),
+        ("robot", "travelling"),
+        ("robot", "working"),
+        ("robot", "idle"),
+    } <= seen
     (canvas,) = canvases
     assert canvas.calls[0] == ("panels", False) and canvas.calls[1][0] == "camera"
     agent_texts = [c for c in canvas.texts() if c[1].startswith(("human0", "robot0", "fatigue"))]

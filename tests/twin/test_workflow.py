@@ -8,7 +8,6 @@ from hypothesis import strategies as st
 from fatigue_auction.twin.scenario import ScenarioError, load_scenario
 from fatigue_auction.twin.workflow import State, Workflow, WorkflowConfig
 
-
 CONFIG = WorkflowConfig.from_scenario(load_scenario())
 
 
@@ -36,8 +35,11 @@ def test_only_the_first_stage_is_ready_and_stages_unlock_in_order(config):
     t = 0.0
     while wf.pending():
         for i in wf.pending():
-            later_done = [x for x in wf.tasks if x.product == wf.tasks[i].product and x.stage < wf.tasks[i].stage
-                          and x.state != State.DONE]
+            later_done = [
+                x
+                for x in wf.tasks
+                if x.product == wf.tasks[i].product and x.stage < wf.tasks[i].stage and x.state != State.DONE
+            ]
             assert not later_done
             wf.start(i, "human0", t)
             wf.finish(i, t + 1)
@@ -89,8 +91,10 @@ def test_bad_task_type_is_named(tmp_path):
 
 def test_a_scenario_may_add_a_task_type(tmp_path):
     path = tmp_path / "s.toml"
-    path.write_text('[workflow.tasks.labelling]\nstage = 5\nhuman_station = "packaging"\nrobot_station = ""\n'
-                    'baseline = "human"\nhuman_s = 3.0\nrobot_s = 0.0\nloads = { grip = [0.1, 0.1, 0.1] }\n')
+    path.write_text(
+        '[workflow.tasks.labelling]\nstage = 5\nhuman_station = "packaging"\nrobot_station = ""\n'
+        'baseline = "human"\nhuman_s = 3.0\nrobot_s = 0.0\nloads = { grip = [0.1, 0.1, 0.1] }\n'
+    )
     config = WorkflowConfig.from_scenario(load_scenario(path))
     assert "labelling" in config.type_names
 
@@ -116,6 +120,7 @@ def test_conservation_under_random_schedules(ops, seed):
         counts = wf.counts()
         assert sum(counts.values()) == len(wf.tasks) == wf.products_released * len(config.tasks)
         assert counts[State.RUNNING] == len(running)
-        done_products = {p for p in range(wf.products_released)
-                         if all(x.state == State.DONE for x in wf.tasks if x.product == p)}
+        done_products = {
+            p for p in range(wf.products_released) if all(x.state == State.DONE for x in wf.tasks if x.product == p)
+        }
         assert len(done_products) == wf.products_done

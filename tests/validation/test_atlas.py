@@ -5,16 +5,35 @@ import pandas as pd
 import pytest
 
 from fatigue_auction.allocators.cats import read_cats
-from fatigue_auction.validation.analysis.atlas import (ROW_COLUMNS, Atlas, cell_summary, generate, parse_size,
-                                              published_comparison, run_atlas)
+from fatigue_auction.validation.analysis.atlas import (
+    ROW_COLUMNS,
+    Atlas,
+    cell_summary,
+    generate,
+    parse_size,
+    published_comparison,
+    run_atlas,
+)
 from fatigue_auction.validation.analysis.atlas_report import markdown
 from fatigue_auction.validation.cli.main import main
 
 
 @pytest.mark.slow  # ~6 s: eight solves and two figures
 def test_atlas_command_writes_rows_worst_instances_and_report(tmp_path, capsys):
-    argv = ["atlas", "--sizes", "16x40,20x60", "--distributions", "paths,matching", "--instances", "2",
-            "--time-limit", "10", "--out", str(tmp_path), "--quiet"]
+    argv = [
+        "atlas",
+        "--sizes",
+        "16x40,20x60",
+        "--distributions",
+        "paths,matching",
+        "--instances",
+        "2",
+        "--time-limit",
+        "10",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    ]
     assert main(argv) == 0
     assert "8 instances" in capsys.readouterr().out
     rows = pd.read_parquet(tmp_path / "gap-atlas.parquet")
@@ -34,8 +53,10 @@ def test_atlas_command_writes_rows_worst_instances_and_report(tmp_path, capsys):
     text = (tmp_path / "gap-atlas.md").read_text()
     assert "| paths | 20x60 | 2/2 |" in text and "**bound**" not in text.split("## Ratios")[1].split("## Share")[0]
     assert "No co-simulation campaign was given" in text
-    assert ("`fatigue-auction atlas --sizes 16x40,20x60 --distributions paths,matching --instances 2 --time-limit 10 "
-            f"--seed 2026 --out {tmp_path}`") in text
+    assert (
+        "`fatigue-auction atlas --sizes 16x40,20x60 --distributions paths,matching --instances 2 --time-limit 10 "
+        f"--seed 2026 --out {tmp_path}`"
+    ) in text
 
 
 def test_unproven_instances_are_flagged_and_measured_against_the_bound():
@@ -51,14 +72,30 @@ def test_unproven_instances_are_flagged_and_measured_against_the_bound():
 
 
 def test_summary_and_cell_rounds_in_the_report():
-    rows = pd.DataFrame({"distribution": ["paths"] * 4, "goods": [20] * 4, "bids": [60] * 4,
-                         "ratio_paper": [0.5, 0.7, 0.9, 1.0], "ms_paper": [1.0, 2.0, 3.0, 4.0],
-                         "certified": [True] * 4, "oracle_ms": [5.0] * 4, "status": ["optimal"] * 4})
+    rows = pd.DataFrame(
+        {
+            "distribution": ["paths"] * 4,
+            "goods": [20] * 4,
+            "bids": [60] * 4,
+            "ratio_paper": [0.5, 0.7, 0.9, 1.0],
+            "ms_paper": [1.0, 2.0, 3.0, 4.0],
+            "certified": [True] * 4,
+            "oracle_ms": [5.0] * 4,
+            "status": ["optimal"] * 4,
+        }
+    )
     s = cell_summary(rows, ["paper"]).iloc[0]
     assert s["median"] == pytest.approx(0.8) and s["min"] == 0.5 and s["share_bound"] == 0.75
     assert s["p10"] == pytest.approx(np.percentile([0.5, 0.7, 0.9, 1.0], 10)) and s["ms"] == 2.5
-    cell = pd.DataFrame({"n_tasks": [2, 5], "n_bids": [3, 9], "ratio_paper": [1.0, 0.6],
-                         "ratio_los": [1.0, 0.8], "ratio_local_search": [1.0, 1.0]})
+    cell = pd.DataFrame(
+        {
+            "n_tasks": [2, 5],
+            "n_bids": [3, 9],
+            "ratio_paper": [1.0, 0.6],
+            "ratio_los": [1.0, 0.8],
+            "ratio_local_search": [1.0, 1.0],
+        }
+    )
     text = markdown(Atlas(rows, ["paper"], [(20, 60)], 4, 1.0, 0, 1.0), "cmd", "m", {}, cell, "campaign X")
     assert "the 2 checked auction rounds of campaign X" in text
     assert "2-5 tasks, 3-9 bids" in text
@@ -70,12 +107,15 @@ def test_parse_size(text, expected):
     assert parse_size(text) == expected
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--sizes", "100"], "--sizes: expected GOODSxBIDS"),
-    (["--distributions", "lines"], "--distributions: unknown lines"),
-    (["--sizes", "22x40"], "matching needs goods divisible"),
-    (["--time-limit", "0"], "--time-limit must be a positive number"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--sizes", "100"], "--sizes: expected GOODSxBIDS"),
+        (["--distributions", "lines"], "--distributions: unknown lines"),
+        (["--sizes", "22x40"], "matching needs goods divisible"),
+        (["--time-limit", "0"], "--time-limit must be a positive number"),
+    ],
+)
 def test_bad_options_exit_2(capsys, argv, needle):
     assert main(["atlas", *argv]) == 2
     assert needle in capsys.readouterr().err
@@ -87,8 +127,15 @@ def test_campaign_source_names_the_command_from_the_manifest(tmp_path):
     from fatigue_auction.validation.analysis.atlas import campaign_source
     from fatigue_auction.validation.campaign.results import MANIFEST_FILE
 
-    (tmp_path / MANIFEST_FILE).write_text(json.dumps({
-        "command": ["/venv/bin/fatigue-auction", "run", "--episodes", "2", "--methods", "paper"],
-        "methods": ["paper"], "episodes": [{"method": "paper", "episode": 0}, {"method": "paper", "episode": 1}]}))
-    assert campaign_source(tmp_path) == ("the campaign `fatigue-auction run --episodes 2 --methods paper` "
-                                         "(2 episodes, methods paper)")
+    (tmp_path / MANIFEST_FILE).write_text(
+        json.dumps(
+            {
+                "command": ["/venv/bin/fatigue-auction", "run", "--episodes", "2", "--methods", "paper"],
+                "methods": ["paper"],
+                "episodes": [{"method": "paper", "episode": 0}, {"method": "paper", "episode": 1}],
+            }
+        )
+    )
+    assert campaign_source(tmp_path) == (
+        "the campaign `fatigue-auction run --episodes 2 --methods paper` (2 episodes, methods paper)"
+    )

@@ -51,8 +51,9 @@ def synthetic_episode(spec: EpisodeSpec) -> EpisodeOutput:
     rounds = np.arange(0, n, 5)
     value = rng.normal(10.0, 1.0, rounds.size)
     tables = {
-        "cycles": pa.table({"cycle": np.arange(n), "fatigue": fatigue,
-                            "colour": rng.choice(["green", "yellow", "red"], n)}),
+        "cycles": pa.table(
+            {"cycle": np.arange(n), "fatigue": fatigue, "colour": rng.choice(["green", "yellow", "red"], n)}
+        ),
         "rounds": pa.table({"cycle": rounds, "value": value, "optimum": value + rng.random(rounds.size)}),
         "timings": pa.table({"cycle": rounds, "allocator_s": [time.perf_counter() for _ in rounds]}),
     }
@@ -115,33 +116,51 @@ def test_dask_writes_the_same_bytes_and_survives_a_dying_worker(reference, tmp_p
     import dask
 
     # No retries of a task that killed its worker, to keep the test short (Dask's default is 3).
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50) as cluster:
-        first = run_campaign(synthetic_episode, plan(actions={"paper/1": "exit", "baseline/3": "raise"}), tmp_path,
-                             scheduler=cluster.scheduler_address, manifest=MANIFEST, progress=False)
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
+        ) as cluster,
+    ):
+        first = run_campaign(
+            synthetic_episode,
+            plan(actions={"paper/1": "exit", "baseline/3": "raise"}),
+            tmp_path,
+            scheduler=cluster.scheduler_address,
+            manifest=MANIFEST,
+            progress=False,
+        )
         assert len(first.done) == 10
-        assert {(f.method, f.episode, f.kind) for f in first.failed} == {("paper", 1, "worker died"),
-                                                                        ("baseline", 3, "exception")}
+        assert {(f.method, f.episode, f.kind) for f in first.failed} == {
+            ("paper", 1, "worker died"),
+            ("baseline", 3, "exception"),
+        }
         assert "KilledWorker" in next(f.error for f in first.failed if f.kind == "worker died")
-        second = run_campaign(synthetic_episode, plan(), tmp_path, scheduler=cluster.scheduler_address,
-                              manifest=MANIFEST, progress=False)
+        second = run_campaign(
+            synthetic_episode, plan(), tmp_path, scheduler=cluster.scheduler_address, manifest=MANIFEST, progress=False
+        )
     assert len(second.done) == 2 and len(second.skipped) == 10
     assert deterministic_files(tmp_path) == deterministic_files(reference)
 
 
 def test_dask_refuses_multithreaded_workers(tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None,
-                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
-        with pytest.raises(CampaignError, match="--nthreads 1"):
-            run_campaign(synthetic_episode, plan(), tmp_path, scheduler=client, progress=False)
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None, silence_logs=40
+        ) as cluster,
+        distributed.Client(cluster) as client,
+        pytest.raises(CampaignError, match="--nthreads 1"),
+    ):
+        run_campaign(synthetic_episode, plan(), tmp_path, scheduler=client, progress=False)
     assert not list(tmp_path.glob("summaries/*/*"))
 
 
 def test_failing_episodes_fail_alone_and_a_rerun_finishes_them(reference, tmp_path):
     actions = {"baseline/2": "exit", "paper/3": "raise", "baseline/4": "segv"}
-    result = run_campaign(synthetic_episode, plan(actions=actions), tmp_path, workers=2, manifest=MANIFEST,
-                          progress=False)
+    result = run_campaign(
+        synthetic_episode, plan(actions=actions), tmp_path, workers=2, manifest=MANIFEST, progress=False
+    )
     failed = {(f.method, f.episode): f for f in result.failed}
     assert set(failed) == {("baseline", 2), ("paper", 3), ("baseline", 4)}
     assert len(result.done) == 9
@@ -173,8 +192,13 @@ def _campaign_subprocess(out: Path) -> subprocess.Popen:
             print(exc)
             sys.exit(130)
     """)
-    return subprocess.Popen([sys.executable, "-c", script], start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", script],
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_for_episodes(out: Path, proc: subprocess.Popen, n: int) -> None:
@@ -275,6 +299,5 @@ def test_seeds_are_independent_of_the_method_and_distinct_per_episode():
     assert len(set(seeds)) == 1000 and all(0 <= s < 2**63 for s in seeds)
     assert episode_seed(7, 3) == episode_seed(7, 3) != episode_seed(8, 3)
     specs = plan_campaign(["a", "b"], 3, seed=7, first_episode=10)
-    assert [(s.method, s.episode) for s in specs] == [("a", 10), ("b", 10), ("a", 11), ("b", 11), ("a", 12),
-                                                      ("b", 12)]
+    assert [(s.method, s.episode) for s in specs] == [("a", 10), ("b", 10), ("a", 11), ("b", 11), ("a", 12), ("b", 12)]
     assert specs[0].seed == specs[1].seed == episode_seed(7, 10)

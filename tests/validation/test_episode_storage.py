@@ -17,18 +17,34 @@ from fatigue_auction.twin.workflow import WorkflowConfig
 from fatigue_auction.validation.analysis.metrics import episode_metrics
 from fatigue_auction.validation.campaign import results
 from fatigue_auction.validation.campaign.episode import _table, as_stored, episode_config, run_episode
-from fatigue_auction.validation.campaign.results import (EpisodeSpec, ResultsError, ResultsWriter, read_episodes,
-                                                         table_path)
+from fatigue_auction.validation.campaign.results import (
+    EpisodeSpec,
+    ResultsError,
+    ResultsWriter,
+    read_episodes,
+    table_path,
+)
 
 # The shield on, with a threshold the human reaches within the episode: every table has rows.
 SCENARIO = load_scenario().with_overrides({"shield.threshold": 0.22, "shield.margin": 0.005})
 KEY = bytes(range(32))
 SPEC = EpisodeSpec("paper+shield", 0, 5, episode_config(SCENARIO, {"cycles": 400, "oracle": "highs"}, KEY))
 # What each encoding of twin/tables.py leaves in a column chunk's footer (RLE: the levels).
-FOOTER = {"dictionary": {"PLAIN", "RLE", "RLE_DICTIONARY"}, "plain": {"PLAIN", "RLE"},
-          "byte_stream_split": {"BYTE_STREAM_SPLIT", "RLE"}, "delta": {"DELTA_BINARY_PACKED", "RLE"}}
-PHYSICAL = {pa.float32(): "FLOAT", pa.float64(): "DOUBLE", pa.int32(): "INT32", pa.int16(): "INT32",
-            pa.int8(): "INT32", pa.string(): "BYTE_ARRAY", pa.bool_(): "BOOLEAN"}
+FOOTER = {
+    "dictionary": {"PLAIN", "RLE", "RLE_DICTIONARY"},
+    "plain": {"PLAIN", "RLE"},
+    "byte_stream_split": {"BYTE_STREAM_SPLIT", "RLE"},
+    "delta": {"DELTA_BINARY_PACKED", "RLE"},
+}
+PHYSICAL = {
+    pa.float32(): "FLOAT",
+    pa.float64(): "DOUBLE",
+    pa.int32(): "INT32",
+    pa.int16(): "INT32",
+    pa.int8(): "INT32",
+    pa.string(): "BYTE_ARRAY",
+    pa.bool_(): "BOOLEAN",
+}
 
 
 @pytest.fixture(scope="module")
@@ -100,8 +116,17 @@ def test_the_summary_recomputed_from_the_files_is_exact(written):
     agents = SCENARIO.data["agents"]
     warmup = SCENARIO.section("episode", EpisodeConfig).warmup_s
     warmup = WorkflowConfig.from_scenario(SCENARIO).flow_time_s() if warmup == "auto" else warmup
-    again = episode_metrics(cycles, tasks, rounds, 0.1, float(SCENARIO.data["sustainability"]["grid_kg_co2_per_kwh"]),
-                            agents["robots"], agents["humans"], warmup, proposals)
+    again = episode_metrics(
+        cycles,
+        tasks,
+        rounds,
+        0.1,
+        float(SCENARIO.data["sustainability"]["grid_kg_co2_per_kwh"]),
+        agents["robots"],
+        agents["humans"],
+        warmup,
+        proposals,
+    )
     summary = read_episodes(out).iloc[0]
     assert again["interventions"] > 0  # the shield's figures are among those recomputed
     assert set(again) <= set(summary.index)
@@ -115,8 +140,12 @@ def test_the_summary_recomputed_from_the_files_is_exact(written):
 
 
 def test_float_columns_are_rounded_to_their_stored_type_once():
-    logged = {"cycle": np.arange(3, dtype=np.int32), "t": np.array([0.1, 0.2, 0.30000000000000004]),
-              "fatigue": np.array([0.2, 0.2 + 1e-9, 1 / 3]), "fatigue_grip": np.array([math.nan, 0.5, 0.1])}
+    logged = {
+        "cycle": np.arange(3, dtype=np.int32),
+        "t": np.array([0.1, 0.2, 0.30000000000000004]),
+        "fatigue": np.array([0.2, 0.2 + 1e-9, 1 / 3]),
+        "fatigue_grip": np.array([math.nan, 0.5, 0.1]),
+    }
     stored = as_stored("cycles", logged)
     assert stored["t"] is logged["t"] and stored["cycle"] is logged["cycle"]  # float64 and ints: as logged
     assert stored["fatigue"].dtype == np.float64
@@ -130,15 +159,29 @@ def test_float_columns_are_rounded_to_their_stored_type_once():
 
 def test_each_field_names_its_encoding_and_the_writer_honours_it(tmp_path):
     assert set(results._ENCODINGS) == set(schema.ENCODINGS)
-    table = _table("rounds", {"cycle": np.arange(4, dtype=np.int32), "welfare": np.linspace(0, 1, 4),
-                              "bid_values": [np.array([1.0, 2.0])] * 4, "status": ["optimal"] * 4})
+    table = _table(
+        "rounds",
+        {
+            "cycle": np.arange(4, dtype=np.int32),
+            "welfare": np.linspace(0, 1, 4),
+            "bid_values": [np.array([1.0, 2.0])] * 4,
+            "status": ["optimal"] * 4,
+        },
+    )
     assert {f.name: f.metadata[results.ENCODING_KEY] for f in table.schema} == {
-        "cycle": b"delta", "welfare": b"byte_stream_split", "bid_values": b"byte_stream_split",
-        "status": b"dictionary"}
+        "cycle": b"delta",
+        "welfare": b"byte_stream_split",
+        "bid_values": b"byte_stream_split",
+        "status": b"dictionary",
+    }
     assert results.column_options(table.schema) == {
         "use_dictionary": ["status"],
-        "column_encoding": {"cycle": "DELTA_BINARY_PACKED", "welfare": "BYTE_STREAM_SPLIT",
-                            "bid_values.list.element": "BYTE_STREAM_SPLIT"}}
+        "column_encoding": {
+            "cycle": "DELTA_BINARY_PACKED",
+            "welfare": "BYTE_STREAM_SPLIT",
+            "bid_values.list.element": "BYTE_STREAM_SPLIT",
+        },
+    }
     results.write_parquet(table, tmp_path / "a.parquet")
     results.write_parquet(pa.concat_tables([table.slice(0, 1), table.slice(1)]), tmp_path / "b.parquet")
     assert (tmp_path / "a.parquet").read_bytes() == (tmp_path / "b.parquet").read_bytes()  # deterministic

@@ -11,9 +11,18 @@ import pandas as pd
 import pytest
 
 from fatigue_auction.validation.analysis.experiment_report import SUMMARY_FILE, cell_table, metrics
-from fatigue_auction.validation.campaign.experiment import (DEFAULT_CELL, HASH_CHARS, MAX_NAME, ExperimentError,
-                                                            Factor, cell_name, cross_product, load_design,
-                                                            plan_cells, run_experiment)
+from fatigue_auction.validation.campaign.experiment import (
+    DEFAULT_CELL,
+    HASH_CHARS,
+    MAX_NAME,
+    ExperimentError,
+    Factor,
+    cell_name,
+    cross_product,
+    load_design,
+    plan_cells,
+    run_experiment,
+)
 from fatigue_auction.validation.campaign.results import read_episodes, read_manifest
 
 REPO = Path(__file__).resolve().parents[2]
@@ -57,9 +66,13 @@ def write(folder: Path, text: str, name: str = "design.toml") -> Path:
 def test_cross_product_varies_the_first_factor_slowest():
     factors = [Factor("workflow.takt_s", (30.0, 20.0)), Factor("bids.bundle_size", (1, 2, 3))]
     assert cross_product(factors) == [
-        {"workflow.takt_s": 30.0, "bids.bundle_size": 1}, {"workflow.takt_s": 30.0, "bids.bundle_size": 2},
-        {"workflow.takt_s": 30.0, "bids.bundle_size": 3}, {"workflow.takt_s": 20.0, "bids.bundle_size": 1},
-        {"workflow.takt_s": 20.0, "bids.bundle_size": 2}, {"workflow.takt_s": 20.0, "bids.bundle_size": 3}]
+        {"workflow.takt_s": 30.0, "bids.bundle_size": 1},
+        {"workflow.takt_s": 30.0, "bids.bundle_size": 2},
+        {"workflow.takt_s": 30.0, "bids.bundle_size": 3},
+        {"workflow.takt_s": 20.0, "bids.bundle_size": 1},
+        {"workflow.takt_s": 20.0, "bids.bundle_size": 2},
+        {"workflow.takt_s": 20.0, "bids.bundle_size": 3},
+    ]
     assert cross_product([]) == [{}]
 
 
@@ -86,8 +99,9 @@ def test_unsafe_or_long_cell_names_get_a_hash_and_stay_distinct():
 
 
 def test_option_factors_set_run_options_and_scenario_factors_the_scenario():
-    cells = plan_cells([Factor("oracle", ("highs", "off")), Factor("auction.w3", (0.6,))],
-                       {"methods": ["paper"], "cycles": 100})
+    cells = plan_cells(
+        [Factor("oracle", ("highs", "off")), Factor("auction.w3", (0.6,))], {"methods": ["paper"], "cycles": 100}
+    )
     assert [c.name for c in cells] == ["auction.w3=0.6,oracle=highs", "auction.w3=0.6,oracle=off"]
     assert cells[1].run == {"methods": ["paper"], "cycles": 100, "oracle": "off"}
     assert cells[1].overrides == {"auction.w3": 0.6}
@@ -97,7 +111,9 @@ def test_option_factors_set_run_options_and_scenario_factors_the_scenario():
 
 
 def test_a_design_file_parses_dotted_keys_either_way(tmp_path):
-    path = write(tmp_path, """
+    path = write(
+        tmp_path,
+        """
 [experiment]
 episodes = 2
 [factors]
@@ -105,7 +121,8 @@ methods = [["baseline", "paper"], "los"]
 cycles = [100, 200]
 [factors.bids]
 bundle_size = [1, 2]
-""")
+""",
+    )
     design = load_design(path)
     assert design.name == "design" and design.seed == 1 and design.out == Path("results-design")
     assert [f.key for f in design.factors] == ["methods", "cycles", "bids.bundle_size"]
@@ -118,31 +135,51 @@ bundle_size = [1, 2]
         load_design(path, cycles=50)
 
 
-@pytest.mark.parametrize("text, key", [
-    ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt" = [30.0]', "unknown key 'workflow.takt'"),
-    ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = ["fast"]', "key 'workflow.takt_s' must be a number"),
-    ('[experiment]\nepisodes = 1\n[factors]\nspeed = [1, 2]', "unknown option 'factors.speed'"),
-    ('[experiment]\nepisodes = 1\n[options]\nspeed = 2', "unknown option 'options.speed'"),
-    ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = []', "'factors.workflow.takt_s' has no levels"),
-    ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = [30.0]\n[factors.workflow]\ntakt_s = [20.0]',
-     "factor 'workflow.takt_s' is given twice"),
-    ('[experiment]\nepisodes = 1\n[options]\ncycles = 100\n[factors]\ncycles = [100, 200]',
-     "'cycles' is given twice"),
-    ('[experiment]\nepisodes = 1\n[options]\nhours = 1\n[factors]\ncycles = [100]', "episode length is given twice"),
-    ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = [30, 30.0]', "level '30' is listed twice"),
-    ('[experiment]\nepisodes = 1\n[options]\nmethods = ["baseline", "magic"]',
-     "'options.methods': unknown method 'magic'"),
-    ('[experiment]\nepisodes = 1\n[factors]\nmethods = [["paper"], ["magic"]]',
-     r"'factors.methods\[1\]': unknown method 'magic'"),
-    ('[experiment]\nepisodes = 1\n[options]\noracle = "gurobi"', "'options.oracle' must be highs, cvxpy or off"),
-    ('[experiment]\nepisodes = 0', "'experiment.episodes' must be an integer >= 1"),
-    ('[experiment]\nseed = 1', "'experiment.episodes' is missing"),
-    ('[experiment]\nepisodes = 1\nruns = 3', "unknown key 'experiment.runs'"),
-    ('[experiment]\nepisodes = 1\n[cells]\na = 1', r"unknown section \[cells\]"),
-    ('[experiment]\nepisodes = 1\nscenario = "nowhere.toml"', "experiment.scenario: .*not found"),
-    ('[experiment]\nepisodes = 1\nscenario = "cell_9x9"', "experiment.scenario: cell_9x9: no such bundled scenario"),
-    ('[experiment\nepisodes = 1', "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt" = [30.0]', "unknown key 'workflow.takt'"),
+        (
+            '[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = ["fast"]',
+            "key 'workflow.takt_s' must be a number",
+        ),
+        ("[experiment]\nepisodes = 1\n[factors]\nspeed = [1, 2]", "unknown option 'factors.speed'"),
+        ("[experiment]\nepisodes = 1\n[options]\nspeed = 2", "unknown option 'options.speed'"),
+        ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = []', "'factors.workflow.takt_s' has no levels"),
+        (
+            '[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = [30.0]\n[factors.workflow]\ntakt_s = [20.0]',
+            "factor 'workflow.takt_s' is given twice",
+        ),
+        (
+            "[experiment]\nepisodes = 1\n[options]\ncycles = 100\n[factors]\ncycles = [100, 200]",
+            "'cycles' is given twice",
+        ),
+        (
+            "[experiment]\nepisodes = 1\n[options]\nhours = 1\n[factors]\ncycles = [100]",
+            "episode length is given twice",
+        ),
+        ('[experiment]\nepisodes = 1\n[factors]\n"workflow.takt_s" = [30, 30.0]', "level '30' is listed twice"),
+        (
+            '[experiment]\nepisodes = 1\n[options]\nmethods = ["baseline", "magic"]',
+            "'options.methods': unknown method 'magic'",
+        ),
+        (
+            '[experiment]\nepisodes = 1\n[factors]\nmethods = [["paper"], ["magic"]]',
+            r"'factors.methods\[1\]': unknown method 'magic'",
+        ),
+        ('[experiment]\nepisodes = 1\n[options]\noracle = "gurobi"', "'options.oracle' must be highs, cvxpy or off"),
+        ("[experiment]\nepisodes = 0", "'experiment.episodes' must be an integer >= 1"),
+        ("[experiment]\nseed = 1", "'experiment.episodes' is missing"),
+        ("[experiment]\nepisodes = 1\nruns = 3", "unknown key 'experiment.runs'"),
+        ("[experiment]\nepisodes = 1\n[cells]\na = 1", r"unknown section \[cells\]"),
+        ('[experiment]\nepisodes = 1\nscenario = "nowhere.toml"', "experiment.scenario: .*not found"),
+        (
+            '[experiment]\nepisodes = 1\nscenario = "cell_9x9"',
+            "experiment.scenario: cell_9x9: no such bundled scenario",
+        ),
+        ("[experiment\nepisodes = 1", "not valid TOML"),
+    ],
+)
 def test_a_bad_design_fails_naming_the_file_and_the_key(tmp_path, text, key):
     path = write(tmp_path, text)
     with pytest.raises(ExperimentError) as info:
@@ -152,8 +189,11 @@ def test_a_bad_design_fails_naming_the_file_and_the_key(tmp_path, text, key):
 
 
 def test_an_impossible_value_fails_before_any_episode_naming_the_cell_and_key(tmp_path, cli):
-    path = write(tmp_path, '[experiment]\nepisodes = 1\nout = "never"\n[options]\noracle = "off"\ncycles = 10\n'
-                           '[factors]\n"workflow.takt_s" = [30.0, -1.0]\n')
+    path = write(
+        tmp_path,
+        '[experiment]\nepisodes = 1\nout = "never"\n[options]\noracle = "off"\ncycles = 10\n'
+        '[factors]\n"workflow.takt_s" = [30.0, -1.0]\n',
+    )
     code, out, err = cli("experiment", path, "--out", tmp_path / "out", "--no-progress")
     assert code == 2
     assert str(path) in err and "cell 'workflow.takt_s=-1'" in err and "takt_s: must be > 0" in err
@@ -165,8 +205,9 @@ def test_an_impossible_value_fails_before_any_episode_naming_the_cell_and_key(tm
 def test_an_event_engine_needs_the_event_cadence(tmp_path):
     from fatigue_auction.validation.campaign.experiment import check_design
 
-    path = write(tmp_path, '[experiment]\nepisodes = 1\n[options]\nengine = "event"\n[factors]\n'
-                           'cadence = ["event", "cycle"]\n')
+    path = write(
+        tmp_path, '[experiment]\nepisodes = 1\n[options]\nengine = "event"\n[factors]\ncadence = ["event", "cycle"]\n'
+    )
     with pytest.raises(ExperimentError, match="cell 'cadence=cycle': engine 'event' needs the event cadence"):
         check_design(load_design(path), tmp_path / "out")
 
@@ -210,8 +251,10 @@ def test_each_cell_is_a_campaign_with_its_manifest(tiny):
     plan = json.loads((out / "experiment.json").read_text())
     assert [c["name"] for c in plan["cells"]] == ["workflow.takt_s=30", "workflow.takt_s=20"]
     # common random numbers: both cells ran the same episode seed
-    seeds = {c: read_episodes(out / "cells" / c)["seed"].unique().tolist() for c in ("workflow.takt_s=30",
-                                                                                      "workflow.takt_s=20")}
+    seeds = {
+        c: read_episodes(out / "cells" / c)["seed"].unique().tolist()
+        for c in ("workflow.takt_s=30", "workflow.takt_s=20")
+    }
     assert seeds["workflow.takt_s=30"] == seeds["workflow.takt_s=20"]
 
 
@@ -222,8 +265,12 @@ def test_the_report_has_a_row_per_cell_and_method_with_the_factor_levels(tiny):
     labels = dict(metrics())
     section = text.split(f"## {labels['mean_fatigue']}\n", 1)[1].split("\n## ", 1)[0]
     rows = [line.split(" | ") for line in section.splitlines() if re.match(r"\| (30|20) \|", line)]
-    assert [(r[0].strip("| "), r[1]) for r in rows] == [("30", "baseline"), ("30", "paper"), ("20", "baseline"),
-                                                         ("20", "paper")]
+    assert [(r[0].strip("| "), r[1]) for r in rows] == [
+        ("30", "baseline"),
+        ("30", "paper"),
+        ("20", "baseline"),
+        ("20", "paper"),
+    ]
     summary = pd.read_parquet(out / SUMMARY_FILE)
     mine = summary[summary["metric"] == "mean_fatigue"]
     assert len(mine) == 4 and (mine["n"] == 1).all()
@@ -263,7 +310,9 @@ def test_a_change_that_would_alter_an_existing_cell_is_refused(tiny, cli, tmp_pa
     # a changed level of a scenario key, through the design's scenario file
     (folder / "base2.toml").write_text("[auction]\nw3 = 0.6\n")
     rescaled = write(folder, TINY.replace('"base.toml"', '"base2.toml"'), "rescaled.toml")
-    with pytest.raises(ExperimentError, match=r"cell 'workflow.takt_s=30'.*'scenario.auction.w3' \(0.55 there, 0.6 now\)"):
+    with pytest.raises(
+        ExperimentError, match=r"cell 'workflow.takt_s=30'.*'scenario.auction.w3' \(0.55 there, 0.6 now\)"
+    ):
         run_experiment(load_design(rescaled, out=copy), progress=False)
     reseeded = write(folder, TINY.replace("seed = 3", "seed = 4"), "reseeded.toml")
     with pytest.raises(ExperimentError, match="another seed"):
@@ -281,21 +330,56 @@ def test_the_study_design_is_the_run_command_s_campaign(tmp_path, cli):
     """experiments/study.toml at a tiny size writes the campaign `fatigue-auction run` writes for the study's
     flags: the same manifest (so each resumes the other) and the same episodes."""
     exp = tmp_path / "exp"
-    code, _, err = cli("experiment", bundled("study.toml"), "--episodes", "1", "--cycles", "100",
-                       "--out", exp, "--no-progress", "--workers", "2")
+    code, _, err = cli(
+        "experiment",
+        bundled("study.toml"),
+        "--episodes",
+        "1",
+        "--cycles",
+        "100",
+        "--out",
+        exp,
+        "--no-progress",
+        "--workers",
+        "2",
+    )
     assert code == 0, err
     cell = exp / "cells" / DEFAULT_CELL
     run = tmp_path / "run"
-    code, _, err = cli("run", "--episodes", "1", "--cycles", "100", "--methods", "baseline,paper", "--out", run,
-                       "--no-progress", "--no-report", "--workers", "2")
+    code, _, err = cli(
+        "run",
+        "--episodes",
+        "1",
+        "--cycles",
+        "100",
+        "--methods",
+        "baseline,paper",
+        "--out",
+        run,
+        "--no-progress",
+        "--no-report",
+        "--workers",
+        "2",
+    )
     assert code == 0, err
     a, b = read_manifest(cell), read_manifest(run)
     for key in ("scenario", "options", "episodes", "pseudonym_key", "methods"):
         assert a[key] == b[key], key
     assert a["options"]["oracle"] == "highs" and a["scenario"]["oracle"]["every"] == 1
     pd.testing.assert_frame_equal(read_episodes(cell), read_episodes(run))
-    code, stdout, _ = cli("run", "--episodes", "1", "--cycles", "100", "--methods", "baseline,paper", "--out", cell,
-                          "--no-progress", "--no-report")
+    code, stdout, _ = cli(
+        "run",
+        "--episodes",
+        "1",
+        "--cycles",
+        "100",
+        "--methods",
+        "baseline,paper",
+        "--out",
+        cell,
+        "--no-progress",
+        "--no-report",
+    )
     assert code == 0 and "0 episodes run, 2 already done" in stdout
 
 

@@ -7,8 +7,8 @@ import pytest
 
 from fatigue_auction.allocators.cats import write_cats
 from fatigue_auction.allocators.generators import random_instance
-from fatigue_auction.validation.cli.main import main
 from fatigue_auction.validation.cli.cmd_gap import example_files
+from fatigue_auction.validation.cli.main import main
 
 
 def run_json(capsys, *argv):
@@ -29,8 +29,17 @@ def test_no_files_solves_the_examples_and_pins_the_witnesses(capsys):
     assert by_name["witness_paper_1_over_k.txt"]["allocators"]["paper"]["ratio"] == pytest.approx(0.202)
     assert by_name["witness_los.txt"]["allocators"]["los"]["ratio"] == pytest.approx(0.452)
     for r in out["instances"]:
-        assert set(r) == {"file", "tasks", "bids", "optimum", "status", "dual_bound", "lp_bound", "oracle_ms",
-                          "allocators"}
+        assert set(r) == {
+            "file",
+            "tasks",
+            "bids",
+            "optimum",
+            "status",
+            "dual_bound",
+            "lp_bound",
+            "oracle_ms",
+            "allocators",
+        }
         assert r["status"] == "optimal" and r["lp_bound"] >= r["optimum"] - 1e-9
         assert set(r["allocators"]) == {"paper", "los", "local_search", "lp_greedy"}
         for a in r["allocators"].values():
@@ -57,10 +66,13 @@ def test_table_output(capsys):
     assert "not a guarantee" in text
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--allocators", "paper,best"], "--allocators: unknown best"),
-    (["--time-limit", "-1"], "--time-limit must be a positive number"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--allocators", "paper,best"], "--allocators: unknown best"),
+        (["--time-limit", "-1"], "--time-limit must be a positive number"),
+    ],
+)
 def test_bad_options_exit_2(capsys, argv, needle):
     assert main(["gap", *argv]) == 2
     assert needle in capsys.readouterr().err
@@ -77,14 +89,30 @@ def test_generate_solves_saves_and_regenerates(tmp_path, capsys):
     from fatigue_auction.allocators.cats import read_cats
     from fatigue_auction.validation.analysis.atlas import generate
 
-    out = run_json(capsys, "--generate", "scheduling:20x60", "--generate", "matching:16x40", "--instances", "2",
-                   "--seed", "4", "--save", str(tmp_path))
+    out = run_json(
+        capsys,
+        "--generate",
+        "scheduling:20x60",
+        "--generate",
+        "matching:16x40",
+        "--instances",
+        "2",
+        "--seed",
+        "4",
+        "--save",
+        str(tmp_path),
+    )
     files = [r["file"] for r in out["instances"]]
     assert [f.rsplit("/", 1)[1] for f in files] == [
-        "scheduling-20x60-seed4-0.cats", "scheduling-20x60-seed4-1.cats",
-        "matching-16x40-seed4-0.cats", "matching-16x40-seed4-1.cats"]
-    for r, (dist, goods, bids, i) in zip(out["instances"], [("scheduling", 20, 60, 0), ("scheduling", 20, 60, 1),
-                                                            ("matching", 16, 40, 0), ("matching", 16, 40, 1)]):
+        "scheduling-20x60-seed4-0.cats",
+        "scheduling-20x60-seed4-1.cats",
+        "matching-16x40-seed4-0.cats",
+        "matching-16x40-seed4-1.cats",
+    ]
+    for r, (dist, goods, bids, i) in zip(
+        out["instances"],
+        [("scheduling", 20, 60, 0), ("scheduling", 20, 60, 1), ("matching", 16, 40, 0), ("matching", 16, 40, 1)],
+    ):
         saved, fresh = read_cats(r["file"]), generate(dist, goods, bids, i, 4).instance
         assert np.array_equal(saved.values, fresh.values) and np.array_equal(saved.xor_group, fresh.xor_group)
         assert r["tasks"] == goods and r["bids"] == bids and r["status"] == "optimal"
@@ -93,11 +121,14 @@ def test_generate_solves_saves_and_regenerates(tmp_path, capsys):
         assert all(0 < a["ratio"] <= 1 + 1e-9 for a in r["allocators"].values())
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--generate", "lines:10x10"], "unknown distribution 'lines'"),
-    (["--generate", "matching:10x10"], "multiple of the 4 airports"),
-    (["--generate", "paths:20x40", "--instances", "0"], "--instances must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--generate", "lines:10x10"], "unknown distribution 'lines'"),
+        (["--generate", "matching:10x10"], "multiple of the 4 airports"),
+        (["--generate", "paths:20x40", "--instances", "0"], "--instances must be >= 1"),
+    ],
+)
 def test_bad_generate_exit_2(capsys, argv, needle):
     assert main(["gap", *argv]) == 2
     assert needle in capsys.readouterr().err

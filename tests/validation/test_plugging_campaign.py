@@ -7,8 +7,7 @@ import json
 
 import pytest
 
-SHORT = ["--episodes", "1", "--cycles", "40", "--methods", "paper", "--workers", "1", "--no-progress",
-         "--no-report"]
+SHORT = ["--episodes", "1", "--cycles", "40", "--methods", "paper", "--workers", "1", "--no-progress", "--no-report"]
 VENDOR = ["--fmu-map", "load=effort,fatigue=strain"]
 
 
@@ -19,8 +18,9 @@ def manifest(out) -> dict:
 def test_the_worked_example_runs_a_campaign(cli, vendor_fmu, tmp_path):
     out = tmp_path / "vendor"
     with pytest.warns(UserWarning, match=r"advisory: ModelStructure/InitialUnknowns.*initial-unknowns"):
-        code, text, err = cli("run", *SHORT, "--out", out, "--fatigue-fmu", vendor_fmu, *VENDOR,
-                              "--fmu-param", "gain=0.02")
+        code, text, err = cli(
+            "run", *SHORT, "--out", out, "--fatigue-fmu", vendor_fmu, *VENDOR, "--fmu-param", "gain=0.02"
+        )
     assert code == 0, err
     assert "1 episodes run" in text
     record = manifest(out)
@@ -64,8 +64,9 @@ def test_the_3ccr_trap_in_a_scenario_names_the_file_key_and_fix(cli, scenario_fi
 
 def test_a_model_exchange_only_fmu_runs_a_campaign(cli, me_only_fmu, tmp_path):
     out = tmp_path / "me"
-    code, text, err = cli("run", *SHORT, "--out", out, "--fatigue-fmu", me_only_fmu, "--fmu-map",
-                          "load=TL,fatigue=fatigue,rest=rest")
+    code, text, err = cli(
+        "run", *SHORT, "--out", out, "--fatigue-fmu", me_only_fmu, "--fmu-map", "load=TL,fatigue=fatigue,rest=rest"
+    )
     assert code == 0, err
     assert "1 episodes run" in text and manifest(out)["fmu_findings"] == {}
 

@@ -28,16 +28,19 @@ def reporting_episode(spec: EpisodeSpec, progress=None) -> EpisodeOutput:
     return EpisodeOutput({"cycles": table}, {"cycles": 3})
 
 
-@pytest.mark.parametrize("n, workers, seconds, kind", [
-    (1, 1, 250.0, "simulated"),           # a lone episode: followed in simulated time, however long
-    (1, 4, 250.0, "simulated"),
-    (2, 2, LONG_EPISODE_S, "simulated"),  # one wave of long episodes
-    (2, 4, 8 * 3600.0, "simulated"),
-    (2, 2, 250.0, "episodes"),            # one wave of short ones: they end together soon anyway
-    (3, 2, 8 * 3600.0, "episodes"),       # more than one wave: the episodes bar moves
-    (40, 2, 250.0, "episodes"),
-    (1, 1, None, "episodes"),             # an episode function without a progress callback
-])
+@pytest.mark.parametrize(
+    "n, workers, seconds, kind",
+    [
+        (1, 1, 250.0, "simulated"),  # a lone episode: followed in simulated time, however long
+        (1, 4, 250.0, "simulated"),
+        (2, 2, LONG_EPISODE_S, "simulated"),  # one wave of long episodes
+        (2, 4, 8 * 3600.0, "simulated"),
+        (2, 2, 250.0, "episodes"),  # one wave of short ones: they end together soon anyway
+        (3, 2, 8 * 3600.0, "episodes"),  # more than one wave: the episodes bar moves
+        (40, 2, 250.0, "episodes"),
+        (1, 1, None, "episodes"),  # an episode function without a progress callback
+    ],
+)
 def test_which_bar(n, workers, seconds, kind):
     assert choose_bar(n, workers, seconds) == kind
 
@@ -59,7 +62,7 @@ def test_bars_show_only_on_a_terminal(monkeypatch):
 class RecordingBar:
     """A stand-in for tqdm that keeps what it was told."""
 
-    made: list["RecordingBar"] = []
+    made: list[RecordingBar] = []
 
     def __init__(self, total=None, unit="", desc="", disable=False, **_):
         self.total, self.unit, self.desc, self.disable = total, unit, desc, disable

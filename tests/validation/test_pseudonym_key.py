@@ -26,8 +26,9 @@ def _own_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def _run(out: Path, **kwargs) -> None:
-    result = start_campaign(load_scenario(), ["paper"], 1, 5, out, OPTIONS, workers=1, progress=False,
-                            command=["test"], **kwargs)
+    result = start_campaign(
+        load_scenario(), ["paper"], 1, 5, out, OPTIONS, workers=1, progress=False, command=["test"], **kwargs
+    )
     assert not result.failed
 
 

@@ -14,8 +14,8 @@ import pyarrow as pa
 import pytest
 
 from fatigue_auction.validation.analysis import report
-from fatigue_auction.validation.cli.main import main
 from fatigue_auction.validation.campaign.results import EpisodeOutput, EpisodeSpec, Manifest, ResultsWriter, table_path
+from fatigue_auction.validation.cli.main import main
 
 METHODS = ("baseline", "paper", "los")
 EPISODES = 4
@@ -33,13 +33,22 @@ def _episode(method: str, episode: int) -> EpisodeOutput:
     active = rng.random(n) < {"baseline": 0.5, "paper": 0.6}.get(method, 0.58)
     klass = rng.choice(4, n, p=[0.9, 0.09, 0.008, 0.002]).astype(np.int8)
     cycles = {
-        "cycle": cycle, "t": cycle * 0.1, "fatigue": fatigue, "semaphore": (fatigue > 0.3).astype(np.int8),
-        "robot_active": active, "human_state": rng.integers(0, 3, n).astype(np.int8),
-        "speed_scale": rng.random(n), "min_distance": 0.3 + rng.random(n), "protective_distance": np.full(n, 0.5),
-        "cycle_class": klass, "closest_region": np.array(["hand"] * n, dtype=object), "robot_energy_j": rng.random(n),
+        "cycle": cycle,
+        "t": cycle * 0.1,
+        "fatigue": fatigue,
+        "semaphore": (fatigue > 0.3).astype(np.int8),
+        "robot_active": active,
+        "human_state": rng.integers(0, 3, n).astype(np.int8),
+        "speed_scale": rng.random(n),
+        "min_distance": 0.3 + rng.random(n),
+        "protective_distance": np.full(n, 0.5),
+        "cycle_class": klass,
+        "closest_region": np.array(["hand"] * n, dtype=object),
+        "robot_energy_j": rng.random(n),
         "pending": rng.integers(0, 6, n).astype(np.int16),
         "tasks_done": np.cumsum(rng.random(n) < 0.02).astype(np.int32),
-        "products_done": np.cumsum(rng.random(n) < 0.004).astype(np.int32), "auction": np.ones(n, bool),
+        "products_done": np.cumsum(rng.random(n) < 0.004).astype(np.int32),
+        "auction": np.ones(n, bool),
         "n_bids": rng.integers(1, 9, n).astype(np.int32),
         **{f"fatigue_{r}": fatigue * (1 + i * 0.1) for i, r in enumerate(REGIONS)},
     }
@@ -48,11 +57,14 @@ def _episode(method: str, episode: int) -> EpisodeOutput:
         tables.update(_auction_tables(method, rng))
     minutes = n * 0.1 / 60
     summary = {
-        "cycles": n, "sim_minutes": minutes, "active_cycles_per_min": float(active.sum() / minutes),
+        "cycles": n,
+        "sim_minutes": minutes,
+        "active_cycles_per_min": float(active.sum() / minutes),
         "tasks_per_min": float(cycles["tasks_done"][-1] / minutes),
         "products_per_min": float(cycles["products_done"][-1] / minutes),
         **_per_hour(cycles, n * 0.1),
-        "mean_fatigue": float(fatigue.mean()), "robot_utilisation_pct": 100 * float(active.mean()),
+        "mean_fatigue": float(fatigue.mean()),
+        "robot_utilisation_pct": 100 * float(active.mean()),
         "collision_free_pct": 100 * (1 - float(np.mean(klass == 3))),
         "separation_compliance_pct": 100 * (1 - float(np.mean(klass >= 2))),
     }
@@ -74,13 +86,46 @@ def _per_hour(cycles: dict[str, np.ndarray], end_s: float, warmup_s: float = 44.
 
 def _auction_tables(method: str, rng: np.random.Generator) -> dict[str, pa.Table]:
     """Rounds with real instances (two agents, singleton and pair bundles), decisions and round timings."""
-    rounds: dict[str, list] = {k: [] for k in (
-        "cycle", "n_tasks", "n_bids", "allocator", "welfare", "value_paper", "value_los", "value_local_search",
-        "optimum", "ratio", "lp_bound", "dual_bound", "status", "bid_agent", "bid_ptr", "bid_tasks", "bid_values",
-        "bid_durations", "capacities")}
-    decisions: dict[str, list] = {k: [] for k in ("cycle", "agent", "tasks", "bid", "term_value", "term_time",
-                                                  "term_energy", "term_proximity", "term_fatigue",
-                                                  "term_complexity", "synergy")}
+    rounds: dict[str, list] = {
+        k: []
+        for k in (
+            "cycle",
+            "n_tasks",
+            "n_bids",
+            "allocator",
+            "welfare",
+            "value_paper",
+            "value_los",
+            "value_local_search",
+            "optimum",
+            "ratio",
+            "lp_bound",
+            "dual_bound",
+            "status",
+            "bid_agent",
+            "bid_ptr",
+            "bid_tasks",
+            "bid_values",
+            "bid_durations",
+            "capacities",
+        )
+    }
+    decisions: dict[str, list] = {
+        k: []
+        for k in (
+            "cycle",
+            "agent",
+            "tasks",
+            "bid",
+            "term_value",
+            "term_time",
+            "term_energy",
+            "term_proximity",
+            "term_fatigue",
+            "term_complexity",
+            "synergy",
+        )
+    }
     for c in range(0, CYCLES, 10):
         n_tasks = int(rng.integers(2, 5))
         bundles = [[t] for t in range(n_tasks)] + [[t, t + 1] for t in range(n_tasks - 1)]
@@ -118,11 +163,17 @@ def _auction_tables(method: str, rng: np.random.Generator) -> dict[str, pa.Table
                 decisions[f"term_{name}"].append(float(v))
             decisions["synergy"].append(0.0)
     k = len(rounds["cycle"])
-    timings = {"cycle": rounds["cycle"], "allocator_us": rng.lognormal(3, 0.5, k).tolist(),
-               "oracle_us": rng.lognormal(7, 0.5, k).tolist()}
+    timings = {
+        "cycle": rounds["cycle"],
+        "allocator_us": rng.lognormal(3, 0.5, k).tolist(),
+        "oracle_us": rng.lognormal(7, 0.5, k).tolist(),
+    }
     list_types = {"bid_agent": pa.list_(pa.int32()), "bid_ptr": pa.list_(pa.int32()), "bid_tasks": pa.list_(pa.int32())}
-    return {"rounds": pa.table({k: pa.array(v, type=list_types.get(k)) for k, v in rounds.items()}),
-            "decisions": pa.table(decisions), "round_timings": pa.table(timings)}
+    return {
+        "rounds": pa.table({k: pa.array(v, type=list_types.get(k)) for k, v in rounds.items()}),
+        "decisions": pa.table(decisions),
+        "round_timings": pa.table(timings),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -130,9 +181,15 @@ def results_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
     specs = [EpisodeSpec(m, e, 1000 + e) for m in METHODS for e in range(EPISODES)]
     with ResultsWriter(out) as writer:
-        writer.write_manifest(Manifest(scenario={"episode": {"cycles": CYCLES}}, options={"cycles": CYCLES},
-                                       fmu_hashes={"linear.fmu": "ab" * 32}, command=["fatigue-auction", "run"]),
-                              specs)
+        writer.write_manifest(
+            Manifest(
+                scenario={"episode": {"cycles": CYCLES}},
+                options={"cycles": CYCLES},
+                fmu_hashes={"linear.fmu": "ab" * 32},
+                command=["fatigue-auction", "run"],
+            ),
+            specs,
+        )
         for spec in specs:
             writer.write_episode(spec, _episode(spec.method, spec.episode))
         writer.write_episodes()
@@ -152,24 +209,43 @@ def _blocks(rep: report.Report, kind: type) -> list:
 
 def test_report_has_every_table_and_figure(built):
     titles = {t.title for t in _blocks(built, report.Table)}
-    for title in ("Per method", "Verdict per claim", "One-way ANOVA", "Tukey HSD", "Shapiro-Wilk",
-                  "Rounds by oracle status", "Welfare / optimum per round",
-                  "Welfare / optimum by the round's number of tasks", "Worst rounds", "Latency per round",
-                  "Share of winning bids by deciding term", "Versions", "FMUs (SHA-256)", "Episodes and seeds",
-                  "Certified bound: welfare / LP bound (every round, checked or not)",
-                  "Every logged greedy against the optimum (all checked rounds, all methods)"):
+    for title in (
+        "Per method",
+        "Verdict per claim",
+        "One-way ANOVA",
+        "Tukey HSD",
+        "Shapiro-Wilk",
+        "Rounds by oracle status",
+        "Welfare / optimum per round",
+        "Welfare / optimum by the round's number of tasks",
+        "Worst rounds",
+        "Latency per round",
+        "Share of winning bids by deciding term",
+        "Versions",
+        "FMUs (SHA-256)",
+        "Episodes and seeds",
+        "Certified bound: welfare / LP bound (every round, checked or not)",
+        "Every logged greedy against the optimum (all checked rounds, all methods)",
+    ):
         assert title in titles, title
     names = {i.name for i in _blocks(built, report.Image)}
-    assert names == {"fatigue_over_cycles", "utilisation_over_cycles", "safety_events", "episode_boxplots",
-                     "ratio_distribution", "ratio_vs_size", "latency"}
+    assert names == {
+        "fatigue_over_cycles",
+        "utilisation_over_cycles",
+        "safety_events",
+        "episode_boxplots",
+        "ratio_distribution",
+        "ratio_vs_size",
+        "latency",
+    }
     for image in _blocks(built, report.Image):
         assert image.png.startswith(b"\x89PNG\r\n\x1a\n")
     assert not {"Missing or corrupt episode files", "Absent data"} & {s.title for s in built.sections}
 
 
 def test_table_2_numbers_come_from_the_episodes(built, results_dir):
-    from fatigue_auction.validation.campaign.results import read_episodes
     from fatigue_auction.validation.analysis.stats import describe
+    from fatigue_auction.validation.campaign.results import read_episodes
 
     table = next(t for t in _blocks(built, report.Table) if t.title == "Per method").frame
     ep = read_episodes(results_dir)
@@ -202,8 +278,11 @@ def test_worst_rounds_exported_as_cats(built, results_dir, tmp_path):
     from fatigue_auction.validation.campaign.results import read_table
 
     rounds = read_table(results_dir, "rounds")
-    logged = rounds[(rounds["method"] == row["method"]) & (rounds["episode"] == int(row["episode"]))
-                    & (rounds["cycle"] == int(row["cycle"]))].iloc[0]
+    logged = rounds[
+        (rounds["method"] == row["method"])
+        & (rounds["episode"] == int(row["episode"]))
+        & (rounds["cycle"] == int(row["cycle"]))
+    ].iloc[0]
     np.testing.assert_allclose(inst.values, logged["bid_values"])
     np.testing.assert_array_equal(inst.bid_tasks, logged["bid_tasks"])
     assert inst.n_tasks == logged["n_tasks"]
@@ -266,8 +345,13 @@ def test_absent_columns_are_reported_not_fatal(tmp_path):
         writer.write_episodes()
     rep = report.build_report(out)
     note = rep.section("Absent data").blocks[0].text
-    for part in ("column `cycles.robot_active`", "column `episodes.products_per_hour`", "table `rounds`",
-                 "table `decisions`", "table `round_timings`"):
+    for part in (
+        "column `cycles.robot_active`",
+        "column `episodes.products_per_hour`",
+        "table `rounds`",
+        "table `decisions`",
+        "table `round_timings`",
+    ):
         assert part in note
     names = {i.name for i in _blocks(rep, report.Image)}
     assert "utilisation_over_cycles" not in names and "fatigue_over_cycles" in names
@@ -304,16 +388,34 @@ def test_report_command(results_dir, tmp_path, capsys):
 def test_the_manifest_command_names_no_folder_of_the_machine():
     from fatigue_auction.validation.analysis.report import portable_command
 
-    recorded = ["/root/.venv/bin/fatigue-auction", "run", "--episodes", "3", "--out", "/work/x/study",
-                "--fatigue-fmu=/home/u/models/my.fmu", "scenarios/shift.toml"]
-    assert portable_command(recorded) == ("fatigue-auction run --episodes 3 --out study --fatigue-fmu=my.fmu "
-                                          "scenarios/shift.toml")
+    recorded = [
+        "/root/.venv/bin/fatigue-auction",
+        "run",
+        "--episodes",
+        "3",
+        "--out",
+        "/work/x/study",
+        "--fatigue-fmu=/home/u/models/my.fmu",
+        "scenarios/shift.toml",
+    ]
+    assert portable_command(recorded) == (
+        "fatigue-auction run --episodes 3 --out study --fatigue-fmu=my.fmu scenarios/shift.toml"
+    )
 
 
 def test_a_campaign_without_the_oracle_says_so_instead_of_empty_tables():
-    rounds = pd.DataFrame({"method": ["paper"] * 3, "episode": [0] * 3, "cycle": [1, 2, 3], "welfare": [1.0] * 3,
-                           "optimum": [math.nan] * 3, "ratio": [math.nan] * 3, "lp_bound": [math.nan] * 3,
-                           "status": ["unchecked"] * 3})
+    rounds = pd.DataFrame(
+        {
+            "method": ["paper"] * 3,
+            "episode": [0] * 3,
+            "cycle": [1, 2, 3],
+            "welfare": [1.0] * 3,
+            "optimum": [math.nan] * 3,
+            "ratio": [math.nan] * 3,
+            "lp_bound": [math.nan] * 3,
+            "status": ["unchecked"] * 3,
+        }
+    )
     section = report.optimality_section(None, rounds, None)
     titles = [b.title for b in section.blocks if isinstance(b, report.Table)]
     assert titles == ["Rounds by oracle status"]

@@ -28,8 +28,10 @@ from fatigue_auction.validation.campaign.results import (
 
 def output(episode: int, n: int = 5, **summary) -> EpisodeOutput:
     cycles = pa.table({"cycle": np.arange(n), "fatigue": np.linspace(0, 1, n) + episode})
-    return EpisodeOutput({"cycles": cycles, "timings": pa.table({"oracle_s": [0.1 * episode]})},
-                         {"cycles": n, "mean_fatigue": float(cycles["fatigue"].to_numpy().mean()), **summary})
+    return EpisodeOutput(
+        {"cycles": cycles, "timings": pa.table({"oracle_s": [0.1 * episode]})},
+        {"cycles": n, "mean_fatigue": float(cycles["fatigue"].to_numpy().mean()), **summary},
+    )
 
 
 def write(out, specs_and_outputs):
@@ -40,12 +42,21 @@ def write(out, specs_and_outputs):
 
 
 def test_round_trip_with_partition_columns(tmp_path):
-    write(tmp_path, [(EpisodeSpec("paper", 1, 11), output(1)), (EpisodeSpec("baseline", 0, 10), output(0, 3)),
-                     (EpisodeSpec("paper", 0, 10), output(0))])
+    write(
+        tmp_path,
+        [
+            (EpisodeSpec("paper", 1, 11), output(1)),
+            (EpisodeSpec("baseline", 0, 10), output(0, 3)),
+            (EpisodeSpec("paper", 0, 10), output(0)),
+        ],
+    )
     cycles = read_table(tmp_path, "cycles")
     assert list(cycles.columns) == ["method", "episode", "cycle", "fatigue"]
     assert cycles[["method", "episode"]].drop_duplicates().values.tolist() == [
-        ["baseline", 0], ["paper", 0], ["paper", 1]]
+        ["baseline", 0],
+        ["paper", 0],
+        ["paper", 1],
+    ]
     assert cycles["episode"].dtype == np.int32 and len(cycles) == 3 + 5 + 5
     paper1 = cycles[(cycles["method"] == "paper") & (cycles["episode"] == 1)]
     np.testing.assert_array_equal(paper1["fatigue"], np.linspace(0, 1, 5) + 1)
@@ -59,14 +70,18 @@ def test_round_trip_with_partition_columns(tmp_path):
 
     episodes = read_episodes(tmp_path)
     assert episodes[["method", "episode", "seed", "cycles"]].values.tolist() == [
-        ["baseline", 0, 10, 3], ["paper", 0, 10, 5], ["paper", 1, 11, 5]]
+        ["baseline", 0, 10, 3],
+        ["paper", 0, 10, 5],
+        ["paper", 1, 11, 5],
+    ]
     # episodes.parquet is the same table as the one read from the summaries
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "episodes.parquet"), episodes)
 
 
 def test_same_table_same_bytes_whatever_its_chunks_or_metadata(tmp_path):
-    frame = pd.DataFrame({"x": np.arange(3000, dtype=np.int64), "y": np.sin(np.arange(3000.0)),
-                          "s": ["green", "red", "yellow"] * 1000})
+    frame = pd.DataFrame(
+        {"x": np.arange(3000, dtype=np.int64), "y": np.sin(np.arange(3000.0)), "s": ["green", "red", "yellow"] * 1000}
+    )
     plain = pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(None)
     chunked = pa.concat_tables([plain.slice(0, 1000), plain.slice(1000, 1500), plain.slice(2500)])
     with_pandas_metadata = pa.Table.from_pandas(frame, preserve_index=False)
@@ -85,8 +100,9 @@ def test_two_directories_same_episodes_same_bytes(tmp_path):
     episodes = [(EpisodeSpec("paper", e, 100 + e), output(e)) for e in range(3)]
     write(tmp_path / "a", episodes)
     write(tmp_path / "b", episodes[::-1])  # written in another order
-    files = lambda d: {p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()
-                       and p.name != ".lock"}
+    files = lambda d: {
+        p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".lock"
+    }
     assert files(tmp_path / "a") == files(tmp_path / "b") and len(files(tmp_path / "a")) == 10
 
 
@@ -123,9 +139,8 @@ def test_ctrl_c_during_a_commit_waits_for_its_end(tmp_path, monkeypatch):
         real_replace(src, dst)
 
     monkeypatch.setattr(results.os, "replace", replace_then_ctrl_c)
-    with ResultsWriter(tmp_path) as writer:
-        with pytest.raises(KeyboardInterrupt):
-            writer.write_episode(EpisodeSpec("paper", 0, 1), output(0))
+    with ResultsWriter(tmp_path) as writer, pytest.raises(KeyboardInterrupt):
+        writer.write_episode(EpisodeSpec("paper", 0, 1), output(0))
     assert len(moves) == 3  # cycles, timings, then the summary: all of them before the interrupt
     assert len(read_table(tmp_path, "cycles")) == 5
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
@@ -157,8 +172,13 @@ def test_damaged_or_missing_files_are_named_and_skipped(tmp_path):
 def test_tables_whose_columns_differ_between_episodes_are_unified(tmp_path):
     extra = output(1)
     cycles = extra.tables["cycles"].append_column("energy", pa.array([1.0] * 5))
-    write(tmp_path, [(EpisodeSpec("exact", 0, 0), output(0)),
-                     (EpisodeSpec("exact", 1, 1), EpisodeOutput({"cycles": cycles}, {"cycles": 5}))])
+    write(
+        tmp_path,
+        [
+            (EpisodeSpec("exact", 0, 0), output(0)),
+            (EpisodeSpec("exact", 1, 1), EpisodeOutput({"cycles": cycles}, {"cycles": 5})),
+        ],
+    )
     frame = read_table(tmp_path, "cycles")
     assert frame["energy"].isna().sum() == 5 and frame["energy"].sum() == 5.0
     assert len(read_table(tmp_path, "timings")) == 1  # episode 1 wrote no timings: not "missing"
@@ -188,9 +208,11 @@ def test_bad_outputs_are_refused_with_the_part_named(tmp_path):
         for bad, message in cases:
             with pytest.raises(ResultsError, match=message):
                 writer.write_episode(spec, bad)
-        for bad_spec, message in [(EpisodeSpec("pa per", 0, 1), "method 'pa per'"),
-                                  (EpisodeSpec("paper", 100_000, 1), "episode 100000"),
-                                  (EpisodeSpec("paper", 0, -1), "seed -1")]:
+        for bad_spec, message in [
+            (EpisodeSpec("pa per", 0, 1), "method 'pa per'"),
+            (EpisodeSpec("paper", 100_000, 1), "episode 100000"),
+            (EpisodeSpec("paper", 0, -1), "seed -1"),
+        ]:
             with pytest.raises(ResultsError, match=message):
                 writer.write_episode(bad_spec, output(0))
         writer.write_episode(spec, output(0))
@@ -200,8 +222,13 @@ def test_bad_outputs_are_refused_with_the_part_named(tmp_path):
 
 
 def test_numpy_summary_values_become_plain_and_gaps_become_null(tmp_path):
-    write(tmp_path, [(EpisodeSpec("los", 0, 1), output(0, products=np.int64(3), share=np.float32(0.5))),
-                     (EpisodeSpec("los", 1, 2), output(1, label="x"))])
+    write(
+        tmp_path,
+        [
+            (EpisodeSpec("los", 0, 1), output(0, products=np.int64(3), share=np.float32(0.5))),
+            (EpisodeSpec("los", 1, 2), output(1, label="x")),
+        ],
+    )
     episodes = read_episodes(tmp_path)
     assert episodes["products"].tolist()[0] == 3 and pd.isna(episodes["products"].tolist()[1])
     assert episodes["share"].tolist()[0] == 0.5 and episodes["label"].isna().tolist() == [True, False]
@@ -227,14 +254,21 @@ def test_failures_are_recorded_and_cleared_by_a_success(tmp_path):
 
 
 def test_manifest_merges_a_resumed_campaign_and_refuses_another(tmp_path):
-    manifest = Manifest(scenario={"cell": {"takt_s": 30.0}}, options={"cycles": 2500},
-                        fmu_hashes={"3ccr.fmu": "ab12"}, command=["fatigue-auction", "run"])
+    manifest = Manifest(
+        scenario={"cell": {"takt_s": 30.0}},
+        options={"cycles": 2500},
+        fmu_hashes={"3ccr.fmu": "ab12"},
+        command=["fatigue-auction", "run"],
+    )
     with ResultsWriter(tmp_path) as writer:
         writer.write_manifest(manifest, [EpisodeSpec("paper", 0, 5)])
         record = writer.write_manifest(manifest, [EpisodeSpec("paper", 1, 6), EpisodeSpec("baseline", 0, 5)])
         assert record["methods"] == ["baseline", "paper"]
         assert [(e["method"], e["episode"], e["seed"]) for e in record["episodes"]] == [
-            ("baseline", 0, 5), ("paper", 0, 5), ("paper", 1, 6)]
+            ("baseline", 0, 5),
+            ("paper", 0, 5),
+            ("paper", 1, 6),
+        ]
         assert record["fmu_hashes"] == {"3ccr.fmu": "ab12"} and record["packages"]["numpy"] == np.__version__
         with pytest.raises(ResultsError, match="episode paper/1 has seed 6 here, 7 in this run"):
             writer.write_manifest(manifest, [EpisodeSpec("paper", 1, 7)])
@@ -245,9 +279,8 @@ def test_manifest_merges_a_resumed_campaign_and_refuses_another(tmp_path):
 
 
 def test_one_writer_per_directory(tmp_path):
-    with ResultsWriter(tmp_path):
-        with pytest.raises(ResultsError, match="another campaign is writing here"):
-            ResultsWriter(tmp_path).__enter__()
+    with ResultsWriter(tmp_path), pytest.raises(ResultsError, match="another campaign is writing here"):
+        ResultsWriter(tmp_path).__enter__()
     with ResultsWriter(tmp_path):  # released on exit
         pass
 

@@ -15,14 +15,20 @@ BAD = {
     "nan frequency": ("[episode]\nfrequency_hz = nan\n", "episode.frequency_hz", "must be > 0"),
     "no human": ("[agents]\nhumans = 0\n", "agents.humans", "at least one"),
     "negative stage": ("[workflow.tasks.pick]\nstage = -1\n", "workflow.tasks.pick.stage", "must be >= 0"),
-    "unknown fatigue model": ("[fatigue]\nmodel = \"nope\"\n", "fatigue.model", "got 'nope'"),
+    "unknown fatigue model": ('[fatigue]\nmodel = "nope"\n', "fatigue.model", "got 'nope'"),
     "zero oracle time limit": ("[oracle]\ntime_limit_s = 0.0\n", "oracle.time_limit_s", "must be > 0"),
     "two humans, one start": ("[agents]\nhumans = 2\n", "cell.human_starts", "agents.humans = 2"),
     "robot base in 2-D": ("[cell]\nrobot_bases = [[0.0, 0.0]]\n", "cell.robot_bases[0]", "3 entries, got 2"),
-    "unknown robot station": ("[workflow.tasks.pick]\nrobot_station = \"nowhere\"\n",
-                              "workflow.tasks.pick.robot_station", "'nowhere' is not a robot station"),
-    "unknown human station": ("[workflow.tasks.packaging]\nhuman_station = \"nowhere\"\n",
-                              "workflow.tasks.packaging.human_station", "'nowhere' is not a human station"),
+    "unknown robot station": (
+        '[workflow.tasks.pick]\nrobot_station = "nowhere"\n',
+        "workflow.tasks.pick.robot_station",
+        "'nowhere' is not a robot station",
+    ),
+    "unknown human station": (
+        '[workflow.tasks.packaging]\nhuman_station = "nowhere"\n',
+        "workflow.tasks.packaging.human_station",
+        "'nowhere' is not a human station",
+    ),
 }
 COMMANDS = {
     "scenario": [],

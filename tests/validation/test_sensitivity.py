@@ -9,13 +9,24 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from fatigue_auction.validation.cli.main import main
 from fatigue_auction.validation.analysis.report import Image, Table
+from fatigue_auction.validation.analysis.sensitivity import (
+    COLUMNS,
+    METRICS,
+    check_claim,
+    relative_changes,
+    sensitivity_section,
+    write_sensitivity_report,
+)
 from fatigue_auction.validation.campaign.results import read_episodes, read_table
-from fatigue_auction.validation.analysis.sensitivity import (COLUMNS, METRICS, check_claim, relative_changes,
-                                                             sensitivity_section, write_sensitivity_report)
-from fatigue_auction.validation.campaign.sensitivity import (SensitivityError, default_values, parse_values,
-                                                             plan_settings, run_sensitivity)
+from fatigue_auction.validation.campaign.sensitivity import (
+    SensitivityError,
+    default_values,
+    parse_values,
+    plan_settings,
+    run_sensitivity,
+)
+from fatigue_auction.validation.cli.main import main
 
 CYCLES = 150
 
@@ -23,16 +34,36 @@ CYCLES = 150
 @pytest.fixture(scope="module")
 def fatigue_run(tmp_path_factory, paper):
     out = tmp_path_factory.mktemp("sens") / "fatigue"
-    result = run_sensitivity(paper, "fatigue_rate", [1.0, 1.5], runs=1, cycles=CYCLES, methods=["paper"],
-                             out=out, workers=2, oracle="off", progress=False)
+    result = run_sensitivity(
+        paper,
+        "fatigue_rate",
+        [1.0, 1.5],
+        runs=1,
+        cycles=CYCLES,
+        methods=["paper"],
+        out=out,
+        workers=2,
+        oracle="off",
+        progress=False,
+    )
     return result
 
 
 @pytest.fixture(scope="module")
 def frequency_run(tmp_path_factory, paper):
     out = tmp_path_factory.mktemp("sens") / "frequency"
-    return run_sensitivity(paper, "frequency", [5.0, 10.0], runs=1, cycles=CYCLES,
-                           methods=["baseline", "paper"], out=out, workers=2, oracle="off", progress=False)
+    return run_sensitivity(
+        paper,
+        "frequency",
+        [5.0, 10.0],
+        runs=1,
+        cycles=CYCLES,
+        methods=["baseline", "paper"],
+        out=out,
+        workers=2,
+        oracle="off",
+        progress=False,
+    )
 
 
 def test_defaults_are_nominal_and_ten_percent(paper):
@@ -85,8 +116,10 @@ def test_higher_fatigue_rate_means_more_fatigue_in_the_same_episode(fatigue_run)
     gain_faster = faster["mean_fatigue"].item() - f0
     assert gain_nominal > 0
     assert gain_faster > 1.2 * gain_nominal
-    cycles = {name: read_table(out / name, "cycles", columns=["cycle", "fatigue"]).sort_values("cycle")
-              for name in ("fatigue_rate=1", "fatigue_rate=1.5")}
+    cycles = {
+        name: read_table(out / name, "cycles", columns=["cycle", "fatigue"]).sort_values("cycle")
+        for name in ("fatigue_rate=1", "fatigue_rate=1.5")
+    }
     assert cycles["fatigue_rate=1.5"]["fatigue"].iloc[-1] > cycles["fatigue_rate=1"]["fatigue"].iloc[-1]
 
 
@@ -107,10 +140,17 @@ def test_report_has_a_section_per_metric_with_curve_table_and_claim(fatigue_run)
 
 
 def test_relative_change_and_claim_on_a_hand_made_summary():
-    frame = pd.DataFrame({
-        "param": "w1", "value": [0.54, 0.6, 0.66, 0.54, 0.6, 0.66], "method": "paper",
-        "metric": ["a", "a", "a", "b", "b", "b"], "mean": [98.0, 100.0, 102.5, 1.0, 1.0, 1.05],
-        "sd": 1.0, "n": 5})
+    frame = pd.DataFrame(
+        {
+            "param": "w1",
+            "value": [0.54, 0.6, 0.66, 0.54, 0.6, 0.66],
+            "method": "paper",
+            "metric": ["a", "a", "a", "b", "b", "b"],
+            "mean": [98.0, 100.0, 102.5, 1.0, 1.0, 1.05],
+            "sd": 1.0,
+            "n": 5,
+        }
+    )
     changes = relative_changes(frame, 0.6)
     a = changes[changes["metric"] == "a"]
     assert a["change_pct"].tolist() == pytest.approx([-2.0, 0.0, 2.5])
@@ -125,17 +165,20 @@ def test_relative_change_and_claim_on_a_hand_made_summary():
     assert not untested.tested and math.isnan(untested.worst_pct)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--param", "w5"], "invalid choice: 'w5'"),
-    (["--param", "w1", "--values", "0.5,abc"], "'abc' is not a number"),
-    (["--param", "w1", "--values", ""], "at least one number"),
-    (["--param", "w1", "--values", "0.5,0.5"], "listed twice"),
-    (["--param", "w1", "--values=-0.1,0.6"], "auction.w1"),
-    (["--param", "fatigue_rate", "--values", "0,1"], "fatigue_rate 0 must be > 0"),
-    (["--param", "frequency", "--values", "0,10"], "frequency 0 Hz must be > 0"),
-    (["--param", "w1", "--runs", "0"], "--runs: must be >= 1"),
-    (["--param", "w1", "--methods", "paper,nope"], "unknown method 'nope'"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--param", "w5"], "invalid choice: 'w5'"),
+        (["--param", "w1", "--values", "0.5,abc"], "'abc' is not a number"),
+        (["--param", "w1", "--values", ""], "at least one number"),
+        (["--param", "w1", "--values", "0.5,0.5"], "listed twice"),
+        (["--param", "w1", "--values=-0.1,0.6"], "auction.w1"),
+        (["--param", "fatigue_rate", "--values", "0,1"], "fatigue_rate 0 must be > 0"),
+        (["--param", "frequency", "--values", "0,10"], "frequency 0 Hz must be > 0"),
+        (["--param", "w1", "--runs", "0"], "--runs: must be >= 1"),
+        (["--param", "w1", "--methods", "paper,nope"], "unknown method 'nope'"),
+    ],
+)
 def test_bad_input_is_rejected_before_any_work(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
     with pytest.raises(SystemExit) if message.startswith("invalid choice") else nullcontext():

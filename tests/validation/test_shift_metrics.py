@@ -20,13 +20,18 @@ def test_jain_index_by_hand():
 
 
 def test_shift_metrics_by_hand():
-    cycles = {"fatigue": np.array([0.1, 0.5, 0.3]), "semaphore": np.array([0, 2, 1]), "pending": np.array([0, 2, 4]),
-              "human1_fatigue": np.array([0.3, 0.5, 0.1]), "human0_fatigue": np.array([0.1, 0.2, 0.3])}
+    cycles = {
+        "fatigue": np.array([0.1, 0.5, 0.3]),
+        "semaphore": np.array([0, 2, 1]),
+        "pending": np.array([0, 2, 4]),
+        "human1_fatigue": np.array([0.3, 0.5, 0.1]),
+        "human0_fatigue": np.array([0.1, 0.2, 0.3]),
+    }
     tasks = {"agent_id": ["human0", "robot0", "human0"], "start_t": [0.0, 0.5, 1.0], "done_t": [0.2, 1.5, 1.2]}
     m = shift_metrics(cycles, tasks, h=1.0)
     assert m["peak_fatigue"] == 0.5
     assert m["pct_time_above_red"] == pytest.approx(100 / 3)
-    assert m["jain_fatigue"] == pytest.approx(0.5 ** 2 / (2 * (0.2 ** 2 + 0.3 ** 2)))  # means 0.2 and 0.3
+    assert m["jain_fatigue"] == pytest.approx(0.5**2 / (2 * (0.2**2 + 0.3**2)))  # means 0.2 and 0.3
     assert m["mean_queue"] == 2.0
     assert m["busy_pct_human0"] == pytest.approx(100 * 0.4 / 3) and m["busy_pct_robot0"] == pytest.approx(100 / 3)
     one = shift_metrics({**{k: cycles[k] for k in ("fatigue", "semaphore", "pending")}}, tasks, h=1.0)
@@ -46,5 +51,5 @@ def test_each_humans_fatigue_is_logged_in_a_cell_of_several(detail):
     assert (cycles["fatigue"].to_numpy() == each.max(axis=1)).all()  # the most tired human's
     assert each.std(axis=0).min() > 0 and (each[:, 0] != each[:, 1]).any()
     means = each.astype(float).mean(axis=0)
-    assert out.summary["jain_fatigue"] == pytest.approx(means.sum() ** 2 / (2 * (means ** 2).sum()))
+    assert out.summary["jain_fatigue"] == pytest.approx(means.sum() ** 2 / (2 * (means**2).sum()))
     assert out.summary["peak_fatigue"] == pytest.approx(float(cycles["fatigue"].max()))

@@ -14,14 +14,31 @@ import pyarrow as pa
 import pytest
 
 from fatigue_auction.validation.analysis import shift_report
-from fatigue_auction.validation.analysis.experiment_report import (build_experiment_report, summarise,
-                                                                   write_experiment_report)
+from fatigue_auction.validation.analysis.experiment_report import (
+    build_experiment_report,
+    summarise,
+    write_experiment_report,
+)
 from fatigue_auction.validation.analysis.report import Image, Table, Text, fmt
 from fatigue_auction.validation.analysis.stats import describe
-from fatigue_auction.validation.campaign.experiment import (PLAN_FILE, cell_dir, cell_options, cell_scenario,
-                                                            load_design, plan_record, run_experiment)
-from fatigue_auction.validation.campaign.results import (EpisodeOutput, EpisodeSpec, Manifest, ResultsWriter,
-                                                         read_episodes, read_table, table_path)
+from fatigue_auction.validation.campaign.experiment import (
+    PLAN_FILE,
+    cell_dir,
+    cell_options,
+    cell_scenario,
+    load_design,
+    plan_record,
+    run_experiment,
+)
+from fatigue_auction.validation.campaign.results import (
+    EpisodeOutput,
+    EpisodeSpec,
+    Manifest,
+    ResultsWriter,
+    read_episodes,
+    read_table,
+    table_path,
+)
 
 CYCLES = 2500  # > TRACE_POINTS: the traces are binned
 EPISODES = 2
@@ -57,33 +74,60 @@ def _rounds(method: str, demand: float, episode: int, rng: np.random.Generator) 
     """Rounds and their timings for an auction method (more tasks per round at high demand); none for the
     rule-based baseline."""
     if method == "baseline":
-        return {"rounds": pa.table({"cycle": pa.array([], pa.int32()), "n_tasks": pa.array([], pa.int32()),
-                                    "n_bids": pa.array([], pa.int32())}),
-                "round_timings": pa.table({"cycle": pa.array([], pa.int32()),
-                                           "allocator_us": pa.array([], pa.float64()),
-                                           "oracle_us": pa.array([], pa.float64())})}
+        return {
+            "rounds": pa.table(
+                {
+                    "cycle": pa.array([], pa.int32()),
+                    "n_tasks": pa.array([], pa.int32()),
+                    "n_bids": pa.array([], pa.int32()),
+                }
+            ),
+            "round_timings": pa.table(
+                {
+                    "cycle": pa.array([], pa.int32()),
+                    "allocator_us": pa.array([], pa.float64()),
+                    "oracle_us": pa.array([], pa.float64()),
+                }
+            ),
+        }
     k = 200 + 50 * episode
     n_tasks = rng.integers(1, int(10 * demand), k).astype(np.int32)
     allocator_us = rng.lognormal(9, 1.5, k)  # some rounds above 100 ms
-    return {"rounds": pa.table({"cycle": np.arange(k, dtype=np.int32) * 5, "n_tasks": n_tasks,
-                                "n_bids": (n_tasks * 3 + rng.integers(0, 4, k)).astype(np.int32)}),
-            "round_timings": pa.table({"cycle": np.arange(k, dtype=np.int32) * 5, "allocator_us": allocator_us,
-                                       "oracle_us": np.full(k, math.nan)})}
+    return {
+        "rounds": pa.table(
+            {
+                "cycle": np.arange(k, dtype=np.int32) * 5,
+                "n_tasks": n_tasks,
+                "n_bids": (n_tasks * 3 + rng.integers(0, 4, k)).astype(np.int32),
+            }
+        ),
+        "round_timings": pa.table(
+            {"cycle": np.arange(k, dtype=np.int32) * 5, "allocator_us": allocator_us, "oracle_us": np.full(k, math.nan)}
+        ),
+    }
 
 
-def _episode(cell: str, demand: float, method: str, episode: int, humans: int,
-             planted: tuple | None) -> EpisodeOutput:
+def _episode(cell: str, demand: float, method: str, episode: int, humans: int, planted: tuple | None) -> EpisodeOutput:
     rng = np.random.default_rng([int(demand * 10), METHODS.index(method), episode])
     t = (np.arange(CYCLES) + 1) * 0.1
     each = {f"human{k}_fatigue": (0.1 + 0.2 * np.sin(t / 40 + k) ** 2).astype(np.float32) for k in range(humans)}
     peak = _peak(cell, method, episode, planted)
     each["human0_fatigue"][1234] = peak  # the planted peak, in one cycle (the binned trace must keep it)
-    cycles = {"cycle": np.arange(CYCLES, dtype=np.int32), "t": t,
-              "fatigue": np.max(np.vstack(list(each.values())), axis=0), **(each if humans > 1 else {})}
+    cycles = {
+        "cycle": np.arange(CYCLES, dtype=np.int32),
+        "t": t,
+        "fatigue": np.max(np.vstack(list(each.values())), axis=0),
+        **(each if humans > 1 else {}),
+    }
     tasks = 900 + 100 * demand - 40 * (method == "paper+shield") + 5 * episode
-    summary = {"cycles": CYCLES, "peak_fatigue": float(np.float32(peak)), "tasks_per_hour": tasks,
-               "tasks_done": 60, "mean_fatigue": float(cycles["fatigue"].mean()),
-               "intervention_rate_pct": 12.5 if method == "paper+shield" else math.nan}
+    summary = {
+        "cycles": CYCLES,
+        "peak_fatigue": float(np.float32(peak)),
+        "tasks_per_hour": tasks,
+        "tasks_done": 60,
+        "mean_fatigue": float(cycles["fatigue"].mean()),
+        "intervention_rate_pct": 12.5 if method == "paper+shield" else math.nan,
+    }
     return EpisodeOutput({"cycles": pa.table(cycles), **_rounds(method, demand, episode, rng)}, summary)
 
 
@@ -106,8 +150,7 @@ def _experiment(folder, humans: int = 3, planted: tuple | None = PLANTED):
         with ResultsWriter(cell_dir(out, cell)) as writer:
             writer.write_manifest(Manifest(scenario=scenario.data, options=cell_options(design, cell)), specs)
             for spec in specs:
-                writer.write_episode(spec, _episode(f"{demand:g}", demand, spec.method, spec.episode, humans,
-                                                     planted))
+                writer.write_episode(spec, _episode(f"{demand:g}", demand, spec.method, spec.episode, humans, planted))
             writer.write_episodes()
     return out
 
@@ -140,8 +183,9 @@ def test_the_shield_check_finds_the_planted_violation(shift):
     assert sentence.startswith("The shield check failed: 1 of 4 shielded episodes went above the threshold 0.4")
     assert "largest peak 0.4123" in sentence
     table = next(t for t in _blocks(section, Table) if t.title == "Shielded episodes above the threshold").frame
-    assert table.to_dict("records") == [{"cell": "workflow.demand=1", "method": "paper+shield", "episode": "1",
-                                         "peak": "0.4123", "threshold": "0.4"}]
+    assert table.to_dict("records") == [
+        {"cell": "workflow.demand=1", "method": "paper+shield", "episode": "1", "peak": "0.4123", "threshold": "0.4"}
+    ]
 
 
 def test_the_shield_check_passes_within_float32_and_names_the_largest_peak(tmp_path):
@@ -150,15 +194,17 @@ def test_the_shield_check_passes_within_float32_and_names_the_largest_peak(tmp_p
     out = _experiment(tmp_path, planted=None)
     section = build_experiment_report(out).section("Shift")
     sentence = next(b.text for b in _blocks(section, Text) if b.text.startswith("The shield check"))
-    assert sentence.startswith("The shield check: all 4 shielded episodes stayed at or below the threshold 0.4 "
-                               "(largest peak 0.4;")
+    assert sentence.startswith(
+        "The shield check: all 4 shielded episodes stayed at or below the threshold 0.4 (largest peak 0.4;"
+    )
     assert not [t for t in _blocks(section, Table) if "above the threshold" in t.title]
 
 
 def test_without_a_shielded_method_the_check_says_so(shift):
     out, _ = shift
-    cells = shift_report.shift_cells(out, json.loads((out / PLAN_FILE).read_text()),
-                                     {"workflow.demand=1.5": _summaries(out, "workflow.demand=1.5")})
+    cells = shift_report.shift_cells(
+        out, json.loads((out / PLAN_FILE).read_text()), {"workflow.demand=1.5": _summaries(out, "workflow.demand=1.5")}
+    )
     plain = [dataclasses.replace(c, episodes=c.episodes[c.episodes["method"] != "paper+shield"]) for c in cells]
     assert shift_report.shield_blocks(plain) == [Text("The shield check: no shielded method ran in this experiment.")]
 
@@ -187,8 +233,10 @@ def test_the_round_tables_hold_numpys_percentiles_of_the_highest_demand_cell(shi
             continue
         assert row["p99 ms"] == fmt(np.percentile(ms, 99)) and row["max ms"] == fmt(ms.max())
         assert row[budget] == fmt(100 * float(np.mean(ms > 100.0))) and 0 < np.mean(ms > 100.0) < 1
-    assert any(t.text.startswith("Round sizes and latency") and "cell `workflow.demand=1.5`" in t.text
-               for t in _blocks(section, Text))
+    assert any(
+        t.text.startswith("Round sizes and latency") and "cell `workflow.demand=1.5`" in t.text
+        for t in _blocks(section, Text)
+    )
     # the oracle was off: the coalition rounds' gap says why it has no table
     assert _blocks(section, Text)[-1].text.startswith("Optimality gap of the coalition rounds: no round was checked")
     assert "shift_round_sizes" in {i.name for i in _blocks(section, Image)}
@@ -200,11 +248,17 @@ def test_the_traces_are_drawn_per_method_pair_and_binned_by_their_maximum(shift)
     assert {"shift_traces_baseline", "shift_traces_paper_paper_shield", "shift_throughput_vs_peak"} <= set(images)
     caption = images["shift_traces_paper_paper_shield"].caption
     assert "paper beside paper+shield" in caption and "maximum over 3 cycles (0.3 s)" in caption
-    cells = shift_report.shift_cells(out, json.loads((out / PLAN_FILE).read_text()),
-                                     {c: _summaries(out, c) for c in ("workflow.demand=1", "workflow.demand=1.5")})
+    cells = shift_report.shift_cells(
+        out,
+        json.loads((out / PLAN_FILE).read_text()),
+        {c: _summaries(out, c) for c in ("workflow.demand=1", "workflow.demand=1.5")},
+    )
     focus = shift_report.focus_cell(json.loads((out / PLAN_FILE).read_text()), cells)
-    assert focus.name == "workflow.demand=1.5" and focus.humans == ["human0_fatigue", "human1_fatigue",
-                                                                     "human2_fatigue"]
+    assert focus.name == "workflow.demand=1.5" and focus.humans == [
+        "human0_fatigue",
+        "human1_fatigue",
+        "human2_fatigue",
+    ]
     assert focus.threshold == pytest.approx(THRESHOLD) and focus.h == pytest.approx(0.1)
     hours, humans, every = shift_report._trace(focus, "paper")
     assert every == 3 and len(hours) == math.ceil(CYCLES / 3) and hours[0] == pytest.approx(0.1 / 3600)
@@ -220,8 +274,9 @@ def test_an_unreadable_trace_is_named_and_the_rest_stands(shift, tmp_path):
     shutil.copytree(shift[0], out)
     table_path(out / "cells" / "workflow.demand=1.5", "cycles", ("paper", 0)).write_bytes(b"not parquet")
     section = build_experiment_report(out).section("Shift")
-    assert any(b.text.startswith("No trace of `paper`: its cycles file could not be read")
-               for b in _blocks(section, Text))
+    assert any(
+        b.text.startswith("No trace of `paper`: its cycles file could not be read") for b in _blocks(section, Text)
+    )
     caption = next(i.caption for i in _blocks(section, Image) if i.name == "shift_traces_paper_paper_shield")
     assert caption.startswith("Each human's fatigue over the shift, paper+shield.")  # the trace that was read
 
@@ -237,7 +292,10 @@ def test_downsampling_keeps_every_maximum():
 
 def test_method_pairs_put_a_method_beside_its_shield():
     assert shift_report.method_pairs(["paper+shield", "baseline", "paper", "los+shield"]) == [
-        ["paper", "paper+shield"], ["baseline"], ["los+shield"]]
+        ["paper", "paper+shield"],
+        ["baseline"],
+        ["los+shield"],
+    ]
 
 
 def test_the_tradeoff_points_are_the_summary_means_and_intervals(shift):
@@ -278,8 +336,10 @@ def test_a_real_shift_experiment_has_the_section(tmp_path):
     """Real episodes of the 3-human shift cell, a few hundred cycles: the tables the section reads are the
     ones episodes write (the per-human columns, rounds, round timings)."""
     path = tmp_path / "real.toml"
-    path.write_text('[experiment]\nscenario = "shift"\nepisodes = 1\n[options]\nmethods = ["baseline", "paper"]\n'
-                    'cycles = 300\noracle = "off"\ncadence = "event"\n[factors]\n"workflow.demand" = [1.5]\n')
+    path.write_text(
+        '[experiment]\nscenario = "shift"\nepisodes = 1\n[options]\nmethods = ["baseline", "paper"]\n'
+        'cycles = 300\noracle = "off"\ncadence = "event"\n[factors]\n"workflow.demand" = [1.5]\n'
+    )
     out = tmp_path / "out"
     run_experiment(load_design(path, out=out), workers=1, progress=False)
     section = build_experiment_report(out).section("Shift")
@@ -289,15 +349,20 @@ def test_a_real_shift_experiment_has_the_section(tmp_path):
     rounds = read_table(out / "cells" / "workflow.demand=1.5", "rounds", methods=["paper"])
     assert list(sizes["method"]) == ["paper"] and sizes["rounds"].item() == str(len(rounds)) != "0"
     assert {"shift_traces_baseline", "shift_traces_paper", "shift_throughput_vs_peak"} <= {
-        i.name for i in _blocks(section, Image)}
+        i.name for i in _blocks(section, Image)
+    }
 
 
 def test_the_coalition_gap_splits_rounds_with_and_without_joint_bids():
     from fatigue_auction.validation.analysis.shift_report import coalition_gap_table
 
-    rounds = pd.DataFrame({"method": ["paper"] * 5 + ["exact"],
-                           "ratio": [0.5, 1.0, 0.9, 1.0, math.nan, 1.0],
-                           "bid_partner": [[-1, 3], [4, -1], [-1], [-1, -1], [3], [-1, 4]]})
+    rounds = pd.DataFrame(
+        {
+            "method": ["paper"] * 5 + ["exact"],
+            "ratio": [0.5, 1.0, 0.9, 1.0, math.nan, 1.0],
+            "bid_partner": [[-1, 3], [4, -1], [-1], [-1, -1], [3], [-1, 4]],
+        }
+    )
     table = coalition_gap_table(rounds, ["paper", "exact", "local_search"]).set_index(["method", "rounds"])
     joint, alone = table.loc[("paper", "with joint bids")], table.loc[("paper", "without")]
     assert (joint["checked"], joint["mean ratio"], joint["min ratio"], joint["% below 1"]) == (2, 0.75, 0.5, 50.0)

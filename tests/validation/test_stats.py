@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, strategies as st
-from scipy.stats import f as f_dist, studentized_range
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.stats import f as f_dist
+from scipy.stats import studentized_range
 
 from fatigue_auction.validation.analysis import figures, stats
 

@@ -69,8 +69,16 @@ def short_campaign(tmp_path_factory):
     from fatigue_auction.validation.campaign.start import start_campaign
 
     out = tmp_path_factory.mktemp("short") / "out"
-    result = start_campaign(load_scenario(), ["baseline", "paper"], 2, 3, out,
-                            {"cycles": 600, "oracle": "off", "cadence": "event"}, workers=2, progress=False)
+    result = start_campaign(
+        load_scenario(),
+        ["baseline", "paper"],
+        2,
+        3,
+        out,
+        {"cycles": 600, "oracle": "off", "cadence": "event"},
+        workers=2,
+        progress=False,
+    )
     assert not result.failed
     return out
 
@@ -80,8 +88,9 @@ def test_active_cycles_per_minute_is_60_f_times_robot_utilisation(short_campaign
 
     episodes = read_episodes(short_campaign)
     f = 10.0  # the study's frequency (paper.toml)
-    np.testing.assert_allclose(episodes["active_cycles_per_min"], 60 * f * episodes["robot_utilisation_pct"] / 100,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        episodes["active_cycles_per_min"], 60 * f * episodes["robot_utilisation_pct"] / 100, rtol=1e-12
+    )
     cycles = read_table(short_campaign, "cycles", columns=["robot_active", "robots_active"])
     for (_, _), group in cycles.groupby(["method", "episode"]):
         minutes = len(group) / f / 60
@@ -105,5 +114,7 @@ def test_report_gives_one_verdict_for_the_two_claims_and_warns_on_short_episodes
     for metric in ("products_per_hour", "products_per_hour_steady"):
         assert any(t.startswith("Warning: 4 of 4 episodes") and f"`{metric}`" in t for t in texts), metric
     per_method = next(b for b in table_2.blocks if isinstance(b, report.Table) and b.title == "Per method").frame
-    assert {"throughput: completed products/h, whole episode",
-            "throughput: completed products/h, steady state (after the warm-up)"} <= set(per_method["metric"])
+    assert {
+        "throughput: completed products/h, whole episode",
+        "throughput: completed products/h, steady state (after the warm-up)",
+    } <= set(per_method["metric"])

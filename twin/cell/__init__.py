@@ -28,8 +28,17 @@ from fatigue_auction.twin.cell.records import (
     RobotStatus,
 )
 
-__all__ = ["SEMAPHORE_RGBA", "Cell", "CellObservation", "FastPaths", "HumanCommand", "HumanStatus", "RobotCommand",
-           "RobotPlan", "RobotStatus"]
+__all__ = [
+    "SEMAPHORE_RGBA",
+    "Cell",
+    "CellObservation",
+    "FastPaths",
+    "HumanCommand",
+    "HumanStatus",
+    "RobotCommand",
+    "RobotPlan",
+    "RobotStatus",
+]
 _FROM_CORE = ("Cell", "FastPaths", "SEMAPHORE_RGBA")
 
 

@@ -18,9 +18,9 @@ speed and separation monitoring) concern people near robots; keeping arms apart 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from operator import is_
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -39,7 +39,7 @@ from fatigue_auction.twin.cell.scene import Scene
 from fatigue_auction.twin.cell.separation import Separation, sweep_human, sweep_robot
 from fatigue_auction.twin.cell.span_timers import clock_span, dwell_span, work_span
 from fatigue_auction.twin.cycle_class import SEVERITY
-from fatigue_auction.twin.human_body import HumanState, HumanAvatar, Posture, WalkPath, posture
+from fatigue_auction.twin.human_body import HumanAvatar, HumanState, Posture, WalkPath, posture
 from fatigue_auction.twin.layout import HOME, CellLayout, agent_name, path_length
 from fatigue_auction.twin.robot import Motion, Robot, RobotState
 from fatigue_auction.twin.safety import (
@@ -76,7 +76,7 @@ class FastPaths:
     still_pairs: bool = True
 
     @classmethod
-    def none(cls) -> "FastPaths":
+    def none(cls) -> FastPaths:
         """Every shortcut off: the long way."""
         return cls(still_steps=False, still_pairs=False)
 
@@ -105,8 +105,10 @@ class _Arm:
         if station in self.q_station:
             return
         if station in self.unreachable:
-            raise ValueError(f"robot {self.index} cannot plan robot station '{station}': from its base at "
-                             f"{tuple(map(float, self.base))} the tool point {self.unreachable[station]}")
+            raise ValueError(
+                f"robot {self.index} cannot plan robot station '{station}': from its base at "
+                f"{tuple(map(float, self.base))} the tool point {self.unreachable[station]}"
+            )
         raise KeyError(f"unknown robot station '{station}' (known: {', '.join(self.known)})")
 
 
@@ -118,8 +120,9 @@ class Cell:
     shortcuts of :meth:`advance` (see :class:`FastPaths`; they never change an observation).
     """
 
-    def __init__(self, scenario: Scenario | None = None, gui: bool = False,
-                 fast_paths: FastPaths = FastPaths()) -> None:
+    def __init__(
+        self, scenario: Scenario | None = None, gui: bool = False, fast_paths: FastPaths = FastPaths()
+    ) -> None:
         scenario = scenario or load_scenario()
         self.layout = CellLayout.from_scenario(scenario)
         self.safety = SafetyParams.from_scenario(scenario)
@@ -129,9 +132,15 @@ class Cell:
             self.sim.add_box(name, center, size)
         self.home = np.radians(self.layout.robot_home_deg)
         lay = self.layout
-        self._arms = [_Arm(i, Robot(self.sim, base, lay.speed_fraction, lay.energy_sample_hz,
-                                    agent_name("robot", i)), self.home, lay)
-                      for i, base in enumerate(lay.robot_bases[: lay.robots])]
+        self._arms = [
+            _Arm(
+                i,
+                Robot(self.sim, base, lay.speed_fraction, lay.energy_sample_hz, agent_name("robot", i)),
+                self.home,
+                lay,
+            )
+            for i, base in enumerate(lay.robot_bases[: lay.robots])
+        ]
         for name, st in lay.robot_stations.items():
             if all(name in arm.unreachable for arm in self._arms):
                 reasons = "; ".join(f"robot {arm.index}: {arm.unreachable[name]}" for arm in self._arms)
@@ -200,16 +209,34 @@ class Cell:
             j = min(range(self.n_humans), key=lambda j: row[j].distance)
             if best is None or row[j].distance < best[0].distance:
                 best = (row[j], i, j)
-            status.append(RobotStatus(HOME, False, False, False, 1.0, 0.0, self._end_tool[i], row[j].distance, j,
-                                      protective_distance(0.0, p), stop, slowdown_distance(stop, "green", p),
-                                      "safe"))
-        return self._observation(status, self._human_statuses([False] * self.n_humans),
-                                 (*best, self.separation.end_posture[best[2]]), self.n_robots * self.n_humans)
+            status.append(
+                RobotStatus(
+                    HOME,
+                    False,
+                    False,
+                    False,
+                    1.0,
+                    0.0,
+                    self._end_tool[i],
+                    row[j].distance,
+                    j,
+                    protective_distance(0.0, p),
+                    stop,
+                    slowdown_distance(stop, "green", p),
+                    "safe",
+                )
+            )
+        return self._observation(
+            status,
+            self._human_statuses([False] * self.n_humans),
+            (*best, self.separation.end_posture[best[2]]),
+            self.n_robots * self.n_humans,
+        )
 
     def close(self) -> None:
         self.sim.close()
 
-    def __enter__(self) -> "Cell":
+    def __enter__(self) -> Cell:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -282,9 +309,14 @@ class Cell:
         return self._walks[key]
 
     # -- stepping -------------------------------------------------------------------------------------
-    def advance(self, h: float, *, robots: Mapping[int, RobotCommand] | None = None,
-                humans: Mapping[int, HumanCommand] | None = None,
-                semaphores: Sequence[str] | None = None) -> CellObservation:
+    def advance(
+        self,
+        h: float,
+        *,
+        robots: Mapping[int, RobotCommand] | None = None,
+        humans: Mapping[int, HumanCommand] | None = None,
+        semaphores: Sequence[str] | None = None,
+    ) -> CellObservation:
         """Move the cell on by ``h`` seconds; a command is a new assignment for the agent of its index (None
         or absent: carry on). ``semaphores`` gives every human's colour (one per human; default: all
         green). IndexError for an agent index the cell does not have; ValueError for a station the robot
@@ -341,8 +373,18 @@ class Cell:
         dt = h / n
         lay = self.layout
         sweeps = [sweep_robot(self._rs[i], n, dt, plans[i][1]) for i in range(nr)]
-        walks = [sweep_human(self._hs[j], self.avatars[j], n, dt, lay.stations, lay.human_body.walking_speed,
-                             lay.human_body.reach_blend_s) for j in range(nh)]
+        walks = [
+            sweep_human(
+                self._hs[j],
+                self.avatars[j],
+                n,
+                dt,
+                lay.stations,
+                lay.human_body.walking_speed,
+                lay.human_body.reach_blend_s,
+            )
+            for j in range(nh)
+        ]
         qs = [sweep[0] for sweep in sweeps]
         postures = [walk[0] for walk in walks]
         moving, robot_still = sep.moving_pairs(qs, [sweep[1] for sweep in sweeps], postures)
@@ -376,10 +418,24 @@ class Cell:
                     energy += r.energy_at(motion_before, end) - r.energy_at(motion_before, t_before)
             moved, done = sweeps[i][1], sweeps[i][2]
             verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
-            status.append(record(RobotStatus, station=r.station, active=was_busy or r.busy, moving=moved, done=done,
-                                 speed_scale=scale, energy_j=energy, tool=tools[i], min_distance=best.distance,
-                                 closest_human=j_best, protective_distance=protective, stop_distance=stop,
-                                 slowdown_distance=slow, cycle_class=verdict))
+            status.append(
+                record(
+                    RobotStatus,
+                    station=r.station,
+                    active=was_busy or r.busy,
+                    moving=moved,
+                    done=done,
+                    speed_scale=scale,
+                    energy_j=energy,
+                    tool=tools[i],
+                    min_distance=best.distance,
+                    closest_human=j_best,
+                    protective_distance=protective,
+                    stop_distance=stop,
+                    slowdown_distance=slow,
+                    cycle_class=verdict,
+                )
+            )
         sep.end_step(ends, qs, postures)
         self.time_s += h
         best, i, j, k = overall
@@ -387,8 +443,9 @@ class Cell:
             self.scene.show_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
         if self.sim.gui:
             self._draw_semaphores(colours)
-        return self._observation(status, self._human_statuses([walk[1] for walk in walks]),
-                                 (best, i, j, postures[j][k]), measured)
+        return self._observation(
+            status, self._human_statuses([walk[1] for walk in walks]), (best, i, j, postures[j][k]), measured
+        )
 
     def _zones_at(self, i: int, v_r: float, colour: str) -> tuple[float, float, float]:
         """Robot ``i``'s (stop, slow-down, protective) distances at scaled peak speed ``v_r`` and the binding
@@ -446,9 +503,27 @@ class Cell:
             kept = self._still_status[i]
             if kept is None or not (kept[0] is best and kept[1] is tool and kept[2] is zones and kept[3] == rest):
                 stop, slow, protective = zones
-                kept = self._still_status[i] = (best, tool, zones, rest, RobotStatus(
-                    r.station, was_busy, False, done, 1.0, energy, tool, best.distance, j_best, protective, stop,
-                    slow, classify(best.contact, best.distance, stop, False, False)))
+                kept = self._still_status[i] = (
+                    best,
+                    tool,
+                    zones,
+                    rest,
+                    RobotStatus(
+                        r.station,
+                        was_busy,
+                        False,
+                        done,
+                        1.0,
+                        energy,
+                        tool,
+                        best.distance,
+                        j_best,
+                        protective,
+                        stop,
+                        slow,
+                        classify(best.contact, best.distance, stop, False, False),
+                    ),
+                )
             status.append(kept[4])
         self.time_s += h
         best, i, j = overall
@@ -460,8 +535,14 @@ class Cell:
         humans = self._human_statuses(human_done)
         # The same records and closest pair as the last still step: the same observation but for the time.
         kept = self._still_obs
-        if (kept is not None and kept[0] is best and kept[1] is posture and kept[2] == (i, j)
-                and all(map(is_, status, kept[3])) and all(map(is_, humans, kept[4]))):
+        if (
+            kept is not None
+            and kept[0] is best
+            and kept[1] is posture
+            and kept[2] == (i, j)
+            and all(map(is_, status, kept[3]))
+            and all(map(is_, humans, kept[4]))
+        ):
             return record(CellObservation, time_s=self.time_s, **kept[5])
         obs = self._observation(status, humans, (best, i, j, posture), 0)
         self._still_obs = (best, posture, (i, j), status, humans, {f: getattr(obs, f) for f in OBSERVED[1:]})
@@ -537,8 +618,9 @@ class Cell:
 
     def _assign_human(self, j: int, cmd: HumanCommand) -> None:
         hu = self._hs[j]
-        hu.assign(WalkPath(self.layout.walking_path(hu.xy, cmd.station, hu.at_station)), cmd.station, cmd.dwell_s,
-                  cmd.reach)
+        hu.assign(
+            WalkPath(self.layout.walking_path(hu.xy, cmd.station, hu.at_station)), cmd.station, cmd.dwell_s, cmd.reach
+        )
 
     # -- poses and observations -----------------------------------------------------------------------
     def _posture(self, j: int) -> Posture:
@@ -564,8 +646,13 @@ class Cell:
             humans.append(kept[2])
         return humans
 
-    def _observation(self, robots: list[RobotStatus], humans: list[HumanStatus],
-                     closest: tuple[Proximity, int, int, Posture], measured: int) -> CellObservation:
+    def _observation(
+        self,
+        robots: list[RobotStatus],
+        humans: list[HumanStatus],
+        closest: tuple[Proximity, int, int, Posture],
+        measured: int,
+    ) -> CellObservation:
         best, i, j, posture = closest
         return record(
             CellObservation,
@@ -594,8 +681,9 @@ class Cell:
             self.sim.set_base_pose(marker, (head[0], head[1], head[2] + 0.35), (0, 0, 0, 1))
             self.sim.set_color(marker, SEMAPHORE_RGBA[colour])
 
-    def render(self, role: str, semaphore: str = "green", width: int = 320, height: int = 240, *,
-               human: int) -> np.ndarray:
+    def render(
+        self, role: str, semaphore: str = "green", width: int = 320, height: int = 240, *, human: int
+    ) -> np.ndarray:
         """A snapshot (height x width x 3 uint8) of human ``human`` working at ``role``'s station, the
         robots and the other humans in their current poses and ``semaphore`` drawn above its head
         (software renderer)."""

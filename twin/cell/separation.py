@@ -21,7 +21,7 @@ import numpy as np
 
 from fatigue_auction.twin import human_body
 from fatigue_auction.twin.cell.scene import Scene
-from fatigue_auction.twin.human_body import HumanState, HumanAvatar, Posture, posture
+from fatigue_auction.twin.human_body import HumanAvatar, HumanState, Posture, posture
 from fatigue_auction.twin.layout import HumanStation
 from fatigue_auction.twin.robot import RobotState
 from fatigue_auction.twin.safety import DistanceMonitor, Proximity
@@ -42,8 +42,9 @@ def sweep_robot(r: RobotState, n: int, dt: float, scale: float) -> tuple[list[np
     return qs, moved, done
 
 
-def sweep_human(hu: HumanState, o: HumanAvatar, n: int, dt: float, stations: dict[str, HumanStation],
-                speed: float, blend_s: float) -> tuple[list[Posture], bool]:
+def sweep_human(
+    hu: HumanState, o: HumanAvatar, n: int, dt: float, stations: dict[str, HumanStation], speed: float, blend_s: float
+) -> tuple[list[Posture], bool]:
     """A human through a step's ``n`` instants: its postures and whether its command finished."""
     if not hu.busy:  # idle: standing where it is at every instant
         return [posture(o, hu, stations, blend_s)] * n, False
@@ -69,8 +70,10 @@ class Separation:
         self.sim, self.scene, self._forearm = sim, scene, forearm
         self.still_pairs = still_pairs
         robots, avatars = scene.robots, scene.avatars
-        self._monitors = [[DistanceMonitor(sim, r.name, r.collision_links, o.name, o.collision_links)
-                           for o in avatars] for r in robots]
+        self._monitors = [
+            [DistanceMonitor(sim, r.name, r.collision_links, o.name, o.collision_links) for o in avatars]
+            for r in robots
+        ]
         for o in avatars:
             if sorted(o.joint_links) != list(range(len(sim.joints(o.name)))):
                 raise ValueError(f"human '{o.name}': expected one revolute joint per link")
@@ -95,16 +98,16 @@ class Separation:
         self.end_step(rows, [[q] for q in qs], [[pz] for pz in postures])
         return rows
 
-    def end_step(self, ends: list[list[Proximity]], qs: list[list[np.ndarray]],
-                 postures: list[list[Posture]]) -> None:
+    def end_step(self, ends: list[list[Proximity]], qs: list[list[np.ndarray]], postures: list[list[Posture]]) -> None:
         """Remember the end of a step: every pair's exact closest pair, and every agent's last pose."""
         self.last = [[e.distance for e in row] for row in ends]  # what the next step's speed scales use
         self.end_prox = ends
         self.end_q = [q[-1] for q in qs]
         self.end_posture = [pz[-1] for pz in postures]
 
-    def moving_pairs(self, qs: list[list[np.ndarray]], moved: list[bool], postures: list[list[Posture]]
-                     ) -> tuple[list[list[int]], list[bool]]:
+    def moving_pairs(
+        self, qs: list[list[np.ndarray]], moved: list[bool], postures: list[list[Posture]]
+    ) -> tuple[list[list[int]], list[bool]]:
         """Per robot, the humans whose pair with it moved during the step, and which robots held still.
 
         A robot or human that held the pose it ended the last step in at every instant of this one is
@@ -114,33 +117,48 @@ class Separation:
         if not self.still_pairs:
             return [list(range(nh)) for _ in range(nr)], [False] * nr
         end_q, end_posture = self.end_q, self.end_posture
-        robot_still = [not moved[i] and (all(q is end_q[i] for q in qs[i])
-                                         or all(np.array_equal(q, end_q[i]) for q in qs[i]))
-                       for i in range(nr)]
+        robot_still = [
+            not moved[i] and (all(q is end_q[i] for q in qs[i]) or all(np.array_equal(q, end_q[i]) for q in qs[i]))
+            for i in range(nr)
+        ]
         human_still = [all(pz is end_posture[j] or pz == end_posture[j] for pz in postures[j]) for j in range(nh)]
         return [[j for j in range(nh) if not (robot_still[i] and human_still[j])] for i in range(nr)], robot_still
 
-    def measure_ends(self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
-                     ) -> tuple[list[dict], list[list[Proximity]]]:
+    def measure_ends(
+        self, moving: list[list[int]], qs: list[list[np.ndarray]], postures: list[list[Posture]]
+    ) -> tuple[list[dict], list[list[Proximity]]]:
         """For every robot-human pair that moved (``moving[i]``: robot i's humans), the monitor's
         bounds of the step's instants and the exact closest pair at its end; still pairs keep the last step's
         exact distance. The scene ends in the step's last poses."""
         nr, nh = self.nr, self.nh
         robot_batch = {i: self.robot_batch(i, qs[i]) for i in range(nr) if moving[i]}
         human_batch = {j: self.human_batch(j, postures[j]) for j in sorted({j for row in moving for j in row})}
-        bounds = [{j: self._monitors[i][j].bounds(robot_batch[i], human_batch[j]) for j in moving[i]}
-                  for i in range(nr)]
+        bounds = [
+            {j: self._monitors[i][j].bounds(robot_batch[i], human_batch[j]) for j in moving[i]} for i in range(nr)
+        ]
         for i in range(nr):
             if moving[i]:
                 self.scene.show_robot(i, qs[i][-1])
         for j in human_batch:
             self.scene.show_human(j, postures[j][-1])
-        ends = [[self.end_prox[i][j] if j not in bounds[i] else
-                 self._monitors[i][j].exact(bounds[i][j][0][-1]) for j in range(nh)] for i in range(nr)]
+        ends = [
+            [
+                self.end_prox[i][j] if j not in bounds[i] else self._monitors[i][j].exact(bounds[i][j][0][-1])
+                for j in range(nh)
+            ]
+            for i in range(nr)
+        ]
         return bounds, ends
 
-    def closest(self, i: int, moving: list[int], bounds: dict, ends: list[Proximity], qs: list[np.ndarray],
-                postures: list[list[Posture]]) -> tuple[Proximity, int, int, int]:
+    def closest(
+        self,
+        i: int,
+        moving: list[int],
+        bounds: dict,
+        ends: list[Proximity],
+        qs: list[np.ndarray],
+        postures: list[list[Posture]],
+    ) -> tuple[Proximity, int, int, int]:
         """Robot ``i``'s exact closest pair over the step's instants and all humans: (closest pair, its
         human, its instant, exact measurements made before the end). ``moving``, ``bounds`` and ``ends``
         are robot ``i``'s from :meth:`measure_ends`."""
@@ -191,9 +209,11 @@ class Separation:
         last = self._batches.get(("human", j))
         if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
             return last[1]
-        batch = (np.array([pz.pelvis for pz in postures], dtype=float),
-                 np.array([(0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]),
-                 np.array([pz.joints for pz in postures], dtype=float).take(self._joint_order[j], axis=1))
+        batch = (
+            np.array([pz.pelvis for pz in postures], dtype=float),
+            np.array([(0.0, 0.0, math.sin(pz.yaw / 2), math.cos(pz.yaw / 2)) for pz in postures]),
+            np.array([pz.joints for pz in postures], dtype=float).take(self._joint_order[j], axis=1),
+        )
         self._batches[("human", j)] = (postures, batch)
         return batch
 

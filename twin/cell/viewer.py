@@ -14,8 +14,9 @@ flicker and a still cell costs no draw call at all.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol, Sequence
+from typing import Literal, Protocol
 
 from fatigue_auction.twin.layout import CellLayout, Vec3
 
@@ -72,19 +73,19 @@ class ViewerStyle:
     # The view cone the framing fits the cell into: PyBullet's window sees 90 degrees high (its camera's
     # frustum is +-near at near) and more across, so a 75-degree cone fits with room to spare.
     fov_deg: float = 75.0
-    pitch_deg: float = -35.0   # looking down on the cell
-    margin: float = 1.1        # distance x this: a little room around the cell
-    head_m: float = 1.9        # height of a standing operator's head, for the extent
+    pitch_deg: float = -35.0  # looking down on the cell
+    margin: float = 1.1  # distance x this: a little room around the cell
+    head_m: float = 1.9  # height of a standing operator's head, for the extent
     station_lift_m: float = 0.25  # station names this far above the work point
     station_rgb: RGB = (0.1, 0.1, 0.45)
     robot_station_rgb: RGB = (0.35, 0.35, 0.35)
     station_size: float = 1.1
-    human_task_lift_m: float = 1.35    # above the pelvis: over the semaphore ball
+    human_task_lift_m: float = 1.35  # above the pelvis: over the semaphore ball
     human_fatigue_lift_m: float = 1.2
-    robot_task_lift_m: float = 1.0     # above the base: over the folded arm
+    robot_task_lift_m: float = 1.0  # above the base: over the folded arm
     task_rgb: RGB = (0.05, 0.05, 0.05)
     agent_size: float = 1.3
-    move_m: float = 0.05       # a text follows its agent in steps of this (fewer re-draws while walking)
+    move_m: float = 0.05  # a text follows its agent in steps of this (fewer re-draws while walking)
 
 
 class Canvas(Protocol):
@@ -94,8 +95,9 @@ class Canvas(Protocol):
 
     def show_panels(self, visible: bool) -> None: ...
 
-    def draw_text(self, text: str, position: Vec3, rgb: Sequence[float] = ..., size: float = ...,
-                  replace: int = ...) -> int: ...
+    def draw_text(
+        self, text: str, position: Vec3, rgb: Sequence[float] = ..., size: float = ..., replace: int = ...
+    ) -> int: ...
 
 
 def cell_points(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> list[Vec3]:
@@ -134,10 +136,15 @@ def station_labels(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> li
     """One label per station: its name above its work point. The robot's own poses (pick, place, ...) that
     are not also a human station get one too, in grey, so every station an agent's text names is on screen."""
     lift = style.station_lift_m
-    labels = [(name, (st.reach[0], st.reach[1], st.reach[2] + lift), style.station_rgb)
-              for name, st in layout.stations.items()]
-    labels += [(name, (rs.tool[0], rs.tool[1], rs.tool[2] + lift), style.robot_station_rgb)
-               for name, rs in layout.robot_stations.items() if name not in layout.stations]
+    labels = [
+        (name, (st.reach[0], st.reach[1], st.reach[2] + lift), style.station_rgb)
+        for name, st in layout.stations.items()
+    ]
+    labels += [
+        (name, (rs.tool[0], rs.tool[1], rs.tool[2] + lift), style.robot_station_rgb)
+        for name, rs in layout.robot_stations.items()
+        if name not in layout.stations
+    ]
     return labels
 
 
@@ -193,8 +200,7 @@ class Viewer:
                 drawn += self._text(f"{v.id}/task", task_text(v), (x, y, z + s.human_task_lift_m), s.task_rgb)
                 fatigue = fatigue_text(v)
                 if fatigue is not None:
-                    drawn += self._text(f"{v.id}/fatigue", fatigue[0], (x, y, z + s.human_fatigue_lift_m),
-                                        fatigue[1])
+                    drawn += self._text(f"{v.id}/fatigue", fatigue[0], (x, y, z + s.human_fatigue_lift_m), fatigue[1])
             else:
                 drawn += self._text(f"{v.id}/task", task_text(v), (x, y, z + s.robot_task_lift_m), s.task_rgb)
         self.draws += drawn
@@ -206,7 +212,8 @@ class Viewer:
         kept = self._drawn.get(slot)
         if kept is not None and kept[0] == key:
             return 0
-        item = self.canvas.draw_text(text, position, rgb, self.style.agent_size,
-                                     replace=kept[1] if kept is not None else -1)
+        item = self.canvas.draw_text(
+            text, position, rgb, self.style.agent_size, replace=kept[1] if kept is not None else -1
+        )
         self._drawn[slot] = (key, item)
         return 1

@@ -15,10 +15,10 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -34,8 +34,24 @@ DEFAULT_SIZES: tuple[tuple[int, int], ...] = ((20, 100), (40, 400), (100, 1000),
 DEFAULT_INSTANCES = 4
 DEFAULT_TIME_LIMIT_S = 10.0
 DEFAULT_SEED = 2026
-ROW_COLUMNS = ("distribution", "goods", "bids", "instance", "seed", "tasks", "n_bids", "xor_groups", "status",
-               "certified", "optimum", "dual_bound", "lp_bound", "reference", "oracle_ms", "generate_ms")
+ROW_COLUMNS = (
+    "distribution",
+    "goods",
+    "bids",
+    "instance",
+    "seed",
+    "tasks",
+    "n_bids",
+    "xor_groups",
+    "status",
+    "certified",
+    "optimum",
+    "dual_bound",
+    "lp_bound",
+    "reference",
+    "oracle_ms",
+    "generate_ms",
+)
 # Zurel & Nisan (EC 2001): LP relaxation, greedy, hill climbing; average error below 1 % on CATS instances.
 PUBLISHED_ERROR = 0.01
 
@@ -78,10 +94,15 @@ class Atlas:
     worst: dict[tuple[str, int, int], tuple[Generated, int, str, float]] = field(default_factory=dict)
 
 
-def run_atlas(sizes: Sequence[tuple[int, int]] = DEFAULT_SIZES, distributions: Sequence[str] = tuple(DISTRIBUTIONS),
-              instances: int = DEFAULT_INSTANCES, time_limit: float = DEFAULT_TIME_LIMIT_S, seed: int = DEFAULT_SEED,
-              allocators: Sequence[str] = tuple(ALLOCATORS),
-              progress: Callable[[str], None] | None = None) -> Atlas:
+def run_atlas(
+    sizes: Sequence[tuple[int, int]] = DEFAULT_SIZES,
+    distributions: Sequence[str] = tuple(DISTRIBUTIONS),
+    instances: int = DEFAULT_INSTANCES,
+    time_limit: float = DEFAULT_TIME_LIMIT_S,
+    seed: int = DEFAULT_SEED,
+    allocators: Sequence[str] = tuple(ALLOCATORS),
+    progress: Callable[[str], None] | None = None,
+) -> Atlas:
     """Generate, solve and allocate every instance of the grid; the worst instance of each cell (lowest ratio
     of any allocator) is kept for :func:`write_atlas`."""
     t_start = time.perf_counter()
@@ -97,14 +118,29 @@ def run_atlas(sizes: Sequence[tuple[int, int]] = DEFAULT_SIZES, distributions: S
                 gen = generate(dist, goods, bids, i, seed)
                 gen_ms = (time.perf_counter() - t0) * 1e3
                 inst = gen.instance
-                rep = gap_report(inst, instance_label(dist, goods, bids, i, seed), chosen, oracle.solve,
-                                 lp_bound=oracle.lp_bound)
+                rep = gap_report(
+                    inst, instance_label(dist, goods, bids, i, seed), chosen, oracle.solve, lp_bound=oracle.lp_bound
+                )
                 certified = rep.status == OPTIMAL
                 reference = rep.optimum if certified else min(rep.dual_bound, rep.lp_bound)
-                row = dict(distribution=dist, goods=goods, bids=bids, instance=i, seed=seed, tasks=inst.n_tasks,
-                           n_bids=inst.n_bids, xor_groups=inst.n_groups, status=rep.status, certified=certified,
-                           optimum=rep.optimum, dual_bound=rep.dual_bound, lp_bound=rep.lp_bound,
-                           reference=reference, oracle_ms=rep.oracle_ms, generate_ms=gen_ms)
+                row = dict(
+                    distribution=dist,
+                    goods=goods,
+                    bids=bids,
+                    instance=i,
+                    seed=seed,
+                    tasks=inst.n_tasks,
+                    n_bids=inst.n_bids,
+                    xor_groups=inst.n_groups,
+                    status=rep.status,
+                    certified=certified,
+                    optimum=rep.optimum,
+                    dual_bound=rep.dual_bound,
+                    lp_bound=rep.lp_bound,
+                    reference=reference,
+                    oracle_ms=rep.oracle_ms,
+                    generate_ms=gen_ms,
+                )
                 for name, score in rep.allocators.items():
                     row[f"value_{name}"] = score.value
                     row[f"ratio_{name}"] = score.ratio
@@ -116,10 +152,20 @@ def run_atlas(sizes: Sequence[tuple[int, int]] = DEFAULT_SIZES, distributions: S
                 if key not in worst or low < worst[key][3]:
                     worst[key] = (gen, i, low_name, low)
                 if progress:
-                    progress(f"{dist:<10} {goods}x{bids} #{i}: {rep.status:<10} oracle {rep.oracle_ms / 1e3:6.2f} s  "
-                             + "  ".join(f"{n} {s.ratio:.3f}" for n, s in rep.allocators.items()))
-    return Atlas(pd.DataFrame(rows), list(allocators), list(sizes), instances, time_limit, seed,
-                 time.perf_counter() - t_start, worst)
+                    progress(
+                        f"{dist:<10} {goods}x{bids} #{i}: {rep.status:<10} oracle {rep.oracle_ms / 1e3:6.2f} s  "
+                        + "  ".join(f"{n} {s.ratio:.3f}" for n, s in rep.allocators.items())
+                    )
+    return Atlas(
+        pd.DataFrame(rows),
+        list(allocators),
+        list(sizes),
+        instances,
+        time_limit,
+        seed,
+        time.perf_counter() - t_start,
+        worst,
+    )
 
 
 # -------------------------------------------------------------------------------------------- summaries
@@ -130,11 +176,22 @@ def cell_summary(rows: pd.DataFrame, allocators: Iterable[str]) -> pd.DataFrame:
     for (dist, goods, bids), g in rows.groupby(["distribution", "goods", "bids"], sort=False):
         for name in allocators:
             r = g[f"ratio_{name}"].to_numpy()
-            out.append(dict(distribution=dist, goods=goods, bids=bids, allocator=name, instances=len(g),
-                            median=float(np.median(r)), p10=float(np.percentile(r, 10)), min=float(r.min()),
-                            share_bound=float(np.mean(r >= GREEDY_BOUND)),
-                            ms=float(np.median(g[f"ms_{name}"])), proven=int(g["certified"].sum()),
-                            oracle_ms=float(np.median(g["oracle_ms"]))))
+            out.append(
+                dict(
+                    distribution=dist,
+                    goods=goods,
+                    bids=bids,
+                    allocator=name,
+                    instances=len(g),
+                    median=float(np.median(r)),
+                    p10=float(np.percentile(r, 10)),
+                    min=float(r.min()),
+                    share_bound=float(np.mean(r >= GREEDY_BOUND)),
+                    ms=float(np.median(g[f"ms_{name}"])),
+                    proven=int(g["certified"].sum()),
+                    oracle_ms=float(np.median(g["oracle_ms"])),
+                )
+            )
     return pd.DataFrame(out)
 
 
@@ -142,13 +199,24 @@ def published_comparison(rows: pd.DataFrame, name: str = "lp_greedy") -> pd.Data
     """Mean error 1 - welfare/optimum of ``name`` per distribution, on proven instances only (the claim is
     against exact optima)."""
     proven = rows[rows["certified"]]
-    out = [dict(distribution=d, instances=len(g), mean_error=float((1 - g[f"ratio_{name}"]).mean()),
-                max_error=float((1 - g[f"ratio_{name}"]).max()))
-           for d, g in proven.groupby("distribution", sort=False)]
+    out = [
+        dict(
+            distribution=d,
+            instances=len(g),
+            mean_error=float((1 - g[f"ratio_{name}"]).mean()),
+            max_error=float((1 - g[f"ratio_{name}"]).max()),
+        )
+        for d, g in proven.groupby("distribution", sort=False)
+    ]
     if len(proven):
-        out.append(dict(distribution="all", instances=len(proven),
-                        mean_error=float((1 - proven[f"ratio_{name}"]).mean()),
-                        max_error=float((1 - proven[f"ratio_{name}"]).max())))
+        out.append(
+            dict(
+                distribution="all",
+                instances=len(proven),
+                mean_error=float((1 - proven[f"ratio_{name}"]).mean()),
+                max_error=float((1 - proven[f"ratio_{name}"]).max()),
+            )
+        )
     return pd.DataFrame(out)
 
 
@@ -174,8 +242,9 @@ def campaign_source(campaign_dir: str | Path) -> str:
 
 
 # --------------------------------------------------------------------------------------------- writing
-def write_atlas(atlas: Atlas, out_dir: str | Path, command: str, cell: pd.DataFrame | None = None,
-                cell_source: str = "") -> Path:
+def write_atlas(
+    atlas: Atlas, out_dir: str | Path, command: str, cell: pd.DataFrame | None = None, cell_source: str = ""
+) -> Path:
     """Rows (``gap-atlas.parquet``), worst instances and figures (``gap-atlas_files/``) and the report
     (``gap-atlas.md``) under ``out_dir``; returns the report's path."""
     from fatigue_auction.validation.analysis.atlas_report import figures, markdown
@@ -187,9 +256,13 @@ def write_atlas(atlas: Atlas, out_dir: str | Path, command: str, cell: pd.DataFr
     worst_files = {}
     for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
         path = files / f"worst_{dist}_{goods}x{bids}.cats"
-        write_cats(gen.instance, path, gen.comment(seed=atlas.seed) + f"\ninstance {i}; lowest ratio {ratio!r} "
-                   f"({name}); regenerate: fatigue-auction gap --generate {dist}:{goods}x{bids} "
-                   f"--instances {i + 1} --seed {atlas.seed}")
+        write_cats(
+            gen.instance,
+            path,
+            gen.comment(seed=atlas.seed) + f"\ninstance {i}; lowest ratio {ratio!r} "
+            f"({name}); regenerate: fatigue-auction gap --generate {dist}:{goods}x{bids} "
+            f"--instances {i + 1} --seed {atlas.seed}",
+        )
         worst_files[(dist, goods, bids)] = path.name
     for name, png in figures(atlas, cell).items():
         (files / name).write_bytes(png)
@@ -210,9 +283,11 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return (f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, highspy {version('highspy')}")
+    return (
+        f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, highspy {version('highspy')}"
+    )
 
 
 def utc_now() -> str:
-    return datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")

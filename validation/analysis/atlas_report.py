@@ -6,12 +6,22 @@ import numpy as np
 import pandas as pd
 
 from fatigue_auction.allocators.lp_greedy import LP_EPS
-from fatigue_auction.validation.analysis.atlas import (GREEDY_BOUND, PUBLISHED_ERROR, Atlas, cell_summary,
-                                              published_comparison, utc_now)
+from fatigue_auction.validation.analysis.atlas import (
+    GREEDY_BOUND,
+    PUBLISHED_ERROR,
+    Atlas,
+    cell_summary,
+    published_comparison,
+    utc_now,
+)
 from fatigue_auction.validation.analysis.figures import colour, plt, png
 
-LABELS = {"paper": "paper greedy (b/|S|)", "los": "LOS greedy (b/√|S|)", "local_search": "greedy + local search",
-          "lp_greedy": "LP-guided greedy + local search"}
+LABELS = {
+    "paper": "paper greedy (b/|S|)",
+    "los": "LOS greedy (b/√|S|)",
+    "local_search": "greedy + local search",
+    "lp_greedy": "LP-guided greedy + local search",
+}
 
 
 def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
@@ -20,12 +30,12 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
     rows = atlas.rows
     dists = list(dict.fromkeys(rows["distribution"]))
     names = atlas.allocators
-    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), sharex=True, sharey=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), sharex=True, sharey=True, squeeze=False)
     for ax, name in zip(axes[0], names):
         if cell is not None and f"ratio_{name}" in cell:
-            ax.scatter(cell["n_bids"], cell[f"ratio_{name}"], s=6, c="0.6", alpha=0.3, lw=0,
-                       label="co-simulation rounds")
+            ax.scatter(
+                cell["n_bids"], cell[f"ratio_{name}"], s=6, c="0.6", alpha=0.3, lw=0, label="co-simulation rounds"
+            )
         for k, dist in enumerate(dists):
             g = rows[rows["distribution"] == dist]
             jitter = np.exp(np.linspace(-0.08, 0.08, len(g))) if len(g) > 1 else 1.0
@@ -74,8 +84,9 @@ def _ms(v: float) -> str:
     return f"{v:.3f}" if v < 1 else f"{v:.1f}" if v < 1000 else f"{v:,.0f}"
 
 
-def markdown(atlas: Atlas, command: str, machine: str, worst_files: dict, cell: pd.DataFrame | None,
-             cell_source: str) -> str:
+def markdown(
+    atlas: Atlas, command: str, machine: str, worst_files: dict, cell: pd.DataFrame | None, cell_source: str
+) -> str:
     rows, names = atlas.rows, atlas.allocators
     summary = cell_summary(rows, names)
     n_total = len(rows)
@@ -118,18 +129,31 @@ def markdown(atlas: Atlas, command: str, machine: str, worst_files: dict, cell: 
         "Share of instances with ratio >= 1 - 1/e; median milliseconds per allocation (one call each); the "
         "oracle's median time (build, warm start, proof or time limit) and status counts.",
         "",
-        "| distribution | goods x bids | " + " | ".join(f"{n} share" for n in names) + " | "
-        + " | ".join(f"{n} ms" for n in names) + " | oracle ms | optimal / time limit |",
+        "| distribution | goods x bids | "
+        + " | ".join(f"{n} share" for n in names)
+        + " | "
+        + " | ".join(f"{n} ms" for n in names)
+        + " | oracle ms | optimal / time limit |",
         "|---|---|" + "---|" * (2 * len(names) + 2),
     ]
     for (dist, goods, bids), s in summary.groupby(["distribution", "goods", "bids"], sort=False):
         g = rows[(rows["distribution"] == dist) & (rows["goods"] == goods) & (rows["bids"] == bids)]
         counts = g["status"].value_counts()
-        lines.append(f"| {dist} | {goods}x{bids} | " + " | ".join(_f(v, 2) for v in s["share_bound"]) + " | "
-                     + " | ".join(_ms(v) for v in s["ms"]) + f" | {_ms(float(s['oracle_ms'].iloc[0]))} | "
-                     f"{counts.get('optimal', 0)} / {counts.get('time_limit', 0)} |")
-    lines += ["", "![ratio against instance size](gap-atlas_files/ratio_vs_size.png)", "",
-              "![median ratio per cell](gap-atlas_files/median_ratio.png)", ""]
+        lines.append(
+            f"| {dist} | {goods}x{bids} | "
+            + " | ".join(_f(v, 2) for v in s["share_bound"])
+            + " | "
+            + " | ".join(_ms(v) for v in s["ms"])
+            + f" | {_ms(float(s['oracle_ms'].iloc[0]))} | "
+            f"{counts.get('optimal', 0)} / {counts.get('time_limit', 0)} |"
+        )
+    lines += [
+        "",
+        "![ratio against instance size](gap-atlas_files/ratio_vs_size.png)",
+        "",
+        "![median ratio per cell](gap-atlas_files/median_ratio.png)",
+        "",
+    ]
 
     if "lp_greedy" in names:
         comp = published_comparison(rows)
@@ -145,12 +169,17 @@ def markdown(atlas: Atlas, command: str, machine: str, worst_files: dict, cell: 
             "|---|---|---|---|---|",
         ]
         for _, r in comp.iterrows():
-            lines.append(f"| {r['distribution']} | {r['instances']} | {100 * r['mean_error']:.2f} % | "
-                         f"{100 * r['max_error']:.2f} % | {'yes' if r['mean_error'] < PUBLISHED_ERROR else 'no'} |")
+            lines.append(
+                f"| {r['distribution']} | {r['instances']} | {100 * r['mean_error']:.2f} % | "
+                f"{100 * r['max_error']:.2f} % | {'yes' if r['mean_error'] < PUBLISHED_ERROR else 'no'} |"
+            )
         if len(unproven):
             lb = 1 - unproven["ratio_lp_greedy"]
-            lines += ["", f"On the {len(unproven)} unproven instances the error against the proven bound (an upper "
-                      f"bound on the true error) has mean {100 * lb.mean():.2f} % and maximum {100 * lb.max():.2f} %."]
+            lines += [
+                "",
+                f"On the {len(unproven)} unproven instances the error against the proven bound (an upper "
+                f"bound on the true error) has mean {100 * lb.mean():.2f} % and maximum {100 * lb.max():.2f} %.",
+            ]
         lines.append("")
 
     lines += ["## The co-simulation's rounds on the same axes", ""]
@@ -172,14 +201,22 @@ def markdown(atlas: Atlas, command: str, machine: str, worst_files: dict, cell: 
         ]
         for name in ("paper", "los", "local_search"):
             r = cell[f"ratio_{name}"].to_numpy()
-            lines.append(f"| {_cell(LABELS[name])} | {r.size} | {_f(np.median(r))} | {_f(np.percentile(r, 10))} | "
-                         f"{_f(r.min())} | {_f(np.mean(r >= GREEDY_BOUND), 3)} |")
+            lines.append(
+                f"| {_cell(LABELS[name])} | {r.size} | {_f(np.median(r))} | {_f(np.percentile(r, 10))} | "
+                f"{_f(r.min())} | {_f(np.mean(r >= GREEDY_BOUND), 3)} |"
+            )
         lines.append("")
 
-    lines += ["## Worst instance of each cell", "",
-              "The instance with the lowest ratio of any allocator in each cell, as a CATS file:", ""]
+    lines += [
+        "## Worst instance of each cell",
+        "",
+        "The instance with the lowest ratio of any allocator in each cell, as a CATS file:",
+        "",
+    ]
     for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
-        lines.append(f"- {dist} {goods}x{bids}: instance {i}, {name} at {ratio:.3f} - "
-                     f"[`{worst_files[(dist, goods, bids)]}`](gap-atlas_files/{worst_files[(dist, goods, bids)]})")
+        lines.append(
+            f"- {dist} {goods}x{bids}: instance {i}, {name} at {ratio:.3f} - "
+            f"[`{worst_files[(dist, goods, bids)]}`](gap-atlas_files/{worst_files[(dist, goods, bids)]})"
+        )
     lines.append("")
     return "\n".join(lines)

@@ -15,8 +15,9 @@ columns, and a one-way ANOVA across the cells per method; in cells of several hu
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -74,15 +75,32 @@ def summarise(out: str | Path) -> pd.DataFrame:
         episodes = _cell_episodes(out, cell)
         if episodes.empty:
             continue
-        have = [c for c in episodes.columns if c not in NOT_METRICS and not c.startswith("busy_pct_")
-                and pd.api.types.is_numeric_dtype(episodes[c]) and not pd.api.types.is_bool_dtype(episodes[c])]
+        have = [
+            c
+            for c in episodes.columns
+            if c not in NOT_METRICS
+            and not c.startswith("busy_pct_")
+            and pd.api.types.is_numeric_dtype(episodes[c])
+            and not pd.api.types.is_bool_dtype(episodes[c])
+        ]
         methods = [m for m in cell["methods"] if m in set(episodes["method"])]
         d = describe_table(episodes, have, methods)
         d = d.assign(cell=cell["name"], **{k: level_label(cell["levels"][k]) for k in keys})
         frames.append(d[columns])
     frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
-    frame = frame.astype({"cell": str, **{k: str for k in keys}, "method": str, "metric": str, "n": int,
-                          "mean": float, "sd": float, "ci_low": float, "ci_high": float})
+    frame = frame.astype(
+        {
+            "cell": str,
+            **dict.fromkeys(keys, str),
+            "method": str,
+            "metric": str,
+            "n": int,
+            "mean": float,
+            "sd": float,
+            "ci_low": float,
+            "ci_high": float,
+        }
+    )
     tmp = out / f".{SUMMARY_FILE}.tmp"
     frame.to_parquet(tmp, index=False)
     tmp.replace(out / SUMMARY_FILE)
@@ -106,34 +124,48 @@ def _design_blocks(out: Path, plan: Mapping[str, Any], counts: Mapping[str, Mapp
     from fatigue_auction.validation.analysis.report import Table, Text, fmt
 
     keys = [f["key"] for f in plan["factors"]]
-    fixed = ", ".join(f"`{k}` = {', '.join(v) if k == 'methods' else level_label(v)}"
-                      for k, v in plan["options"].items()) or "none"
-    factors = "; ".join(f"`{f['key']}`: {', '.join(level_label(v) for v in f['levels'])}"
-                        for f in plan["factors"]) or "none (one cell)"
-    blocks: list = [Text(
-        f"Experiment `{plan['name']}` (design file `{Path(plan['design_file']).name}`), scenario "
-        f"`{plan['scenario']}`, {plan['episodes']} episodes per cell and method, seed {plan['seed']} (every cell "
-        f"runs the same episode seeds: common random numbers). Fixed run options: {fixed}. Factors: {factors}. "
-        f"{len(plan['cells'])} cells, each an ordinary campaign in `{CELLS}/<cell>/` (`fatigue-auction report` "
-        f"reads it).")]
+    fixed = (
+        ", ".join(f"`{k}` = {', '.join(v) if k == 'methods' else level_label(v)}" for k, v in plan["options"].items())
+        or "none"
+    )
+    factors = (
+        "; ".join(f"`{f['key']}`: {', '.join(level_label(v) for v in f['levels'])}" for f in plan["factors"])
+        or "none (one cell)"
+    )
+    blocks: list = [
+        Text(
+            f"Experiment `{plan['name']}` (design file `{Path(plan['design_file']).name}`), scenario "
+            f"`{plan['scenario']}`, {plan['episodes']} episodes per cell and method, seed {plan['seed']} (every cell "
+            f"runs the same episode seeds: common random numbers). Fixed run options: {fixed}. Factors: {factors}. "
+            f"{len(plan['cells'])} cells, each an ordinary campaign in `{CELLS}/<cell>/` (`fatigue-auction report` "
+            f"reads it)."
+        )
+    ]
     rows = []
     for cell in plan["cells"]:
         done = counts.get(cell["name"], {})
-        rows.append({"cell": cell["name"], **{k: level_label(cell["levels"][k]) for k in keys},
-                     "methods": ", ".join(cell["methods"]),
-                     "cycles": fmt(cell["options"]["cycles"]) if cell["options"].get("cycles") else "scenario's",
-                     "finished episodes": ", ".join(f"{m}: {done.get(m, 0)}" for m in cell["methods"])})
+        rows.append(
+            {
+                "cell": cell["name"],
+                **{k: level_label(cell["levels"][k]) for k in keys},
+                "methods": ", ".join(cell["methods"]),
+                "cycles": fmt(cell["options"]["cycles"]) if cell["options"].get("cycles") else "scenario's",
+                "finished episodes": ", ".join(f"{m}: {done.get(m, 0)}" for m in cell["methods"]),
+            }
+        )
     blocks.append(Table("Cells", pd.DataFrame(rows)))
     listed = {c["name"] for c in plan["cells"]}
     stale = sorted(p.name for p in (out / CELLS).glob("*") if p.is_dir() and p.name not in listed)
     if stale:
-        blocks.append(Text(f"Not in this design (from an earlier one, not compared): "
-                           f"{', '.join(f'`{n}`' for n in stale)}."))
+        blocks.append(
+            Text(f"Not in this design (from an earlier one, not compared): {', '.join(f'`{n}`' for n in stale)}.")
+        )
     return blocks
 
 
-def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mapping[str, pd.DataFrame],
-                   metric: str, label: str) -> list:
+def _metric_blocks(
+    frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mapping[str, pd.DataFrame], metric: str, label: str
+) -> list:
     from fatigue_auction.validation.analysis import stats
     from fatigue_auction.validation.analysis.report import COMPLETIONS, MIN_COMPLETIONS, Image, Table, Text, fmt
 
@@ -143,42 +175,67 @@ def _metric_blocks(frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mappi
         return [Text(f"No episode of these cells has `{metric}`.")]
     order = {c["name"]: i for i, c in enumerate(plan["cells"])}
     rows = rows.assign(_order=rows["cell"].map(order)).sort_values(["_order", "method"], kind="stable")
-    table = pd.DataFrame({
-        **{k: rows[k].tolist() for k in keys},
-        "method": rows["method"].tolist(),
-        "n": [fmt(int(n)) for n in rows["n"]],
-        "mean ± 95 % CI": [_plus_minus(m, lo, hi) for m, lo, hi in zip(rows["mean"], rows["ci_low"], rows["ci_high"])],
-        "95 % CI": [("–" if not (math.isfinite(lo) and math.isfinite(hi)) else f"[{fmt(lo)}, {fmt(hi)}]")
-                    for lo, hi in zip(rows["ci_low"], rows["ci_high"])],
-        "sd": [fmt(v) for v in rows["sd"]],
-    })
-    note = ("mean over episodes ± the half-width of the 95 % confidence interval of the mean (t distribution); "
-            "no interval with one episode.")
+    table = pd.DataFrame(
+        {
+            **{k: rows[k].tolist() for k in keys},
+            "method": rows["method"].tolist(),
+            "n": [fmt(int(n)) for n in rows["n"]],
+            "mean ± 95 % CI": [
+                _plus_minus(m, lo, hi) for m, lo, hi in zip(rows["mean"], rows["ci_low"], rows["ci_high"])
+            ],
+            "95 % CI": [
+                ("–" if not (math.isfinite(lo) and math.isfinite(hi)) else f"[{fmt(lo)}, {fmt(hi)}]")
+                for lo, hi in zip(rows["ci_low"], rows["ci_high"])
+            ],
+            "sd": [fmt(v) for v in rows["sd"]],
+        }
+    )
+    note = (
+        "mean over episodes ± the half-width of the 95 % confidence interval of the mean (t distribution); "
+        "no interval with one episode."
+    )
     from fatigue_auction.validation.analysis import figures
 
     picture = figures.png(figures.cell_means(rows[["cell", "method", "mean", "ci_low", "ci_high"]], metric))
-    blocks: list = [Image(f"experiment_{metric}", f"{label} per cell and method: mean over episodes and its 95 % "
-                                                  f"confidence interval.", picture),
-                    Table("Per cell and method", table, note=note)]
+    blocks: list = [
+        Image(
+            f"experiment_{metric}",
+            f"{label} per cell and method: mean over episodes and its 95 % confidence interval.",
+            picture,
+        ),
+        Table("Per cell and method", table, note=note),
+    ]
     methods = list(dict.fromkeys(rows["method"]))
     if len(plan["cells"]) > 1:
         tests = []
         for method in methods:
-            groups = {c["name"]: episodes[c["name"]].loc[episodes[c["name"]]["method"] == method, metric]
-                      for c in plan["cells"] if c["name"] in episodes and metric in episodes[c["name"]]}
+            groups = {
+                c["name"]: episodes[c["name"]].loc[episodes[c["name"]]["method"] == method, metric]
+                for c in plan["cells"]
+                if c["name"] in episodes and metric in episodes[c["name"]]
+            }
             a = stats.anova(groups)
             if math.isfinite(a.f):
-                tests.append(f"{method}: F({a.df_between}, {a.df_within}) = {fmt(a.f)}, p = {stats.format_p(a.p)}, "
-                             f"η² = {fmt(a.eta_sq_partial)}")
+                tests.append(
+                    f"{method}: F({a.df_between}, {a.df_within}) = {fmt(a.f)}, p = {stats.format_p(a.p)}, "
+                    f"η² = {fmt(a.eta_sq_partial)}"
+                )
         if tests:
             blocks.append(Text("One-way ANOVA across the cells, per method: " + "; ".join(tests) + "."))
     if metric in COMPLETIONS:
         count, what = COMPLETIONS[metric]
-        short = [f"`{name}` ({int((ep[count] < MIN_COMPLETIONS).sum())} of {len(ep)})"
-                 for name, ep in episodes.items() if count in ep and (ep[count] < MIN_COMPLETIONS).any()]
+        short = [
+            f"`{name}` ({int((ep[count] < MIN_COMPLETIONS).sum())} of {len(ep)})"
+            for name, ep in episodes.items()
+            if count in ep and (ep[count] < MIN_COMPLETIONS).any()
+        ]
         if short:
-            blocks.append(Text(f"Warning: episodes completing fewer than {MIN_COMPLETIONS} {what} are too short "
-                               f"for this rate to resolve, in cells {', '.join(short)}; run longer episodes."))
+            blocks.append(
+                Text(
+                    f"Warning: episodes completing fewer than {MIN_COMPLETIONS} {what} are too short "
+                    f"for this rate to resolve, in cells {', '.join(short)}; run longer episodes."
+                )
+            )
     return blocks
 
 

@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import io
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from scipy import stats  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from scipy import stats
 
 MOVING_AVERAGE = 100  # cycles in the moving averages of the over-cycles figures
 SLOPE_CYCLES = 1000  # the study fits the fatigue slope over the first 1000 cycles
@@ -81,8 +81,14 @@ def fatigue_over_cycles(cycles: pd.DataFrame) -> Figure:
         slope, intercept = fatigue_slope(c, v)
         if math.isfinite(slope):
             head = c[c < c.min() + SLOPE_CYCLES]
-            ax.plot(head, intercept + slope * head, color=col, ls="--", lw=1.2,
-                    label=f"{method} slope {slope:.3g}/cycle (first {SLOPE_CYCLES})")
+            ax.plot(
+                head,
+                intercept + slope * head,
+                color=col,
+                ls="--",
+                lw=1.2,
+                label=f"{method} slope {slope:.3g}/cycle (first {SLOPE_CYCLES})",
+            )
     ax.set(xlabel="cycle", ylabel="fatigue (mean over episodes)", title="Human fatigue over auction cycles")
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
@@ -94,10 +100,19 @@ def utilisation_over_cycles(cycles: pd.DataFrame) -> Figure:
     frame = cycles.assign(robot_active=cycles["robot_active"].astype(float) * 100.0)
     fig, ax = plt.subplots(figsize=(8, 4.2))
     for method, g in per_cycle_mean(frame, "robot_active").groupby("method"):
-        ax.plot(g["cycle"], moving_average(g["value"].to_numpy()), color=colour(method), lw=1.6,
-                label=f"{method} (mean {g['value'].mean():.1f} %)")
-    ax.set(xlabel="cycle", ylabel=f"robot active (%, {MOVING_AVERAGE}-cycle mean)", ylim=(0, 100),
-           title="Robot utilisation over cycles")
+        ax.plot(
+            g["cycle"],
+            moving_average(g["value"].to_numpy()),
+            color=colour(method),
+            lw=1.6,
+            label=f"{method} (mean {g['value'].mean():.1f} %)",
+        )
+    ax.set(
+        xlabel="cycle",
+        ylabel=f"robot active (%, {MOVING_AVERAGE}-cycle mean)",
+        ylim=(0, 100),
+        title="Robot utilisation over cycles",
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
@@ -276,11 +291,17 @@ def throughput_vs_peak(points: pd.DataFrame, thresholds: Sequence[float]) -> Fig
         return [[m - lo if math.isfinite(lo) else 0.0], [hi - m if math.isfinite(hi) else 0.0]]
 
     for _, row in points.iterrows():
-        ax.errorbar(row["x_mean"], row["y_mean"], xerr=err(row, "x"), yerr=err(row, "y"), capsize=3,
-                    fmt="s" if row["shielded"] else "o", color=colour(row["base"]), mfc="none" if row["shielded"]
-                    else None)
-        ax.annotate(row["label"], (row["x_mean"], row["y_mean"]), fontsize=6, xytext=(4, 3),
-                    textcoords="offset points")
+        ax.errorbar(
+            row["x_mean"],
+            row["y_mean"],
+            xerr=err(row, "x"),
+            yerr=err(row, "y"),
+            capsize=3,
+            fmt="s" if row["shielded"] else "o",
+            color=colour(row["base"]),
+            mfc="none" if row["shielded"] else None,
+        )
+        ax.annotate(row["label"], (row["x_mean"], row["y_mean"]), fontsize=6, xytext=(4, 3), textcoords="offset points")
     for t in thresholds:
         ax.axvline(t, color="tab:red", ls="--", lw=1)
     handles = [plt.Line2D([], [], color=colour(b), marker="o", ls="") for b in dict.fromkeys(points["base"])]
@@ -291,8 +312,11 @@ def throughput_vs_peak(points: pd.DataFrame, thresholds: Sequence[float]) -> Fig
     handles.append(plt.Line2D([], [], color="tab:red", ls="--"))
     labels.append("threshold")
     ax.legend(handles, labels, fontsize=7)
-    ax.set(xlabel="peak fatigue (mean over episodes, 95 % CI)", ylabel="tasks/h (mean over episodes, 95 % CI)",
-           title="Throughput against peak fatigue")
+    ax.set(
+        xlabel="peak fatigue (mean over episodes, 95 % CI)",
+        ylabel="tasks/h (mean over episodes, 95 % CI)",
+        title="Throughput against peak fatigue",
+    )
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Iterable, Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 from scipy import stats
@@ -19,8 +19,9 @@ from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
 SLOPE_CYCLES = 1000  # the study fits the fatigue slope over the first 1000 cycles
 
 
-def throughput(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: float,
-               warmup_s: float) -> dict[str, float]:
+def throughput(
+    cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: float, warmup_s: float
+) -> dict[str, float]:
     """Tasks and products per hour over the whole episode and in steady state, i.e. over the time after the
     warm-up ``warmup_s`` (completions at or before it are left out, and so is the warm-up's time).
 
@@ -47,9 +48,17 @@ def throughput(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: f
     }
 
 
-def episode_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], rounds: Mapping[str, list],
-                    h: float, grid_kg_co2_per_kwh: float, n_robots: int = 1, n_humans: int = 1,
-                    warmup_s: float = 0.0, proposals: Mapping[str, list] | None = None) -> dict[str, float]:
+def episode_metrics(
+    cycles: Mapping[str, np.ndarray],
+    tasks: Mapping[str, list],
+    rounds: Mapping[str, list],
+    h: float,
+    grid_kg_co2_per_kwh: float,
+    n_robots: int = 1,
+    n_humans: int = 1,
+    warmup_s: float = 0.0,
+    proposals: Mapping[str, list] | None = None,
+) -> dict[str, float]:
     """The episode summary row: throughput (whole episode and after the warm-up ``warmup_s``, see
     :func:`throughput`), fatigue, utilisation, safety, energy, auction figures.
 
@@ -139,7 +148,7 @@ def jain_index(values: np.ndarray) -> float:
 def human_fatigue_columns(names: Iterable[str]) -> list[str]:
     """The per-human fatigue columns (``human<k>_fatigue``, in cells of several humans) among ``names``, by k."""
     each = [n for n in names if re.fullmatch(r"human\d+_fatigue", n)]
-    return sorted(each, key=lambda n: int(n[len("human"):-len("_fatigue")]))
+    return sorted(each, key=lambda n: int(n[len("human") : -len("_fatigue")]))
 
 
 def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h: float) -> dict[str, float]:

@@ -17,9 +17,10 @@ import json
 import math
 import os
 import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -28,9 +29,18 @@ import pyarrow.parquet as pq
 
 from fatigue_auction.twin.semaphore import COLOURS as SEMAPHORE_COLOURS
 from fatigue_auction.validation.analysis import figures, stats
-from fatigue_auction.validation.campaign.results import (PART_FILE, ResultsWarning, list_tables, read_episodes, read_failures,
-                                read_manifest, read_table, summary_path, table_path)
 from fatigue_auction.validation.analysis.study import CLAIMS, table_2
+from fatigue_auction.validation.campaign.results import (
+    PART_FILE,
+    ResultsWarning,
+    list_tables,
+    read_episodes,
+    read_failures,
+    read_manifest,
+    read_table,
+    summary_path,
+    table_path,
+)
 
 # Table 2 of the report: the study's four claims first, then the real throughput and separation compliance.
 TABLE_2_METRICS = (
@@ -44,26 +54,46 @@ TABLE_2_METRICS = (
     ("collision_free_pct", "collision-free cycles (%)"),
     ("separation_compliance_pct", "separation-compliant cycles (%)"),
 )
-BOXPLOT_METRICS = (("active_cycles_per_min", "active cycles/min"), ("tasks_per_hour_steady", "tasks/h (steady)"),
-                   ("products_per_hour_steady", "products/h (steady)"), ("mean_fatigue", "mean fatigue"))
+BOXPLOT_METRICS = (
+    ("active_cycles_per_min", "active cycles/min"),
+    ("tasks_per_hour_steady", "tasks/h (steady)"),
+    ("products_per_hour_steady", "products/h (steady)"),
+    ("mean_fatigue", "mean fatigue"),
+)
 # A throughput and the completions it counts: an episode with fewer than MIN_COMPLETIONS of them is too short
 # for the rate to resolve (one completion more or less moves it by 5 % or more).
-COMPLETIONS = {"tasks_per_hour": ("tasks_done", "tasks"), "tasks_per_hour_steady": ("tasks_done_steady", "tasks"),
-               "products_per_hour": ("products_done", "products"),
-               "products_per_hour_steady": ("products_done_steady", "products")}
+COMPLETIONS = {
+    "tasks_per_hour": ("tasks_done", "tasks"),
+    "tasks_per_hour_steady": ("tasks_done_steady", "tasks"),
+    "products_per_hour": ("products_done", "products"),
+    "products_per_hour_steady": ("products_done_steady", "products"),
+}
 MIN_COMPLETIONS = 20
 IDENTITY_RTOL = 1e-9
 CYCLE_COLUMNS = ("cycle", "fatigue", "robot_active", "cycle_class")
-ROUND_COLUMNS = ("cycle", "n_tasks", "n_bids", "welfare", "value_paper", "value_los",
-                 "value_local_search", "optimum", "ratio", "lp_bound", "status")
+ROUND_COLUMNS = (
+    "cycle",
+    "n_tasks",
+    "n_bids",
+    "welfare",
+    "value_paper",
+    "value_los",
+    "value_local_search",
+    "optimum",
+    "ratio",
+    "lp_bound",
+    "status",
+)
 INSTANCE_COLUMNS = ("bid_agent", "bid_ptr", "bid_tasks", "bid_values", "bid_durations", "capacities", "n_tasks")
-GREEDY_VALUES = {"value_paper": "paper greedy (b/|S|)", "value_los": "LOS greedy (b/√|S|)",
-                 "value_local_search": "greedy + local search"}
+GREEDY_VALUES = {
+    "value_paper": "paper greedy (b/|S|)",
+    "value_los": "LOS greedy (b/√|S|)",
+    "value_local_search": "greedy + local search",
+}
 # The task value is the same for every agent bidding on the same tasks at the same time, so winners are
 # separated by their costs and a bundle's synergy: these are the terms that can decide a winner.
 DECIDING_TERMS = ("time", "energy", "proximity", "fatigue", "complexity", "synergy")
-ROLES = ("material_delivery", "tray_loading", "part_transfer", "hmi_supervision", "quality_inspection",
-         "packaging")
+ROLES = ("material_delivery", "tray_loading", "part_transfer", "hmi_supervision", "quality_inspection", "packaging")
 WORST_ROUNDS = 10
 DECISION_ROUNDS_PER_METHOD = 3
 SEED_ROWS = 20  # episodes listed with their seed; the full list stays in manifest.json
@@ -229,23 +259,43 @@ def table_2_section(res: _Results, methods: list[str]) -> Section:
     desc = stats.describe_table(ep, metrics, methods)
     for r in desc.itertuples():
         ref = study.get(r.method, {}).get(r.metric)
-        rows.append({"metric": labels[r.metric], "method": r.method, "n": fmt(r.n), "mean ± sd": _pm(r.mean, r.sd),
-                     "95 % CI": _ci(r.ci_low, r.ci_high), "study (mean ± sd)": _pm(*ref) if ref else "–"})
-    s.blocks.append(Text(f"Mean ± sd over episodes and the 95 % confidence interval of the mean (t distribution). "
-                         f"The study's values come from its Table 2 (`validation/study.toml`); its "
-                         f"\"{study[stats.CHALLENGER]['label']}\" row is compared with `{stats.CHALLENGER}`, its "
-                         f"\"{study[stats.BASELINE]['label']}\" row with `{stats.BASELINE}`."))
-    s.blocks.append(Table("Per method", pd.DataFrame(rows, columns=["metric", "method", "n", "mean ± sd", "95 % CI",
-                                                                    "study (mean ± sd)"])))
+        rows.append(
+            {
+                "metric": labels[r.metric],
+                "method": r.method,
+                "n": fmt(r.n),
+                "mean ± sd": _pm(r.mean, r.sd),
+                "95 % CI": _ci(r.ci_low, r.ci_high),
+                "study (mean ± sd)": _pm(*ref) if ref else "–",
+            }
+        )
+    s.blocks.append(
+        Text(
+            f"Mean ± sd over episodes and the 95 % confidence interval of the mean (t distribution). "
+            f"The study's values come from its Table 2 (`validation/study.toml`); its "
+            f'"{study[stats.CHALLENGER]["label"]}" row is compared with `{stats.CHALLENGER}`, its '
+            f'"{study[stats.BASELINE]["label"]}" row with `{stats.BASELINE}`.'
+        )
+    )
+    s.blocks.append(
+        Table(
+            "Per method",
+            pd.DataFrame(rows, columns=["metric", "method", "n", "mean ± sd", "95 % CI", "study (mean ± sd)"]),
+        )
+    )
     s.blocks.extend(_throughput_notes(res))
     one_measurement = _identity_holds(res)
     if one_measurement:
         f = float(res.manifest["scenario"]["episode"]["frequency_hz"])
-        s.blocks.append(Text(f"The study's throughput and robot-utilisation claims are one measurement: active "
-                             f"cycles per minute = 60 f × robot utilisation, which holds for every episode here "
-                             f"(f = {fmt(f)} Hz, so {fmt(6 * f)} active cycles/min per utilisation point; the "
-                             f"study's 360 and 300 cycles/min at 10 Hz are 60.0 % and 50.0 %, its own 60.2 % "
-                             f"and 50.0 % utilisation). Their verdict is given once."))
+        s.blocks.append(
+            Text(
+                f"The study's throughput and robot-utilisation claims are one measurement: active "
+                f"cycles per minute = 60 f × robot utilisation, which holds for every episode here "
+                f"(f = {fmt(f)} Hz, so {fmt(6 * f)} active cycles/min per utilisation point; the "
+                f"study's 360 and 300 cycles/min at 10 Hz are 60.0 % and 50.0 %, its own 60.2 % "
+                f"and 50.0 % utilisation). Their verdict is given once."
+            )
+        )
     verdicts = []
     for metric, label, direction in CLAIMS:
         if metric not in metrics or (one_measurement and metric == "robot_utilisation_pct"):
@@ -256,18 +306,28 @@ def table_2_section(res: _Results, methods: list[str]) -> Section:
         ref_p = study.get(stats.CHALLENGER, {}).get(metric)
         study_diff = ref_p[0] - ref_b[0] if ref_b and ref_p else math.nan
         v = stats.verdict(ep, metric, direction, study_diff, methods)
-        verdicts.append({
-            "claim": label, "better when": "higher" if direction > 0 else "lower",
-            f"study {stats.CHALLENGER} − {stats.BASELINE}": fmt(study_diff),
-            f"measured {stats.CHALLENGER} − {stats.BASELINE}": fmt(v.diff),
-            "Tukey 95 % CI": _ci(v.ci_low, v.ci_high), "p (Tukey)": stats.format_p(v.p, v.p_floor),
-            "verdict": v.verdict, "study's difference in CI": "–" if v.study_in_ci is None else fmt(v.study_in_ci),
-        })
-    s.blocks.append(Table("Verdict per claim", pd.DataFrame(verdicts),
-                          note=f"Tukey HSD over all methods in these results. "
-                               f"confirmed: the difference has the claimed sign and Tukey's p < {stats.ALPHA}; "
-                               f"opposite: significant with the other sign; not confirmed: not significant; "
-                               f"not tested: a method is missing."))
+        verdicts.append(
+            {
+                "claim": label,
+                "better when": "higher" if direction > 0 else "lower",
+                f"study {stats.CHALLENGER} − {stats.BASELINE}": fmt(study_diff),
+                f"measured {stats.CHALLENGER} − {stats.BASELINE}": fmt(v.diff),
+                "Tukey 95 % CI": _ci(v.ci_low, v.ci_high),
+                "p (Tukey)": stats.format_p(v.p, v.p_floor),
+                "verdict": v.verdict,
+                "study's difference in CI": "–" if v.study_in_ci is None else fmt(v.study_in_ci),
+            }
+        )
+    s.blocks.append(
+        Table(
+            "Verdict per claim",
+            pd.DataFrame(verdicts),
+            note=f"Tukey HSD over all methods in these results. "
+            f"confirmed: the difference has the claimed sign and Tukey's p < {stats.ALPHA}; "
+            f"opposite: significant with the other sign; not confirmed: not significant; "
+            f"not tested: a method is missing.",
+        )
+    )
     return s
 
 
@@ -278,20 +338,28 @@ def _throughput_notes(res: _Results) -> list[Text]:
     blocks = []
     if "warmup_s" in ep.columns and len(ep):
         warm = sorted(set(ep["warmup_s"].round(6)))
-        blocks.append(Text(f"Throughput per hour is shown over the whole episode and in steady state, leaving out "
-                           f"a warm-up of {', '.join(fmt(w) for w in warm)} s (scenario key `episode.warmup_s`; "
-                           f"\"auto\": until the first product's flow could have completed). Before it no "
-                           f"product can be finished, so a short episode's whole-episode rate mostly measures "
-                           f"the warm-up."))
+        blocks.append(
+            Text(
+                f"Throughput per hour is shown over the whole episode and in steady state, leaving out "
+                f"a warm-up of {', '.join(fmt(w) for w in warm)} s (scenario key `episode.warmup_s`; "
+                f'"auto": until the first product\'s flow could have completed). Before it no '
+                f"product can be finished, so a short episode's whole-episode rate mostly measures "
+                f"the warm-up."
+            )
+        )
     for metric, (count, what) in COMPLETIONS.items():
         if metric not in ep.columns or count not in ep.columns:
             continue
         short = ep[ep[count] < MIN_COMPLETIONS]
         if len(short):
             per = ", ".join(f"{m}: {n}" for m, n in short.groupby("method").size().items())
-            blocks.append(Text(f"Warning: {len(short)} of {len(ep)} episodes completed fewer than "
-                               f"{MIN_COMPLETIONS} {what} for `{metric}` ({per}; fewest {int(short[count].min())}): "
-                               f"too short for this rate to resolve; run longer episodes (`--cycles`)."))
+            blocks.append(
+                Text(
+                    f"Warning: {len(short)} of {len(ep)} episodes completed fewer than "
+                    f"{MIN_COMPLETIONS} {what} for `{metric}` ({per}; fewest {int(short[count].min())}): "
+                    f"too short for this rate to resolve; run longer episodes (`--cycles`)."
+                )
+            )
     return blocks
 
 
@@ -302,27 +370,42 @@ def _identity_holds(res: _Results) -> bool:
     f = res.manifest.get("scenario", {}).get("episode", {}).get("frequency_hz")
     if f is None or not len(ep) or not {"active_cycles_per_min", "robot_utilisation_pct"} <= set(ep.columns):
         return False
-    return bool(np.allclose(ep["active_cycles_per_min"], 60.0 * float(f) * ep["robot_utilisation_pct"] / 100.0,
-                            rtol=IDENTITY_RTOL, atol=0.0))
+    return bool(
+        np.allclose(
+            ep["active_cycles_per_min"],
+            60.0 * float(f) * ep["robot_utilisation_pct"] / 100.0,
+            rtol=IDENTITY_RTOL,
+            atol=0.0,
+        )
+    )
 
 
 def statistics_section(res: _Results, methods: list[str]) -> Section:
     s = Section("Statistics")
     metrics = res.metrics(m for m, _ in TABLE_2_METRICS)
     ep = res.episodes
-    s.blocks.append(Text(f"One-way ANOVA across the methods {', '.join(methods)} (partial eta squared, which "
-                         f"equals eta squared with one factor), Tukey HSD for every pair (difference a − b with "
-                         f"its 95 % family-wise interval), and Shapiro-Wilk per metric and method. p-values are "
-                         f"printed as computed, except a Tukey p at scipy's numerical floor for its test "
-                         f"(`studentized_range.sf` settles on its integration error, about 1e-15 to 2e-11), "
-                         f"which is printed as that bound, e.g. \"< 2e-12\"."))
+    s.blocks.append(
+        Text(
+            f"One-way ANOVA across the methods {', '.join(methods)} (partial eta squared, which "
+            f"equals eta squared with one factor), Tukey HSD for every pair (difference a − b with "
+            f"its 95 % family-wise interval), and Shapiro-Wilk per metric and method. p-values are "
+            f"printed as computed, except a Tukey p at scipy's numerical floor for its test "
+            f"(`studentized_range.sf` settles on its integration error, about 1e-15 to 2e-11), "
+            f'which is printed as that bound, e.g. "< 2e-12".'
+        )
+    )
     s.blocks.append(Table("One-way ANOVA", _cells(stats.anova_table(ep, metrics, methods))))
     tukey = stats.tukey_table(ep, metrics, methods)
     cells = _cells(tukey.drop(columns="p_floor"), p_columns=())
     cells["p"] = [stats.format_p(p, floor) for p, floor in zip(tukey["p"], tukey["p_floor"])]
     s.blocks.append(Table("Tukey HSD", cells))
-    s.blocks.append(Table("Shapiro-Wilk", _cells(stats.shapiro_table(ep, metrics, methods)),
-                          note="W and p are undefined below three episodes or for a constant metric."))
+    s.blocks.append(
+        Table(
+            "Shapiro-Wilk",
+            _cells(stats.shapiro_table(ep, metrics, methods)),
+            note="W and p are undefined below three episodes or for a constant metric.",
+        )
+    )
     return s
 
 
@@ -332,23 +415,43 @@ def figures_section(res: _Results, methods: list[str]) -> Section:
     if cycles is not None and len(cycles):
         have = set(cycles.columns)
         if {"cycle", "fatigue"} <= have:
-            s.blocks.append(Image("fatigue_over_cycles", "Fatigue over auction cycles (figure 8 of the study): mean "
-                                  f"over episodes, {figures.MOVING_AVERAGE}-cycle moving average, slope fitted over "
-                                  f"the first {figures.SLOPE_CYCLES} cycles.",
-                                  figures.png(figures.fatigue_over_cycles(cycles))))
+            s.blocks.append(
+                Image(
+                    "fatigue_over_cycles",
+                    "Fatigue over auction cycles (figure 8 of the study): mean "
+                    f"over episodes, {figures.MOVING_AVERAGE}-cycle moving average, slope fitted over "
+                    f"the first {figures.SLOPE_CYCLES} cycles.",
+                    figures.png(figures.fatigue_over_cycles(cycles)),
+                )
+            )
         if {"cycle", "robot_active"} <= have:
-            s.blocks.append(Image("utilisation_over_cycles", "Robot utilisation over cycles (figure 9).",
-                                  figures.png(figures.utilisation_over_cycles(cycles))))
+            s.blocks.append(
+                Image(
+                    "utilisation_over_cycles",
+                    "Robot utilisation over cycles (figure 9).",
+                    figures.png(figures.utilisation_over_cycles(cycles)),
+                )
+            )
         if {"cycle", "cycle_class"} <= have:
-            s.blocks.append(Image("safety_events", "Separation violations and collisions by episode and cycle "
-                                  "(figure 10).", figures.png(figures.safety_events(cycles, methods))))
+            s.blocks.append(
+                Image(
+                    "safety_events",
+                    "Separation violations and collisions by episode and cycle (figure 10).",
+                    figures.png(figures.safety_events(cycles, methods)),
+                )
+            )
     else:
         s.blocks.append(Text("No per-cycle data: the over-cycles figures are left out."))
     present = res.metrics(m for m, _ in BOXPLOT_METRICS)
     box = [(m, label) for m, label in BOXPLOT_METRICS if m in present]
     if box and len(res.episodes):
-        s.blocks.append(Image("episode_boxplots", "Per-episode throughput and fatigue (figure 11).",
-                              figures.png(figures.episode_boxplots(res.episodes, box, methods))))
+        s.blocks.append(
+            Image(
+                "episode_boxplots",
+                "Per-episode throughput and fatigue (figure 11).",
+                figures.png(figures.episode_boxplots(res.episodes, box, methods)),
+            )
+        )
     return s
 
 
@@ -359,8 +462,15 @@ def _share_at_least(x: pd.Series, bound: float) -> float:
 
 def _ratio_row(label: str, x: pd.Series) -> dict[str, Any]:
     q = stats.quantile_summary(x)
-    return {"": label, "rounds": int(q["n"]), "min": q["min"], "p1": q["p1"], "p10": q["p10"],
-            "median": q["median"], "share ≥ 1−1/e": _share_at_least(x, figures.GREEDY_BOUND)}
+    return {
+        "": label,
+        "rounds": int(q["n"]),
+        "min": q["min"],
+        "p1": q["p1"],
+        "p10": q["p10"],
+        "median": q["median"],
+        "share ≥ 1−1/e": _share_at_least(x, figures.GREEDY_BOUND),
+    }
 
 
 def optimality_section(res: _Results, rounds: pd.DataFrame | None, timings: pd.DataFrame | None) -> Section:
@@ -377,45 +487,80 @@ def _optimality_tables(s: Section, res: _Results, rounds: pd.DataFrame) -> None:
     have = set(rounds.columns)
     if "status" in have:
         counts = rounds.groupby(["method", "status"]).size().rename("rounds").reset_index()
-        s.blocks.append(Table("Rounds by oracle status", _cells(counts),
-                              note="`unchecked` rounds were not given to the oracle (their optimum is NaN)."))
+        s.blocks.append(
+            Table(
+                "Rounds by oracle status",
+                _cells(counts),
+                note="`unchecked` rounds were not given to the oracle (their optimum is NaN).",
+            )
+        )
     checked = "ratio" in have and bool(rounds["ratio"].notna().any())
     bounded = "lp_bound" in have and bool((rounds["lp_bound"] > 0).any())
     if not (checked or bounded):  # e.g. --oracle off: tables of empty rows would say nothing
-        s.blocks.append(Text("No round was checked against the oracle and none has an LP bound (the campaign "
-                             "ran with `--oracle off`): these results hold no optimality gap."))
+        s.blocks.append(
+            Text(
+                "No round was checked against the oracle and none has an LP bound (the campaign "
+                "ran with `--oracle off`): these results hold no optimality gap."
+            )
+        )
         return
     if {"ratio"} <= have:
         rows = [_ratio_row(m, g["ratio"]) for m, g in rounds.groupby("method")]
-        s.blocks.append(Text(f"The ratio is the allocator's welfare over the exact optimum, per checked round. "
-                             f"1 − 1/e ≈ {figures.GREEDY_BOUND:.4f} is the study's claimed guarantee; for this "
-                             f"greedy it is not a theorem (worst case 1/k for bundles of k tasks), so the table "
-                             f"gives the measured distribution."))
+        s.blocks.append(
+            Text(
+                f"The ratio is the allocator's welfare over the exact optimum, per checked round. "
+                f"1 − 1/e ≈ {figures.GREEDY_BOUND:.4f} is the study's claimed guarantee; for this "
+                f"greedy it is not a theorem (worst case 1/k for bundles of k tasks), so the table "
+                f"gives the measured distribution."
+            )
+        )
         s.blocks.append(Table("Welfare / optimum per round", _cells(pd.DataFrame(rows))))
         finite = rounds[np.isfinite(rounds["ratio"])]
         if len(finite):
-            s.blocks.append(Image("ratio_distribution", "Optimality ratio per round: histogram and ECDF.",
-                                  figures.png(figures.ratio_distribution(finite))))
+            s.blocks.append(
+                Image(
+                    "ratio_distribution",
+                    "Optimality ratio per round: histogram and ECDF.",
+                    figures.png(figures.ratio_distribution(finite)),
+                )
+            )
             if {"n_bids", "n_tasks"} <= have:
-                s.blocks.append(Image("ratio_vs_size", "Optimality ratio against instance size.",
-                                      figures.png(figures.ratio_vs_size(finite))))
-                by_size = [{"method": m, **_ratio_row(n, g["ratio"])} for (m, n), g in
-                           finite.groupby(["method", "n_tasks"])]
-                s.blocks.append(Table("Welfare / optimum by the round's number of tasks",
-                                      _cells(pd.DataFrame(by_size).rename(columns={"": "n_tasks"}))))
+                s.blocks.append(
+                    Image(
+                        "ratio_vs_size",
+                        "Optimality ratio against instance size.",
+                        figures.png(figures.ratio_vs_size(finite)),
+                    )
+                )
+                by_size = [
+                    {"method": m, **_ratio_row(n, g["ratio"])} for (m, n), g in finite.groupby(["method", "n_tasks"])
+                ]
+                s.blocks.append(
+                    Table(
+                        "Welfare / optimum by the round's number of tasks",
+                        _cells(pd.DataFrame(by_size).rename(columns={"": "n_tasks"})),
+                    )
+                )
     if {"welfare", "lp_bound"} <= have:
         lp = rounds["lp_bound"].where(rounds["lp_bound"] > 0)
         rows = [_ratio_row(m, (g["welfare"] / lp.loc[g.index])) for m, g in rounds.groupby("method")]
-        s.blocks.append(Table("Certified bound: welfare / LP bound (every round, checked or not)",
-                              _cells(pd.DataFrame(rows)),
-                              note="The LP relaxation bounds the optimum from above, so this ratio is a lower "
-                                   "bound on welfare / optimum that needs no exact solve."))
+        s.blocks.append(
+            Table(
+                "Certified bound: welfare / LP bound (every round, checked or not)",
+                _cells(pd.DataFrame(rows)),
+                note="The LP relaxation bounds the optimum from above, so this ratio is a lower "
+                "bound on welfare / optimum that needs no exact solve.",
+            )
+        )
     greedy = [c for c in GREEDY_VALUES if c in have]
     if greedy and "optimum" in have:
         opt = rounds["optimum"].where(rounds["optimum"] > 0)
         rows = [_ratio_row(GREEDY_VALUES[c], rounds[c] / opt) for c in greedy]
-        s.blocks.append(Table("Every logged greedy against the optimum (all checked rounds, all methods)",
-                              _cells(pd.DataFrame(rows))))
+        s.blocks.append(
+            Table(
+                "Every logged greedy against the optimum (all checked rounds, all methods)", _cells(pd.DataFrame(rows))
+            )
+        )
     if {"ratio", "cycle"} <= have:
         s.blocks.extend(_worst_rounds(res, rounds))
 
@@ -434,16 +579,21 @@ def _worst_rounds(res: _Results, rounds: pd.DataFrame) -> list[Text | Table]:
         export, files = f"Each round's instance is written as a CATS file in `{ASSETS}/` next to this report.", []
         for r in worst.to_dict("records"):
             name = f"worst_{r['method']}_e{int(r['episode']):05d}_c{int(r['cycle']):06d}.cats"
-            comment = (f"{r['method']} episode {int(r['episode'])} cycle {int(r['cycle'])}: welfare "
-                       f"{r.get('welfare')!r}, optimum {r.get('optimum')!r}, ratio {r['ratio']!r}")
+            comment = (
+                f"{r['method']} episode {int(r['episode'])} cycle {int(r['cycle'])}: welfare "
+                f"{r.get('welfare')!r}, optimum {r.get('optimum')!r}, ratio {r['ratio']!r}"
+            )
             inst = _logged_instance(res, r["method"], int(r["episode"]), int(r["cycle"]), WDPInstance)
             if inst is None:
                 files.append("– (instance not readable)")
             else:
                 files.append(name)
                 res.attachments[name] = format_cats(inst, comment)
-    columns = [c for c in ("method", "episode", "cycle", "n_tasks", "n_bids", "welfare", "optimum", "ratio")
-               if c in worst.columns]
+    columns = [
+        c
+        for c in ("method", "episode", "cycle", "n_tasks", "n_bids", "welfare", "optimum", "ratio")
+        if c in worst.columns
+    ]
     table = _cells(worst[columns].reset_index(drop=True))
     if files is not None:
         table = table.assign(file=files)
@@ -464,10 +614,18 @@ def _logged_instance(res: _Results, method: str, episode: int, cycle: int, insta
             lead, partner = row["bid_agent"], row["bid_partner"]
             agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])])
             agent_sets["bid_agents"] = [a for a, q in zip(lead, partner) for a in ((a, q) if q >= 0 else (a,))]
-        return instance_type(n_tasks=row["n_tasks"], n_agents=len(row["capacities"]), bid_agent=row["bid_agent"],
-                             bid_ptr=row["bid_ptr"], bid_tasks=row["bid_tasks"], values=row["bid_values"],
-                             durations=row["bid_durations"], capacities=row["capacities"],
-                             xor_group=np.full(len(row["bid_values"]), -1), **agent_sets)
+        return instance_type(
+            n_tasks=row["n_tasks"],
+            n_agents=len(row["capacities"]),
+            bid_agent=row["bid_agent"],
+            bid_ptr=row["bid_ptr"],
+            bid_tasks=row["bid_tasks"],
+            values=row["bid_values"],
+            durations=row["bid_durations"],
+            capacities=row["capacities"],
+            xor_group=np.full(len(row["bid_values"]), -1),
+            **agent_sets,
+        )
     except (OSError, pa.ArrowException, IndexError, KeyError, ValueError) as exc:
         res.skipped.setdefault(f"{path}: instance of cycle {cycle} not exported ({exc})", None)
         return None
@@ -485,17 +643,30 @@ def _latency_blocks(timings: pd.DataFrame | None) -> list[Text | Table | Image]:
             ms = ms[np.isfinite(ms)]
             if not ms.size:
                 continue
-            rows.append({"part": part, "method": method, "rounds": ms.size, "median ms": np.median(ms),
-                         "p95 ms": np.quantile(ms, 0.95), "p99 ms": np.quantile(ms, 0.99), "max ms": ms.max(),
-                         f"share > {figures.CLAIM_MS:g} ms": float((ms > figures.CLAIM_MS).mean()),
-                         f"share > {figures.BUDGET_MS:g} ms": float((ms > figures.BUDGET_MS).mean())})
+            rows.append(
+                {
+                    "part": part,
+                    "method": method,
+                    "rounds": ms.size,
+                    "median ms": np.median(ms),
+                    "p95 ms": np.quantile(ms, 0.95),
+                    "p99 ms": np.quantile(ms, 0.99),
+                    "max ms": ms.max(),
+                    f"share > {figures.CLAIM_MS:g} ms": float((ms > figures.CLAIM_MS).mean()),
+                    f"share > {figures.BUDGET_MS:g} ms": float((ms > figures.BUDGET_MS).mean()),
+                }
+            )
     blocks: list[Text | Table | Image] = [
-        Text(f"Wall-clock time per auction round, measured on the machine that ran the campaign (not reproducible "
-             f"by nature): the allocator against the {figures.BUDGET_MS:g} ms cycle budget and the study's "
-             f"< {figures.CLAIM_MS:g} ms claim, and the exact oracle that checks it."),
-        Table("Latency per round", _cells(pd.DataFrame(rows)))]
-    blocks.append(Image("latency", "Allocator and oracle latency per round.",
-                        figures.png(figures.latency_distributions(timings))))
+        Text(
+            f"Wall-clock time per auction round, measured on the machine that ran the campaign (not reproducible "
+            f"by nature): the allocator against the {figures.BUDGET_MS:g} ms cycle budget and the study's "
+            f"< {figures.CLAIM_MS:g} ms claim, and the exact oracle that checks it."
+        ),
+        Table("Latency per round", _cells(pd.DataFrame(rows))),
+    ]
+    blocks.append(
+        Image("latency", "Allocator and oracle latency per round.", figures.png(figures.latency_distributions(timings)))
+    )
     return blocks
 
 
@@ -512,21 +683,29 @@ def deciding_term(row: Mapping[str, float]) -> str:
 
 def decisions_section(res: _Results, methods: list[str]) -> Section:
     s = Section("Why the winners won")
-    wanted = ("cycle", "agent", "tasks", "bid", "term_value", *(f"term_{t}" for t in DECIDING_TERMS[:-1]),
-              "synergy")
+    wanted = ("cycle", "agent", "tasks", "bid", "term_value", *(f"term_{t}" for t in DECIDING_TERMS[:-1]), "synergy")
     d = res.table("decisions", wanted)
     if d is None or not len(d):
         s.blocks.append(Text("No winning bids logged."))
         return s
     d = d.assign(deciding=[deciding_term(r) for r in d.to_dict("records")])
-    s.blocks.append(Text("A task's value is the same for every agent bidding on it at the same moment, so winners "
-                         "are separated by their costs (robot: time, energy, proximity to the human; human: "
-                         "predicted fatigue, complexity) and by a bundle's synergy (its bid minus the agent's "
-                         "single-task bids on the same tasks). The deciding term of a winning bid is the one of "
-                         "largest magnitude."))
-    share = (d.groupby(["method", "agent"])["deciding"].value_counts(normalize=True).rename("share")
-             .reset_index().pivot_table(index=["method", "agent"], columns="deciding", values="share", fill_value=0.0)
-             .reset_index())
+    s.blocks.append(
+        Text(
+            "A task's value is the same for every agent bidding on it at the same moment, so winners "
+            "are separated by their costs (robot: time, energy, proximity to the human; human: "
+            "predicted fatigue, complexity) and by a bundle's synergy (its bid minus the agent's "
+            "single-task bids on the same tasks). The deciding term of a winning bid is the one of "
+            "largest magnitude."
+        )
+    )
+    share = (
+        d.groupby(["method", "agent"])["deciding"]
+        .value_counts(normalize=True)
+        .rename("share")
+        .reset_index()
+        .pivot_table(index=["method", "agent"], columns="deciding", values="share", fill_value=0.0)
+        .reset_index()
+    )
     share.columns.name = None
     counts = d.groupby(["method", "agent"]).size().rename("winning bids").reset_index()
     share = counts.merge(share, on=["method", "agent"])
@@ -541,10 +720,14 @@ def decisions_section(res: _Results, methods: list[str]) -> Section:
     if not picks:
         return s
     sample = pd.concat([d[(d["method"] == m) & (d["episode"] == e) & (d["cycle"] == c)] for m, e, c in picks])
-    show = [c for c in ("method", "episode", "cycle", "agent", "tasks", "bid", *wanted[4:], "deciding")
-            if c in sample.columns]
-    s.blocks.append(Table(f"Sampled rounds ({DECISION_ROUNDS_PER_METHOD} per method)",
-                          _cells(sample[show].reset_index(drop=True))))
+    show = [
+        c
+        for c in ("method", "episode", "cycle", "agent", "tasks", "bid", *wanted[4:], "deciding")
+        if c in sample.columns
+    ]
+    s.blocks.append(
+        Table(f"Sampled rounds ({DECISION_ROUNDS_PER_METHOD} per method)", _cells(sample[show].reset_index(drop=True)))
+    )
     return s
 
 
@@ -561,8 +744,13 @@ def role_colours(results_dir: str | Path) -> dict[str, int]:
     return {role: int(group["semaphore"].mode().iloc[0]) for role, group in at.groupby("human_station")}
 
 
-def cell_snapshots(render: Callable[[str, int, int, int], np.ndarray], roles: Sequence[str] = ROLES,
-                   semaphore: int | Mapping[str, int] = 0, width: int = 480, height: int = 360) -> Section:
+def cell_snapshots(
+    render: Callable[[str, int, int, int], np.ndarray],
+    roles: Sequence[str] = ROLES,
+    semaphore: int | Mapping[str, int] = 0,
+    width: int = 480,
+    height: int = 360,
+) -> Section:
     """One rendered picture of the cell per human role. ``render(role, semaphore, width, height)`` returns
     an RGB array (e.g. ``twin.cell.Cell(...).render``); ``semaphore`` (0 green, 1 orange, 2 red) is one colour
     for every role or a colour per role."""
@@ -576,14 +764,16 @@ def cell_snapshots(render: Callable[[str, int, int, int], np.ndarray], roles: Se
             raise ValueError(f"render({role!r}): expected an RGB(A) image array, got shape {rgb.shape}")
         fig = plt.figure(figsize=(width / figures.DPI, height / figures.DPI))
         fig.figimage(rgb[..., :3] if rgb.dtype == np.uint8 else np.clip(rgb[..., :3], 0, 1))
-        s.blocks.append(Image(f"cell_{role}", f"{role.replace('_', ' ')}: semaphore "
-                              f"{SEMAPHORE_COLOURS[colour]}.", figures.png(fig)))
+        s.blocks.append(
+            Image(f"cell_{role}", f"{role.replace('_', ' ')}: semaphore {SEMAPHORE_COLOURS[colour]}.", figures.png(fig))
+        )
     return s
 
 
 def portable_command(command: Sequence[str]) -> str:
     """The recorded command line with every absolute path reduced to its last part (the program, ``--out``,
     an FMU's path), so that a report does not name the folders of the machine it was made on."""
+
     def short(arg: str) -> str:
         key, eq, value = arg.partition("=")
         if eq and key.startswith("-") and os.path.isabs(value):
@@ -598,23 +788,36 @@ def manifest_section(res: _Results) -> Section:
     m = res.manifest
     if m.get("command"):
         s.blocks.append(Code(portable_command(m["command"])))
+
     def pairs(title: str, key: str, value: str, mapping: Mapping[str, Any]) -> Table:
         return Table(title, pd.DataFrame({key: list(mapping), value: [fmt(v) for v in mapping.values()]}))
 
     s.blocks.append(pairs("Versions", "package", "version", m.get("packages", {})))
     hashes = m.get("fmu_hashes", {})
     s.blocks.append(pairs("FMUs (SHA-256)", "FMU", "sha256", hashes) if hashes else Text("No FMU hashes recorded."))
-    advisories = [{"FMU": fmu, "finding": f["code"], "clause": f["clause"], "message": f["message"]}
-                  for fmu, found in m.get("fmu_findings", {}).items() for f in found]
+    advisories = [
+        {"FMU": fmu, "finding": f["code"], "clause": f["clause"], "message": f["message"]}
+        for fmu, found in m.get("fmu_findings", {}).items()
+        for f in found
+    ]
     if advisories:
-        s.blocks.append(Table("FMU findings", pd.DataFrame(advisories),
-                              note="advisory: deviations from the FMI standard that this run does not depend on"))
+        s.blocks.append(
+            Table(
+                "FMU findings",
+                pd.DataFrame(advisories),
+                note="advisory: deviations from the FMI standard that this run does not depend on",
+            )
+        )
     s.blocks.append(pairs("Options", "option", "value", m.get("options", {})))
     episodes = pd.DataFrame(m.get("episodes", []), columns=["method", "episode", "seed"])
-    s.blocks.append(Table("Episodes and seeds", _cells(episodes.head(SEED_ROWS)),
-                          note=f"{len(episodes)} episodes in the manifest"
-                               + (f"; the first {SEED_ROWS} are shown, `manifest.json` lists all."
-                                  if len(episodes) > SEED_ROWS else ".")))
+    s.blocks.append(
+        Table(
+            "Episodes and seeds",
+            _cells(episodes.head(SEED_ROWS)),
+            note=f"{len(episodes)} episodes in the manifest"
+            + (f"; the first {SEED_ROWS} are shown, `manifest.json` lists all." if len(episodes) > SEED_ROWS else "."),
+        )
+    )
     s.blocks.append(Text("Scenario (merged data):"))
     s.blocks.append(Code(json.dumps(m.get("scenario", {}), indent=1, sort_keys=True, default=str)))
     return s
@@ -625,36 +828,65 @@ def problems_section(res: _Results) -> Section | None:
         return None
     s = Section("Missing or corrupt episode files")
     if res.skipped:
-        s.blocks.append(Text(f"{len(res.skipped)} episode files were missing or damaged and were left out; "
-                             f"everything else was used:"))
+        s.blocks.append(
+            Text(
+                f"{len(res.skipped)} episode files were missing or damaged and were left out; everything else was used:"
+            )
+        )
         s.blocks.append(Code("\n".join(res.skipped)))
     if res.failures:
-        s.blocks.append(Table("Failed episodes (not in these results)", pd.DataFrame(
-            [{"method": f.method, "episode": f.episode, "seed": f.seed, "kind": f.kind, "error": f.error}
-             for f in res.failures])))
+        s.blocks.append(
+            Table(
+                "Failed episodes (not in these results)",
+                pd.DataFrame(
+                    [
+                        {"method": f.method, "episode": f.episode, "seed": f.seed, "kind": f.kind, "error": f.error}
+                        for f in res.failures
+                    ]
+                ),
+            )
+        )
     return s
 
 
 def absent_section(res: _Results) -> Section | None:
     if not res.absent:
         return None
-    return Section("Absent data", [Text("Not in these results, so the parts of the report that need them are "
-                                        "left out: " + ", ".join(dict.fromkeys(res.absent)) + ".")])
+    return Section(
+        "Absent data",
+        [
+            Text(
+                "Not in these results, so the parts of the report that need them are "
+                "left out: " + ", ".join(dict.fromkeys(res.absent)) + "."
+            )
+        ],
+    )
 
 
 # ------------------------------------------------------------------------------------------ building
 
 
-def build_report(results_dir: str | Path, render: Callable[[str, int, int, int], np.ndarray] | None = None,
-                 title: str | None = None, extra: Sequence[Section] = ()) -> Report:
+def build_report(
+    results_dir: str | Path,
+    render: Callable[[str, int, int, int], np.ndarray] | None = None,
+    title: str | None = None,
+    extra: Sequence[Section] = (),
+) -> Report:
     """The report of one results directory; ``render`` (see :func:`cell_snapshots`) adds pictures of the cell,
     ``extra`` sections (e.g. a sensitivity analysis) go before the manifest."""
     res = _Results(Path(results_dir))
     methods = _methods(res.episodes)
     counts = ", ".join(f"{m}: {int((res.episodes['method'] == m).sum())}" for m in methods) or "none"
     # By name only: a report is read on other machines, where this one's absolute path means nothing.
-    intro = Section("Results", [Text(f"Results directory `{Path(results_dir).resolve().name}`. Finished episodes "
-                                     f"per method: {counts}. Every number below comes from the logged episodes.")])
+    intro = Section(
+        "Results",
+        [
+            Text(
+                f"Results directory `{Path(results_dir).resolve().name}`. Finished episodes "
+                f"per method: {counts}. Every number below comes from the logged episodes."
+            )
+        ],
+    )
     sections = [intro]
     if len(res.episodes):
         sections += [table_2_section(res, methods), statistics_section(res, methods)]
@@ -700,8 +932,10 @@ pre{background:#f6f6f6;padding:.6em;overflow:auto;font-size:.8em;max-height:30em
 def render_html(report: Report, assets: str = "") -> str:
     """The report as one self-contained HTML page (figures as base64 data URLs)."""
     esc = html.escape
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(report.title)}</title>"
-             f"<style>{_CSS}</style></head><body><h1>{esc(report.title)}</h1><ul>"]
+    parts = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(report.title)}</title>"
+        f"<style>{_CSS}</style></head><body><h1>{esc(report.title)}</h1><ul>"
+    ]
     parts += [f"<li><a href='#s{i}'>{esc(s.title)}</a></li>" for i, s in enumerate(report.sections)]
     parts.append("</ul>")
     for i, section in enumerate(report.sections):
@@ -713,15 +947,19 @@ def render_html(report: Report, assets: str = "") -> str:
                 parts.append(f"<pre>{esc(b.text)}</pre>")
             elif isinstance(b, Table):
                 head = "".join(f"<th>{esc(str(c))}</th>" for c in b.frame.columns)
-                body = "".join("<tr>" + "".join(f"<td>{esc(str(v))}</td>" for v in row) + "</tr>"
-                               for row in b.frame.itertuples(index=False))
+                body = "".join(
+                    "<tr>" + "".join(f"<td>{esc(str(v))}</td>" for v in row) + "</tr>"
+                    for row in b.frame.itertuples(index=False)
+                )
                 parts.append(f"<h3>{esc(b.title)}</h3><table><tr>{head}</tr>{body}</table>")
                 if b.note:
                     parts.append(f"<p class='note'>{esc(b.note)}</p>")
             else:
                 data = base64.b64encode(b.png).decode("ascii")
-                parts.append(f"<figure><img alt='{esc(b.name)}' src='data:image/png;base64,{data}'>"
-                             f"<figcaption>{esc(b.caption)}</figcaption></figure>")
+                parts.append(
+                    f"<figure><img alt='{esc(b.name)}' src='data:image/png;base64,{data}'>"
+                    f"<figcaption>{esc(b.caption)}</figcaption></figure>"
+                )
     parts.append("</body></html>")
     return "\n".join(parts)
 
@@ -745,8 +983,9 @@ def render_markdown(report: Report, assets: str) -> str:
                 cols = [_md_cell(c) or " " for c in b.frame.columns]
                 if cols:
                     lines += ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-                    lines += ["| " + " | ".join(_md_cell(v) for v in row) + " |"
-                              for row in b.frame.itertuples(index=False)]
+                    lines += [
+                        "| " + " | ".join(_md_cell(v) for v in row) + " |" for row in b.frame.itertuples(index=False)
+                    ]
                 if b.frame.empty:
                     lines.append("(no rows)")
                 lines.append("")

@@ -9,9 +9,10 @@ planned and run by :mod:`fatigue_auction.validation.campaign.sensitivity`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -37,8 +38,8 @@ COLUMNS = ["param", "value", "method", "metric", "mean", "sd", "n"]
 def summarise(out: str | Path) -> pd.DataFrame:
     """Mean, sd and n of every metric per setting and method, from the settings' campaigns; written to
     ``DIR/sensitivity.parquet`` and returned."""
-    from fatigue_auction.validation.campaign.results import read_episodes
     from fatigue_auction.validation.analysis.stats import describe_table
+    from fatigue_auction.validation.campaign.results import read_episodes
 
     out = Path(out)
     plan = read_plan(out)
@@ -53,7 +54,8 @@ def summarise(out: str | Path) -> pd.DataFrame:
         d = describe_table(episodes, have, methods)
         frames.append(d.assign(param=plan["param"], value=float(s["value"]))[COLUMNS])
     frame = (pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=COLUMNS)).astype(
-        {"param": str, "value": float, "method": str, "metric": str, "mean": float, "sd": float, "n": int})
+        {"param": str, "value": float, "method": str, "metric": str, "mean": float, "sd": float, "n": int}
+    )
     tmp = out / f".{SUMMARY_FILE}.tmp"
     frame.to_parquet(tmp, index=False)
     tmp.replace(out / SUMMARY_FILE)
@@ -71,8 +73,9 @@ def relative_changes(frame: pd.DataFrame, nominal: float) -> pd.DataFrame:
     out = frame.copy()
     ref = [base.get((m, k), math.nan) for m, k in zip(frame["method"], frame["metric"])]
     out["param_change_pct"] = (frame["value"] / nominal - 1.0) * 100.0 if nominal else math.nan
-    out["change_pct"] = [(x / r - 1.0) * 100.0 if r and math.isfinite(r) else math.nan
-                         for x, r in zip(frame["mean"], ref)]
+    out["change_pct"] = [
+        (x / r - 1.0) * 100.0 if r and math.isfinite(r) else math.nan for x, r in zip(frame["mean"], ref)
+    ]
     out["at_step"] = (out["param_change_pct"].abs() - RELATIVE_STEP * 100.0).abs() < 1e-6
     return out
 
@@ -87,11 +90,15 @@ class ClaimCheck:
 
     def sentence(self) -> str:
         if not self.tested:
-            return (f"The study's claim (< {CLAIM_PCT:g} % change across ±10 % changes) is not tested here: no "
-                    f"setting is the nominal value ±10 % with the nominal setting run beside it.")
+            return (
+                f"The study's claim (< {CLAIM_PCT:g} % change across ±10 % changes) is not tested here: no "
+                f"setting is the nominal value ±10 % with the nominal setting run beside it."
+            )
         verdict = "holds" if self.holds else "does not hold"
-        return (f"At ±10 % the largest change of the mean is {self.worst_pct:.2f} % ({self.worst}): the study's "
-                f"claim of < {CLAIM_PCT:g} % {verdict} for this metric.")
+        return (
+            f"At ±10 % the largest change of the mean is {self.worst_pct:.2f} % ({self.worst}): the study's "
+            f"claim of < {CLAIM_PCT:g} % {verdict} for this metric."
+        )
 
 
 def check_claim(changes: pd.DataFrame, metric: str) -> ClaimCheck:
@@ -100,15 +107,17 @@ def check_claim(changes: pd.DataFrame, metric: str) -> ClaimCheck:
         return ClaimCheck(metric, False, False, math.nan, "")
     worst = rows.loc[rows["change_pct"].abs().idxmax()]
     size = abs(float(worst["change_pct"]))
-    return ClaimCheck(metric, True, size < CLAIM_PCT, size,
-                      f"{worst['method']} at {worst['param']} = {value_label(worst['value'])}")
+    return ClaimCheck(
+        metric, True, size < CLAIM_PCT, size, f"{worst['method']} at {worst['param']} = {value_label(worst['value'])}"
+    )
 
 
 # ------------------------------------------------------------------------------------------ report
 
 
-def _metric_blocks(frame: pd.DataFrame, changes: pd.DataFrame, plan: Mapping[str, Any], metric: str,
-                   label: str) -> list:
+def _metric_blocks(
+    frame: pd.DataFrame, changes: pd.DataFrame, plan: Mapping[str, Any], metric: str, label: str
+) -> list:
     from fatigue_auction.validation.analysis import figures
     from fatigue_auction.validation.analysis.report import Image, Table, Text, fmt
 
@@ -116,22 +125,33 @@ def _metric_blocks(frame: pd.DataFrame, changes: pd.DataFrame, plan: Mapping[str
     rows = changes[changes["metric"] == metric].sort_values(["method", "value"])
     if rows.empty:
         return [Text(f"{label}: no episode of these results has `{metric}`.")]
-    blocks: list = [Image(f"sensitivity_{param}_{metric}",
-                          f"{label} against {param} ({PARAMS[param][1]}): mean over runs, band ±1 sd.",
-                          figures.png(figures.sensitivity_curve(rows[["method", "value", "mean", "sd"]],
-                                                                param, metric)))]
-    table = pd.DataFrame({
-        param: [fmt(v) for v in rows["value"]],
-        "change of " + param: [_signed_pct(v) for v in rows["param_change_pct"]],
-        "method": rows["method"].tolist(),
-        "n": [fmt(int(n)) for n in rows["n"]],
-        "mean": [fmt(v) for v in rows["mean"]],
-        "sd": [fmt(v) for v in rows["sd"]],
-        "change from nominal": [_signed_pct(v) for v in rows["change_pct"]],
-    })
-    blocks.append(Table(label, table, note=f"nominal {param} = {fmt(plan['nominal'])}; change from nominal: the "
-                                           f"mean's relative change from the same method's mean at the nominal "
-                                           f"setting."))
+    blocks: list = [
+        Image(
+            f"sensitivity_{param}_{metric}",
+            f"{label} against {param} ({PARAMS[param][1]}): mean over runs, band ±1 sd.",
+            figures.png(figures.sensitivity_curve(rows[["method", "value", "mean", "sd"]], param, metric)),
+        )
+    ]
+    table = pd.DataFrame(
+        {
+            param: [fmt(v) for v in rows["value"]],
+            "change of " + param: [_signed_pct(v) for v in rows["param_change_pct"]],
+            "method": rows["method"].tolist(),
+            "n": [fmt(int(n)) for n in rows["n"]],
+            "mean": [fmt(v) for v in rows["mean"]],
+            "sd": [fmt(v) for v in rows["sd"]],
+            "change from nominal": [_signed_pct(v) for v in rows["change_pct"]],
+        }
+    )
+    blocks.append(
+        Table(
+            label,
+            table,
+            note=f"nominal {param} = {fmt(plan['nominal'])}; change from nominal: the "
+            f"mean's relative change from the same method's mean at the nominal "
+            f"setting.",
+        )
+    )
     blocks.append(Text(check_claim(changes, metric).sentence()))
     return blocks
 
@@ -148,17 +168,27 @@ def _intro(plan: Mapping[str, Any], frame: pd.DataFrame) -> list:
     runs = ", ".join(f"{m}: {int(n)}" for m, n in frame.groupby("method")["n"].min().items()) or "none"
     claims = [check_claim(relative_changes(frame, plan["nominal"]), m) for m, _ in METRICS]
     tested = [c for c in claims if c.tested]
-    summary = (f"The study's claim of < {CLAIM_PCT:g} % variation across ±10 % changes holds for "
-               f"{sum(c.holds for c in tested)} of {len(tested)} metrics tested"
-               + (f" (not for: {', '.join(c.metric for c in tested if not c.holds)})." if not all(
-                   c.holds for c in tested) else ".") if tested else
-               "No setting is nominal ±10 %: the study's < 3 % claim is not tested.")
-    return [Text(f"Parameter `{param}` (scenario key `{plan['key']}`: {PARAMS[param][1]}), nominal "
-                 f"{value_label(plan['nominal'])}; settings: {settings}; {plan['duration_s']:g} s of simulated time "
-                 f"per episode. Each setting is a full co-simulation campaign in `{param}=<value>/` with the same "
-                 f"episode seeds (common random numbers); fewest episodes per setting and method: {runs}. "
-                 f"With few runs the changes include Monte Carlo noise (the mean's sd is about sd/√n)."),
-            Text(summary)]
+    summary = (
+        f"The study's claim of < {CLAIM_PCT:g} % variation across ±10 % changes holds for "
+        f"{sum(c.holds for c in tested)} of {len(tested)} metrics tested"
+        + (
+            f" (not for: {', '.join(c.metric for c in tested if not c.holds)})."
+            if not all(c.holds for c in tested)
+            else "."
+        )
+        if tested
+        else "No setting is nominal ±10 %: the study's < 3 % claim is not tested."
+    )
+    return [
+        Text(
+            f"Parameter `{param}` (scenario key `{plan['key']}`: {PARAMS[param][1]}), nominal "
+            f"{value_label(plan['nominal'])}; settings: {settings}; {plan['duration_s']:g} s of simulated time "
+            f"per episode. Each setting is a full co-simulation campaign in `{param}=<value>/` with the same "
+            f"episode seeds (common random numbers); fewest episodes per setting and method: {runs}. "
+            f"With few runs the changes include Monte Carlo noise (the mean's sd is about sd/√n)."
+        ),
+        Text(summary),
+    ]
 
 
 def build_sensitivity_report(out: str | Path) -> Report:

@@ -14,9 +14,10 @@ The threshold and the step come from the scenario each cell's campaign ran, as i
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -80,8 +81,14 @@ def shift_cells(out: Path, plan: Mapping[str, Any], episodes: Mapping[str, pd.Da
             continue
         methods = [m for m in cell["methods"] if m in set(ep["method"])]
         folder = out / cell["dir"]
-        humans = next((each for m in methods if (each := human_fatigue_columns(
-            _cycles_columns(folder, m, _first_episode(ep, m))))), [])
+        humans = next(
+            (
+                each
+                for m in methods
+                if (each := human_fatigue_columns(_cycles_columns(folder, m, _first_episode(ep, m))))
+            ),
+            [],
+        )
         if not humans:
             continue
         scenario = ran_scenario(out, cell)
@@ -145,9 +152,12 @@ def trace_blocks(cell: ShiftCell) -> list:
 
     from fatigue_auction.validation.analysis import figures
 
-    blocks: list = [Text(
-        f"Fatigue traces of one shift: cell `{cell.name}`, each method's first episode, each human's fatigue "
-        f"from the cycles table, the shield's threshold {fmt(cell.threshold)} as a dashed line.")]
+    blocks: list = [
+        Text(
+            f"Fatigue traces of one shift: cell `{cell.name}`, each method's first episode, each human's fatigue "
+            f"from the cycles table, the shield's threshold {fmt(cell.threshold)} as a dashed line."
+        )
+    ]
     for pair in method_pairs(cell.methods):
         traces, drawn, every = {}, [], 1
         for method in pair:
@@ -160,11 +170,18 @@ def trace_blocks(cell: ShiftCell) -> list:
             drawn.append(method)
         if not traces:
             continue
-        binned = (f" Each point is the maximum over {every} cycles ({fmt(every * cell.h)} s), so every peak "
-                  f"is kept." if every > 1 else "")
-        blocks.append(Image(f"shift_traces_{'_'.join(p.replace('+', '_') for p in pair)}",
-                            f"Each human's fatigue over the shift, {' beside '.join(drawn)}.{binned}",
-                            figures.png(figures.fatigue_traces(traces, cell.threshold))))
+        binned = (
+            f" Each point is the maximum over {every} cycles ({fmt(every * cell.h)} s), so every peak is kept."
+            if every > 1
+            else ""
+        )
+        blocks.append(
+            Image(
+                f"shift_traces_{'_'.join(p.replace('+', '_') for p in pair)}",
+                f"Each human's fatigue over the shift, {' beside '.join(drawn)}.{binned}",
+                figures.png(figures.fatigue_traces(traces, cell.threshold)),
+            )
+        )
     return blocks
 
 
@@ -182,8 +199,13 @@ def tradeoff_points(frame: pd.DataFrame, cells: Sequence[ShiftCell]) -> pd.DataF
             if (method, "peak_fatigue") not in mine.index or (method, "tasks_per_hour") not in mine.index:
                 continue
             base, shielded = split_method(method)
-            row: dict[str, Any] = {"cell": cell.name, "method": method, "base": base, "shielded": shielded,
-                                   "label": cell.label if len(cells) > 1 else method}
+            row: dict[str, Any] = {
+                "cell": cell.name,
+                "method": method,
+                "base": base,
+                "shielded": shielded,
+                "label": cell.label if len(cells) > 1 else method,
+            }
             for axis, metric in (("x", "peak_fatigue"), ("y", "tasks_per_hour")):
                 for stat in ("mean", "ci_low", "ci_high"):
                     row[f"{axis}_{stat}"] = float(mine.loc[(method, metric), stat])
@@ -198,11 +220,15 @@ def tradeoff_blocks(frame: pd.DataFrame, cells: Sequence[ShiftCell]) -> list:
     if points.empty:
         return [Text("No episode has both peak fatigue and tasks/h: no throughput against peak fatigue.")]
     thresholds = sorted({c.threshold for c in cells})
-    return [Image("shift_throughput_vs_peak",
-                  "Throughput against peak fatigue per cell and method: means over episodes with their 95 % "
-                  "confidence intervals both ways (t distribution; none with one episode); squares with the "
-                  "shield; the dashed line the threshold.",
-                  figures.png(figures.throughput_vs_peak(points, thresholds)))]
+    return [
+        Image(
+            "shift_throughput_vs_peak",
+            "Throughput against peak fatigue per cell and method: means over episodes with their 95 % "
+            "confidence intervals both ways (t distribution; none with one episode); squares with the "
+            "shield; the dashed line the threshold.",
+            figures.png(figures.throughput_vs_peak(points, thresholds)),
+        )
+    ]
 
 
 # ------------------------------------------------------------------------------------------ shield check
@@ -216,10 +242,22 @@ def shielded_episodes(cells: Sequence[ShiftCell]) -> pd.DataFrame:
     frames = []
     for cell in cells:
         ep = cell.episodes[[split_method(m)[1] for m in cell.episodes["method"]]]
-        frames.append(pd.DataFrame({"cell": cell.name, "method": ep["method"], "episode": ep["episode"],
-                                    "peak": ep["peak_fatigue"].astype(float), "threshold": cell.threshold}))
-    out = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(
-        columns=["cell", "method", "episode", "peak", "threshold"])
+        frames.append(
+            pd.DataFrame(
+                {
+                    "cell": cell.name,
+                    "method": ep["method"],
+                    "episode": ep["episode"],
+                    "peak": ep["peak_fatigue"].astype(float),
+                    "threshold": cell.threshold,
+                }
+            )
+        )
+    out = (
+        pd.concat(frames, ignore_index=True)
+        if frames
+        else pd.DataFrame(columns=["cell", "method", "episode", "peak", "threshold"])
+    )
     return out.assign(held=out["peak"] <= out["threshold"] + TOLERANCE)
 
 
@@ -228,19 +266,36 @@ def shield_blocks(cells: Sequence[ShiftCell]) -> list:
     if checked.empty:
         return [Text("The shield check: no shielded method ran in this experiment.")]
     thresholds = sorted(set(checked["threshold"]))
-    named = (f"the threshold {fmt(thresholds[0])}" if len(thresholds) == 1 else
-             f"their cell's threshold ({', '.join(fmt(t) for t in thresholds)})")
+    named = (
+        f"the threshold {fmt(thresholds[0])}"
+        if len(thresholds) == 1
+        else f"their cell's threshold ({', '.join(fmt(t) for t in thresholds)})"
+    )
     failed = checked[~checked["held"]]
     if failed.empty:
-        return [Text(f"The shield check: all {len(checked)} shielded episodes stayed at or below {named} "
-                     f"(largest peak {fmt(checked['peak'].max())}; tolerance {TOLERANCE:g}, the fatigue "
-                     f"columns being float32).")]
-    table = pd.DataFrame({"cell": failed["cell"], "method": failed["method"],
-                          "episode": [fmt(int(e)) for e in failed["episode"]],
-                          "peak": [fmt(p) for p in failed["peak"]], "threshold": [fmt(t) for t in failed["threshold"]]})
-    return [Text(f"The shield check failed: {len(failed)} of {len(checked)} shielded episodes went above {named} "
-                 f"(largest peak {fmt(failed['peak'].max())}; tolerance {TOLERANCE:g})."),
-            Table("Shielded episodes above the threshold", table)]
+        return [
+            Text(
+                f"The shield check: all {len(checked)} shielded episodes stayed at or below {named} "
+                f"(largest peak {fmt(checked['peak'].max())}; tolerance {TOLERANCE:g}, the fatigue "
+                f"columns being float32)."
+            )
+        ]
+    table = pd.DataFrame(
+        {
+            "cell": failed["cell"],
+            "method": failed["method"],
+            "episode": [fmt(int(e)) for e in failed["episode"]],
+            "peak": [fmt(p) for p in failed["peak"]],
+            "threshold": [fmt(t) for t in failed["threshold"]],
+        }
+    )
+    return [
+        Text(
+            f"The shield check failed: {len(failed)} of {len(checked)} shielded episodes went above {named} "
+            f"(largest peak {fmt(failed['peak'].max())}; tolerance {TOLERANCE:g})."
+        ),
+        Table("Shielded episodes above the threshold", table),
+    ]
 
 
 # ------------------------------------------------------------------------------------------ rounds
@@ -267,8 +322,9 @@ def round_size_table(rounds: pd.DataFrame, methods: Sequence[str]) -> pd.DataFra
         row: dict[str, Any] = {"method": method, "rounds": len(g)}
         for column in SIZE_COLUMNS:
             x = g[column].to_numpy(float)
-            row.update({f"{column} median": np.median(x), f"{column} p90": np.percentile(x, 90),
-                        f"{column} max": x.max()})
+            row.update(
+                {f"{column} median": np.median(x), f"{column} p90": np.percentile(x, 90), f"{column} max": x.max()}
+            )
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -285,11 +341,17 @@ def latency_table(timings: pd.DataFrame, methods: Sequence[str], budget_ms: floa
             ms = g[column].to_numpy(float) / 1e3
             ms = ms[np.isfinite(ms)]
             some = ms.size > 0
-            rows.append({"method": method, "part": part, "rounds timed": ms.size,
-                         "median ms": np.median(ms) if some else math.nan,
-                         "p99 ms": np.percentile(ms, 99) if some else math.nan,
-                         "max ms": ms.max() if some else math.nan,
-                         f"% > {budget_ms:g} ms": 100.0 * float(np.mean(ms > budget_ms)) if some else math.nan})
+            rows.append(
+                {
+                    "method": method,
+                    "part": part,
+                    "rounds timed": ms.size,
+                    "median ms": np.median(ms) if some else math.nan,
+                    "p99 ms": np.percentile(ms, 99) if some else math.nan,
+                    "max ms": ms.max() if some else math.nan,
+                    f"% > {budget_ms:g} ms": 100.0 * float(np.mean(ms > budget_ms)) if some else math.nan,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -303,8 +365,16 @@ def coalition_gap_table(rounds: pd.DataFrame, methods: Sequence[str]) -> pd.Data
             ratio = rounds.loc[(rounds["method"] == method) & mask, "ratio"].to_numpy(float)
             ratio = ratio[np.isfinite(ratio)]
             if ratio.size:
-                rows.append({"method": method, "rounds": label, "checked": ratio.size, "mean ratio": ratio.mean(),
-                             "min ratio": ratio.min(), "% below 1": 100.0 * float(np.mean(ratio < 1.0 - 1e-9))})
+                rows.append(
+                    {
+                        "method": method,
+                        "rounds": label,
+                        "checked": ratio.size,
+                        "mean ratio": ratio.mean(),
+                        "min ratio": ratio.min(),
+                        "% below 1": 100.0 * float(np.mean(ratio < 1.0 - 1e-9)),
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -316,9 +386,13 @@ def coalition_blocks(cells: Sequence[ShiftCell]) -> list:
             frames.append(table.assign(cell=cell.name)[["cell", *table.columns]])
     if not frames:
         return [Text("Optimality gap of the coalition rounds: no round was checked by the oracle (oracle off).")]
-    return [Text("Optimality gap of the rounds with joint (coalition) bids, a human and a robot on one task, "
-                 "against the rounds without, per cell and method (checked rounds only)."),
-            Table("Welfare / optimum, rounds with and without joint bids", _formatted(pd.concat(frames)))]
+    return [
+        Text(
+            "Optimality gap of the rounds with joint (coalition) bids, a human and a robot on one task, "
+            "against the rounds without, per cell and method (checked rounds only)."
+        ),
+        Table("Welfare / optimum, rounds with and without joint bids", _formatted(pd.concat(frames))),
+    ]
 
 
 def _formatted(frame: pd.DataFrame) -> pd.DataFrame:
@@ -335,26 +409,43 @@ def round_blocks(cell: ShiftCell) -> list:
     budget_ms = 1e3 * cell.h
     latency = latency_table(_read(cell, "round_timings", [c for c, _ in LATENCY_COLUMNS]), cell.methods, budget_ms)
     return [
-        Text(f"Round sizes and latency at the highest demand (cell `{cell.name}`), per method that ran auction "
-             f"rounds. The budget of a round is the communication step, {fmt(budget_ms)} ms (1 / "
-             f"episode.frequency_hz); the times are wall-clock, measured on the machine that ran the campaign."),
+        Text(
+            f"Round sizes and latency at the highest demand (cell `{cell.name}`), per method that ran auction "
+            f"rounds. The budget of a round is the communication step, {fmt(budget_ms)} ms (1 / "
+            f"episode.frequency_hz); the times are wall-clock, measured on the machine that ran the campaign."
+        ),
         Table("Tasks and bids per round", _formatted(sizes), note="median, 90th percentile and max over rounds."),
-        Table("Latency per round", _formatted(latency),
-              note="median, 99th percentile and max over the rounds timed; the share over the budget."),
-        Image("shift_round_sizes", f"Tasks per auction round in cell `{cell.name}`, per method.",
-              figures.png(figures.round_sizes(rounds[rounds["method"].isin(sizes["method"])]))),
+        Table(
+            "Latency per round",
+            _formatted(latency),
+            note="median, 99th percentile and max over the rounds timed; the share over the budget.",
+        ),
+        Image(
+            "shift_round_sizes",
+            f"Tasks per auction round in cell `{cell.name}`, per method.",
+            figures.png(figures.round_sizes(rounds[rounds["method"].isin(sizes["method"])])),
+        ),
     ]
 
 
 # ------------------------------------------------------------------------------------------ the section
 
 
-def shift_section(out: Path, plan: Mapping[str, Any], frame: pd.DataFrame,
-                  episodes: Mapping[str, pd.DataFrame]) -> Section | None:
+def shift_section(
+    out: Path, plan: Mapping[str, Any], frame: pd.DataFrame, episodes: Mapping[str, pd.DataFrame]
+) -> Section | None:
     """The shift section, or None when no cell has several humans (the report is then as without it)."""
     cells = shift_cells(out, plan, episodes)
     if not cells:
         return None
     focus = focus_cell(plan, cells)
-    return Section("Shift", [*trace_blocks(focus), *tradeoff_blocks(frame, cells), *shield_blocks(cells),
-                             *round_blocks(focus), *coalition_blocks(cells)])
+    return Section(
+        "Shift",
+        [
+            *trace_blocks(focus),
+            *tradeoff_blocks(frame, cells),
+            *shield_blocks(cells),
+            *round_blocks(focus),
+            *coalition_blocks(cells),
+        ],
+    )

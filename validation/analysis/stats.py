@@ -10,8 +10,8 @@ from __future__ import annotations
 import functools
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -112,9 +112,12 @@ def tukey(groups: Mapping[str, Sequence[float]], confidence: float = CONFIDENCE)
         result = stats.tukey_hsd(*samples)
         ci = result.confidence_interval(confidence_level=confidence)
     floor = tukey_p_floor(len(samples), sum(x.size for x in samples) - len(samples))
-    rows = [(names[i], names[j], result.statistic[i, j], ci.low[i, j], ci.high[i, j], result.pvalue[i, j], floor)
-            for i in range(len(names)) for j in range(i + 1, len(names))]
-    return pd.DataFrame(rows, columns=columns).astype({c: float for c in columns[2:]})
+    rows = [
+        (names[i], names[j], result.statistic[i, j], ci.low[i, j], ci.high[i, j], result.pvalue[i, j], floor)
+        for i in range(len(names))
+        for j in range(i + 1, len(names))
+    ]
+    return pd.DataFrame(rows, columns=columns).astype(dict.fromkeys(columns[2:], float))
 
 
 def shapiro(values: Sequence[float]) -> tuple[int, float, float]:
@@ -134,7 +137,7 @@ def format_p(p: float, floor: float = 0.0) -> str:
         return "n/a"
     if floor > 0 and p <= floor:
         exponent = math.floor(math.log10(floor))
-        digit = math.ceil(floor / 10.0 ** exponent * (1 - 1e-12))  # (1e-12: 2e-12 itself stays 2e-12)
+        digit = math.ceil(floor / 10.0**exponent * (1 - 1e-12))  # (1e-12: 2e-12 itself stays 2e-12)
         if digit == 10:
             digit, exponent = 1, exponent + 1
         return f"< {digit}e{exponent:03d}" if exponent < 0 else f"< {digit}e{exponent}"
@@ -160,8 +163,17 @@ def describe_table(episodes: pd.DataFrame, metrics: Sequence[str], methods: Sequ
     for metric in metrics:
         for method, x in groups_of(episodes, metric, methods).items():
             s = describe(x)
-            rows.append({"metric": metric, "method": method, "n": s.n, "mean": s.mean, "sd": s.sd,
-                         "ci_low": s.ci_low, "ci_high": s.ci_high})
+            rows.append(
+                {
+                    "metric": metric,
+                    "method": method,
+                    "n": s.n,
+                    "mean": s.mean,
+                    "sd": s.sd,
+                    "ci_low": s.ci_low,
+                    "ci_high": s.ci_high,
+                }
+            )
     return pd.DataFrame(rows, columns=["metric", "method", "n", "mean", "sd", "ci_low", "ci_high"])
 
 
@@ -169,8 +181,16 @@ def anova_table(episodes: pd.DataFrame, metrics: Sequence[str], methods: Sequenc
     rows = []
     for metric in metrics:
         a = anova(groups_of(episodes, metric, methods))
-        rows.append({"metric": metric, "F": a.f, "df_between": a.df_between, "df_within": a.df_within,
-                     "p": a.p, "eta_sq_partial": a.eta_sq_partial})
+        rows.append(
+            {
+                "metric": metric,
+                "F": a.f,
+                "df_between": a.df_between,
+                "df_within": a.df_within,
+                "p": a.p,
+                "eta_sq_partial": a.eta_sq_partial,
+            }
+        )
     return pd.DataFrame(rows, columns=["metric", "F", "df_between", "df_within", "p", "eta_sq_partial"])
 
 
@@ -209,8 +229,9 @@ class Verdict:
     p_floor: float = 0.0  # Tukey's numerical floor for this test (see tukey_p_floor)
 
 
-def verdict(episodes: pd.DataFrame, metric: str, direction: int, study_diff: float,
-            methods: Sequence[str], alpha: float = ALPHA) -> Verdict:
+def verdict(
+    episodes: pd.DataFrame, metric: str, direction: int, study_diff: float, methods: Sequence[str], alpha: float = ALPHA
+) -> Verdict:
     """The verdict on one claim; Tukey's test uses every method present, as in the statistics tables."""
     pair = tukey(groups_of(episodes, metric, methods))
     row = pair[(pair["a"] == CHALLENGER) & (pair["b"] == BASELINE)]
@@ -228,8 +249,9 @@ def verdict(episodes: pd.DataFrame, metric: str, direction: int, study_diff: flo
     else:
         word = "not confirmed"
     inside = bool(low <= study_diff <= high) if math.isfinite(study_diff) and math.isfinite(low) else None
-    return Verdict(metric, direction, study_diff, float(diff), float(low), float(high), p, word, inside,
-                   float(r["p_floor"]))
+    return Verdict(
+        metric, direction, study_diff, float(diff), float(low), float(high), p, word, inside, float(r["p_floor"])
+    )
 
 
 def quantile_summary(values: Sequence[float], quantiles: Sequence[float] = (0.0, 0.01, 0.10, 0.5)) -> dict[str, float]:

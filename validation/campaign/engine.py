@@ -39,11 +39,12 @@ import time
 import traceback
 import uuid
 from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -61,8 +62,18 @@ from fatigue_auction.validation.campaign.results import (
 )
 
 __all__ = [
-    "CampaignError", "CampaignInterrupted", "CampaignResult", "EpisodeFn", "EpisodeOutput", "EpisodeSpec",
-    "Failure", "Manifest", "default_workers", "episode_seed", "plan_campaign", "run_campaign",
+    "CampaignError",
+    "CampaignInterrupted",
+    "CampaignResult",
+    "EpisodeFn",
+    "EpisodeOutput",
+    "EpisodeSpec",
+    "Failure",
+    "Manifest",
+    "default_workers",
+    "episode_seed",
+    "plan_campaign",
+    "run_campaign",
 ]
 
 EpisodeFn = Callable[[EpisodeSpec], EpisodeOutput]
@@ -86,8 +97,10 @@ class CampaignInterrupted(KeyboardInterrupt):
     """Ctrl-C during a campaign; ``result`` says what was finished and kept."""
 
     def __init__(self, result: CampaignResult) -> None:
-        super().__init__(f"interrupted: {len(result.done)} episodes written this run, "
-                         f"{len(result.skipped)} from before, kept in {result.out_dir}")
+        super().__init__(
+            f"interrupted: {len(result.done)} episodes written this run, "
+            f"{len(result.skipped)} from before, kept in {result.out_dir}"
+        )
         self.result = result
 
 
@@ -101,8 +114,9 @@ def episode_seed(seed: int, episode: int) -> int:
     return int(state >> np.uint64(1))  # 63 bits: fits a signed Parquet int64
 
 
-def plan_campaign(methods: Sequence[str], episodes: int, seed: int, config: Mapping[str, Any] | None = None,
-                  first_episode: int = 0) -> list[EpisodeSpec]:
+def plan_campaign(
+    methods: Sequence[str], episodes: int, seed: int, config: Mapping[str, Any] | None = None, first_episode: int = 0
+) -> list[EpisodeSpec]:
     """Specs for ``episodes`` episodes of each method, episode-major (an interrupted campaign leaves the
     methods with about as many episodes each)."""
     if not methods:
@@ -112,8 +126,11 @@ def plan_campaign(methods: Sequence[str], episodes: int, seed: int, config: Mapp
     if episodes < 1:
         raise CampaignError(f"episodes must be >= 1, got {episodes}")
     cfg = dict(config or {})
-    return [EpisodeSpec(m, e, episode_seed(seed, e), cfg)
-            for e in range(first_episode, first_episode + episodes) for m in methods]
+    return [
+        EpisodeSpec(m, e, episode_seed(seed, e), cfg)
+        for e in range(first_episode, first_episode + episodes)
+        for m in methods
+    ]
 
 
 def default_workers() -> int:
@@ -127,9 +144,17 @@ def default_workers() -> int:
 # ----------------------------------------------------------------------------------------------- the engine
 
 
-def run_campaign(fn: EpisodeFn, specs: Iterable[EpisodeSpec], out_dir: str | Path, *, workers: int | None = None,
-                 scheduler: Any = None, manifest: Manifest | None = None, progress: bool = True,
-                 episode_s: float | None = None) -> CampaignResult:
+def run_campaign(
+    fn: EpisodeFn,
+    specs: Iterable[EpisodeSpec],
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: Any = None,
+    manifest: Manifest | None = None,
+    progress: bool = True,
+    episode_s: float | None = None,
+) -> CampaignResult:
     """Run ``fn`` for every spec not already finished in ``out_dir`` (see the module docstring).
 
     ``workers``: processes of the local engine (default: all cores; ignored with a scheduler). ``scheduler``:
@@ -163,8 +188,11 @@ def run_campaign(fn: EpisodeFn, specs: Iterable[EpisodeSpec], out_dir: str | Pat
         bar = make_bar(kind, len(pending), episode_s, shown)
         # The feed of the simulated-seconds bar only when that bar is seen (else: no manager, no callbacks).
         feed = SimulatedFeed(bar, _mp_context(fn).Manager()) if kind == "simulated" and shown else None
-        engine = (_run_dask(fn, pending, scheduler) if scheduler is not None
-                  else _run_local(fn, pending, n_workers, feed.queue if feed is not None else None))
+        engine = (
+            _run_dask(fn, pending, scheduler)
+            if scheduler is not None
+            else _run_local(fn, pending, n_workers, feed.queue if feed is not None else None)
+        )
         cycles, start = 0, time.monotonic()
         try:
             for spec, outcome in engine:
@@ -211,8 +239,9 @@ def _check_campaign(fn: EpisodeFn, specs: list[EpisodeSpec]) -> None:
     try:
         pickle.dumps(fn)
     except Exception as exc:
-        raise CampaignError(f"the episode function {fn!r} cannot be sent to worker processes ({exc}); "
-                            f"use a module-level function") from None
+        raise CampaignError(
+            f"the episode function {fn!r} cannot be sent to worker processes ({exc}); use a module-level function"
+        ) from None
     for spec in specs[:1]:  # the configs are usually one shared dict
         try:
             pickle.dumps(spec.config)
@@ -258,12 +287,16 @@ def _died(spec: EpisodeSpec, exitcode: int | None) -> Failure:
             how = f"killed by signal {-exitcode}"
     else:
         how = f"exit code {exitcode}"
-    return Failure.of(spec, "worker died", f"the worker process running {spec} died ({how}); "
-                                           f"its messages, if any, are on the campaign's stderr")
+    return Failure.of(
+        spec,
+        "worker died",
+        f"the worker process running {spec} died ({how}); its messages, if any, are on the campaign's stderr",
+    )
 
 
-def _run_local(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, reports: Any = None
-               ) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+def _run_local(
+    fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, reports: Any = None
+) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
     ctx = _mp_context(fn)
     queue = deque(specs)
     while queue:
@@ -315,16 +348,17 @@ def _stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _isolated_main(fn: EpisodeFn, spec: EpisodeSpec, conn: multiprocessing.connection.Connection,
-                   reports: Any = None) -> None:
+def _isolated_main(
+    fn: EpisodeFn, spec: EpisodeSpec, conn: multiprocessing.connection.Connection, reports: Any = None
+) -> None:
     _ignore_sigint()
     conn.send(_call_episode(fn, spec, reports))
     conn.close()
 
 
-def _run_isolated(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int,
-                  ctx: multiprocessing.context.BaseContext, reports: Any = None
-                  ) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+def _run_isolated(
+    fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, ctx: multiprocessing.context.BaseContext, reports: Any = None
+) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
     """Each spec in a process of its own (``workers`` at a time), so a death is pinned on its episode."""
     queue = deque(specs)
     running: dict[multiprocessing.connection.Connection, tuple[Any, EpisodeSpec]] = {}
@@ -353,8 +387,9 @@ def _run_isolated(fn: EpisodeFn, specs: list[EpisodeSpec], workers: int,
             receiver.close()
 
 
-def _run_dask(fn: EpisodeFn, specs: list[EpisodeSpec], scheduler: Any
-              ) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+def _run_dask(
+    fn: EpisodeFn, specs: list[EpisodeSpec], scheduler: Any
+) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -369,8 +404,10 @@ def _run_dask(fn: EpisodeFn, specs: list[EpisodeSpec], scheduler: Any
         threaded = {w: n for w, n in client.nthreads().items() if n != 1}
         if threaded:
             worker, n = next(iter(threaded.items()))
-            raise CampaignError(f"Dask worker {worker} runs {n} threads; fmpy FMUs are not thread-safe: start "
-                                f"workers with --nthreads 1 (and --nworkers for more processes)")
+            raise CampaignError(
+                f"Dask worker {worker} runs {n} threads; fmpy FMUs are not thread-safe: start "
+                f"workers with --nthreads 1 (and --nworkers for more processes)"
+            )
         token = uuid.uuid4().hex[:8]
         for spec in specs:
             key = f"episode-{spec.method}-{spec.episode:05d}-{token}"

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Mapping
+from typing import Any, Literal
 
 import numpy as np
 import pyarrow as pa
@@ -35,8 +36,9 @@ def pseudonym(agent_id: str, key: bytes) -> str:
     return "op-" + hmac.new(key, agent_id.encode(), hashlib.sha256).hexdigest()[:12]
 
 
-def episode_config(scenario: Scenario, options: Mapping[str, Any], pseudonym_key: bytes | None = None
-                   ) -> dict[str, Any]:
+def episode_config(
+    scenario: Scenario, options: Mapping[str, Any], pseudonym_key: bytes | None = None
+) -> dict[str, Any]:
     """The ``config`` of an EpisodeSpec: plain, picklable data. ``pseudonym_key`` (the campaign's, from
     :func:`~fatigue_auction.validation.campaign.keys.campaign_key`) is needed when the scenario pseudonymises."""
     config = {"scenario": _plain(scenario.data), "source": scenario.source, "options": dict(options)}
@@ -71,26 +73,41 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
     privacy = scenario.section("privacy", PrivacyConfig)
     written = cycles
     if privacy.fatigue_detail == "semaphore":
-        written = {k: v for k, v in cycles.items() if not (k == "fatigue" or k.startswith("fatigue_")
-                                                           or k.endswith("_fatigue"))}
+        written = {
+            k: v
+            for k, v in cycles.items()
+            if not (k == "fatigue" or k.startswith("fatigue_") or k.endswith("_fatigue"))
+        }
     decisions, tasks, proposals = dict(log.decision_rows), dict(log.task_rows), dict(log.proposal_rows)
     if privacy.pseudonymise:
         if not pseudonym_key:
-            raise ValueError("the scenario pseudonymises the humans (privacy.pseudonymise) but no pseudonym key "
-                             "was given: pass one to episode_config (start_campaign does)")
+            raise ValueError(
+                "the scenario pseudonymises the humans (privacy.pseudonymise) but no pseudonym key "
+                "was given: pass one to episode_config (start_campaign does)"
+            )
+
         def hidden(a: str) -> str:  # a joint agent ("human0+robot1") hides its human
             return "+".join(pseudonym(p, pseudonym_key) if kind_of(p) is AgentKind.HUMAN else p for p in a.split("+"))
+
         names = {a: hidden(a) for a in {*decisions["agent"], *tasks["agent_id"], *proposals["agent"]}}
         decisions["agent"] = [names[a] for a in decisions["agent"]]
         proposals["agent"] = [names[a] for a in proposals["agent"]]
         tasks["agent_id"] = [names[a] for a in tasks["agent_id"]]
     # From the stored values and the agent ids as written, so that the files give the same summary (all of it
     # unless the fatigue columns were left out).
-    summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup,
-                              proposals)
-    tables = {name: _table(name, columns) for name, columns in (
-        ("cycles", written), ("rounds", log.rounds), ("decisions", decisions), ("tasks", tasks),
-        ("proposals", proposals), ("timings", timings), ("round_timings", log.round_timings))}
+    summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup, proposals)
+    tables = {
+        name: _table(name, columns)
+        for name, columns in (
+            ("cycles", written),
+            ("rounds", log.rounds),
+            ("decisions", decisions),
+            ("tasks", tasks),
+            ("proposals", proposals),
+            ("timings", timings),
+            ("round_timings", log.round_timings),
+        )
+    }
     return EpisodeOutput(tables, summary)
 
 

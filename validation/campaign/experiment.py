@@ -48,9 +48,10 @@ import math
 import re
 import sys
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
 from fatigue_auction.validation.campaign.sensitivity import value_label
@@ -179,7 +180,7 @@ def cell_name(levels: Mapping[str, Any]) -> str:
     if exact and len(name) <= MAX_NAME:
         return name
     digest = hashlib.sha256(_canonical({k: levels[k] for k in sorted(levels)}).encode()).hexdigest()[:HASH_CHARS]
-    return f"{name[:MAX_NAME - HASH_CHARS - 1].rstrip(',=')}-{digest}"
+    return f"{name[: MAX_NAME - HASH_CHARS - 1].rstrip(',=')}-{digest}"
 
 
 def cross_product(factors: Sequence[Factor]) -> list[dict[str, Any]]:
@@ -205,8 +206,15 @@ def plan_cells(factors: Sequence[Factor], options: Mapping[str, Any]) -> list[Ce
 # ------------------------------------------------------------------------------------------ the file
 
 
-def load_design(path: str | Path, *, episodes: int | None = None, cycles: int | None = None,
-                hours: float | None = None, seed: int | None = None, out: str | Path | None = None) -> Design:
+def load_design(
+    path: str | Path,
+    *,
+    episodes: int | None = None,
+    cycles: int | None = None,
+    hours: float | None = None,
+    seed: int | None = None,
+    out: str | Path | None = None,
+) -> Design:
     """Read and check the design file at ``path``; the keyword arguments override the file's (the command
     line's ``--episodes`` ...; ``cycles`` or ``hours`` replaces the fixed length, and is refused when the
     length is a factor). Raises :class:`ExperimentError` naming the file and the key."""
@@ -237,8 +245,9 @@ def load_design(path: str | Path, *, episodes: int | None = None, cycles: int | 
     _integer(n, where, "experiment.episodes" if episodes is None else "--episodes", minimum=1)
     s = seed if seed is not None else head.get("seed", DEFAULT_SEED)
     _integer(s, where, "experiment.seed" if seed is None else "--seed", minimum=0)
-    target = Path(out) if out is not None else Path(_string(head.get("out", f"results-{name}"), where,
-                                                            "experiment.out"))
+    target = (
+        Path(out) if out is not None else Path(_string(head.get("out", f"results-{name}"), where, "experiment.out"))
+    )
 
     options = {}
     for key, value in data.get("options", {}).items():
@@ -302,8 +311,10 @@ def _option(key: str, value: Any, where: str, label: str) -> Any:
     from fatigue_auction.twin.master import check_methods
 
     if key not in OPTIONS:
-        raise ExperimentError(f"{where}: unknown option '{label}' (options: {', '.join(OPTIONS)}; a scenario "
-                              f"key is dotted, e.g. 'workflow.takt_s')")
+        raise ExperimentError(
+            f"{where}: unknown option '{label}' (options: {', '.join(OPTIONS)}; a scenario "
+            f"key is dotted, e.g. 'workflow.takt_s')"
+        )
     bad = ExperimentError(f"{where}: '{label}' must be {OPTIONS[key]}, got {value!r}")
     if key == "methods":
         methods = [value] if isinstance(value, str) else value
@@ -398,10 +409,20 @@ def cell_options(design: Design, cell: Cell, scenario: Scenario | None = None) -
     if "hours" in run:
         scenario = scenario or cell_scenario(design, cell)
         cycles = max(1, round(run["hours"] * 3600 * scenario.section("episode", EpisodeConfig).frequency_hz))
-    return {"cycles": cycles, "oracle": run.get("oracle", "highs"), "oracle_every": run.get("oracle_every"),
-            "cadence": run.get("cadence"), "fatigue_fmu": None, "fmu_map": None, "isolate_fmu": False,
-            "fmu_params": None, "fmi_interface": None, "strict_fmu": False, "gui": False,
-            **({"engine": run["engine"]} if run.get("engine") else {})}
+    return {
+        "cycles": cycles,
+        "oracle": run.get("oracle", "highs"),
+        "oracle_every": run.get("oracle_every"),
+        "cadence": run.get("cadence"),
+        "fatigue_fmu": None,
+        "fmu_map": None,
+        "isolate_fmu": False,
+        "fmu_params": None,
+        "fmi_interface": None,
+        "strict_fmu": False,
+        "gui": False,
+        **({"engine": run["engine"]} if run.get("engine") else {}),
+    }
 
 
 def cell_dir(out: str | Path, cell: Cell) -> Path:
@@ -422,10 +443,13 @@ def check_design(design: Design, out: Path | None = None) -> None:
         try:
             scenario = cell_scenario(design, cell)
             options = cell_options(design, cell, scenario)
-            if options.get("engine") == "event" and (options["cadence"] or scenario.data["episode"].get(
-                    "cadence")) == "cycle":
-                raise ValueError("engine 'event' needs the event cadence (cadence = \"event\"); this cell's "
-                                 "cadence is cycle")
+            if (
+                options.get("engine") == "event"
+                and (options["cadence"] or scenario.data["episode"].get("cadence")) == "cycle"
+            ):
+                raise ValueError(
+                    "engine 'event' needs the event cadence (cadence = \"event\"); this cell's cadence is cycle"
+                )
             check_campaign(scenario, cell.run["methods"], options)
         except ValueError as exc:  # (a ScenarioError names the key)
             raise ExperimentError(f"{where}: cell '{cell.name}': {exc}") from None
@@ -443,22 +467,31 @@ def check_design(design: Design, out: Path | None = None) -> None:
                 raise ExperimentError(
                     f"{where}: cell '{cell.name}' already has results in {cell_dir(out, cell)} run with another "
                     f"configuration: {diff}. The design would change this cell; undo the change, or write the "
-                    f"experiment to another directory (--out)")
+                    f"experiment to another directory (--out)"
+                )
         seeds = {(e["method"], e["episode"]): e["seed"] for e in old.get("episodes", [])}
         for method in cell.run["methods"]:
             for episode in range(design.episodes):
-                if seeds.get((method, episode), None) not in (None, episode_seed(design.seed, episode)):
+                if seeds.get((method, episode)) not in (None, episode_seed(design.seed, episode)):
                     raise ExperimentError(
                         f"{where}: cell '{cell.name}' already has results in {cell_dir(out, cell)} run with "
                         f"another seed ('experiment.seed' changed?): episode {method}/{episode} has seed "
-                        f"{seeds[method, episode]} there; undo the change, or write to another directory (--out)")
+                        f"{seeds[method, episode]} there; undo the change, or write to another directory (--out)"
+                    )
 
 
 # ------------------------------------------------------------------------------------------ running
 
 
-def run_experiment(design: Design, *, out: str | Path | None = None, workers: int | None = None,
-                   scheduler: Any = None, progress: bool = True, command: Sequence[str] | None = None) -> ExperimentResult:
+def run_experiment(
+    design: Design,
+    *,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+) -> ExperimentResult:
     """Run every cell's campaign (``design.episodes`` episodes per method) into ``out/cells/<cell>/``
     (default ``design.out``; ``workers`` and ``scheduler`` as for ``start_campaign``) and record the design in ``out/experiment.json``. Everything is checked first
     (:func:`check_design`); a rerun resumes, skipping finished cells and episodes. Raises
@@ -480,12 +513,24 @@ def run_experiment(design: Design, *, out: str | Path | None = None, workers: in
         options = cell_options(design, cell, scenario)
         methods = cell.run["methods"]
         if progress:
-            print(f"cell {i}/{len(design.cells)} {cell.name}: {design.episodes * len(methods)} episodes of "
-                  f"{options['cycles'] or scenario.data['episode']['cycles']} cycles", file=sys.stderr)
+            print(
+                f"cell {i}/{len(design.cells)} {cell.name}: {design.episodes * len(methods)} episodes of "
+                f"{options['cycles'] or scenario.data['episode']['cycles']} cycles",
+                file=sys.stderr,
+            )
         try:
-            result.campaigns[cell.name] = start_campaign(scenario, methods, design.episodes, design.seed,
-                                                         cell_dir(out, cell), options, workers=workers,
-                                                         scheduler=scheduler, progress=progress, command=command)
+            result.campaigns[cell.name] = start_campaign(
+                scenario,
+                methods,
+                design.episodes,
+                design.seed,
+                cell_dir(out, cell),
+                options,
+                workers=workers,
+                scheduler=scheduler,
+                progress=progress,
+                command=command,
+            )
         except (ScenarioError, CampaignError, ResultsError) as exc:
             raise ExperimentError(f"{design.path}: cell '{cell.name}': {exc}") from None
     return result
@@ -494,11 +539,23 @@ def run_experiment(design: Design, *, out: str | Path | None = None, workers: in
 def plan_record(design: Design) -> dict[str, Any]:
     """What ``experiment.json`` holds: the design as run and its cells (name, directory, levels, options)."""
     return {
-        "name": design.name, "design_file": str(design.path), "scenario": design.scenario_ref,
-        "episodes": design.episodes, "seed": design.seed, "options": design.options,
+        "name": design.name,
+        "design_file": str(design.path),
+        "scenario": design.scenario_ref,
+        "episodes": design.episodes,
+        "seed": design.seed,
+        "options": design.options,
         "factors": [{"key": f.key, "levels": list(f.levels)} for f in design.factors],
-        "cells": [{"name": c.name, "dir": f"{CELLS}/{c.name}", "levels": dict(c.levels),
-                   "methods": list(c.run["methods"]), "options": cell_options(design, c)} for c in design.cells],
+        "cells": [
+            {
+                "name": c.name,
+                "dir": f"{CELLS}/{c.name}",
+                "levels": dict(c.levels),
+                "methods": list(c.run["methods"]),
+                "options": cell_options(design, c),
+            }
+            for c in design.cells
+        ],
     }
 
 
@@ -518,5 +575,4 @@ def read_plan(out: str | Path) -> dict[str, Any]:
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
-        raise ExperimentError(f"{path}: not found (not a directory written by 'fatigue-auction experiment')"
-                              ) from None
+        raise ExperimentError(f"{path}: not found (not a directory written by 'fatigue-auction experiment')") from None

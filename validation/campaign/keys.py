@@ -15,8 +15,9 @@ import hashlib
 import json
 import os
 import secrets
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 KEY_ENV = "FATIGUE_AUCTION_PSEUDONYM_KEY"
 CACHE_ENV = "FATIGUE_AUCTION_CACHE"

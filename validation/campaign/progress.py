@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import sys
 import threading
-from typing import Any, Callable, Hashable, Literal
+from collections.abc import Callable, Hashable
+from typing import Any, Literal
 
 from tqdm import tqdm
 
@@ -33,7 +34,7 @@ def bar_shown(progress: bool) -> bool:
 
 
 def choose_bar(n_episodes: int, workers: int, episode_s: float | None) -> BarKind:
-    """"simulated" for one wave (``n_episodes`` <= ``workers``) of a lone episode or of episodes of at least
+    """ "simulated" for one wave (``n_episodes`` <= ``workers``) of a lone episode or of episodes of at least
     :data:`LONG_EPISODE_S` simulated seconds each; "episodes" otherwise, and when the episodes' length is not
     known (``episode_s`` None: an episode function without a progress callback)."""
     if episode_s is None or n_episodes < 1 or n_episodes > workers:
@@ -45,8 +46,13 @@ def make_bar(kind: BarKind, n_episodes: int, episode_s: float | None, shown: boo
     """The tqdm bar of ``kind`` (disabled unless ``shown``)."""
     if kind == "simulated":
         # Whole seconds (the feed moves it by whole seconds too): "60/28800 s", not "60.0/28800.0".
-        return tqdm(total=round(n_episodes * float(episode_s)), unit="s", desc="simulated", dynamic_ncols=True,
-                    disable=not shown)
+        return tqdm(
+            total=round(n_episodes * float(episode_s)),
+            unit="s",
+            desc="simulated",
+            dynamic_ncols=True,
+            disable=not shown,
+        )
     return tqdm(total=n_episodes, unit="episode", desc="episodes", dynamic_ncols=True, disable=not shown)
 
 

@@ -38,10 +38,11 @@ import sys
 import tempfile
 import threading
 import warnings
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -83,12 +84,17 @@ PARQUET_OPTIONS: dict[str, Any] = dict(
 # key (the episode tables take theirs from twin/tables.py, ``Column.encoding``); a field without one gets
 # PARQUET_OPTIONS' dictionary encoding. The key is read, not written: the files' schemas carry no such metadata.
 ENCODING_KEY = b"parquet.encoding"
-_ENCODINGS = {"dictionary": None, "plain": "PLAIN", "byte_stream_split": "BYTE_STREAM_SPLIT",
-              "delta": "DELTA_BINARY_PACKED"}
+_ENCODINGS = {
+    "dictionary": None,
+    "plain": "PLAIN",
+    "byte_stream_split": "BYTE_STREAM_SPLIT",
+    "delta": "DELTA_BINARY_PACKED",
+}
 PARTITIONING = ds.partitioning(pa.schema([("method", pa.string()), ("episode", pa.int32())]), flavor="hive")
 PARTITION_COLUMNS = ("method", "episode")
-_SCAN = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
-    page_checksum_verification=True))
+_SCAN = ds.ParquetFileFormat(
+    default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
+)
 
 _TABLE_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _METHOD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_+-]*$")  # '+': a shielded method, "paper+shield"
@@ -96,8 +102,21 @@ _RESERVED_TABLES = {SUMMARIES, FAILURES, "episodes", "manifest"}
 MAX_EPISODES = 100_000  # five digits in the path
 # Keys of manifest.json that must match when a campaign is resumed or extended in the same directory.
 MANIFEST_IDENTITY = ("format", "scenario", "options", "fmu_hashes", "packages", "pseudonym_key")
-_PACKAGES = ("fatigue-auction", "fmpy", "pybullet", "highspy", "cvxpy", "numpy", "pandas", "pyarrow", "scipy",
-             "numba", "tqdm", "dask", "distributed")
+_PACKAGES = (
+    "fatigue-auction",
+    "fmpy",
+    "pybullet",
+    "highspy",
+    "cvxpy",
+    "numpy",
+    "pandas",
+    "pyarrow",
+    "scipy",
+    "numba",
+    "tqdm",
+    "dask",
+    "distributed",
+)
 
 
 class ResultsError(ValueError):
@@ -152,7 +171,7 @@ class Failure:
     traceback: str = ""
 
     @classmethod
-    def of(cls, spec: EpisodeSpec, kind: str, error: str, traceback: str = "") -> "Failure":
+    def of(cls, spec: EpisodeSpec, kind: str, error: str, traceback: str = "") -> Failure:
         return cls(spec.method, spec.episode, spec.seed, kind, error, traceback)
 
 
@@ -192,8 +211,10 @@ def check_output(spec: EpisodeSpec, output: Any) -> EpisodeOutput:
         raise ResultsError(f"{spec}: the episode function returned {type(output).__name__}, not EpisodeOutput")
     for name, table in output.tables.items():
         if not isinstance(name, str) or not _TABLE_NAME.match(name) or name in _RESERVED_TABLES:
-            raise ResultsError(f"{spec}: table name {name!r}: use lower-case letters, digits and '_', "
-                               f"not one of {sorted(_RESERVED_TABLES)}")
+            raise ResultsError(
+                f"{spec}: table name {name!r}: use lower-case letters, digits and '_', "
+                f"not one of {sorted(_RESERVED_TABLES)}"
+            )
         if not isinstance(table, pa.Table):
             raise ResultsError(f"{spec}: table {name!r} is a {type(table).__name__}, not a pyarrow.Table")
         clash = sorted(set(table.column_names) & set(PARTITION_COLUMNS))
@@ -283,15 +304,17 @@ def column_options(schema: pa.Schema) -> dict[str, Any]:
     for f in schema:
         name = (f.metadata or {}).get(ENCODING_KEY, b"dictionary").decode()
         if name not in _ENCODINGS:
-            raise ResultsError(f"column {f.name!r}: unknown Parquet encoding {name!r} "
-                               f"(one of {', '.join(_ENCODINGS)})")
+            raise ResultsError(f"column {f.name!r}: unknown Parquet encoding {name!r} (one of {', '.join(_ENCODINGS)})")
         leaves = _leaf_paths(f.name, f.type)
         if _ENCODINGS[name] is None:
             dictionary.extend(leaves)
             continue
         kind = f.type.value_type if pa.types.is_list(f.type) or pa.types.is_large_list(f.type) else f.type
-        fits = {"plain": True, "byte_stream_split": pa.types.is_floating(kind) or pa.types.is_integer(kind),
-                "delta": pa.types.is_integer(kind)}[name]
+        fits = {
+            "plain": True,
+            "byte_stream_split": pa.types.is_floating(kind) or pa.types.is_integer(kind),
+            "delta": pa.types.is_integer(kind),
+        }[name]
         if len(leaves) != 1 or not fits:
             raise ResultsError(f"column {f.name!r}: encoding {name!r} does not fit its type {f.type}")
         encodings[leaves[0]] = _ENCODINGS[name]
@@ -303,11 +326,14 @@ def _leaf_paths(name: str, kind: pa.DataType) -> list[str]:
     if pa.types.is_list(kind) or pa.types.is_large_list(kind) or pa.types.is_fixed_size_list(kind):
         return _leaf_paths(f"{name}.list.element", kind.value_type)
     if pa.types.is_struct(kind):
-        return [p for i in range(kind.num_fields) for p in _leaf_paths(f"{name}.{kind.field(i).name}",
-                                                                       kind.field(i).type)]
+        return [
+            p for i in range(kind.num_fields) for p in _leaf_paths(f"{name}.{kind.field(i).name}", kind.field(i).type)
+        ]
     if pa.types.is_map(kind):
-        return [*_leaf_paths(f"{name}.key_value.key", kind.key_type),
-                *_leaf_paths(f"{name}.key_value.value", kind.item_type)]
+        return [
+            *_leaf_paths(f"{name}.key_value.key", kind.key_type),
+            *_leaf_paths(f"{name}.key_value.value", kind.item_type),
+        ]
     return [name]
 
 
@@ -363,7 +389,7 @@ class ResultsWriter:
         self.staging = self.dir / STAGING
         self._lock_fh: Any = None
 
-    def __enter__(self) -> "ResultsWriter":
+    def __enter__(self) -> ResultsWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         self._lock_fh = open(self.dir / LOCK_FILE, "a")
         try:
@@ -424,8 +450,13 @@ class ResultsWriter:
                 src = stage / f"{name}.parquet"
                 write_parquet(output.tables[name], src)
                 moves.append((src, table_path(self.dir, name, spec)))
-            record = {"method": spec.method, "episode": spec.episode, "seed": spec.seed,
-                      "tables": sorted(output.tables), "summary": dict(output.summary)}
+            record = {
+                "method": spec.method,
+                "episode": spec.episode,
+                "seed": spec.seed,
+                "tables": sorted(output.tables),
+                "summary": dict(output.summary),
+            }
             (stage / "summary.json").write_text(_dump_json(record))
             moves.append((stage / "summary.json", marker))  # last: the commit
             with _sigint_deferred():
@@ -453,16 +484,20 @@ class ResultsWriter:
         """Write ``manifest.json`` for ``specs``; in a directory that already has one, the scenario, options,
         FMU hashes and package versions must match and the episodes are merged (a campaign can be resumed or
         extended, never mixed with a different one)."""
-        record: dict[str, Any] = json.loads(_dump_json({
-            "format": FORMAT_VERSION,
-            "scenario": manifest.scenario,
-            "options": manifest.options,
-            "fmu_hashes": manifest.fmu_hashes,
-            "fmu_findings": manifest.fmu_findings,
-            "packages": package_versions(),
-            "command": list(sys.argv if manifest.command is None else manifest.command),
-            "pseudonym_key": manifest.pseudonym_key,
-        }))
+        record: dict[str, Any] = json.loads(
+            _dump_json(
+                {
+                    "format": FORMAT_VERSION,
+                    "scenario": manifest.scenario,
+                    "options": manifest.options,
+                    "fmu_hashes": manifest.fmu_hashes,
+                    "fmu_findings": manifest.fmu_findings,
+                    "packages": package_versions(),
+                    "command": list(sys.argv if manifest.command is None else manifest.command),
+                    "pseudonym_key": manifest.pseudonym_key,
+                }
+            )
+        )
         episodes = {(s.method, s.episode): s.seed for s in specs}
         path = self.dir / MANIFEST_FILE
         if path.exists():
@@ -470,13 +505,17 @@ class ResultsWriter:
             for key in MANIFEST_IDENTITY:
                 where = _first_difference(old.get(key), record[key], key)
                 if where is not None:
-                    raise ResultsError(f"{path}: this run differs from the results already here at {where}; "
-                                       f"write to a new output directory")
+                    raise ResultsError(
+                        f"{path}: this run differs from the results already here at {where}; "
+                        f"write to a new output directory"
+                    )
             for item in old.get("episodes", []):
                 key = (item["method"], item["episode"])
                 if episodes.setdefault(key, item["seed"]) != item["seed"]:
-                    raise ResultsError(f"{path}: episode {key[0]}/{key[1]} has seed {item['seed']} here, "
-                                       f"{episodes[key]} in this run; write to a new output directory")
+                    raise ResultsError(
+                        f"{path}: episode {key[0]}/{key[1]} has seed {item['seed']} here, "
+                        f"{episodes[key]} in this run; write to a new output directory"
+                    )
         record["methods"] = sorted({m for m, _ in episodes})
         record["episodes"] = [{"method": m, "episode": e, "seed": episodes[m, e]} for m, e in sorted(episodes)]
         _write_json_atomic(path, record, self.staging)
@@ -507,8 +546,9 @@ def _committed(out_dir: Path, methods: Sequence[str] | None = None) -> dict[tupl
         try:
             done[key] = json.loads(path.read_text())
         except (OSError, ValueError) as exc:
-            warnings.warn(f"{path}: unreadable summary, episode treated as not finished ({exc})",
-                          ResultsWarning, stacklevel=3)
+            warnings.warn(
+                f"{path}: unreadable summary, episode treated as not finished ({exc})", ResultsWarning, stacklevel=3
+            )
     return done
 
 
@@ -563,8 +603,9 @@ def read_failures(out_dir: str | Path) -> list[Failure]:
     return failures
 
 
-def read_table(out_dir: str | Path, name: str, methods: Sequence[str] | None = None,
-               columns: Sequence[str] | None = None) -> pd.DataFrame:
+def read_table(
+    out_dir: str | Path, name: str, methods: Sequence[str] | None = None, columns: Sequence[str] | None = None
+) -> pd.DataFrame:
     """Table ``name`` of every finished episode, with ``method`` and ``episode`` columns first, sorted by them.
 
     A missing or damaged episode file is skipped with a :class:`ResultsWarning` naming it; the skipped paths
@@ -609,8 +650,13 @@ def read_table(out_dir: str | Path, name: str, methods: Sequence[str] | None = N
 
 def _scan(base: Path, paths: list[Path], schema: pa.Schema, skipped: list[tuple[Path, str]]) -> pa.Table:
     def dataset(files: list[Path]) -> ds.Dataset:
-        return ds.dataset([str(p) for p in files], schema=schema, format=_SCAN, partitioning=PARTITIONING,
-                          partition_base_dir=str(base))
+        return ds.dataset(
+            [str(p) for p in files],
+            schema=schema,
+            format=_SCAN,
+            partitioning=PARTITIONING,
+            partition_base_dir=str(base),
+        )
 
     try:
         table = dataset(paths).to_table()

@@ -23,9 +23,10 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import pandas as pd
 
@@ -127,8 +128,9 @@ def parse_values(text: str) -> list[float]:
     return values
 
 
-def plan_settings(scenario: Scenario, param: str, values: Sequence[float] | None = None,
-                  cycles: int | None = None) -> list[Setting]:
+def plan_settings(
+    scenario: Scenario, param: str, values: Sequence[float] | None = None, cycles: int | None = None
+) -> list[Setting]:
     """The settings of ``param`` (default: :func:`default_values`), in increasing order. ``cycles`` are the
     episode's cycles at the scenario's nominal frequency (default ``episode.cycles``); a frequency setting
     runs as many cycles as keep the simulated time equal."""
@@ -151,11 +153,14 @@ def plan_settings(scenario: Scenario, param: str, values: Sequence[float] | None
                 raise SensitivityError(f"--values: frequency {value_label(value)} Hz must be > 0")
             n = round(base_cycles * value / f_nominal)
             if n < 1:
-                raise SensitivityError(f"--values: at {value_label(value)} Hz the {base_cycles / f_nominal:g} s of "
-                                       f"simulated time are less than one cycle")
+                raise SensitivityError(
+                    f"--values: at {value_label(value)} Hz the {base_cycles / f_nominal:g} s of "
+                    f"simulated time are less than one cycle"
+                )
         elif param == "fatigue_rate" and not value > 0:
-            raise SensitivityError(f"--values: fatigue_rate {value_label(value)} must be > 0 (a multiplier of the "
-                                   f"fatigue rate)")
+            raise SensitivityError(
+                f"--values: fatigue_rate {value_label(value)} must be > 0 (a multiplier of the fatigue rate)"
+            )
         settings.append(Setting(param, float(value), key, n))
     return settings
 
@@ -193,11 +198,21 @@ def check_settings(scenario: Scenario, settings: Sequence[Setting], methods: Seq
 # ------------------------------------------------------------------------------------------ running
 
 
-def run_sensitivity(scenario: Scenario, param: str, values: Sequence[float] | None = None, *,
-                    runs: int = DEFAULT_RUNS, cycles: int | None = None,
-                    methods: Sequence[str] = DEFAULT_METHODS, out: str | Path | None = None,
-                    workers: int | None = None, oracle: str = "highs", seed: int = 1, progress: bool = True,
-                    command: Sequence[str] | None = None) -> SensitivityResult:
+def run_sensitivity(
+    scenario: Scenario,
+    param: str,
+    values: Sequence[float] | None = None,
+    *,
+    runs: int = DEFAULT_RUNS,
+    cycles: int | None = None,
+    methods: Sequence[str] = DEFAULT_METHODS,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    oracle: str = "highs",
+    seed: int = 1,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+) -> SensitivityResult:
     """Run ``runs`` episodes per setting and method, one campaign per setting under ``out`` (default
     ``sensitivity-<param>``), then write ``sensitivity.parquet``. Every input is checked before any work; a
     rerun resumes. Raises :class:`SensitivityError` for a bad input,
@@ -221,8 +236,16 @@ def run_sensitivity(scenario: Scenario, param: str, values: Sequence[float] | No
             print(f"{setting.name}: {runs * len(methods)} episodes of {setting.cycles} cycles", file=sys.stderr)
         try:
             campaigns[setting.name] = start_campaign(
-                setting_scenario(scenario, setting), methods, runs, seed, out / setting.name,
-                setting_options(setting, oracle), workers=workers, progress=progress, command=command)
+                setting_scenario(scenario, setting),
+                methods,
+                runs,
+                seed,
+                out / setting.name,
+                setting_options(setting, oracle),
+                workers=workers,
+                progress=progress,
+                command=command,
+            )
         except (ScenarioError, CampaignError) as exc:
             raise SensitivityError(f"{setting.name}: {exc}") from None
     return SensitivityResult(out, settings, summarise(out), campaigns)
@@ -234,18 +257,27 @@ def _write_plan(out: Path, scenario: Scenario, param: str, settings: Sequence[Se
     nominal = nominal_value(scenario, param)
     first = settings[0]
     f = first.value if param == "frequency" else float(scenario.data["episode"]["frequency_hz"])
-    record = {"param": param, "key": PARAMS[param][0], "nominal": nominal, "duration_s": first.cycles / f,
-              "settings": [{"name": s.name, "value": s.value, "cycles": s.cycles} for s in settings]}
+    record = {
+        "param": param,
+        "key": PARAMS[param][0],
+        "nominal": nominal,
+        "duration_s": first.cycles / f,
+        "settings": [{"name": s.name, "value": s.value, "cycles": s.cycles} for s in settings],
+    }
     if path.exists():
         old = json.loads(path.read_text())
         if old.get("param") != param or old.get("nominal") != nominal:
-            raise SensitivityError(f"{out}: holds a sensitivity analysis of {old.get('param')} (nominal "
-                                   f"{old.get('nominal')}); write this one to another --out directory")
+            raise SensitivityError(
+                f"{out}: holds a sensitivity analysis of {old.get('param')} (nominal "
+                f"{old.get('nominal')}); write this one to another --out directory"
+            )
         known = {s["name"]: s for s in old.get("settings", [])}
         for s in record["settings"]:
             if s["name"] in known and known[s["name"]]["cycles"] != s["cycles"]:
-                raise SensitivityError(f"{out / s['name']}: was run with {known[s['name']]['cycles']} cycles, "
-                                       f"this run asks {s['cycles']}; write to another --out directory")
+                raise SensitivityError(
+                    f"{out / s['name']}: was run with {known[s['name']]['cycles']} cycles, "
+                    f"this run asks {s['cycles']}; write to another --out directory"
+                )
         # Settings of an earlier run stay part of the analysis (a rerun may add values).
         merged = {**known, **{s["name"]: s for s in record["settings"]}}
         record["settings"] = sorted(merged.values(), key=lambda s: s["value"])
@@ -260,5 +292,6 @@ def read_plan(out: str | Path) -> dict[str, Any]:
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
-        raise SensitivityError(f"{path}: not found (not a directory written by 'fatigue-auction sensitivity')"
-                               ) from None
+        raise SensitivityError(
+            f"{path}: not found (not a directory written by 'fatigue-auction sensitivity')"
+        ) from None

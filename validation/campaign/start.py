@@ -10,15 +10,21 @@ findings go into the manifest).
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
 from fatigue_auction.twin.master import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario
-from fatigue_auction.validation.campaign.engine import (CampaignError, CampaignResult, Manifest, plan_campaign,
-                                                        run_campaign)
+from fatigue_auction.validation.campaign.engine import (
+    CampaignError,
+    CampaignResult,
+    Manifest,
+    plan_campaign,
+    run_campaign,
+)
 from fatigue_auction.validation.campaign.episode import PrivacyConfig, episode_config, run_episode
 from fatigue_auction.validation.campaign.keys import campaign_key, fingerprint
 
@@ -30,10 +36,20 @@ def check_campaign(scenario: Scenario, methods: Sequence[str], options: Mapping[
     scenario.section("privacy", PrivacyConfig)  # read by the episode function, not by the twin
 
 
-def start_campaign(scenario: Scenario, methods: Sequence[str], episodes: int, seed: int, out: str | Path,
-                   options: Mapping[str, Any], *, workers: int | None = None, scheduler: Any = None,
-                   progress: bool = True, command: Sequence[str] | None = None,
-                   key_file: str | Path | None = None) -> CampaignResult:
+def start_campaign(
+    scenario: Scenario,
+    methods: Sequence[str],
+    episodes: int,
+    seed: int,
+    out: str | Path,
+    options: Mapping[str, Any],
+    *,
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+    key_file: str | Path | None = None,
+) -> CampaignResult:
     """Run ``episodes`` episodes per method of ``scenario`` into ``out`` (a rerun resumes it). ``options`` are
     the fields of :class:`~fatigue_auction.twin.master.EpisodeOptions` other than method and seed.
 
@@ -56,12 +72,24 @@ def start_campaign(scenario: Scenario, methods: Sequence[str], episodes: int, se
         except (OSError, ValueError) as exc:
             raise CampaignError(f"pseudonym key: {exc}") from None
     specs = plan_campaign(methods, episodes, seed, episode_config(scenario, options, key))
-    manifest = Manifest(scenario=scenario.data, options=dict(options), fmu_hashes=fmu_hashes(checked.paths),
-                        fmu_findings=checked.advisories,
-                        command=list(sys.argv if command is None else command),
-                        pseudonym_key=fingerprint(key) if key is not None else "")
-    return run_campaign(run_episode, specs, out, workers=workers, scheduler=scheduler, manifest=manifest,
-                        progress=progress, episode_s=episode_seconds(scenario, options))
+    manifest = Manifest(
+        scenario=scenario.data,
+        options=dict(options),
+        fmu_hashes=fmu_hashes(checked.paths),
+        fmu_findings=checked.advisories,
+        command=list(sys.argv if command is None else command),
+        pseudonym_key=fingerprint(key) if key is not None else "",
+    )
+    return run_campaign(
+        run_episode,
+        specs,
+        out,
+        workers=workers,
+        scheduler=scheduler,
+        manifest=manifest,
+        progress=progress,
+        episode_s=episode_seconds(scenario, options),
+    )
 
 
 def episode_seconds(scenario: Scenario, options: Mapping[str, Any]) -> float:

@@ -25,17 +25,33 @@ from fatigue_auction.validation.cli.errors import UserError
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("gap", help="optimality gap of the allocators on CATS instances (exact HiGHS/cvxpy optimum)")
-    p.add_argument("files", nargs="*", metavar="FILE",
-                   help="CATS instance files (default: the bundled examples)")
-    p.add_argument("--allocators", default=",".join(ALLOCATORS),
-                   help=f"comma-separated, from {', '.join(ALLOCATORS)} (default: all)")
-    p.add_argument("--oracle", choices=("highs", "cvxpy"), default="highs",
-                   help="exact solver: highspy directly (fast) or the cvxpy model (reference)")
-    p.add_argument("--time-limit", type=float, default=None, metavar="S",
-                   help="seconds per oracle solve; on expiry the best incumbent and dual bound are reported")
+    p.add_argument("files", nargs="*", metavar="FILE", help="CATS instance files (default: the bundled examples)")
+    p.add_argument(
+        "--allocators",
+        default=",".join(ALLOCATORS),
+        help=f"comma-separated, from {', '.join(ALLOCATORS)} (default: all)",
+    )
+    p.add_argument(
+        "--oracle",
+        choices=("highs", "cvxpy"),
+        default="highs",
+        help="exact solver: highspy directly (fast) or the cvxpy model (reference)",
+    )
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds per oracle solve; on expiry the best incumbent and dual bound are reported",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--generate", action="append", default=[], metavar="DIST:GOODSxBIDS",
-                   help="solve generated CATS instances (repeatable), e.g. regions:100x1000")
+    p.add_argument(
+        "--generate",
+        action="append",
+        default=[],
+        metavar="DIST:GOODSxBIDS",
+        help="solve generated CATS instances (repeatable), e.g. regions:100x1000",
+    )
     p.add_argument("--instances", type=int, default=1, metavar="N", help="instances per --generate (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the generated instances (default 0)")
     p.add_argument("--save", metavar="DIR", help="write each generated instance to DIR as a CATS file")
@@ -82,8 +98,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def generated_instances(specs: list[str], instances: int, seed: int,
-                        save: str | None) -> list[tuple[str, WDPInstance]]:
+def generated_instances(specs: list[str], instances: int, seed: int, save: str | None) -> list[tuple[str, WDPInstance]]:
     """``(label, instance)`` for ``instances`` seeded instances of each ``DIST:GOODSxBIDS``, generated as
     ``fatigue-auction atlas`` does (same seed, same instances); with ``save`` each is written as a CATS file
     and its label is that file's path."""
@@ -109,10 +124,14 @@ def format_table(reports: list[GapReport], names: list[str]) -> str:
     head += "".join(f" {n + ' ratio':>18}" for n in names)
     lines = [head, "-" * len(head)]
     for r in reports:
-        line = (f"{r.file[-28:]:<28} {r.tasks:>5} {r.bids:>5} {r.optimum:>10.4g} {r.status:>10} "
-                f"{r.lp_bound:>10.4g} {r.oracle_ms:>9.2f}")
+        line = (
+            f"{r.file[-28:]:<28} {r.tasks:>5} {r.bids:>5} {r.optimum:>10.4g} {r.status:>10} "
+            f"{r.lp_bound:>10.4g} {r.oracle_ms:>9.2f}"
+        )
         line += "".join(f" {r.allocators[n].ratio:>18.3f}" for n in names)
         lines.append(line)
-    lines.append("ratio = allocator welfare / optimum (/ dual bound when status is time_limit). "
-                 "1 - 1/e = 0.632 is not a guarantee of the paper greedy: its worst case is 1/k.")
+    lines.append(
+        "ratio = allocator welfare / optimum (/ dual bound when status is time_limit). "
+        "1 - 1/e = 0.632 is not a guarantee of the paper greedy: its worst case is 1/k."
+    )
     return "\n".join(lines)

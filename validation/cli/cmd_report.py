@@ -13,16 +13,20 @@ DEFAULT_HTML = "report.html"  # inside the results directory
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="write the HTML (and Markdown) report of a results directory")
-    p.add_argument("results_dir", metavar="RESULTS_DIR",
-                   help="a directory written by 'fatigue-auction run' (or by 'experiment': its comparison report)")
+    p.add_argument(
+        "results_dir",
+        metavar="RESULTS_DIR",
+        help="a directory written by 'fatigue-auction run' (or by 'experiment': its comparison report)",
+    )
     p.add_argument("--out", metavar="FILE.html", help=f"HTML report (default: RESULTS_DIR/{DEFAULT_HTML})")
     p.add_argument("--markdown", metavar="FILE.md", help="also write a Markdown twin (figures beside it)")
     p.add_argument("--no-snapshots", action="store_true", help="leave out the rendered pictures of the cell")
     p.set_defaults(func=run)
 
 
-def write_report(results_dir: str | Path, html: str | Path | None = None, markdown: str | Path | None = None,
-                 snapshots: bool = True) -> list[Path]:
+def write_report(
+    results_dir: str | Path, html: str | Path | None = None, markdown: str | Path | None = None, snapshots: bool = True
+) -> list[Path]:
     """Build the report of ``results_dir`` (with one rendered picture of the cell per human role, from the
     scenario in its manifest) and write it; returns the files written."""
     from fatigue_auction.validation.analysis.report import build_report, write_html, write_markdown
@@ -55,15 +59,16 @@ def write_report(results_dir: str | Path, html: str | Path | None = None, markdo
 
 
 def run(args: argparse.Namespace) -> int:
-    from fatigue_auction.validation.campaign.results import ResultsError
-
     from fatigue_auction.validation.campaign.experiment import PLAN_FILE
+    from fatigue_auction.validation.campaign.results import ResultsError
 
     results = Path(args.results_dir)
     if (results / PLAN_FILE).is_file() and not (results / "manifest.json").exists():
         if args.out or args.markdown:
-            raise UserError(f"{results}: an experiment's report is always {results}/report.html and report.md "
-                            f"(--out and --markdown are for a campaign's)")
+            raise UserError(
+                f"{results}: an experiment's report is always {results}/report.html and report.md "
+                f"(--out and --markdown are for a campaign's)"
+            )
         from fatigue_auction.validation.analysis.experiment_report import write_experiment_report
 
         for path in write_experiment_report(results):

@@ -6,8 +6,9 @@ import argparse
 import math
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import pandas as pd
 
@@ -28,10 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per method")
     length = p.add_mutually_exclusive_group()
     length.add_argument("--cycles", type=int, help="cycles per episode (default: the scenario's episode.cycles)")
-    length.add_argument("--hours", type=float,
-                        help="simulated hours per episode, e.g. 8 for a shift (cycles = hours x 3600 x frequency)")
-    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
-                   help=f"comma-separated, from {', '.join(METHODS)}; each also with +shield (the fatigue shield)")
+    length.add_argument(
+        "--hours",
+        type=float,
+        help="simulated hours per episode, e.g. 8 for a shift (cycles = hours x 3600 x frequency)",
+    )
+    p.add_argument(
+        "--methods",
+        default=",".join(DEFAULT_METHODS),
+        help=f"comma-separated, from {', '.join(METHODS)}; each also with +shield (the fatigue shield)",
+    )
     p.add_argument("--seed", type=int, default=1, help="campaign seed (episode seeds derive from it)")
     p.add_argument("--out", default=DEFAULT_OUT, help="results directory (a rerun resumes it)")
     p.add_argument("--workers", type=int, help="parallel episode processes (default: the machine's cores)")
@@ -39,20 +46,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--oracle", choices=("highs", "cvxpy", "off"), default="highs")
     p.add_argument("--oracle-every", type=int, help="check every n-th auction round (default: scenario)")
     p.add_argument("--cadence", choices=("cycle", "event"), help="auction cadence (default: scenario)")
-    p.add_argument("--engine", choices=("step", "event"),
-                   help="step: visit every cycle; event: cross the still spans between events at once (the same "
-                        "files, faster; needs the event cadence). Default: event for the event cadence, else step")
+    p.add_argument(
+        "--engine",
+        choices=("step", "event"),
+        help="step: visit every cycle; event: cross the still spans between events at once (the same "
+        "files, faster; needs the event cadence). Default: event for the event cadence, else step",
+    )
     p.add_argument("--fatigue-fmu", help="a third-party fatigue FMU (needs --fmu-map)")
     p.add_argument("--fmu-map", help="load=NAME,fatigue=NAME[,rest=NAME]: the FMU's variables")
     p.add_argument("--isolate-fmu", action="store_true", help="run each FMU in a child process")
     add_fmu_options(p)
     p.add_argument("--gui", action="store_true", help="show the cell (one worker)")
-    p.add_argument("--gui-speed", type=float, metavar="X",
-                   help="with --gui: play X times faster than real time (default 1; 0 or inf: as fast as possible)")
+    p.add_argument(
+        "--gui-speed",
+        type=float,
+        metavar="X",
+        help="with --gui: play X times faster than real time (default 1; 0 or inf: as fast as possible)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true", help="do not write RESULTS/report.html at the end")
-    p.add_argument("--pseudonym-key-file", help="where to keep the campaign's generated pseudonym key (default: "
-                   "the user's cache; unused when FATIGUE_AUCTION_PSEUDONYM_KEY is set)")
+    p.add_argument(
+        "--pseudonym-key-file",
+        help="where to keep the campaign's generated pseudonym key (default: "
+        "the user's cache; unused when FATIGUE_AUCTION_PSEUDONYM_KEY is set)",
+    )
     p.set_defaults(func=run)
 
 
@@ -68,8 +85,12 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
         check_methods(methods)
     except ValueError as exc:
         raise UserError(f"--methods: {exc}") from None
-    for flag, value in (("--episodes", args.episodes), ("--cycles", args.cycles),
-                        ("--oracle-every", args.oracle_every), ("--workers", args.workers)):
+    for flag, value in (
+        ("--episodes", args.episodes),
+        ("--cycles", args.cycles),
+        ("--oracle-every", args.oracle_every),
+        ("--workers", args.workers),
+    ):
         if value is not None and value < 1:
             raise UserError(f"{flag}: must be >= 1, got {value}")
     if args.hours is not None:
@@ -82,9 +103,16 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
         raise UserError("--fatigue-fmu and --fmu-map go together")
     watch = _watch_options(args)
     options = {
-        "cycles": args.cycles, "oracle": args.oracle, "oracle_every": args.oracle_every,
-        "cadence": args.cadence, "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
-        "fmu_map": args.fmu_map, "isolate_fmu": args.isolate_fmu, **fmu_options(args), "gui": args.gui, **watch,
+        "cycles": args.cycles,
+        "oracle": args.oracle,
+        "oracle_every": args.oracle_every,
+        "cadence": args.cadence,
+        "fatigue_fmu": str(Path(args.fatigue_fmu).resolve()) if args.fatigue_fmu else None,
+        "fmu_map": args.fmu_map,
+        "isolate_fmu": args.isolate_fmu,
+        **fmu_options(args),
+        "gui": args.gui,
+        **watch,
         # Only when given, like --gui-speed: an engine changes no result, and older results directories resume.
         **({"engine": args.engine} if args.engine else {}),
     }
@@ -94,8 +122,11 @@ def campaign_inputs(args: argparse.Namespace) -> tuple[Scenario, list[str], dict
 def _watch_options(args: argparse.Namespace) -> dict[str, Any]:
     """``gui_speed`` when ``--gui-speed`` is given (0 meaning as fast as possible), checked; only then, so
     that a run without it keeps the options (and the manifest) of earlier runs."""
-    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
-                                                              or os.environ.get("WAYLAND_DISPLAY")):
+    if (
+        args.gui
+        and sys.platform.startswith("linux")
+        and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    ):
         # PyBullet's window would end the episode's process from C ("cannot connect to X server").
         raise UserError("--gui: no display to open the window on (DISPLAY is not set)")
     if args.gui_speed is None:
@@ -114,9 +145,18 @@ def run(args: argparse.Namespace) -> int:
 
     scenario, methods, options = campaign_inputs(args)
     try:
-        result = start_campaign(scenario, methods, args.episodes, args.seed, args.out, options,
-                                workers=1 if args.gui else args.workers, scheduler=args.scheduler,
-                                progress=not args.no_progress, key_file=args.pseudonym_key_file)
+        result = start_campaign(
+            scenario,
+            methods,
+            args.episodes,
+            args.seed,
+            args.out,
+            options,
+            workers=1 if args.gui else args.workers,
+            scheduler=args.scheduler,
+            progress=not args.no_progress,
+            key_file=args.pseudonym_key_file,
+        )
     except (ScenarioError, CampaignError) as exc:  # raised before any episode starts
         raise UserError(str(exc)) from None
     except CampaignInterrupted as exc:
@@ -124,8 +164,10 @@ def run(args: argparse.Namespace) -> int:
         return 130
     episodes = read_episodes(args.out)
     print(summary_table(episodes))
-    print(f"\n{len(result.done)} episodes run, {len(result.skipped)} already done, "
-          f"{len(result.failed)} failed; results in {Path(args.out).resolve()}")
+    print(
+        f"\n{len(result.done)} episodes run, {len(result.skipped)} already done, "
+        f"{len(result.failed)} failed; results in {Path(args.out).resolve()}"
+    )
     if not args.no_report:
         from fatigue_auction.validation.cli.cmd_report import write_report
 
@@ -141,10 +183,13 @@ def summary_table(episodes: pd.DataFrame) -> str:
     from fatigue_auction.validation.analysis.study import CLAIMS, table_2
 
     study = table_2()
-    extra = (("tasks_per_hour", "tasks/h (whole episode)"), ("tasks_per_hour_steady", "tasks/h (steady state)"),
-             ("products_per_hour", "products/h (whole episode)"),
-             ("products_per_hour_steady", "products/h (steady state)"),
-             ("separation_compliance_pct", "separation compliance (%)"))
+    extra = (
+        ("tasks_per_hour", "tasks/h (whole episode)"),
+        ("tasks_per_hour_steady", "tasks/h (steady state)"),
+        ("products_per_hour", "products/h (whole episode)"),
+        ("products_per_hour_steady", "products/h (steady state)"),
+        ("separation_compliance_pct", "separation compliance (%)"),
+    )
     rows = [("metric", *(f"{m} (n={n})" for m, n in episodes.groupby("method").size().items()))]
     methods = list(episodes.groupby("method").size().index)
     for key, label, _ in CLAIMS:

@@ -16,17 +16,18 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from wdp_strategies import instance_digest, model_digest, recorded_cases  # noqa: E402
+from wdp_strategies import instance_digest, model_digest, recorded_cases
 
-from fatigue_auction.allocators import ALLOCATORS  # noqa: E402
-from fatigue_auction.allocators.local_search import local_search  # noqa: E402
-from fatigue_auction.oracle.branch_bound import TIE_TOL, branch_and_bound  # noqa: E402
-from fatigue_auction.oracle.model import ip_arrays  # noqa: E402
+from fatigue_auction.allocators import ALLOCATORS
+from fatigue_auction.allocators.local_search import local_search
+from fatigue_auction.oracle.branch_bound import TIE_TOL, branch_and_bound
+from fatigue_auction.oracle.model import ip_arrays
 
 
 def record() -> dict:
-    commit = subprocess.run(["git", "-C", str(Path(__file__).parent), "rev-parse", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
+    commit = subprocess.run(
+        ["git", "-C", str(Path(__file__).parent), "rev-parse", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
     out: dict = {"recorded_at": commit, "cases": {}}
     for name, inst in recorded_cases():
         rec: dict = {"digest": instance_digest(inst), "n_bids": inst.n_bids}
@@ -37,7 +38,7 @@ def record() -> dict:
                 runs.append(local_search(inst, time_budget=1e9))
             got = {(tuple(r.winners.tolist()), r.welfare) for r in runs}
             assert len(got) == 1, (name, a, got)
-            (winners, welfare), = got
+            ((winners, welfare),) = got
             rec[a] = [list(winners), welfare]
         if inst.n_bids <= 24:
             s = branch_and_bound(inst, ALLOCATORS["paper"](inst).winners, tie_tol=TIE_TOL)
