@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
-from fatigue_auction.twin.master import EpisodeConfig
+from fatigue_auction.twin.episode_config import EpisodeConfig
 from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.validation.campaign.engine import plan_campaign
 from fatigue_auction.validation.campaign.episode import episode_config, run_episode

@@ -11,9 +11,15 @@ from __future__ import annotations
 
 from fatigue_auction.allocators.bids import BidConfig, BidWeights
 from fatigue_auction.twin.breaks import BreaksConfig
+from fatigue_auction.twin.episode_config import (
+    AgentsConfig,
+    EpisodeConfig,
+    EpisodeOptions,
+    HumanConfig,
+    OracleConfig,
+)
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale
 from fatigue_auction.twin.layout import CellLayout
-from fatigue_auction.twin.master import AgentsConfig, EpisodeConfig, EpisodeOptions, HumanConfig, OracleConfig
 from fatigue_auction.twin.safety import SafetyParams
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
 from fatigue_auction.twin.semaphore import SemaphoreConfig

@@ -10,7 +10,8 @@ The peak over a bundle is checked one of two ways:
   the same plan, which is proven to lie above the model.
 Either way the plan is made pessimistic where the future is not known: the running task's remainder is
 counted as work under its loads (walking is rest), and each task's work time is the one at the limit itself
-(a human works more slowly when tired, and a shielded human starts a task at or below the limit).
+(a human works more slowly when tired, and a shielded human starts a task at or below the limit): the
+admission (:mod:`.admission`) makes that plan from the floor.
 """
 
 from __future__ import annotations

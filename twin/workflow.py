@@ -8,7 +8,7 @@ running -> done), which the conservation test checks after every cycle of an epi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Literal
@@ -71,6 +71,10 @@ class TaskType:
 
     def station(self, agent: AgentKind | str) -> str:
         return self.human_station if agent == AgentKind.HUMAN else self.robot_station
+
+    def loads_at(self, complexity: int) -> dict[str, float]:
+        """The target load per body region of a task of this type with ``complexity`` (0, 1 or 2)."""
+        return {region: tl[complexity] for region, tl in self.loads.items()}
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,10 @@ class WorkflowConfig:
     def human_duration(self, drawn_s: float, fatigue: float, skill: int) -> float:
         """Human work time: slower when tired, faster when skilled (skill l in {0, 1, 2})."""
         return drawn_s * (1.0 + self.fatigue_slowdown * fatigue) * (1.0 - self.skill_speedup * skill / 2.0)
+
+    def joint_loads(self, loads: Mapping[str, float]) -> dict[str, float]:
+        """A task's loads on the human in the collaborative mode (lighter by ``joint_load_factor``)."""
+        return {region: v * self.joint_load_factor for region, v in loads.items()}
 
 
 class State(IntEnum):

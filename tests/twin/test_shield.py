@@ -10,7 +10,8 @@ import pytest
 
 from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.fmus.build import fmu_path
-from fatigue_auction.twin.master import Episode, EpisodeOptions, check_method, check_methods
+from fatigue_auction.twin.master import Episode, EpisodeOptions
+from fatigue_auction.twin.methods import check_method, check_methods
 from fatigue_auction.twin.scenario import ScenarioError, load_scenario
 from fatigue_auction.twin.shield import ShieldConfig, split_method
 from fatigue_auction.validation.campaign.episode import episode_output

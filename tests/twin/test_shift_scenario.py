@@ -74,7 +74,7 @@ def test_each_human_works_and_strains_by_its_own_factors():
     ep = Episode(SHIFT, EpisodeOptions(method="paper", seed=2, cycles=400, cadence="event", oracle="off"))
     ep.run()
     novice, expert = ep.agents[0], ep.agents[2]
-    assert ep._work_s(novice, 10.0, 0.2) == pytest.approx(1.2 / 0.9 * ep._work_s(expert, 10.0, 0.2))
+    assert ep.floor.work_s(novice, 10.0, 0.2) == pytest.approx(1.2 / 0.9 * ep.floor.work_s(expert, 10.0, 0.2))
     # The loads the FMUs receive: the task's, times the human's factor (capped at 1).
     from fatigue_auction.twin.fatigue_setup import human_fatigue
 

@@ -315,6 +315,7 @@ def test_a_watched_episode_shows_the_masters_state(monkeypatch):
     gets one record per agent that says what the master's state says, and the pacer the cycle's end."""
     from fatigue_auction.twin import cell as cell_package
     from fatigue_auction.twin import pacer as pacer_module
+    from fatigue_auction.twin import watch as watch_module
     from fatigue_auction.twin.cell import viewer as viewer_module
 
     real_cell = cell_package.Cell
@@ -343,28 +344,29 @@ def test_a_watched_episode_shows_the_masters_state(monkeypatch):
     monkeypatch.setattr(pacer_module, "Pacer", RecordingPacer)
     seen: set[tuple[str, str]] = set()
 
-    class Checked(Episode):
-        def _watch(self, t):
-            super()._watch(t)
-            views, obs = shown[-1], self._last_obs
-            assert [v.id for v in views] == [a.id for a in self.agents]
-            for a, v in zip(self.agents, views):
+    class CheckedWatch(watch_module.Watch):
+        def show(self, t, floor, humans):
+            super().show(t, floor, humans)
+            views, obs = shown[-1], floor.obs
+            assert [v.id for v in views] == [a.id for a in floor.agents]
+            for a, v in zip(floor.agents, views):
                 assert v.kind == a.kind.value and v.task_id == a.current and v.queued == len(a.queue)
-                assert v.task_type == (self.workflow.tasks[a.current].type if a.current is not None else None)
+                assert v.task_type == (floor.workflow.tasks[a.current].type if a.current is not None else None)
                 if v.kind == "human":
                     status = obs.humans[a.slot]
                     assert v.position == status.position and v.station == status.station
-                    assert v.fatigue == self.humans[a.index].fatigue
-                    assert v.colour == COLOURS[self.semaphore.colour(v.fatigue)]
+                    assert v.fatigue == humans[a.index].fatigue
+                    assert v.colour == COLOURS[episode.semaphore.colour(v.fatigue)]
                     assert (v.activity == "travelling") == status.walking
                 else:
-                    assert v.position == tuple(self.cell.layout.robot_bases[a.slot]) and v.fatigue is None
-                    assert (v.activity == "travelling") == self.cell.robot_states[a.slot].travelling
+                    assert v.position == tuple(floor.cell.layout.robot_bases[a.slot]) and v.fatigue is None
+                    assert (v.activity == "travelling") == floor.cell.robot_states[a.slot].travelling
                 if v.activity == "working":
                     assert a.current is not None
                 seen.add((v.kind, v.activity))
 
-    episode = Checked(
+    monkeypatch.setattr(watch_module, "Watch", CheckedWatch)
+    episode = Episode(
         load_scenario(),
         EpisodeOptions(method="paper", seed=3, cycles=CYCLES, oracle="off", gui=True, gui_speed=math.inf),
     )
@@ -385,9 +387,11 @@ def test_a_watched_episode_shows_the_masters_state(monkeypatch):
 
 
 def test_without_gui_nothing_of_the_viewer_runs(monkeypatch):
+    from fatigue_auction.twin import watch as watch_module
+
     monkeypatch.delitem(sys.modules, "fatigue_auction.twin.cell.viewer")
     monkeypatch.delitem(sys.modules, "fatigue_auction.twin.pacer")
-    monkeypatch.setattr(Episode, "_watch", lambda self, t: pytest.fail("_watch ran without gui"))
+    monkeypatch.setattr(watch_module, "Watch", lambda *args: pytest.fail("a watch opened without gui"))
     Episode(load_scenario(), EpisodeOptions(seed=1, cycles=20, oracle="off")).run()
     assert "fatigue_auction.twin.cell.viewer" not in sys.modules
     assert "fatigue_auction.twin.pacer" not in sys.modules

@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from fatigue_auction.twin import tables as schema
-from fatigue_auction.twin.master import EpisodeConfig
+from fatigue_auction.twin.episode_config import EpisodeConfig
 from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.twin.workflow import WorkflowConfig
 from fatigue_auction.validation.analysis.metrics import episode_metrics

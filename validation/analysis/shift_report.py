@@ -68,7 +68,7 @@ def _first_episode(episodes: pd.DataFrame, method: str) -> int:
 
 def shift_cells(out: Path, plan: Mapping[str, Any], episodes: Mapping[str, pd.DataFrame]) -> list[ShiftCell]:
     """The cells with finished episodes whose cycles tables have several humans' fatigue, in design order."""
-    from fatigue_auction.twin.master import EpisodeConfig
+    from fatigue_auction.twin.episode_config import EpisodeConfig
     from fatigue_auction.twin.semaphore import SemaphoreConfig
     from fatigue_auction.twin.shield import ShieldConfig
     from fatigue_auction.validation.analysis.metrics import human_fatigue_columns

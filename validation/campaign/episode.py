@@ -2,7 +2,7 @@
 
 Module-level and picklable, so the process pool and Dask workers can call it. ``spec.config`` carries the
 merged scenario data (``scenario``, ``source``) and the run options (``options``: the fields of
-:class:`fatigue_auction.twin.master.EpisodeOptions` other than method and seed).
+:class:`fatigue_auction.twin.episode_config.EpisodeOptions` other than method and seed).
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import numpy as np
 import pyarrow as pa
 
 from fatigue_auction.allocators.agents import AgentKind, kind_of
-from fatigue_auction.twin.master import Episode, EpisodeConfig, EpisodeOptions
+from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
+from fatigue_auction.twin.master import Episode
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.tables import TABLES
 from fatigue_auction.twin.workflow import WorkflowConfig

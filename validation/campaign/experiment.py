@@ -308,7 +308,7 @@ def _integer(value: Any, where: str, key: str, minimum: int) -> int:
 
 def _option(key: str, value: Any, where: str, label: str) -> Any:
     """A run option's value, checked; ``label`` names it in the message."""
-    from fatigue_auction.twin.master import check_methods
+    from fatigue_auction.twin.methods import check_methods
 
     if key not in OPTIONS:
         raise ExperimentError(
@@ -402,7 +402,7 @@ def cell_options(design: Design, cell: Cell, scenario: Scenario | None = None) -
     """The cell campaign's options, as :func:`start_campaign` takes them: the same dict ``fatigue-auction
     run`` builds for the same flags (so the manifests agree), ``hours`` turned into cycles at the cell's
     frequency."""
-    from fatigue_auction.twin.master import EpisodeConfig
+    from fatigue_auction.twin.episode_config import EpisodeConfig
 
     run = cell.run
     cycles = run.get("cycles")

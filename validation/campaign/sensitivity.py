@@ -177,7 +177,7 @@ def setting_options(setting: Setting, oracle: str) -> dict[str, Any]:
 def check_settings(scenario: Scenario, settings: Sequence[Setting], methods: Sequence[str], oracle: str) -> None:
     """Check every setting's scenario as a campaign would (no simulator yet), so a bad value fails now,
     naming its key."""
-    from fatigue_auction.twin.master import check_methods
+    from fatigue_auction.twin.methods import check_methods
     from fatigue_auction.validation.campaign.start import check_campaign
 
     try:

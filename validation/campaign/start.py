@@ -14,8 +14,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
-from fatigue_auction.twin.master import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario
 from fatigue_auction.validation.campaign.engine import (
@@ -51,7 +51,7 @@ def start_campaign(
     key_file: str | Path | None = None,
 ) -> CampaignResult:
     """Run ``episodes`` episodes per method of ``scenario`` into ``out`` (a rerun resumes it). ``options`` are
-    the fields of :class:`~fatigue_auction.twin.master.EpisodeOptions` other than method and seed.
+    the fields of :class:`~fatigue_auction.twin.episode_config.EpisodeOptions` other than method and seed.
 
     Raises ``ScenarioError`` for a bad scenario, :class:`CampaignError` for a campaign that cannot start (an
     FMU that fails its checks, bad specs, an unusable cluster), both before any episode runs;

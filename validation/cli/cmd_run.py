@@ -12,7 +12,8 @@ from typing import Any
 
 import pandas as pd
 
-from fatigue_auction.twin.master import METHODS, EpisodeConfig, check_methods
+from fatigue_auction.twin.episode_config import EpisodeConfig
+from fatigue_auction.twin.methods import METHODS, check_methods
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
 from fatigue_auction.validation.cli.cmd_fmu import add_fmu_options, fmu_options
 from fatigue_auction.validation.cli.errors import UserError
