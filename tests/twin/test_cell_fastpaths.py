@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fatigue_auction.twin import safety
+from fatigue_auction.twin import distance
 from fatigue_auction.twin.cell import Cell, FastPaths, HumanCommand, RobotCommand
-from fatigue_auction.twin.safety import segment_box_distance
+from fatigue_auction.twin.geometry import segment_box_distance
 
 H = 0.1
 
@@ -177,8 +177,8 @@ def test_a_batch_bounds_every_instant_as_alone(cell):
 
 def test_exact_candidates_are_the_bounds_below_the_limit_in_order():
     bound = np.array([0.5, 0.2, 0.9, 0.2, 0.3, 0.1])
-    assert safety._below(bound, 0.35, 5).tolist() == [1, 3, 4]  # ties by index, the skipped one left out
-    assert safety._below(bound, 0.05, 5).tolist() == []
+    assert distance._below(bound, 0.35, 5).tolist() == [1, 3, 4]  # ties by index, the skipped one left out
+    assert distance._below(bound, 0.05, 5).tolist() == []
 
 
 def test_human_keeps_its_standing_and_full_blend_postures(cell):

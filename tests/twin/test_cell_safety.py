@@ -9,14 +9,13 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from fatigue_auction.twin.distance import CULL_M, DistanceMonitor
+from fatigue_auction.twin.geometry import segment_distance
 from fatigue_auction.twin.safety import (
-    CULL_M,
-    DistanceMonitor,
     SafetyParams,
     classify,
     protective_distance,
     ramp,
-    segment_distance,
     slowdown_distance,
     speed_scale,
     stop_distance,
@@ -197,7 +196,7 @@ def test_segment_distance_matches_dense_sampling(p0, p1, q0, q1, degenerate):
 
 @pytest.mark.parametrize("body", ["robot", "human"])
 def test_forward_kinematics_matches_pybullet(cell, body):
-    from fatigue_auction.twin.safety import forward_kinematics
+    from fatigue_auction.twin.geometry import forward_kinematics
 
     tree = cell.sim.kinematic_tree(body)
     n = len(tree.parent)

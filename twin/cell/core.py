@@ -13,6 +13,12 @@ Timing model of one step ``h``:
 
 Robot-robot and human-human contacts are not monitored: the study's safety functions (ISO/TS 15066
 speed and separation monitoring) concern people near robots; keeping arms apart is the allocation's job.
+
+Over 500 lines on purpose: :class:`Cell` is one state (the agents' runtime states, the scene, the monitors'
+last records) that the long step, its still-step shortcut and the still spans all read and write, and the
+shortcuts must return the long way's records themselves (they are compared by identity); split across
+modules, each part would reach into the others' private state. What has a job of its own already lives
+apart: the records, the scene, the separation monitoring, the span timers and the viewer.
 """
 
 from __future__ import annotations
@@ -39,12 +45,12 @@ from fatigue_auction.twin.cell.scene import Scene
 from fatigue_auction.twin.cell.separation import Separation, sweep_human, sweep_robot
 from fatigue_auction.twin.cell.span_timers import clock_span, dwell_span, work_span
 from fatigue_auction.twin.cycle_class import SEVERITY
+from fatigue_auction.twin.distance import Proximity
 from fatigue_auction.twin.human_body import HumanAvatar, HumanState, Posture, WalkPath, posture
 from fatigue_auction.twin.layout import HOME, CellLayout, agent_name, path_length
 from fatigue_auction.twin.robot import Motion, Robot, RobotState
 from fatigue_auction.twin.safety import (
     SEMAPHORE,
-    Proximity,
     SafetyParams,
     classify,
     protective_distance,

@@ -21,10 +21,10 @@ import numpy as np
 
 from fatigue_auction.twin import human_body
 from fatigue_auction.twin.cell.scene import Scene
+from fatigue_auction.twin.distance import DistanceMonitor, Proximity
 from fatigue_auction.twin.human_body import HumanAvatar, HumanState, Posture, posture
 from fatigue_auction.twin.layout import HumanStation
 from fatigue_auction.twin.robot import RobotState
-from fatigue_auction.twin.safety import DistanceMonitor, Proximity
 from fatigue_auction.twin.sim import Simulator, Vec3
 
 
