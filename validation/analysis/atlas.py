@@ -4,27 +4,23 @@
 HiGHS oracle under a time limit and runs every allocator on it (:func:`oracle.report.gap_report`), one row
 per instance (:data:`ROW_COLUMNS` plus ``value_/ratio_/ms_<allocator>``). Where the oracle did not prove
 optimality in time the ratio is taken against min(dual bound, LP bound), a proven lower bound on the true
-ratio, and the row's ``certified`` is false. :func:`write_atlas` writes the rows (Parquet), the worst
-instance of each cell (CATS), the figures and the Markdown report; the co-simulation's own rounds (from a
-campaign's ``rounds`` table) can be placed on the same axes.
+ratio, and the row's ``certified`` is false. :func:`~fatigue_auction.validation.analysis.atlas_report.write_atlas`
+writes the rows (Parquet), the worst instance of each cell (CATS), the figures and the Markdown report; the
+co-simulation's own rounds (from a campaign's ``rounds`` table) can be placed on the same axes.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import platform
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, warm_up
-from fatigue_auction.allocators.cats import write_cats
 from fatigue_auction.allocators.distributions import DISTRIBUTIONS, Generated
 from fatigue_auction.oracle import OPTIMAL, HighsOracle
 from fatigue_auction.oracle.report import gap_report
@@ -104,7 +100,7 @@ def run_atlas(
     progress: Callable[[str], None] | None = None,
 ) -> Atlas:
     """Generate, solve and allocate every instance of the grid; the worst instance of each cell (lowest ratio
-    of any allocator) is kept for :func:`write_atlas`."""
+    of any allocator) is kept for :func:`~fatigue_auction.validation.analysis.atlas_report.write_atlas`."""
     t_start = time.perf_counter()
     oracle = HighsOracle(time_limit=time_limit)
     warm_up()
@@ -239,55 +235,3 @@ def campaign_source(campaign_dir: str | Path) -> str:
     m = read_manifest(campaign_dir)
     command = " ".join(["fatigue-auction", *m.get("command", [])[1:]])
     return f"the campaign `{command}` ({len(m['episodes'])} episodes, methods {', '.join(m['methods'])})"
-
-
-# --------------------------------------------------------------------------------------------- writing
-def write_atlas(
-    atlas: Atlas, out_dir: str | Path, command: str, cell: pd.DataFrame | None = None, cell_source: str = ""
-) -> Path:
-    """Rows (``gap-atlas.parquet``), worst instances and figures (``gap-atlas_files/``) and the report
-    (``gap-atlas.md``) under ``out_dir``; returns the report's path."""
-    from fatigue_auction.validation.analysis.atlas_report import figures, markdown
-
-    out = Path(out_dir)
-    files = out / "gap-atlas_files"
-    files.mkdir(parents=True, exist_ok=True)
-    atlas.rows.to_parquet(out / "gap-atlas.parquet", index=False)
-    worst_files = {}
-    for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
-        path = files / f"worst_{dist}_{goods}x{bids}.cats"
-        write_cats(
-            gen.instance,
-            path,
-            gen.comment(seed=atlas.seed) + f"\ninstance {i}; lowest ratio {ratio!r} "
-            f"({name}); regenerate: fatigue-auction gap --generate {dist}:{goods}x{bids} "
-            f"--instances {i + 1} --seed {atlas.seed}",
-        )
-        worst_files[(dist, goods, bids)] = path.name
-    for name, png in figures(atlas, cell).items():
-        (files / name).write_bytes(png)
-    report = out / "gap-atlas.md"
-    report.write_text(markdown(atlas, command, machine(), worst_files, cell, cell_source))
-    return report
-
-
-def machine() -> str:
-    """CPU model, cores and the solver's version, for the report's header."""
-    from importlib.metadata import version
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (
-        f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
-        f"Python {platform.python_version()}, highspy {version('highspy')}"
-    )
-
-
-def utc_now() -> str:
-    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")

@@ -1,10 +1,17 @@
-"""The gap atlas's figures and Markdown report (the numbers come from :mod:`validation.atlas`'s rows)."""
+"""The gap atlas's files: its rows, worst instances, figures and Markdown report (the numbers come from
+:mod:`~fatigue_auction.validation.analysis.atlas`'s rows)."""
 
 from __future__ import annotations
+
+import os
+import platform
+from datetime import UTC, datetime
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from fatigue_auction.allocators.cats import write_cats
 from fatigue_auction.allocators.lp_greedy import LP_EPS
 from fatigue_auction.validation.analysis.atlas import (
     GREEDY_BOUND,
@@ -12,7 +19,6 @@ from fatigue_auction.validation.analysis.atlas import (
     Atlas,
     cell_summary,
     published_comparison,
-    utc_now,
 )
 from fatigue_auction.validation.analysis.figures import colour, plt, png
 
@@ -220,3 +226,53 @@ def markdown(
         )
     lines.append("")
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------- writing
+def write_atlas(
+    atlas: Atlas, out_dir: str | Path, command: str, cell: pd.DataFrame | None = None, cell_source: str = ""
+) -> Path:
+    """Rows (``gap-atlas.parquet``), worst instances and figures (``gap-atlas_files/``) and the report
+    (``gap-atlas.md``) under ``out_dir``; returns the report's path."""
+    out = Path(out_dir)
+    files = out / "gap-atlas_files"
+    files.mkdir(parents=True, exist_ok=True)
+    atlas.rows.to_parquet(out / "gap-atlas.parquet", index=False)
+    worst_files = {}
+    for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
+        path = files / f"worst_{dist}_{goods}x{bids}.cats"
+        write_cats(
+            gen.instance,
+            path,
+            gen.comment(seed=atlas.seed) + f"\ninstance {i}; lowest ratio {ratio!r} "
+            f"({name}); regenerate: fatigue-auction gap --generate {dist}:{goods}x{bids} "
+            f"--instances {i + 1} --seed {atlas.seed}",
+        )
+        worst_files[(dist, goods, bids)] = path.name
+    for name, image in figures(atlas, cell).items():
+        (files / name).write_bytes(image)
+    report = out / "gap-atlas.md"
+    report.write_text(markdown(atlas, command, machine(), worst_files, cell, cell_source))
+    return report
+
+
+def machine() -> str:
+    """CPU model, cores and the solver's version, for the report's header."""
+    from importlib.metadata import version
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, highspy {version('highspy')}"
+    )
+
+
+def utc_now() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")

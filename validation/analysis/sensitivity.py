@@ -3,7 +3,8 @@
 :func:`summarise` writes ``DIR/sensitivity.parquet``: one row per setting x method x metric (``param, value,
 method, metric, mean, sd, n``); :func:`write_sensitivity_report` writes ``DIR/sensitivity.html`` (and
 ``.md``): a section per metric with its curve, a table and the study's < 3 % claim checked. The campaigns are
-planned and run by :mod:`fatigue_auction.validation.campaign.sensitivity`.
+planned and run by :mod:`fatigue_auction.validation.campaign.sensitivity` (their record:
+:mod:`~fatigue_auction.validation.campaign.sensitivity_plan`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from fatigue_auction.validation.campaign.sensitivity import PARAMS, RELATIVE_STEP, read_plan, value_label
+from fatigue_auction.validation.campaign.sensitivity_plan import PARAMS, RELATIVE_STEP, read_plan, value_label
 
 if TYPE_CHECKING:  # the report modules load matplotlib: only when a report is built
     from fatigue_auction.validation.analysis.report import Report, Section

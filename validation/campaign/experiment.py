@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
-from fatigue_auction.validation.campaign.sensitivity import value_label
+from fatigue_auction.validation.campaign.sensitivity_plan import value_label
 
 # The run options a design may fix or vary, with what each takes (the flags of `fatigue-auction run`).
 OPTIONS = {

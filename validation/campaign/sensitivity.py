@@ -6,21 +6,21 @@ setting, so the settings are compared on the same product arrivals and task dura
 numbers). Nothing is perturbed after the fact: each setting is the real co-simulation with the changed
 scenario key.
 
-Parameters (:data:`PARAMS`): ``fatigue_rate`` (``fatigue.rate_scale``, a multiplier of the project's fatigue
-FMUs' fatigue rate: F for 3CC-r, k for ma and linear; recovery unchanged), the auction weights ``w1``-``w4``
-(``auction.w1``...) and the auction/communication ``frequency`` (``episode.frequency_hz``). The frequency
-settings keep the simulated time equal: the cycles scale with f (2500 cycles at 10 Hz = 250 s are 1250 at
-5 Hz and 5000 at 20 Hz).
+Parameters (:data:`~fatigue_auction.validation.campaign.sensitivity_plan.PARAMS`): ``fatigue_rate``
+(``fatigue.rate_scale``, a multiplier of the project's fatigue FMUs' fatigue rate: F for 3CC-r, k for ma and
+linear; recovery unchanged), the auction weights ``w1``-``w4`` (``auction.w1``...) and the
+auction/communication ``frequency`` (``episode.frequency_hz``). The frequency settings keep the simulated time
+equal: the cycles scale with f (2500 cycles at 10 Hz = 250 s are 1250 at 5 Hz and 5000 at 20 Hz).
 
-``DIR/sensitivity.json`` records the analysis (parameter, nominal value, settings); ``DIR/sensitivity.parquet``
-holds one row per setting x method x metric (``param, value, method, metric, mean, sd, n``);
+``DIR/sensitivity.json`` records the analysis (parameter, nominal value, settings; written and read by
+:mod:`~fatigue_auction.validation.campaign.sensitivity_plan`); ``DIR/sensitivity.parquet`` holds one row per
+setting x method x metric (``param, value, method, metric, mean, sd, n``);
 :mod:`fatigue_auction.validation.analysis.sensitivity` summarises the settings' campaigns and writes the
 report from those alone.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from collections.abc import Sequence
@@ -31,40 +31,18 @@ from typing import Any
 import pandas as pd
 
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
+from fatigue_auction.validation.campaign.sensitivity_plan import (
+    PARAMS,
+    RELATIVE_STEP,
+    SensitivityError,
+    Setting,
+    value_label,
+    write_plan,
+)
 
-# param name -> (scenario key, what the value means)
-PARAMS: dict[str, tuple[str, str]] = {
-    "fatigue_rate": ("fatigue.rate_scale", "multiplier of the fatigue FMUs' fatigue rate"),
-    "w1": ("auction.w1", "robot time weight"),
-    "w2": ("auction.w2", "robot energy weight"),
-    "w3": ("auction.w3", "human fatigue weight"),
-    "w4": ("auction.w4", "human complexity weight"),
-    "frequency": ("episode.frequency_hz", "auction / communication frequency (Hz)"),
-}
 FREQUENCIES_HZ = (5.0, 10.0, 20.0)  # the default frequency settings
-RELATIVE_STEP = 0.10  # default settings of the rates and weights: nominal and +-10 %
 DEFAULT_RUNS = 5  # Monte Carlo episodes per setting and method (the study: 100)
 DEFAULT_METHODS = ("baseline", "paper")
-PLAN_FILE = "sensitivity.json"
-
-
-class SensitivityError(ValueError):
-    """A sensitivity analysis that cannot run as asked; the message names the option or key."""
-
-
-@dataclass(frozen=True)
-class Setting:
-    """One value of the parameter: the scenario key it sets and the cycles its episodes run."""
-
-    param: str
-    value: float
-    key: str
-    cycles: int
-
-    @property
-    def name(self) -> str:
-        """The setting's directory name, ``<param>=<value>``."""
-        return f"{self.param}={value_label(self.value)}"
 
 
 @dataclass
@@ -80,11 +58,6 @@ class SensitivityResult:
 
 
 # ------------------------------------------------------------------------------------------ planning
-
-
-def value_label(value: float) -> str:
-    """A setting's value as its directory name writes it (12 significant digits)."""
-    return f"{value:.12g}"
 
 
 def _round(value: float) -> float:
@@ -229,7 +202,8 @@ def run_sensitivity(
     settings = plan_settings(scenario, param, values, cycles)
     check_settings(scenario, settings, methods, oracle)
     out = Path(out or f"sensitivity-{param}")
-    _write_plan(out, scenario, param, settings)
+    f = settings[0].value if param == "frequency" else float(scenario.data["episode"]["frequency_hz"])
+    write_plan(out, param, nominal_value(scenario, param), settings[0].cycles / f, settings)
     campaigns = {}
     for setting in settings:
         if progress:
@@ -249,49 +223,3 @@ def run_sensitivity(
         except (ScenarioError, CampaignError) as exc:
             raise SensitivityError(f"{setting.name}: {exc}") from None
     return SensitivityResult(out, settings, summarise(out), campaigns)
-
-
-def _write_plan(out: Path, scenario: Scenario, param: str, settings: Sequence[Setting]) -> None:
-    """Record the analysis in ``sensitivity.json``; a directory holding another parameter's is refused."""
-    path = out / PLAN_FILE
-    nominal = nominal_value(scenario, param)
-    first = settings[0]
-    f = first.value if param == "frequency" else float(scenario.data["episode"]["frequency_hz"])
-    record = {
-        "param": param,
-        "key": PARAMS[param][0],
-        "nominal": nominal,
-        "duration_s": first.cycles / f,
-        "settings": [{"name": s.name, "value": s.value, "cycles": s.cycles} for s in settings],
-    }
-    if path.exists():
-        old = json.loads(path.read_text())
-        if old.get("param") != param or old.get("nominal") != nominal:
-            raise SensitivityError(
-                f"{out}: holds a sensitivity analysis of {old.get('param')} (nominal "
-                f"{old.get('nominal')}); write this one to another --out directory"
-            )
-        known = {s["name"]: s for s in old.get("settings", [])}
-        for s in record["settings"]:
-            if s["name"] in known and known[s["name"]]["cycles"] != s["cycles"]:
-                raise SensitivityError(
-                    f"{out / s['name']}: was run with {known[s['name']]['cycles']} cycles, "
-                    f"this run asks {s['cycles']}; write to another --out directory"
-                )
-        # Settings of an earlier run stay part of the analysis (a rerun may add values).
-        merged = {**known, **{s["name"]: s for s in record["settings"]}}
-        record["settings"] = sorted(merged.values(), key=lambda s: s["value"])
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    tmp.replace(path)
-
-
-def read_plan(out: str | Path) -> dict[str, Any]:
-    path = Path(out) / PLAN_FILE
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SensitivityError(
-            f"{path}: not found (not a directory written by 'fatigue-auction sensitivity')"
-        ) from None

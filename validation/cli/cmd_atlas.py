@@ -9,7 +9,6 @@ import sys
 
 from fatigue_auction.allocators import ALLOCATORS
 from fatigue_auction.allocators.distributions import DISTRIBUTIONS
-from fatigue_auction.validation.analysis import atlas_report  # noqa: F401  (loaded before a long run, not after it)
 from fatigue_auction.validation.analysis.atlas import (
     DEFAULT_INSTANCES,
     DEFAULT_SEED,
@@ -19,8 +18,8 @@ from fatigue_auction.validation.analysis.atlas import (
     cell_rounds,
     parse_size,
     run_atlas,
-    write_atlas,
 )
+from fatigue_auction.validation.analysis.atlas_report import write_atlas  # (loaded before a long run, not after it)
 from fatigue_auction.validation.cli.errors import UserError
 
 

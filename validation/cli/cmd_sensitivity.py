@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fatigue_auction.validation.campaign.sensitivity import DEFAULT_METHODS, DEFAULT_RUNS, FREQUENCIES_HZ, PARAMS
+from fatigue_auction.validation.campaign.sensitivity import DEFAULT_METHODS, DEFAULT_RUNS, FREQUENCIES_HZ
+from fatigue_auction.validation.campaign.sensitivity_plan import PARAMS
 from fatigue_auction.validation.cli.errors import UserError
 
 
@@ -62,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     from fatigue_auction.twin.scenario import ScenarioError, load_scenario
     from fatigue_auction.validation.analysis.sensitivity import write_sensitivity_report
     from fatigue_auction.validation.campaign.engine import CampaignInterrupted
-    from fatigue_auction.validation.campaign.sensitivity import SensitivityError, parse_values, run_sensitivity
+    from fatigue_auction.validation.campaign.sensitivity import parse_values, run_sensitivity
+    from fatigue_auction.validation.campaign.sensitivity_plan import SensitivityError
 
     try:
         scenario = load_scenario(args.scenario)
