@@ -23,7 +23,7 @@ from fatigue_auction.allocators import ALLOCATORS, Allocation
 from fatigue_auction.allocators.agents import JOINT, AgentKind
 from fatigue_auction.allocators.baseline import baseline_assign
 from fatigue_auction.allocators.bids import TERMS
-from fatigue_auction.allocators.round_builder import RoundBuilder, RoundInstance
+from fatigue_auction.allocators.round_builder import PlannedTask, RoundBuilder, RoundInstance
 from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 from fatigue_auction.twin.floor import Assignment
 from fatigue_auction.twin.methods import GREEDY, RULES
@@ -92,12 +92,8 @@ class AllocationStep:
         timer.lap("bidding")
         if rnd is None:
             return NOTHING, 0
-        unshielded = None  # the round with the bids the shield refuses, if it refuses any
-        if self._admission is not None:
-            admissible = [self._admission.admits(p) for p in rnd.peaks]
-            if not all(admissible):
-                unshielded, rnd = rnd, rnd.subset(admissible)
-        if rnd.instance.n_bids == 0:
+        rnd, unshielded = self._admitted(rnd)
+        if unshielded is not None and rnd.instance.n_bids == 0:  # the shield refused every bid
             self._log_proposals(cycle, unshielded, self._choose(unshielded), rnd, None)
             timer.lap("bidding")
             return NOTHING, 0
@@ -115,10 +111,11 @@ class AllocationStep:
         timer.lap("allocator_crosscheck")
         incumbent = max(greedy.values(), key=lambda a: a.welfare).winners
         checked, lp = None, math.nan
-        if method == "exact" or (self._oracle is not None and self._log.n_rounds % self._oracle_every == 0):
-            checked, lp = self._oracle.check(inst, incumbent)
+        oracle = self._oracle  # (the exact method's is never None)
+        if oracle is not None and (method == "exact" or self._log.n_rounds % self._oracle_every == 0):
+            checked, lp = oracle.check(inst, incumbent)
             timer.lap("oracle")
-        if method == "exact":
+        if method == "exact" and checked is not None:
             # The exact method allocates the oracle's optimum; its latency is the whole exact check.
             chosen = Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
             allocator_s = checked.ms / 1e3
@@ -138,13 +135,20 @@ class AllocationStep:
         timer.lap("logging")
         return assignment, inst.n_bids
 
+    def _admitted(self, rnd: RoundInstance) -> tuple[RoundInstance, RoundInstance | None]:
+        """The round of the bids the shield admits, and the whole round if it refuses any (else None)."""
+        if self._admission is None or rnd.peaks is None:
+            return rnd, None
+        admissible = [self._admission.admits(p) for p in rnd.peaks]  # (NaN: a robot's bid)
+        return (rnd, None) if all(admissible) else (rnd.subset(admissible), rnd)
+
     def _choose(self, rnd: RoundInstance) -> Allocation:
         """The method's allocation of a round (the exact method's: the oracle's optimum)."""
-        if self.method != "exact":
-            return ALLOCATORS[self.method](rnd.instance)
-        incumbent = ALLOCATORS["local_search"](rnd.instance).winners
-        checked, _ = self._oracle.check(rnd.instance, incumbent)
-        return Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
+        if self.method == "exact" and self._oracle is not None:
+            incumbent = ALLOCATORS["local_search"](rnd.instance).winners
+            checked, _ = self._oracle.check(rnd.instance, incumbent)
+            return Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
+        return ALLOCATORS[self.method](rnd.instance)
 
     def _log_proposals(
         self, cycle: int, full: RoundInstance, proposed: Allocation, shielded: RoundInstance, chosen: Allocation | None
@@ -155,15 +159,16 @@ class AllocationStep:
         def key(rnd: RoundInstance, j: int) -> tuple:  # who gets which tasks (a joint bid: its human and robot)
             return rnd.bid_agent[j], rnd.bid_partner[j], rnd.bid_tasks[j]
 
-        agents = self._floor.agents
+        admission, peaks, agents = self._admission, full.peaks, self._floor.agents
+        if admission is None or peaks is None:  # no shield, no proposals
+            return
         won = set() if chosen is None else {key(shielded, j) for j in chosen.winners.tolist()}
         for j in sorted(proposed.winners.tolist()):
             a, partner = agents[full.bid_agent[j]], full.bid_partner[j]
             if a.kind is AgentKind.HUMAN:
-                peak = full.peaks[j]
                 who = a.id if partner < 0 else f"{a.id}+{agents[partner].id}"
                 self._log.proposal(
-                    cycle, who, full.bid_tasks[j], peak, self._admission.admits(peak), key(full, j) not in won
+                    cycle, who, full.bid_tasks[j], peaks[j], admission.admits(peaks[j]), key(full, j) not in won
                 )
 
     def _queue_winners(self, rnd: RoundInstance, chosen: Allocation) -> Assignment:
@@ -205,7 +210,7 @@ class AllocationStep:
         # A task an option cannot do (or reach) takes forever for it, so the rule never queues it there. Per
         # (option, task) a human takes part in: its plan for the shield (rest or walk s, loads, drawn work s).
         durations = [[math.inf] * len(views) for _ in range(len(agents) + len(pairs))]
-        plans: dict[tuple[int, int], tuple[int, tuple[float, dict, float]]] = {}
+        plans: dict[tuple[int, int], tuple[int, PlannedTask]] = {}
         for a in agents:
             for j, v in enumerate(views):
                 if a.kind is AgentKind.HUMAN and v.human_station:
@@ -220,9 +225,9 @@ class AllocationStep:
         for q, (hi, ri) in enumerate(pairs):  # together: the robot travels, the human walks, both work
             h, r, o = agents[hi], agents[ri], len(agents) + q
             for j, v in enumerate(views):
-                travel = (
-                    pricing.robot_plan(r.slot, v.robot_station, 0.0, r.station) if v.joint_loads is not None else None
-                )
+                if v.joint_loads is None:
+                    continue
+                travel = pricing.robot_plan(r.slot, v.robot_station, 0.0, r.station)
                 if travel is not None:
                     walk = pricing.walk_time(h.slot, v.human_station, h.station)
                     drawn = v.human_s * v.joint_time
@@ -233,7 +238,8 @@ class AllocationStep:
 
         def assign(durations: list[list[float]]) -> tuple[dict[int, list[int]], dict[int, int]]:
             """The queues, and per task position the option it went to."""
-            method, joint = self.method, {}
+            method = self.method
+            joint: dict[int, tuple[int, int]] = {}  # per task position given to a pair: the pair
             if method == "baseline":
                 queues = baseline_assign(rule, order, durations, kinds, capacity, idle, pairs, joint)
             elif method == "fastest":

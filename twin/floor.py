@@ -44,6 +44,8 @@ class JointRun:
 
     human: int  # agent indices
     robot: int
+    station: str  # where the human works
+    pose: str  # where the robot works
     phase: Literal["travel", "ready", "work"] = "travel"
     done: set[int] = field(default_factory=set)
 
@@ -223,7 +225,7 @@ class Floor:
             a.expected_s = travel + walk + work
             a.current, a.came_from, a.station, a.started_t = task_id, a.station, where, t
         robots[r.slot] = RobotCommand(pose, 0.0)
-        self.joint[task_id] = JointRun(h.index, r.index)
+        self.joint[task_id] = JointRun(h.index, r.index, station, pose)
 
     def _work_together(
         self, fatigue: Mapping[int, float], robots: dict[int, RobotCommand], humans: dict[int, HumanCommand]
@@ -235,9 +237,9 @@ class Floor:
                 continue
             h, r, task = self.agents[run.human], self.agents[run.robot], self.workflow.tasks[task_id]
             work = self.work_s(h, task.human_s, fatigue[h.index]) * self.workflow.config.joint_time_factor
-            walk = self.cell.plan_human_path(h.station, human=h.slot)
-            humans[h.slot] = HumanCommand(h.station, work)
-            robots[r.slot] = RobotCommand(r.station, walk + work)
+            walk = self.cell.plan_human_path(run.station, human=h.slot)
+            humans[h.slot] = HumanCommand(run.station, work)
+            robots[r.slot] = RobotCommand(run.pose, walk + work)
             run.phase = "work"
 
     # ------------------------------------------------------------------ the interlock and clearing the way
@@ -317,6 +319,7 @@ class Floor:
             if t - since < self.config.step_aside_after_s or not (h.current is None or waits) or h.slot in commands:
                 continue
             here = (self.obs.humans[h.slot].station or h.came_from) if waits else self.place(h)
+            assert here is not None  # a human stands at a station, or comes from one
             reach = math.dist(layout.station(here).reach, status.tool)
             taken = {self.place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
             robot_places = {p for o in self.agents if o.kind is AgentKind.ROBOT for p in self._occupied(o)}

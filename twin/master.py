@@ -26,6 +26,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -46,6 +47,11 @@ from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
 from fatigue_auction.twin.shield import Shield, ShieldConfig, split_method
 from fatigue_auction.twin.workflow import Workflow, WorkflowConfig
 
+if TYPE_CHECKING:
+    from fatigue_auction.fmus.span import SpanStepper
+    from fatigue_auction.twin.cell import Cell
+    from fatigue_auction.twin.watch import Watch
+
 __all__ = ["Episode", "EpisodeOptions"]
 
 
@@ -55,9 +61,9 @@ class _IdleCell(threading.local):
     start). One with another layout or safety section is closed and replaced; a failed episode's cell is not
     kept."""
 
-    cell = None
+    cell: Cell | None = None
 
-    def take(self, scenario: Scenario):
+    def take(self, scenario: Scenario) -> Cell:
         from fatigue_auction.twin.cell import Cell  # here, not at import: the campaign driver never builds a cell
         from fatigue_auction.twin.layout import CellLayout
         from fatigue_auction.twin.safety import SafetyParams
@@ -74,7 +80,7 @@ class _IdleCell(threading.local):
         cell.plan_moves()
         return cell
 
-    def give_back(self, cell) -> None:
+    def give_back(self, cell: Cell) -> None:
         if self.cell is not None:
             self.cell.close()
         self.cell = cell
@@ -114,13 +120,13 @@ class Episode:
                 "cycle no step is still"
             )
         self.agents = agents_of(self.agents_cfg.humans, self.agents_cfg.robots)
-        self.cell = None
+        self.cell: Cell | None = None
         self.humans: dict[int, HumanFatigue] = {}
         self.log = EpisodeLog(self.cycles)
         self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
         self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
-        self._stepper = None  # the event engine's FMU span stepper
-        self._watch = None  # --gui: the window and the pace (twin/watch.py)
+        self._stepper: SpanStepper | None = None  # the event engine's FMU span stepper
+        self._watch: Watch | None = None  # --gui: the window and the pace (twin/watch.py)
         self.cycles_spanned = 0  # cycles the event engine crossed in still spans
 
     # ------------------------------------------------------------------ set-up and tear-down
@@ -134,21 +140,21 @@ class Episode:
             from fatigue_auction.twin.cell import Cell
             from fatigue_auction.twin.watch import Watch
 
-            self.cell = Cell(self.scenario, gui=True)
-            self._watch = Watch(self.cell, self.semaphore, self.options.gui_speed)
+            cell = self.cell = Cell(self.scenario, gui=True)
+            self._watch = Watch(cell, self.semaphore, self.options.gui_speed)
         else:
-            self.cell = _IDLE_CELL.take(self.scenario)
+            cell = self.cell = _IDLE_CELL.take(self.scenario)
         self.floor = Floor(
             self.agents,
             self.agents_cfg,
             self.human_cfg.skill,
             self._time_factor,
             self.workflow,
-            self.cell,
-            self.cell.reset(self.options.seed),
+            cell,
+            cell.reset(self.options.seed),
         )
         admission = None if self.shield is None else Admission(self.shield, self.floor, self.humans)
-        inputs = RoundInputs(self.floor, self.cell, self.humans, admission)
+        inputs = RoundInputs(self.floor, cell, self.humans, admission)
         o = self.options
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
@@ -212,7 +218,7 @@ class Episode:
                 quiet = self._cycle(cycle)
                 cycle += 1
                 if quiet and self._stepper is not None and cycle < self.cycles:
-                    cycle += self._span(cycle)
+                    cycle += self._span(cycle, self._stepper)
                 if self._watch is not None:  # --gui: show the cycle (or the span's end), wait for the wall clock
                     self._watch.show(cycle * self.h, self.floor, self.humans)
                 if progress is not None and (cycle >= next_report or cycle == self.cycles):
@@ -229,7 +235,7 @@ class Episode:
         cell in which nothing finished. Then the next cycles are still until a release, a completion or a
         colour change (the event engine's span)."""
         t = cycle * self.h
-        floor, timer = self.floor, self.log.timer(cycle)
+        floor, cell, timer = self.floor, self.floor.cell, self.log.timer(cycle)
         # 1. observe
         newly_ready = self.workflow.release_due(t)
         fatigue = {i: op.fatigue for i, op in self.humans.items()}
@@ -261,8 +267,8 @@ class Episode:
         for op in self.humans.values():
             op.step(self.h)
         timer.lap("fmu")
-        still_before = self.cell.still_steps_taken
-        obs = self.cell.advance(self.h, robots=robots, humans=humans, semaphores=[COLOURS[c] for c in colours])
+        still_before = cell.still_steps_taken
+        obs = cell.advance(self.h, robots=robots, humans=humans, semaphores=[COLOURS[c] for c in colours])
         floor.observe(obs)
         timer.lap("cell")
         t_end = (cycle + 1) * self.h  # not t + h: the same float as the next cycle's t
@@ -276,19 +282,20 @@ class Episode:
         )
         floor.check_conservation(cycle)
         timer.lap("logging")
-        return not (robots or humans or loads or self._freed) and self.cell.still_steps_taken > still_before
+        return not (robots or humans or loads or self._freed) and cell.still_steps_taken > still_before
 
-    def _span(self, first: int) -> int:
+    def _span(self, first: int, stepper: SpanStepper) -> int:
         """Cross the still span that begins at cycle ``first`` (the cycle before it was quiet) at once: the
         cycles in which, step by step, nothing would be released, no auction would be due, no agent would
         start, move or finish. Returns the number of cycles crossed (0: cycle ``first`` is not still).
+        ``stepper`` is the event engine's span stepper of the humans' FMUs.
 
         Step by step, each such cycle observes the fatigue, finds no auction due and nothing to dispatch,
         steps the FMUs and the cell's timers, and logs a row whose only changing columns are the time and the
         fatigue. Here the FMUs are stepped in one compiled loop that stops at the first colour change (the
         next cycle auctions), the cell's timers in one call, and the rows are logged as arrays.
         """
-        h, started = self.h, time.perf_counter()
+        h, cell, started = self.h, self.floor.cell, time.perf_counter()
         colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
         if colours != self._colours_before:  # cycle `first` auctions
             return 0
@@ -296,13 +303,13 @@ class Episode:
             self.workflow.first_release_cycle(first, self.cycles, h),
             *(self.breaks.first_change_cycle(k, first, self.cycles, h) for k in range(self.agents_cfg.humans)),
         )
-        limit = self.cell.still_steps_ahead(h, last - first)
+        limit = cell.still_steps_ahead(h, last - first)
         if limit <= 0:
             return 0
-        values = self._stepper.step(h, limit, colours)  # steps x units, human after human
+        values = stepper.step(h, limit, colours)  # steps x units, human after human
         steps = len(values)
         fmu_done = time.perf_counter()
-        obs = self.cell.skip_still(h, steps)
+        obs = cell.skip_still(h, steps)
         self.floor.observe(obs)
         cell_done = time.perf_counter()
         regions = {r: values[:, cols].max(axis=1) for r, cols in self._region_units.items()}

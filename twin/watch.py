@@ -35,32 +35,33 @@ class Watch:
     def show(self, t: float, floor: Floor, humans: Mapping[int, HumanFatigue]) -> None:
         """Hand the viewer what every agent does at simulated time ``t`` (the end of a cycle), then let the
         pacer hold the run until the wall clock reaches ``t``."""
-        from fatigue_auction.twin.cell.viewer import AgentView
+        from fatigue_auction.twin.cell.viewer import Activity, AgentView
 
         obs, views = floor.obs, []
         for a in floor.agents:
-            human = a.kind is AgentKind.HUMAN
-            status = obs.humans[a.slot] if human else obs.robots[a.slot]
-            if human:
-                travelling, position = status.walking, status.position
+            fatigue: float | None = None
+            colour: str | None = None
+            if a.kind is AgentKind.HUMAN:
+                status = obs.humans[a.slot]
+                travelling, position, station = status.walking, status.position, status.station
                 fatigue = humans[a.index].fatigue
                 colour = COLOURS[self._semaphore.colour(fatigue)]
             else:
                 travelling = self._cell.robot_states[a.slot].travelling  # (moving: False while SSM holds it)
-                position, fatigue, colour = self._cell.layout.robot_bases[a.slot], None, None
+                position, station = self._cell.layout.robot_bases[a.slot], obs.robots[a.slot].station
             task = floor.workflow.tasks[a.current] if a.current is not None else None
-            activity = "travelling" if travelling else ("working" if task is not None else "idle")
+            activity: Activity = "travelling" if travelling else ("working" if task is not None else "idle")
             views.append(
                 AgentView(
                     a.id,
                     a.kind.value,
                     activity,
-                    status.station or a.station,
+                    station or a.station,
                     a.current,
                     task.type if task is not None else None,
                     fatigue,
                     colour,
-                    tuple(position),
+                    (position[0], position[1], position[2]),
                     len(a.queue),
                 )
             )
