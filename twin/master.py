@@ -1,5 +1,5 @@
-"""The co-simulation master: the episode's loop and its clock, observe -> auction -> act -> step -> log, every
-h = 1/f seconds.
+"""The co-simulation master: the episode's loop and its clock, observe -> bid, allocate, check -> act -> step
+-> complete -> log, every h = 1/f seconds (ARCHITECTURE.md, "One master cycle").
 
 The master sees observations and commands only: the cell (PyBullet) and the humans' fatigue (FMUs) sit
 behind their own classes, the auction behind plain arrays (``allocators``, ``oracle``). It composes the
@@ -10,15 +10,17 @@ watch (:mod:`.watch`). An episode is deterministic given (scenario, method, seed
 measures go to their own log.
 
 Timing of one cycle at t = k h:
-1. observe: release the products due, read each human's fatigue (FMU outputs after the last step);
-2. auction (every cycle, or on events): price the pending tasks, allocate (with the shield: among the
-   admissible bids only), check against the oracle; the agents' queues are replaced by the winners (a task
-   not yet started may move to another agent);
+1. observe: release the products due, read each human's fatigue (FMU outputs after the last step) and who
+   is on a break;
+2. bid, allocate, check (every cycle, or on events): price the pending tasks, allocate (with the shield:
+   among the admissible bids only), check against the oracle; the agents' queues are replaced by the winners
+   (a task not yet started may move to another agent);
 3. act: an idle agent starts the head of its queue (a joint task: its robot travels, then its human walks in
    and both work); each human's FMU load is that of the activity the cell reported for the last step (work at
    a station, or rest while idle or walking);
 4. step: FMU doStep(h) for every region unit, then the cell advances h (sub-step safety checks inside);
-5. log the cycle; tasks the cell reports finished are completed in the workflow.
+5. complete: the tasks the cell reports finished are completed in the workflow;
+6. log the cycle, then check that every task is accounted for.
 """
 
 from __future__ import annotations
@@ -243,7 +245,7 @@ class Episode:
         on_break = [self.breaks.on_break(k, t) for k in range(len(floor.on_break))]
         breaks_changed, floor.on_break = on_break != floor.on_break, on_break
         timer.lap("fmu")
-        # 2. auction
+        # 2. bid, allocate, check: the allocation step, when a round is due
         due = (
             self.cadence == "cycle"
             or bool(newly_ready)
@@ -271,11 +273,12 @@ class Episode:
         obs = cell.advance(self.h, robots=robots, humans=humans, semaphores=[COLOURS[c] for c in colours])
         floor.observe(obs)
         timer.lap("cell")
+        # 5. complete
         t_end = (cycle + 1) * self.h  # not t + h: the same float as the next cycle's t
         self._freed, finished = floor.complete(t_end)
+        # 6. log (the state after the step)
         for task, agent, kind in finished:
             self.log.task_done(task, agent, kind)
-        # 5. log (the state after the step)
         regions, after, each = self._logged_fatigue()
         self.log.cycle(
             cycle, t_end, after, self.semaphore.colour(after), obs, self.workflow, n_bids > 0, n_bids, regions, each
