@@ -133,7 +133,7 @@ def format_cats(inst: WDPInstance, comment: str = "") -> str:
         if inst.has_coalitions:
             for j in np.flatnonzero(np.diff(inst.bid_agent_ptr) > 1).tolist():
                 partners[j] = "".join(f" {p}" for p in inst.agents_of(j)[1:].tolist())
-        pairs = zip(inst.bid_agent.tolist(), inst.durations.tolist(), partners)
+        pairs = zip(inst.bid_agent.tolist(), inst.durations.tolist(), partners, strict=True)
         lines += [f"%! bid {j} {a} {d!r}{p}" for j, (a, d, p) in enumerate(pairs)]
         lines.append("")
     for j in range(inst.n_bids):

@@ -243,7 +243,7 @@ class RoundBuilder:
             fitting, plans = [], []  # the bundles that fit with their durations, and their look-ahead plans
             for bundle in bundles:
                 duration = 0.0
-                for p, walk in zip(bundle.positions, bundle.walks):
+                for p, walk in zip(bundle.positions, bundle.walks, strict=True):
                     duration += walk + work[p]
                 charged = _charged(duration, bidder.capacity_s, bidder.idle, len(bundle.positions) == 1)
                 if charged is not None:  # a bundle that does not fit needs no look-ahead
@@ -252,7 +252,7 @@ class RoundBuilder:
                         plans.append(
                             [
                                 (walk, loads, work[p])
-                                for p, walk, loads in zip(bundle.positions, bundle.walks, bundle.loads)
+                                for p, walk, loads in zip(bundle.positions, bundle.walks, bundle.loads, strict=True)
                             ]
                         )
             if not fitting:
@@ -263,7 +263,7 @@ class RoundBuilder:
                 after = pricing.predict_fatigue(index, plans)
             f_now = pricing.fatigue_now(index)
             first = len(kept)
-            for (bundle, duration), predicted in zip(fitting, after):
+            for (bundle, duration), predicted in zip(fitting, after, strict=True):
                 bid = human_bid_valued(
                     _value(values, bundle.positions), bundle.complexity, f_now, predicted, weights, config
                 )
@@ -275,7 +275,7 @@ class RoundBuilder:
                 peaks += pricing.shield_peaks(
                     index,
                     [
-                        [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads)]
+                        [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads, strict=True)]
                         for b in kept[first:]
                     ],
                 )
@@ -353,7 +353,7 @@ class RoundBuilder:
             after = [[0.0]] * len(fitting) if literal else pricing.predict_fatigue(index, plans)
             f_now = pricing.fatigue_now(index)
             first = len(kept)
-            for (bundle, charged, duration, work), predicted in zip(fitting, after):
+            for (bundle, charged, duration, work), predicted in zip(fitting, after, strict=True):
                 energy = bundle.travel_j + bundle.standby_w * (bundle.walk + work)
                 costs = robot_costs(duration, energy, (), weights, config)
                 bid = joint_bid_valued(
@@ -520,7 +520,8 @@ def _layout(kept: Sequence[_HumanBundle | _RobotBundle | _JointBundle]) -> _Layo
     if any(q >= 0 for q in partner):  # the agents of each bid: its lead, then its partner
         agent_ptr = np.array(list(accumulate((1 + (q >= 0) for q in partner), initial=0)), dtype=np.int64)
         agents = np.array(
-            [a for lead, q in zip(bid_agent, partner) for a in ((lead, q) if q >= 0 else (lead,))], dtype=np.int64
+            [a for lead, q in zip(bid_agent, partner, strict=True) for a in ((lead, q) if q >= 0 else (lead,))],
+            dtype=np.int64,
         )
         agent_ptr.flags.writeable = agents.flags.writeable = False
     return _Layout(

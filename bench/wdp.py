@@ -145,11 +145,11 @@ def check_study(seed: int, count: int) -> dict[str, dict]:
         ("HiGHS MIP only", EnumerationLimits(max_bids=0)),
     ):
         oracle = HighsOracle(enumeration=limits)
-        for inst, inc in zip(rounds[:20], incumbents):
+        for inst, inc in zip(rounds[:20], incumbents[:20], strict=True):
             oracle.check(inst, inc)  # load compiled code, start HiGHS
         oracle = HighsOracle(enumeration=limits)
         by_cert: dict[str, list[float]] = {}
-        for inst, inc in zip(rounds, incumbents):
+        for inst, inc in zip(rounds, incumbents, strict=True):
             t0 = time.perf_counter()
             result, _ = oracle.check(inst, inc)
             by_cert.setdefault(result.certificate, []).append((time.perf_counter() - t0) * 1e6)

@@ -179,7 +179,7 @@ class SpanStepper:
                 self._sync_failed(steps)
                 self._raise(h)
             if steps:
-                for u, t, f in zip(self.units, self._times, self._out[steps - 1].tolist()):
+                for u, t, f in zip(self.units, self._times, self._out[steps - 1].tolist(), strict=True):
                     u.time, u.fatigue = t, f
             blocks.append(self._out[:steps].copy())
             done += steps
@@ -212,9 +212,9 @@ class SpanStepper:
             row = [u.step(h) for u in units]
             rows.append(row)
             peak = [-1.0] * n_humans
-            for k, f in zip(human_of, row):
+            for k, f in zip(human_of, row, strict=True):
                 if f > peak[k]:
                     peak[k] = f
-            if any(self.colour(f) != c for f, c in zip(peak, colours)):
+            if any(self.colour(f) != c for f, c in zip(peak, colours, strict=True)):
                 break
         return np.asarray(rows, dtype=float).reshape(len(rows), len(units))

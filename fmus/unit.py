@@ -318,7 +318,7 @@ class FatigueUnit:
                 status = getter(self._c, vrs, ctypes.c_size_t(len(names)), values, *self._n_values(len(names)))
                 if status > _OK_OR_WARNING:
                     self._status_error("reading outputs", status, ",".join(names), None)
-                out.update(zip(names, map(float, values)))
+                out.update(zip(names, map(float, values), strict=True))
         return out
 
     def values(self, names: Sequence[str]) -> dict[str, float]:
@@ -332,7 +332,7 @@ class FatigueUnit:
         status = self._get_float(self._c, vrs, ctypes.c_size_t(len(names)), values, *self._n_values(len(names)))
         if status > _OK_OR_WARNING:
             self._status_error("reading values", status, ",".join(names), None)
-        return dict(zip(names, map(float, values)))
+        return dict(zip(names, map(float, values), strict=True))
 
     def _bind_outputs(self) -> None:
         # Float, Boolean and (FMI 2) Integer/Enumeration outputs, read with one raw call per type.

@@ -262,7 +262,7 @@ class ReusedLP:
             changed = np.flatnonzero(durations != self._durations).tolist()
             if changed:
                 change, coeff = h.changeCoeff, self._coeff
-                for k, duration in zip(changed, durations[changed].tolist()):
+                for k, duration in zip(changed, durations[changed].tolist(), strict=True):
                     change(*coeff[k], duration)
                 self._durations = durations
             if h.run() != highspy.HighsStatus.kError and h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
@@ -289,7 +289,7 @@ class ReusedLP:
             self._coeff_cols = np.flatnonzero(inst.durations > 0)
             named = inst.bid_agent[self._coeff_cols]
         rows = arrays.capacity_row0 + np.searchsorted(agents, named)
-        self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist()))
+        self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist(), strict=True))
         self._durations = inst.durations[self._coeff_cols]
         self._structure = structure
         return h.getObjectiveValue()

@@ -60,7 +60,7 @@ def subset_optimum(inst: WDPInstance) -> float:
         if (
             len(set(tasks)) == len(tasks)
             and len(set(groups)) == len(groups)
-            and all(u <= c * (1 + 1e-9) for u, c in zip(used, caps))
+            and all(u <= c * (1 + 1e-9) for u, c in zip(used, caps, strict=True))
         ):
             best = max(best, sum(b.value for b in chosen))
     return best

@@ -257,7 +257,7 @@ class EpisodeLog:
             )
             d["tasks"].append(self._tasks_text(tasks))
             d["bid"].append(bid.bid)
-            for column, value in zip(term_columns, bid.terms):
+            for column, value in zip(term_columns, bid.terms, strict=True):
                 column.append(value)
             if len(rnd.bid_tasks[j]) > 1 and singles is None:
                 singles = _singletons(rnd)
@@ -282,7 +282,7 @@ class EpisodeLog:
 def _singletons(rnd) -> dict[tuple[int, int], float]:
     """(agent, task) -> that agent's first bid on the task alone."""
     out: dict[tuple[int, int], float] = {}
-    for a, ts, b in zip(rnd.bid_agent, rnd.bid_tasks, rnd.bids):
+    for a, ts, b in zip(rnd.bid_agent, rnd.bid_tasks, rnd.bids, strict=True):
         if len(ts) == 1:
             out.setdefault((a, ts[0]), b.bid)
     return out

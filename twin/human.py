@@ -115,7 +115,9 @@ class HumanFatigue:
                         ((walk, _, work),) = plan
                         sequences[r].append(((walk, projected[0][r], work),))
                     else:
-                        sequences[r].append(tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected)))
+                        sequences[r].append(
+                            tuple((walk, p[r], work) for (walk, _, work), p in zip(plan, projected, strict=True))
+                        )
             wanted.append((loaded, regions))
         # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
         results, run_of = {}, {}
@@ -135,7 +137,7 @@ class HumanFatigue:
             results[r] = _predict_tasks(units[r], runs)
         now = {r: u.fatigue for r, u in units.items()}
         out = []
-        for plan, (loaded, regions) in zip(plans, wanted):
+        for plan, (loaded, regions) in zip(plans, wanted, strict=True):
             rest = max((now[r] for r in units if r not in loaded), default=0.0)
             if len(plan) == 1:
                 value = rest
@@ -147,7 +149,7 @@ class HumanFatigue:
                 continue
             n = len(plan)  # a plan read off a longer one's pass takes that pass's first n values
             afters = [results[r][run_of[r][j]][:n] for r, j in regions]
-            out.append([max(rest, *column) for column in zip(*afters)] if afters else [rest] * n)
+            out.append([max(rest, *column) for column in zip(*afters, strict=True)] if afters else [rest] * n)
         return out
 
     def _predict_single_tasks(self, plans: Sequence[Sequence[PlannedTask]]) -> list[list[float]]:
@@ -195,7 +197,7 @@ class HumanFatigue:
                         [seg for walk, loads, work in plan for seg in ((0.0, walk), (loads[region], work))]
                         + [(0.0, rest_after_s)]
                     )
-            for k, peak in zip(wanted, plan_peaks(unit, segments, h) if segments else ()):
+            for k, peak in zip(wanted, plan_peaks(unit, segments, h) if segments else (), strict=True):
                 out[k] = max(out[k], peak)
         return out
 

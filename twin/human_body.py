@@ -11,6 +11,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -302,7 +303,7 @@ class HumanAvatar:
         last = self._blended
         if w == 1.0 and last is not None and last[0] is a and last[1] is b:
             return last[2]
-        out = Posture(b.pelvis, b.yaw, tuple(x + (y - x) * w for x, y in zip(a.joints, b.joints)))
+        out = Posture(b.pelvis, b.yaw, tuple(x + (y - x) * w for x, y in zip(a.joints, b.joints, strict=True)))
         if w == 1.0:
             self._blended = (a, b, out)
         return out
@@ -368,7 +369,7 @@ class WalkPath:
     def __init__(self, points: list[Vec2]) -> None:
         self.points = [tuple(p) for p in points]
         self.cumulative = [0.0]
-        for a, b in zip(self.points, self.points[1:]):
+        for a, b in pairwise(self.points):
             self.cumulative.append(self.cumulative[-1] + math.dist(a, b))
         self.length = path_length(self.points)
 

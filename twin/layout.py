@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario, require
 
@@ -216,4 +217,4 @@ def agent_name(kind: str, index: int) -> str:
 
 
 def path_length(path: list[Vec2]) -> float:
-    return sum(math.dist(a, b) for a, b in zip(path, path[1:]))
+    return sum(math.dist(a, b) for a, b in pairwise(path))

@@ -128,7 +128,9 @@ class Robot:
             error = float(np.linalg.norm(np.asarray(self.tool_position(q)) - target))
             if error < IK_TOLERANCE_M:
                 break
-        outside = tuple(n for n, v, lo, hi in zip(self.joint_names, q, self.lower, self.upper) if not lo <= v <= hi)
+        outside = tuple(
+            n for n, v, lo, hi in zip(self.joint_names, q, self.lower, self.upper, strict=True) if not lo <= v <= hi
+        )
         return IKSolution(q, error, outside)
 
     def solve_ik(self, point: Vec3, seed: np.ndarray, label: str) -> np.ndarray:

@@ -13,6 +13,7 @@ over all pairs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numba
 import numpy as np
@@ -63,14 +64,12 @@ class SafetyParams:
         n = len(self.stop_speeds)
         require(n >= 2, "stop_speeds", "needs at least two points")
         require(self.stop_speeds[0] == 0.0, "stop_speeds", "must start at 0 (the robot at rest)")
-        require(
-            all(b > a for a, b in zip(self.stop_speeds, self.stop_speeds[1:])), "stop_speeds", "must increase strictly"
-        )
+        require(all(b > a for a, b in pairwise(self.stop_speeds)), "stop_speeds", "must increase strictly")
         for name in ("stop_times_s", "stop_distances_m"):
             values = getattr(self, name)
             require(len(values) == n, name, f"must have one value per stop_speeds entry ({n})")
             require(
-                min(values) >= 0 and all(b >= a for a, b in zip(values, values[1:])),
+                min(values) >= 0 and all(b >= a for a, b in pairwise(values)),
                 name,
                 "must be >= 0 and non-decreasing with speed",
             )

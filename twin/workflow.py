@@ -316,4 +316,4 @@ class Workflow:
         for ids in self._open_tasks.values():
             for i in ids:
                 out[tasks[i].state] += 1
-        return dict(zip(State, out))
+        return dict(zip(State, out, strict=True))

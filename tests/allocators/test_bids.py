@@ -48,7 +48,7 @@ def _bids(tasks, kind, pricing, now=0.0, config=CFG, human_stations=("op",)) -> 
     """Per bundle (task ids), the bid of one bidder of ``kind`` in a round built by the round builder."""
     bidder = BidderView(0, kind, 0, "home", 1e6)
     rnd = RoundBuilder(W, config).build(now, tasks, [bidder], list(human_stations), pricing)
-    return dict(zip(rnd.bid_tasks, rnd.bids))
+    return dict(zip(rnd.bid_tasks, rnd.bids, strict=True))
 
 
 def _task(id, station, kind, ready_t=0.0, complexity=0, product=0):

@@ -251,7 +251,7 @@ def test_kept_structure_prices_like_a_fresh_round(specs, human_at, robot_at, hum
         if fresh is None:
             assert kept is None and not reference
             continue
-        assert list(zip(fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations)) == reference
+        assert list(zip(fresh.bid_agent, fresh.bid_tasks, fresh.bids, fresh.durations, strict=True)) == reference
         assert (kept.task_ids, kept.bid_agent, kept.bid_tasks, kept.bids, kept.durations) == (
             fresh.task_ids,
             fresh.bid_agent,
@@ -399,8 +399,8 @@ def test_candidate_bundles_in_positions_of_the_kind():
         FakeCell().pricing({0: 0.0}),
         0.0,
     )
-    human = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks) if a == 0]
-    robot = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks) if a == 1]
+    human = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks, strict=True) if a == 0]
+    robot = [ids for a, ids in zip(rnd.bid_agent, rnd.bid_tasks, strict=True) if a == 1]
     assert human == [tuple(2 * i for i in c) for c in candidate_bundles([0, 0], [0, 0], [0.0, 2.0], 3, 4)]
     assert robot == [tuple(1 + i for i in c) for c in candidate_bundles([0, 0], [0, 0], [1.0, 2.0], 3, 4)]
 
@@ -432,7 +432,8 @@ def test_a_builder_over_changing_tasks_prices_like_fresh_rounds(specs, pending_m
     pricing = cell.pricing({0: 0.2})
     bidders = [BidderView(0, HUMAN, 0, "a", 30.0), BidderView(1, ROBOT, 0, "b", 30.0)]
     for k, mask in enumerate(pending_masks + pending_masks):  # twice: the second pass meets every grouping again
-        pending = [t for t, keep in zip(tasks, mask) if keep] or tasks
+        # A mask has an entry for each of the most tasks the strategy draws (6); the first len(tasks) apply.
+        pending = [t for t, keep in zip(tasks, mask, strict=False) if keep] or tasks
         kept = builder.build(3.0 + 0.1 * k, pending, bidders, ["a"], pricing)
         fresh = fresh_round(pending, bidders, ["a"], CFG, pricing, 3.0 + 0.1 * k)
         if fresh is None:

@@ -94,7 +94,7 @@ def bound_curve(state, segments, params: Params3CCR, times) -> np.ndarray:
     """The chained bound of MF at ``times`` (per segment, seconds from its start), concatenated."""
     out = []
     mf, ma = state[0], state[1]
-    for (load, duration), t in zip(segments, times):
+    for (load, duration), t in zip(segments, times, strict=True):
         out.append(mf_bound(mf, ma, load, t, params))
         mf, _, ma = segment_bound(mf, ma, load, duration, params)
     return np.concatenate(out)

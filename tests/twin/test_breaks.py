@@ -54,7 +54,9 @@ def test_no_human_starts_work_on_a_break_and_breaks_are_events():
     log = ep.run()
     tasks = log.task_rows
     human_starts = [
-        (int(a[len("human") :]), s) for a, s in zip(tasks["agent_id"], tasks["start_t"]) if a.startswith("human")
+        (int(a[len("human") :]), s)
+        for a, s in zip(tasks["agent_id"], tasks["start_t"], strict=True)
+        if a.startswith("human")
     ]
     assert len(human_starts) > 20
     assert not [(k, s) for k, s in human_starts if ep.breaks.on_break(k, s)]

@@ -6,6 +6,7 @@ import dataclasses
 import math
 import subprocess
 import sys
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -100,7 +101,7 @@ def test_human_walks_then_works(cell):
     walk = cell.plan_human_path("packaging", human=0)
     start = cell.layout.station("material_delivery")
     path = cell.layout.walking_path(start.stand, "packaging", "material_delivery")
-    assert walk == pytest.approx(sum(math.dist(a, b) for a, b in zip(path, path[1:])) / 1.3)
+    assert walk == pytest.approx(sum(math.dist(a, b) for a, b in pairwise(path)) / 1.3)
     obs = run_until(cell, lambda o: o.humans[0].done, humans={0: HumanCommand("packaging", 2.0)})
     assert len(obs) == math.ceil((walk + 2.0) / H - 1e-9)
     walking = [o.humans[0].walking for o in obs]

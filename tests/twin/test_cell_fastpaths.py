@@ -190,9 +190,9 @@ def test_human_keeps_its_standing_and_full_blend_postures(cell):
     reach = o.reaching(cell.layout.station("part_transfer"))
     full = o.blend(b, reach, 1.0)
     assert o.blend(b, reach, 3.0) is full  # clamped to 1: the same posture object
-    assert full.joints == tuple(x + (y - x) * 1.0 for x, y in zip(b.joints, reach.joints))
+    assert full.joints == tuple(x + (y - x) * 1.0 for x, y in zip(b.joints, reach.joints, strict=True))
     half = o.blend(b, reach, 0.5)
-    assert half.joints == tuple(x + (y - x) * 0.5 for x, y in zip(b.joints, reach.joints))
+    assert half.joints == tuple(x + (y - x) * 0.5 for x, y in zip(b.joints, reach.joints, strict=True))
 
 
 def test_moves_planned_ahead_are_the_moves_planned_on_demand(monkeypatch):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import pytest
 
@@ -90,7 +91,7 @@ def test_the_human_next_to_robot_1_slows_robot_1_only(scenario):
             humans={1: HumanCommand("packaging", 30.0)},
         )
         p = c.safety
-        for prev, o in zip(obs, obs[1:]):
+        for prev, o in pairwise(obs):
             r0, r1 = o.robots
             assert r0.speed_scale == 1.0 and r0.cycle_class == "safe"
             assert r1.closest_human == 1
@@ -152,7 +153,7 @@ def test_commands_by_index(cell):
     walk = cell.plan_human_path("quality_inspection", human=1)
     start = cell.layout.station("packaging").stand
     path = cell.layout.walking_path(start, "quality_inspection", "packaging")
-    assert walk == pytest.approx(sum(math.dist(a, b) for a, b in zip(path, path[1:])) / 1.3)
+    assert walk == pytest.approx(sum(math.dist(a, b) for a, b in pairwise(path)) / 1.3)
     o = cell.advance(H, humans={0: HumanCommand("tray_loading", 1.0), 1: HumanCommand("quality_inspection", 1.0)})
     assert cell.human_walking_of(0) and cell.human_walking_of(1) and o.humans[0].walking and o.humans[1].walking
     assert o.humans[0].station == "tray_loading" and o.humans[1].station == "quality_inspection"

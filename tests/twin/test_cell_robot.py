@@ -102,7 +102,7 @@ def test_motion_time_scales_to_half_the_joint_speed_limits(robot):
     q0 = np.zeros(6)
     q1 = np.radians([40.0, 20.0, -10.0, 90.0, 30.0, 0.0])
     m = robot.plan(q0, q1)
-    expected = max(QUINTIC_PEAK * abs(d) / (0.5 * v) for d, v in zip(q1 - q0, robot.max_velocity))
+    expected = max(QUINTIC_PEAK * abs(d) / (0.5 * v) for d, v in zip(q1 - q0, robot.max_velocity, strict=True))
     assert m.duration_s == pytest.approx(expected)
     t = np.linspace(0, m.duration_s, 2001)
     q = np.array([m.position(x) for x in t])

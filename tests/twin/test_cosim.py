@@ -124,7 +124,7 @@ def test_baseline_ignores_fatigue_while_the_auction_does_not():
     for name, scenario in (("fresh", fresh), ("tired", tired)):
         for method in ("baseline", "paper"):
             _, log = episode(method, cycles=1500, scenario=scenario)
-            assignments[name, method] = list(zip(log.task_rows["task"], log.task_rows["agent"]))
+            assignments[name, method] = list(zip(log.task_rows["task"], log.task_rows["agent"], strict=True))
     assert assignments["fresh", "baseline"] == assignments["tired", "baseline"]
     assert assignments["fresh", "paper"] != assignments["tired", "paper"]
 
@@ -133,7 +133,9 @@ def human_share(model: str, f0: float) -> float:
     scenario = SCENARIO.with_overrides({**FROZEN, "bids.model": model, "human.fatigue_start": f0})
     _, log = episode("paper", cycles=1500, scenario=scenario)
     agents = log.task_rows["agent"]
-    either = [a for a, t in zip(agents, log.task_rows["type"]) if t in ("tray_loading", "pick", "part_transfer")]
+    either = [
+        a for a, t in zip(agents, log.task_rows["type"], strict=True) if t in ("tray_loading", "pick", "part_transfer")
+    ]
     return either.count("human") / len(either)
 
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -32,7 +33,9 @@ def run(method: str, scenario=SHIFT, cycles: int = 9000, seed: int = 1, **option
 def intervals(log) -> dict[str, list[tuple[float, float]]]:
     """Per agent, the (start, done) of the tasks it took part in."""
     out: dict[str, list] = {}
-    for ids, start, done in zip(log.task_rows["agent_id"], log.task_rows["start_t"], log.task_rows["done_t"]):
+    for ids, start, done in zip(
+        log.task_rows["agent_id"], log.task_rows["start_t"], log.task_rows["done_t"], strict=True
+    ):
         for agent in ids.split("+"):
             out.setdefault(agent, []).append((start, done))
     return out
@@ -59,12 +62,12 @@ def test_the_fastest_rule_gives_tasks_to_pairs_and_they_finish(fastest):
     ep, log, out, _ = fastest
     kinds = Counter(log.task_rows["agent"])
     assert kinds["joint"] >= 10 and kinds["human"] > 0 and kinds["robot"] > 0
-    joint = [a for a, k in zip(log.task_rows["agent_id"], log.task_rows["agent"]) if k == "joint"]
+    joint = [a for a, k in zip(log.task_rows["agent_id"], log.task_rows["agent"], strict=True) if k == "joint"]
     assert all(a.count("+") == 1 and a.startswith("human") and "+robot" in a for a in joint)
     # An agent of a joint task does nothing else meanwhile: nobody's tasks overlap.
     for agent, spans in intervals(log).items():
         spans.sort()
-        assert all(b[0] >= a[1] for a, b in zip(spans, spans[1:])), agent
+        assert all(b[0] >= a[1] for a, b in pairwise(spans)), agent
     assert out.summary["joint_tasks"] == kinds["joint"]
     assert out.summary["tasks_done"] == sum(kinds.values())
     # Both agents of a joint task are busy with it (the humans under their pseudonyms).
@@ -119,7 +122,9 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
             capacities=r["capacities"][k],
             xor_group=np.full(r["n_bids"][k], -1),
             bid_agent_ptr=np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])]),
-            bid_agents=[a for a, q in zip(r["bid_agent"][k], partner) for a in ((a, q) if q >= 0 else (a,))],
+            bid_agents=[
+                a for a, q in zip(r["bid_agent"][k], partner, strict=True) for a in ((a, q) if q >= 0 else (a,))
+            ],
         )
         assert inst.has_coalitions
         a, b = highs.solve(inst), cvx.solve(inst)

@@ -58,9 +58,9 @@ def test_shielded_humans_stay_at_or_below_the_limit(unshielded, method, mode):
     assert s["intervention_rate_pct"] == pytest.approx(100.0 * s["interventions"] / s["human_proposals"])
     p = log.proposal_rows
     # A refused bundle is never given; an admitted one may still be displaced by the shielded allocation.
-    assert all(i for a, i in zip(p["admissible"], p["intervened"]) if not a)
-    assert all(pk <= ep.shield.limit for pk, a in zip(p["peak"], p["admissible"]) if a)
-    assert all(pk > ep.shield.limit for pk, a in zip(p["peak"], p["admissible"]) if not a)
+    assert all(i for a, i in zip(p["admissible"], p["intervened"], strict=True) if not a)
+    assert all(pk <= ep.shield.limit for pk, a in zip(p["peak"], p["admissible"], strict=True) if a)
+    assert all(pk > ep.shield.limit for pk, a in zip(p["peak"], p["admissible"], strict=True) if not a)
     # The humans still work: the robots do not take everything.
     assert sum(1 for a in log.task_rows["agent"] if a == "human") > 0
     assert out.tables["proposals"].num_rows == len(p["cycle"])
@@ -84,8 +84,8 @@ def test_the_certified_bound_lies_above_the_look_ahead():
         look = ep.shield.peaks(ep.humans[human], plans)
         ep.shield.config = ShieldConfig(True, 0.99, 0.0, "certified")
         bound = ep.shield.peaks(ep.humans[human], plans)
-        assert all(b >= x - 1e-9 for b, x in zip(bound, look))
-        assert max(b - x for b, x in zip(bound, look)) < 0.01  # and close to it: the fast-controller limit
+        assert all(b >= x - 1e-9 for b, x in zip(bound, look, strict=True))
+        assert max(b - x for b, x in zip(bound, look, strict=True)) < 0.01  # and close to it: the fast-controller limit
     finally:
         ep.close()
 

@@ -348,7 +348,7 @@ def test_a_watched_episode_shows_the_masters_state(monkeypatch):
             super()._watch(t)
             views, obs = shown[-1], self._last_obs
             assert [v.id for v in views] == [a.id for a in self.agents]
-            for a, v in zip(self.agents, views):
+            for a, v in zip(self.agents, views, strict=True):
                 assert v.kind == a.kind.value and v.task_id == a.current and v.queued == len(a.queue)
                 assert v.task_type == (self.workflow.tasks[a.current].type if a.current is not None else None)
                 if v.kind == "human":

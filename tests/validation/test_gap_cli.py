@@ -112,6 +112,7 @@ def test_generate_solves_saves_and_regenerates(tmp_path, capsys):
     for r, (dist, goods, bids, i) in zip(
         out["instances"],
         [("scheduling", 20, 60, 0), ("scheduling", 20, 60, 1), ("matching", 16, 40, 0), ("matching", 16, 40, 1)],
+        strict=True,
     ):
         saved, fresh = read_cats(r["file"]), generate(dist, goods, bids, i, 4).instance
         assert np.array_equal(saved.values, fresh.values) and np.array_equal(saved.xor_group, fresh.xor_group)

@@ -159,7 +159,7 @@ def _auction_tables(method: str, rng: np.random.Generator) -> dict[str, pa.Table
             t = rng.random(5) * (np.array([1, 1, 0.1, 0, 0]) if agent == "robot" else np.array([0, 0, 0, 1, 1]))
             decisions["bid"].append(2.0 - t.sum())
             decisions["term_value"].append(2.0)
-            for name, v in zip(("time", "energy", "proximity", "fatigue", "complexity"), t):
+            for name, v in zip(("time", "energy", "proximity", "fatigue", "complexity"), t, strict=True):
                 decisions[f"term_{name}"].append(float(v))
             decisions["synergy"].append(0.0)
     k = len(rounds["cycle"])
@@ -328,7 +328,7 @@ def test_missing_and_corrupt_files_are_named_and_the_rest_used(results_dir, tmp_
     assert str(corrupt) in listed and str(missing) in listed
     assert "Finished episodes per method: baseline: 4, paper: 4, los: 4" in rep.sections[0].blocks[0].text
     status = next(t for t in _blocks(rep, report.Table) if t.title == "Rounds by oracle status").frame
-    los_rounds = sum(int(r) for m, r in zip(status["method"], status["rounds"]) if m == "los")
+    los_rounds = sum(int(r) for m, r in zip(status["method"], status["rounds"], strict=True) if m == "los")
     assert los_rounds == (EPISODES - 1) * (CYCLES // 10)  # the other three los episodes are all there
 
 

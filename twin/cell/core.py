@@ -466,7 +466,7 @@ class Cell:
         n = self.safety.substeps
         dt = h / n
         rs, hs, sep = self._rs, self._hs, self.separation
-        for r, q in zip(rs, sep.end_q):
+        for r, q in zip(rs, sep.end_q, strict=True):
             if r.travelling or r.q is not q:
                 return None
         blend_s = self.layout.human_body.reach_blend_s
@@ -558,7 +558,7 @@ class Cell:
         dt = h / n
         blend_s = self.layout.human_body.reach_blend_s
         steps = limit
-        for r, q in zip(self._rs, self.separation.end_q):
+        for r, q in zip(self._rs, self.separation.end_q, strict=True):
             if r.travelling or r.q is not q:
                 return 0
             if r.busy:
@@ -672,7 +672,7 @@ class Cell:
     # -- pictures -------------------------------------------------------------------------------------
     def _draw_semaphores(self, colours: Sequence[str | None]) -> None:
         """Each human's colour above its head (None: hidden)."""
-        for j, (o, colour) in enumerate(zip(self.avatars, colours)):
+        for j, (o, colour) in enumerate(zip(self.avatars, colours, strict=True)):
             marker = agent_name("semaphore", j)
             if colour is None:
                 self.sim.set_base_pose(marker, (0, 0, -5), (0, 0, 0, 1))

@@ -191,7 +191,7 @@ class Separation:
         """Robot ``i``'s pose batch for the monitor at the instants of ``qs`` (the last one again if the
         joint vectors are the same objects)."""
         last = self._batches.get(("robot", i))
-        if last is not None and len(last[0]) == len(qs) and all(a is b for a, b in zip(last[0], qs)):
+        if last is not None and len(last[0]) == len(qs) and all(a is b for a, b in zip(last[0], qs, strict=True)):
             return last[1]
         n = len(qs)
         if (i, n) not in self._base_batches:  # the fixed base pose repeated for n instants
@@ -207,7 +207,11 @@ class Separation:
         """Human ``j``'s pose batch for the monitor at the instants of ``postures`` (the last one again if
         the postures are the same objects)."""
         last = self._batches.get(("human", j))
-        if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
+        if (
+            last is not None
+            and len(last[0]) == len(postures)
+            and all(a is b for a, b in zip(last[0], postures, strict=True))
+        ):
             return last[1]
         batch = (
             np.array([pz.pelvis for pz in postures], dtype=float),

@@ -118,7 +118,7 @@ def frame_cell(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> Camera
     points = cell_points(layout, style)
     lo = [min(p[k] for p in points) for k in range(3)]
     hi = [max(p[k] for p in points) for k in range(3)]
-    target = tuple((a + b) / 2 for a, b in zip(lo, hi))
+    target = tuple((a + b) / 2 for a, b in zip(lo, hi, strict=True))
     radius = max(math.dist(p, target) for p in points)
     # From the robots towards the operators, horizontally: the camera stands behind the people.
     bases = layout.robot_bases[: layout.robots]

@@ -31,7 +31,7 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
     dists = list(dict.fromkeys(rows["distribution"]))
     names = atlas.allocators
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), sharex=True, sharey=True, squeeze=False)
-    for ax, name in zip(axes[0], names):
+    for ax, name in zip(axes[0], names, strict=True):
         if cell is not None and f"ratio_{name}" in cell:
             ax.scatter(
                 cell["n_bids"], cell[f"ratio_{name}"], s=6, c="0.6", alpha=0.3, lw=0, label="co-simulation rounds"
@@ -56,7 +56,7 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
 
     summary = cell_summary(rows, names)
     fig, axes = plt.subplots(1, len(dists), figsize=(3.6 * len(dists), 3.4), sharey=True, squeeze=False)
-    for ax, dist in zip(axes[0], dists):
+    for ax, dist in zip(axes[0], dists, strict=True):
         s = summary[summary["distribution"] == dist]
         for name in names:
             t = s[s["allocator"] == name]

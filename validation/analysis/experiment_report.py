@@ -181,11 +181,11 @@ def _metric_blocks(
             "method": rows["method"].tolist(),
             "n": [fmt(int(n)) for n in rows["n"]],
             "mean ± 95 % CI": [
-                _plus_minus(m, lo, hi) for m, lo, hi in zip(rows["mean"], rows["ci_low"], rows["ci_high"])
+                _plus_minus(m, lo, hi) for m, lo, hi in zip(rows["mean"], rows["ci_low"], rows["ci_high"], strict=True)
             ],
             "95 % CI": [
                 ("–" if not (math.isfinite(lo) and math.isfinite(hi)) else f"[{fmt(lo)}, {fmt(hi)}]")
-                for lo, hi in zip(rows["ci_low"], rows["ci_high"])
+                for lo, hi in zip(rows["ci_low"], rows["ci_high"], strict=True)
             ],
             "sd": [fmt(v) for v in rows["sd"]],
         }

@@ -122,7 +122,7 @@ def safety_events(cycles: pd.DataFrame, methods: Sequence[str]) -> Figure:
     """Figure 10: every separation-violation and collision cycle, by episode (y) and cycle (x), per method."""
     events = cycles[cycles["cycle_class"].isin(list(CYCLE_CLASS_EVENTS))]
     fig, axes = plt.subplots(len(methods), 1, figsize=(8, 1.2 + 1.6 * len(methods)), sharex=True, squeeze=False)
-    for ax, method in zip(axes[:, 0], methods):
+    for ax, method in zip(axes[:, 0], methods, strict=True):
         mine = events[events["method"] == method]
         for klass, (label, colour, marker) in CYCLE_CLASS_EVENTS.items():
             e = mine[mine["cycle_class"] == klass]
@@ -139,7 +139,7 @@ def safety_events(cycles: pd.DataFrame, methods: Sequence[str]) -> Figure:
 def episode_boxplots(episodes: pd.DataFrame, metrics: Sequence[tuple[str, str]], methods: Sequence[str]) -> Figure:
     """Figure 11: per-episode box plots of ``(column, label)`` metrics, one panel each, methods side by side."""
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.1 * len(metrics), 3.8), squeeze=False)
-    for ax, (column, label) in zip(axes[0], metrics):
+    for ax, (column, label) in zip(axes[0], metrics, strict=True):
         data = [episodes.loc[episodes["method"] == m, column].dropna().to_numpy(float) for m in methods]
         ax.boxplot(data, tick_labels=list(methods), showmeans=True)
         ax.set_title(label, fontsize=9)
@@ -181,7 +181,7 @@ def ratio_vs_size(ratios: pd.DataFrame) -> Figure:
     :data:`MAX_POINTS` rounds per method, a seeded sample beyond)."""
     finite = ratios[np.isfinite(ratios["ratio"])]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for ax, size in zip(axes, ("n_bids", "n_tasks")):
+    for ax, size in zip(axes, ("n_bids", "n_tasks"), strict=True):
         for method, g in finite.groupby("method"):
             rng = np.random.default_rng(0)  # seeded: the same results draw the same figure
             if len(g) > MAX_POINTS:
@@ -201,7 +201,7 @@ def ratio_vs_size(ratios: pd.DataFrame) -> Figure:
 def latency_distributions(timings: pd.DataFrame) -> Figure:
     """Allocator and oracle latency per round (log scale, ms) against the 100 ms budget and the 1 ms claim."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for ax, column, title in zip(axes, ("allocator_us", "oracle_us"), ("allocator", "oracle (exact)")):
+    for ax, column, title in zip(axes, ("allocator_us", "oracle_us"), ("allocator", "oracle (exact)"), strict=True):
         ms = timings[column].to_numpy(float) / 1e3 if column in timings else np.array([])
         ms = ms[np.isfinite(ms) & (ms > 0)]
         if ms.size:
@@ -267,7 +267,7 @@ def fatigue_traces(traces: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarra
     maps a method to the hours of the points and a human's name to the values at them; the threshold is drawn
     as a horizontal line."""
     fig, axes = plt.subplots(1, len(traces), figsize=(5.2 * len(traces), 3.6), sharey=True, squeeze=False)
-    for ax, (method, (hours, humans)) in zip(axes[0], traces.items()):
+    for ax, (method, (hours, humans)) in zip(axes[0], traces.items(), strict=True):
         for i, (name, values) in enumerate(humans.items()):
             ax.plot(hours, values, lw=0.8, color=f"C{i}", label=name)
         ax.axhline(threshold, color="tab:red", ls="--", lw=1, label=f"threshold {threshold:g}")

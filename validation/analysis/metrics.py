@@ -162,7 +162,7 @@ def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h
     each = human_fatigue_columns(cycles)
     means = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
     busy: dict[str, float] = {}
-    for agents, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"]):
+    for agents, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"], strict=True):
         for agent in agents.split("+"):  # both agents of a joint task are busy with it
             busy[agent] = busy.get(agent, 0.0) + (done - start)
     return {

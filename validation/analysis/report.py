@@ -397,7 +397,7 @@ def statistics_section(res: _Results, methods: list[str]) -> Section:
     s.blocks.append(Table("One-way ANOVA", _cells(stats.anova_table(ep, metrics, methods))))
     tukey = stats.tukey_table(ep, metrics, methods)
     cells = _cells(tukey.drop(columns="p_floor"), p_columns=())
-    cells["p"] = [stats.format_p(p, floor) for p, floor in zip(tukey["p"], tukey["p_floor"])]
+    cells["p"] = [stats.format_p(p, floor) for p, floor in zip(tukey["p"], tukey["p_floor"], strict=True)]
     s.blocks.append(Table("Tukey HSD", cells))
     s.blocks.append(
         Table(
@@ -613,7 +613,9 @@ def _logged_instance(res: _Results, method: str, episode: int, cycle: int, insta
         if any(q >= 0 for q in row.get("bid_partner") or ()):  # joint bids: each bid's agents, lead then partner
             lead, partner = row["bid_agent"], row["bid_partner"]
             agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])])
-            agent_sets["bid_agents"] = [a for a, q in zip(lead, partner) for a in ((a, q) if q >= 0 else (a,))]
+            agent_sets["bid_agents"] = [
+                a for a, q in zip(lead, partner, strict=True) for a in ((a, q) if q >= 0 else (a,))
+            ]
         return instance_type(
             n_tasks=row["n_tasks"],
             n_agents=len(row["capacities"]),

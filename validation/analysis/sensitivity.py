@@ -71,10 +71,10 @@ def relative_changes(frame: pd.DataFrame, nominal: float) -> pd.DataFrame:
     nominal +-10 %. NaN change where the nominal setting was not run."""
     base = frame[frame["value"].map(value_label) == value_label(nominal)].set_index(["method", "metric"])["mean"]
     out = frame.copy()
-    ref = [base.get((m, k), math.nan) for m, k in zip(frame["method"], frame["metric"])]
+    ref = [base.get((m, k), math.nan) for m, k in zip(frame["method"], frame["metric"], strict=True)]
     out["param_change_pct"] = (frame["value"] / nominal - 1.0) * 100.0 if nominal else math.nan
     out["change_pct"] = [
-        (x / r - 1.0) * 100.0 if r and math.isfinite(r) else math.nan for x, r in zip(frame["mean"], ref)
+        (x / r - 1.0) * 100.0 if r and math.isfinite(r) else math.nan for x, r in zip(frame["mean"], ref, strict=True)
     ]
     out["at_step"] = (out["param_change_pct"].abs() - RELATIVE_STEP * 100.0).abs() < 1e-6
     return out

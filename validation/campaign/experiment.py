@@ -186,7 +186,10 @@ def cell_name(levels: Mapping[str, Any]) -> str:
 def cross_product(factors: Sequence[Factor]) -> list[dict[str, Any]]:
     """Every combination of the factors' levels, the first factor varying slowest (one empty combination for
     no factors)."""
-    return [dict(zip((f.key for f in factors), combo)) for combo in itertools.product(*(f.levels for f in factors))]
+    return [
+        dict(zip((f.key for f in factors), combo, strict=True))
+        for combo in itertools.product(*(f.levels for f in factors))
+    ]
 
 
 def plan_cells(factors: Sequence[Factor], options: Mapping[str, Any]) -> list[Cell]:

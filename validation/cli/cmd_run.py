@@ -205,7 +205,7 @@ def summary_table(episodes: pd.DataFrame) -> str:
     for key, label in extra:
         rows.append((label, *(_mean_sd(episodes.loc[episodes["method"] == m, key]) for m in methods)))
     widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)) for r in rows]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
