@@ -88,7 +88,7 @@ def fits_agents(j, aptr, agents, dur, cap, used):
 def unbounded_agents(j, aptr, agents, cap):
     """Whether no agent of bid j has a capacity limit."""
     q0, q1 = agent_range(j, aptr)
-    for q in range(q0, q1):
+    for q in range(q0, q1):  # noqa: SIM110 - numba cannot compile all() over a generator
         if cap[agents[q]] != np.inf:
             return False
     return True

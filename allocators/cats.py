@@ -96,7 +96,7 @@ def parse_cats(text: str, name: str = "<string>") -> WDPInstance:
         raise CatsFormatError(f"{name}: header says bids {header['bids']} but the file has {len(bids)}")
     caps = [ext["capacity"].get(a, math.inf) for a in range(ext["agents"])]
     out = []
-    for j, (lineno, price, goods, dummy) in enumerate(bids):
+    for j, (_lineno, price, goods, dummy) in enumerate(bids):
         agent, duration, partners = ext["bid"].get(j, (0, 0.0, ()))
         out.append(Bid(agent, goods, price, duration, dummy - header["goods"] if dummy >= 0 else -1, partners))
     try:

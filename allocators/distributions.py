@@ -121,25 +121,25 @@ def region_graph(
     cols = math.ceil(math.sqrt(n_goods))
     if n_goods == 1:
         return np.zeros((1, 1), dtype=bool)
+
+    def link(adj: np.ndarray, r: int, c: int, r2: int, c2: int) -> None:
+        a, b = r * cols + c, r2 * cols + c2
+        if 0 <= c < cols and 0 <= c2 < cols and 0 <= a < n_goods and 0 <= b < n_goods:
+            adj[a, b] = adj[b, a] = True
+
     while True:
         adj = np.zeros((n_goods, n_goods), dtype=bool)
-
-        def link(r: int, c: int, r2: int, c2: int) -> None:
-            a, b = r * cols + c, r2 * cols + c2
-            if 0 <= c < cols and 0 <= c2 < cols and 0 <= a < n_goods and 0 <= b < n_goods:
-                adj[a, b] = adj[b, a] = True
-
         for g in range(n_goods):
             r, c = divmod(g, cols)
             if rng.random() > remove_neighbor:
-                link(r, c, r + 1, c)
+                link(adj, r, c, r + 1, c)
             if rng.random() > remove_neighbor:
-                link(r, c, r, c + 1)
+                link(adj, r, c, r, c + 1)
             if rng.random() < additional_neighbor:
                 if rng.integers(2) == 0:
-                    link(r, c, r + 1, c + 1)
+                    link(adj, r, c, r + 1, c + 1)
                 else:
-                    link(r + 1, c, r, c + 1)
+                    link(adj, r + 1, c, r, c + 1)
         if adj.any(axis=1).all():
             return adj
 
@@ -236,16 +236,13 @@ def _bidders(
             b = _grow([start], len(first), weight, pref, rng, additional_location, jump_prob, cap)
             subs.append((_price(b, common, private, additivity), sorted(b)))
         subs.sort(key=lambda s: -s[0])  # most competitive first (a stable sort, as CATS's qsort intends)
-
-        def valid(v: float, b: list[int]) -> bool:
-            return 0 <= v <= budget and common[b].sum() >= min_resale and b != key
-
         offer = [(key, value)]
         seen: list[list[int]] = []
         for v, b in subs:
             if len(offer) > max_substitutable:
                 break
-            if valid(v, b) and b not in seen:
+            valid = 0 <= v <= budget and common[b].sum() >= min_resale and b != key
+            if valid and b not in seen:
                 offer.append((b, v))
             seen.append(b)
         offer = offer[: n_bids - len(bids)]

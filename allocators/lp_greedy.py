@@ -2,9 +2,10 @@
 their LP values, then improve by local search.
 
 The LP relaxation (x in [0, 1]^m, each task in at most one bundle, each agent's capacity over the bids naming
-it, coalition bids in the row of every one of their agents, one bid per xor group) is a packing LP. Like Zurel and Nisan, who used an approximate positive-LP solver, ``lp_relaxation`` solves it
-approximately (the compiled solver of ``allocators._packing``) and stops on a certificate: a feasible x and a
-dual bound U >= LP with b.x >= (1 - ``LP_EPS``) U, so **b.x >= (1 - eps) times the LP optimum, eps = 0.02**.
+it, coalition bids in the row of every one of their agents, one bid per xor group) is a packing LP. Like
+Zurel and Nisan, who used an approximate positive-LP solver, ``lp_relaxation`` solves it approximately (the
+compiled solver of ``allocators._packing``) and stops on a certificate: a feasible x and a dual bound U >= LP
+with b.x >= (1 - ``LP_EPS``) U, so **b.x >= (1 - eps) times the LP optimum, eps = 0.02**.
 When ``MAX_SWEEPS`` sweeps do not reach that certificate (on some CATS scheduling instances), it solves the LP
 exactly with HiGHS's dual simplex through scipy (``exact_lp_relaxation``), so the guarantee always holds. On
 CATS instances whose LP is integral the exact LP cost about as much as the exact oracle's whole solve

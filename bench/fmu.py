@@ -126,7 +126,7 @@ def main() -> int:
     for key, values in rows.items():
         target = TARGETS.get(key)
         print(
-            f"{key:26s} {statistics.median(values):10.2f} {min(values):8.2f} {('<= %g' % target) if target else '':>8s}"
+            f"{key:26s} {statistics.median(values):10.2f} {min(values):8.2f} {f'<= {target:g}' if target else '':>8s}"
         )
     keys = ["step_us_fmi2", "step_us_fmi3", "step_us_isolated", "step_us_fmpy_highlevel", "predict_bundle_us"]
     print(json.dumps({k: round(statistics.median(rows[k]), 2) for k in keys}))

@@ -88,7 +88,7 @@ def same_tables(a, b) -> bool:
 def compare(scenario, cycles: int, repeats: int, seed: int) -> dict:
     """Step and event engine alternately on one episode; the ratios and per-part costs per simulated hour."""
     ratios, walls, parts = [], {"step": [], "event": []}, {"step": [], "event": []}
-    for r in range(repeats):
+    for _ in range(repeats):
         runs = {}
         for engine in ("step", "event"):
             wall, split, ep, output = episode(scenario, engine, cycles, seed)
@@ -159,10 +159,9 @@ def main() -> None:
             f"{c['spanned_pct']} % of cycles crossed in still spans"
         )
         print(f"  {'part (s per simulated hour)':30s} {'step':>8s} {'event':>8s}")
-        for part in c["s_per_hour_by_part"]["step"]:
-            print(
-                f"  {part:30s} {c['s_per_hour_by_part']['step'][part]:8.2f} {c['s_per_hour_by_part']['event'][part]:8.2f}"
-            )
+        by_part = c["s_per_hour_by_part"]
+        for part in by_part["step"]:
+            print(f"  {part:30s} {by_part['step'][part]:8.2f} {by_part['event'][part]:8.2f}")
     print(
         f"\none {args.shift_hours:g}-hour episode of {args.scenario}, event engine: {shift_wall:.1f} s "
         f"({ep.log.n_rounds} rounds, {100 * ep.cycles_spanned / ep.cycles:.1f} % of cycles spanned); "

@@ -10,9 +10,9 @@ co-simulation-shaped rounds (2-10 tasks, 5-60 bids, two agents with a 25 s horiz
 small-instance path and its option study. Timings are medians; the machine's other load shows in them.
 Targets: paper greedy <= 50 us at 20x200 and <= 1 ms at 1000x10000; oracle <= 3 ms median at 20x200;
 highspy >= 5x faster than cvxpy build+solve at 20x200; lp_greedy (timed on instances met for the first
-time) at 100x1000 < 1/10 of the oracle's median on the same instances. Also ``HighsOracle.check`` (the master's per-round
-call) on sequences of small rounds sharing a structure, with and without the compiled branch and bound
-(``check_us``; also with ties left to the branch and bound). The last line is one JSON object.
+time) at 100x1000 < 1/10 of the oracle's median on the same instances. Also ``HighsOracle.check`` (the
+master's per-round call) on sequences of small rounds sharing a structure, with and without the compiled
+branch and bound (``check_us``; also with ties left to the branch and bound). The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -243,7 +243,10 @@ def main() -> None:
                     out["oracle_ms"][key] = float(np.median(orc_ms))
                 if cvx_ms:
                     out["cvxpy_ms"][key] = float(np.median(cvx_ms))
-            fmt = lambda v: f"{np.median(v):.3f}/{min(v):.3f}" if v else "-"
+
+            def fmt(v: list[float]) -> str:
+                return f"{np.median(v):.3f}/{min(v):.3f}" if v else "-"
+
             print(
                 f"{kind + ' ' + key.split('-')[-1]:<22} {len(insts):>3} {np.median(g):>9.1f} {np.median(lo):>9.1f} "
                 f"{np.median(ls):>10.1f} {np.median(lp):>10.1f} {np.median(orc_ms) if orc_ms else float('nan'):>10.2f} "

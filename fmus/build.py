@@ -105,7 +105,7 @@ def build_fmu(folder: str | Path, fmi: int, out_path: str | Path) -> Path:
         binary.parent.mkdir(parents=True)
         c_files = [str(sources / n) for n in ("shell.c", f"fmi{fmi}.c", "model.c")]
         cmd = [_compiler(), *CFLAGS, f"-I{sources}", f"-I{FMI_HEADERS}", *c_files, "-o", str(binary), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)  # its error is reported below
         if proc.returncode != 0:
             complaint = proc.stderr.strip()
             for path in _inputs(folder, fmi):  # point at the files the user edits, not the temporary copies
@@ -179,7 +179,8 @@ def _compiler() -> str:
 def _compiler_id() -> str:
     """First line of ``cc --version``: a compiler upgrade is a new cache key."""
     try:
-        out = subprocess.run([_compiler(), "--version"], capture_output=True, text=True).stdout
+        # A compiler that fails to say its version is keyed by its name.
+        out = subprocess.run([_compiler(), "--version"], capture_output=True, text=True, check=False).stdout
         return out.splitlines()[0] if out else _compiler()
     except (OSError, FMUBuildError):
         return "unknown"

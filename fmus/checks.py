@@ -243,7 +243,7 @@ def open_checked(
         raise FMUCheckError(path, blocking(found))
     chosen = choose_interface(md, interface)
     if isinstance(chosen, Finding):
-        raise FMUCheckError(path, blocking(found) + [chosen])
+        raise FMUCheckError(path, [*blocking(found), chosen])
     vmap = VariableMap.coerce(variable_map) or _default_map(md)
     found += check_variable_map(md, vmap)
     built = False
@@ -295,8 +295,8 @@ def choose_interface(md: ModelDescription, interface: Interface | None) -> Inter
 
 
 # Checked FMUs of this process by (path, content, map, limit, interface, strictness), extracted under one
-# temporary folder removed at exit: a campaign worker opens the same FMU for every region of every episode, and the checks, the
-# extraction (and a source FMU's build) depend on nothing else.
+# temporary folder removed at exit: a campaign worker opens the same FMU for every region of every episode,
+# and the checks, the extraction (and a source FMU's build) depend on nothing else.
 _CHECKED: dict[tuple, CheckedFMU] = {}
 _CHECKED_LOCK = threading.Lock()
 _EXTRACTED: list[tempfile.TemporaryDirectory] = []

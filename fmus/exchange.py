@@ -14,7 +14,7 @@ from __future__ import annotations
 import ctypes
 import math
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
@@ -48,7 +48,7 @@ class ExchangeUnit(FatigueUnit):
     """
 
     interface = "me"
-    _CLASSES = {2: FMU2Model, 3: FMU3Model}
+    _CLASSES: ClassVar[dict[int, type]] = {2: FMU2Model, 3: FMU3Model}
 
     def __init__(
         self,

@@ -45,7 +45,8 @@ def library() -> ctypes.CDLL:
         fd, partial = tempfile.mkstemp(prefix=".stepper.", suffix=".so", dir=target.parent)
         os.close(fd)
         try:
-            proc = subprocess.run([_compiler(), *CFLAGS, str(SOURCE), "-o", partial], capture_output=True, text=True)
+            cmd = [_compiler(), *CFLAGS, str(SOURCE), "-o", partial]
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)  # its error is reported below
             if proc.returncode != 0:
                 raise FMUBuildError(f"{SOURCE}: compiling the span stepper failed:\n{proc.stderr.strip()}")
             os.replace(partial, target)  # atomic: concurrent workers never load a half-written library

@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
@@ -63,7 +63,7 @@ class FatigueUnit:
     """
 
     interface: Interface = "cs"
-    _CLASSES: dict[int, type] = {2: FMU2Slave, 3: FMU3Slave}
+    _CLASSES: ClassVar[dict[int, type]] = {2: FMU2Slave, 3: FMU3Slave}
 
     def __init__(
         self,
@@ -570,7 +570,8 @@ class FatigueUnit:
                 setter = "setInteger" if self.fmi == 2 else f"set{'Int64' if s.type == 'Enumeration' else s.type}"
             self._guard(
                 f"set {s.name}",
-                lambda: getattr(self._fmu, setter)([s.value_reference], [s.value]),
+                # Bound now: the call runs inside _guard, within this iteration.
+                lambda setter=setter, s=s: getattr(self._fmu, setter)([s.value_reference], [s.value]),
                 variable=s.name,
                 value=s.value,
             )

@@ -21,6 +21,7 @@ optimum: :class:`oracle.HighsOracle` then lets HiGHS's MIP choose among the tied
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,17 +117,12 @@ def branch_and_bound(
     return SearchResult(winners, bool(complete), int(nodes), bool(tied))
 
 
-_warm = False
-
-
+@functools.cache
 def warm_up_branch_and_bound() -> None:
-    """Run one tiny search, once per process, so that loading the compiled code (tens of milliseconds from
-    numba's cache) happens when an oracle is built, not in the first round it checks."""
-    global _warm
-    if not _warm:
-        inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
-        branch_and_bound(inst, np.array([0]), tie_tol=TIE_TOL)
-        _warm = True
+    """Run one tiny search, once per process (cached), so that loading the compiled code (tens of
+    milliseconds from numba's cache) happens when an oracle is built, not in the first round it checks."""
+    inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
+    branch_and_bound(inst, np.array([0]), tie_tol=TIE_TOL)
 
 
 @njit(cache=True)
@@ -361,7 +357,7 @@ def _fits(j, ptr, tasks, aptr, agents, dur, group, limit, taken, used, closed):
     for q in range(q0, q1):
         if used[agents[q]] + dur[j] > limit[agents[q]]:
             return False
-    for p in range(ptr[j], ptr[j + 1]):
+    for p in range(ptr[j], ptr[j + 1]):  # noqa: SIM110 - numba cannot compile all() over a generator
         if taken[tasks[p]]:
             return False
     return True

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -42,30 +43,30 @@ CERTIFY_TOL = 1e-9
 # branch and bound before the two are called inconsistent: HiGHS's primal/dual feasibility tolerances (1e-7).
 CROSS_CHECK_TOL = 1e-6
 
-_banner_shown = False
-
 
 def new_highs() -> highspy.Highs:
-    """A Highs object, with the copyright banner HiGHS prints on its first construction kept off stdout.
+    """A Highs object, with the copyright banner HiGHS prints on its first construction kept off stdout."""
+    _swallow_banner()
+    return highspy.Highs()
 
-    The banner would corrupt ``--json`` output. It is printed once per process, so only the first call
-    needs the redirect (cvxpy's own Highs objects are then silent too).
+
+@functools.cache
+def _swallow_banner() -> None:
+    """Construct one Highs object with stdout sent to /dev/null, once per process.
+
+    HiGHS prints its banner on its first construction only, and the banner would corrupt ``--json`` output
+    (cvxpy's own Highs objects are then silent too).
     """
-    global _banner_shown
-    if _banner_shown:
-        return highspy.Highs()
     sys.stdout.flush()
     saved = os.dup(1)
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
-        h = highspy.Highs()
+        highspy.Highs()
     finally:
         os.dup2(saved, 1)
         os.close(saved)
         os.close(devnull)
-    _banner_shown = True
-    return h
 
 
 def configured_highs(options: Mapping[str, object]) -> highspy.Highs:
@@ -343,12 +344,11 @@ def _checked_welfare(inst: WDPInstance, winners: np.ndarray, reported: float) ->
     return welfare
 
 
-_default: HighsOracle | None = None
-
-
 def lp_bound(inst: WDPInstance) -> float:
     """LP-relaxation value of ``inst`` (>= the optimum), from a module-wide solver."""
-    global _default
-    if _default is None:
-        _default = HighsOracle()
-    return _default.lp_bound(inst)
+    return _default_oracle().lp_bound(inst)
+
+
+@functools.cache
+def _default_oracle() -> HighsOracle:
+    return HighsOracle()

@@ -64,7 +64,7 @@ def test_wheel_installs_only_fatigue_auction(wheel: list[str]) -> None:
 
 def test_wheel_holds_every_module_and_data_file_of_the_checkout(wheel: list[str]) -> None:
     # A subpackage left out of pyproject's explicit list would be missing here.
-    tracked = subprocess.run(["git", "ls-files", *MAPPED], cwd=ROOT, capture_output=True, text=True)
+    tracked = subprocess.run(["git", "ls-files", *MAPPED], cwd=ROOT, capture_output=True, text=True, check=False)
     if tracked.returncode != 0:
         pytest.skip("not a git checkout")
     expected = {MAPPED[f.split("/", 1)[0]] + "/" + f.split("/", 1)[1] for f in tracked.stdout.split()}
@@ -72,5 +72,7 @@ def test_wheel_holds_every_module_and_data_file_of_the_checkout(wheel: list[str]
 
 
 def test_module_entry_point_runs_the_cli() -> None:
-    done = subprocess.run([sys.executable, "-m", "fatigue_auction", "--help"], capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "fatigue_auction", "--help"], capture_output=True, text=True, check=False
+    )
     assert done.returncode == 0 and "usage: fatigue-auction" in done.stdout

@@ -74,7 +74,7 @@ def brute_force_optimum(inst: WDPInstance) -> float:
         nonlocal best
         best = max(best, value)
         for j in range(start, inst.n_bids):
-            trial = chosen + [j]
+            trial = [*chosen, j]
             if not inst.violations(np.array(trial)):
                 extend(j + 1, trial, value + inst.values[j])
 

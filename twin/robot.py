@@ -100,10 +100,10 @@ class Robot:
         self.link_names[-1] = "base_link"
         self.tool_link = next(j.index for j in joints if j.link_name == "tool0")
         # Links with a collision shape: the base and the six moving links.
-        self.collision_links = [-1] + self.joint_indices
+        self.collision_links = [-1, *self.joint_indices]
         self.speed_fraction = speed_fraction
         self.energy_sample_hz = energy_sample_hz
-        self._speed_points = self.joint_indices + [self.tool_link]
+        self._speed_points = [*self.joint_indices, self.tool_link]
         self._arm_key = (str(URDF), tuple(map(float, base)), float(speed_fraction), float(energy_sample_hz))
 
     @property
@@ -164,7 +164,7 @@ class Robot:
         if duration <= 1e-9:
             empty = np.zeros(1)
             return Motion(q0, q1, 0.0, 0.0, 0.0, empty, empty)
-        n = max(int(math.ceil(duration * self.energy_sample_hz)), 20) + 1
+        n = max(math.ceil(duration * self.energy_sample_hz), 20) + 1
         t = np.linspace(0.0, duration, n)
         tau = t / duration
         s_d = 30 * tau**2 - 60 * tau**3 + 30 * tau**4

@@ -566,7 +566,7 @@ def _same_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int, m: int) 
     for r in range(4):
         if orn[k, r] != orn[m, r]:
             return False
-    for r in range(q.shape[1]):
+    for r in range(q.shape[1]):  # noqa: SIM110 - numba cannot compile all() over a generator
         if q[k, r] != q[m, r]:
             return False
     return True

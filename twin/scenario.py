@@ -108,7 +108,7 @@ RENAMED = {"cell.operator_starts": "cell.human_starts", "cell.operator": "cell.h
 def _overlay(base: dict[str, Any], user: Mapping[str, Any], source: str, prefix: tuple[str, ...]) -> None:
     """Lay ``user`` over ``base`` in place; every key must exist in ``base`` with the same kind of value."""
     for key, value in user.items():
-        dotted = ".".join(prefix + (key,))
+        dotted = ".".join((*prefix, key))
         if key not in base:
             if base.get("_open", False):
                 # A table of user-named entries (stations, task types): a new entry is taken as given and
@@ -123,7 +123,7 @@ def _overlay(base: dict[str, Any], user: Mapping[str, Any], source: str, prefix:
         if want != got and not (want == "string" and got == "number"):
             raise ScenarioError(f"{source}: key '{dotted}' must be a {want}, got {got} {value!r}")
         if want == "table":
-            _overlay(base[key], value, source, prefix + (key,))
+            _overlay(base[key], value, source, (*prefix, key))
         else:
             base[key] = copy.deepcopy(value)
 

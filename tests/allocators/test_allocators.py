@@ -259,7 +259,7 @@ def test_compiled_sum_is_numpys_bit_for_bit():
     from fatigue_auction.allocators._kernels import numpy_sum
 
     rng = np.random.default_rng(9)
-    for n in list(range(300)) + [1023, 1024, 1025, 4099, 20000]:
+    for n in [*range(300), 1023, 1024, 1025, 4099, 20000]:
         a = rng.uniform(0, 1, n) * 10.0 ** rng.integers(-3, 17, n)  # wide magnitudes: order matters
         assert numpy_sum(a) == a.sum()
 

@@ -51,9 +51,9 @@ def _bids(tasks, kind, pricing, now=0.0, config=CFG, human_stations=("op",)) -> 
     return dict(zip(rnd.bid_tasks, rnd.bids, strict=True))
 
 
-def _task(id, station, kind, ready_t=0.0, complexity=0, product=0):
+def _task(task_id, station, kind, ready_t=0.0, complexity=0, product=0):
     human, robot = (station, "") if kind is AgentKind.HUMAN else ("", station)
-    return TaskView(id, human, robot, product, float(id), ready_t, complexity, 4.0, 4.0, {"shoulder": 0.1})
+    return TaskView(task_id, human, robot, product, float(task_id), ready_t, complexity, 4.0, 4.0, {"shoulder": 0.1})
 
 
 def test_agent_kinds_are_the_strings_the_tables_hold():

@@ -98,5 +98,5 @@ def test_malformed_files_name_file_and_line(tmp_path, body, needle):
 
 
 def test_missing_file_is_named(tmp_path):
-    with pytest.raises(CatsFormatError, match="nope.txt: cannot read"):
+    with pytest.raises(CatsFormatError, match=r"nope\.txt: cannot read"):
         read_cats(tmp_path / "nope.txt")

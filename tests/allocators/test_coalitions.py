@@ -319,5 +319,5 @@ def test_cats_partner_errors_name_file_and_line():
         parse_cats(body)
     with pytest.raises(CatsFormatError, match="bid 0: agent 0 named twice"):
         parse_cats("goods 1\nbids 1\n%! agents 2\n%! bid 0 0 1.0 0\n0 1.0 0 #\n")
-    with pytest.raises(CatsFormatError, match="bid 0: agent 5 out of range 0..1"):
+    with pytest.raises(CatsFormatError, match=r"bid 0: agent 5 out of range 0\.\.1"):
         parse_cats("goods 1\nbids 1\n%! agents 2\n%! bid 0 0 1.0 5\n0 1.0 0 #\n")

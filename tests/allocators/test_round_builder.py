@@ -104,7 +104,7 @@ class FakeCell:
             out = []
             for plan in plans:
                 f, after = fatigue[index], []
-                for walk, loads, work in plan:
+                for _walk, loads, work in plan:
                     f = min(1.0, f + 0.01 * work * max(loads.values(), default=0.0))
                     after.append(f)
                 out.append(after)
@@ -321,7 +321,7 @@ def test_bad_capacity_from_the_twin_is_named():
     bidders = [BidderView(0, ROBOT, 0, "a", 30.0), BidderView(1, HUMAN, 0, "a", -2.0)]
     with pytest.raises(ValueError, match="agent 1: capacity must be >= 0"):
         fresh_round(tasks, bidders, [], CFG, FakeCell().pricing({1: 0.2}), 1.0)
-    with pytest.raises(ValueError, match="bidder indices must be 0..1"):
+    with pytest.raises(ValueError, match=r"bidder indices must be 0\.\.1"):
         fresh_round(tasks, [bidders[0], bidders[1]._replace(index=3)], [], CFG, FakeCell().pricing({3: 0.2}), 1.0)
 
 

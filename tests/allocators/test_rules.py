@@ -88,7 +88,7 @@ def test_every_rule_gives_each_task_once_to_an_agent_that_can_do_it_within_capac
 def test_pairs_by_hand():
     """Option 3 is the pair (human 0, robot 2): a task it takes goes to both agents' queues and uses both
     agents' capacity."""
-    durations = DURATIONS + [[4.0, 30.0, INF]]  # the pair: task 0 in 4 s, task 1 in 30 s
+    durations = [*DURATIONS, [4.0, 30.0, INF]]  # the pair: task 0 in 4 s, task 1 in 30 s
     joint: dict[int, tuple[int, int]] = {}
     queues = fastest_assign([0, 1, 2], durations, [15.0, 15.0, 30.0], pairs=[(0, 2)], joint=joint)
     # task 0: the pair (4 s < 6 s); task 1: human 0 (8 s, 11 s left); task 2: the robot (5 s, 26 s left)

@@ -59,10 +59,9 @@ def reference(state: tuple[float, float], segments, params: Params3CCR, LD: floa
         def rhs(_t, x, tl=tl, rr=rr):
             a, f = x
             mr = 1.0 - a - f
+            c = params.LR * (tl - a)  # active at or above the target load: relaxed at LR; below it, recruited
             if a < tl:
                 c = LD * (tl - a) if mr > tl - a else LD * mr
-            else:
-                c = params.LR * (tl - a)
             return [c - params.F * a, params.F * a - rr * f]
 
         def jac(_t, x, tl=tl, rr=rr):
@@ -136,7 +135,7 @@ def test_segment_bound_holds_at_every_step(state, load, duration, region):
     ((times, mf),) = reference(state, [(load, duration)], params, LD)
     y = mf_bound(state.MF, state.MA, load, times, params)
     assert np.all(y >= mf - TOL), float(np.max(mf - y))
-    end, peak, ma_end = segment_bound(state.MF, state.MA, load, duration, params)
+    end, peak, _ma_end = segment_bound(state.MF, state.MA, load, duration, params)
     assert end == pytest.approx(y[-1], abs=1e-15)
     assert peak >= max(mf) - TOL and peak >= max(y) - 1e-15
 
@@ -167,7 +166,7 @@ def test_rest_threshold_and_the_rest_after_the_bundle(state, segments, region, r
     ``then_rest`` peak covers the relaxation after the bundle."""
     base, LD = preset(region)
     params = Params3CCR(base.F, base.R, base.r, base.LR, 0.0, rest_threshold)
-    mf, y = model_and_bound(state, segments + [(0.0, then)], params, LD)
+    mf, y = model_and_bound(state, [*segments, (0.0, then)], params, LD)
     assert np.all(y >= mf - TOL)
     assert bundle_peak(state, segments, params) >= mf.max() - TOL
 

@@ -136,7 +136,7 @@ def test_kept_lp_model_follows_coalition_structures():
     rng = np.random.default_rng(9)
     lp = ReusedLP()
     shapes = [((0, [0, 1]), ()), ((1, [1]), (0,)), ((2, [2]), ()), ((0, [2, 3]), (2,)), ((2, [0, 3]), (1, 0))]
-    for k in range(40):
+    for _trial in range(40):
         caps = [float(rng.choice([np.inf, rng.uniform(1.0, 5.0)])) for _ in range(3)]
         bids = [Bid(a, t, float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 2.5)), -1, p) for (a, t), p in shapes]
         inst = WDPInstance.from_bids(4, bids, capacities=caps)

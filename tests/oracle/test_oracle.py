@@ -247,7 +247,7 @@ def test_updated_lp_model_gives_the_fresh_models_value_while_the_structure_repea
     ]
     lp = ReusedLP()
     values = []
-    for k in range(60):
+    for _trial in range(60):
         caps = [float(rng.choice([math.inf, 2.0, rng.uniform(1.0, 6.0)])) for _ in range(2)]
         inst = WDPInstance.from_bids(
             4,
@@ -271,18 +271,18 @@ def test_check_with_a_kept_lp_model_agrees_with_fresh_oracles_on_logged_like_rou
     time) gives the LP value and optimum of a new oracle per instance."""
     rng = np.random.default_rng(8)
     kept = HighsOracle()
-    for inst in tuning_instances()[:120]:
+    for base in tuning_instances()[:120]:
         for scale in (1.0, float(rng.uniform(0.8, 1.2))):
-            inst = WDPInstance(
-                inst.n_tasks,
-                inst.n_agents,
-                inst.bid_agent,
-                inst.bid_ptr,
-                inst.bid_tasks,
-                inst.values * rng.uniform(0.9, 1.1, inst.n_bids) * scale,
-                inst.durations,
-                inst.capacities,
-                inst.xor_group,
+            inst = WDPInstance(  # the same structure, values perturbed from the base instance's
+                base.n_tasks,
+                base.n_agents,
+                base.bid_agent,
+                base.bid_ptr,
+                base.bid_tasks,
+                base.values * rng.uniform(0.9, 1.1, base.n_bids) * scale,
+                base.durations,
+                base.capacities,
+                base.xor_group,
             )
             incumbent = ALLOCATORS["local_search"](inst).winners
             a, lp_a = kept.check(inst, incumbent)

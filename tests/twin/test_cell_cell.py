@@ -213,7 +213,7 @@ def test_layout_is_data():
     moved = load_scenario().with_overrides({"cell.stations.packaging.stand": [1.75, 1.25]})
     with Cell(moved) as c:
         assert c.layout.station("packaging").stand == (1.75, 1.25)
-    with pytest.raises(ScenarioError, match="unknown key 'cell.stations.welding'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'cell\.stations\.welding'"):
         load_scenario().with_overrides({"cell.stations.welding": {"stand": [0, 0]}})
     far = load_scenario().with_overrides({"cell.robot_stations.pick.tool": [2.0, 0.0, 1.0]})
     with pytest.raises(ValueError, match="robot station 'pick'"):

@@ -159,7 +159,7 @@ def test_a_batch_bounds_every_instant_as_alone(cell):
         human = sep.human_batch(0, postures)
         bound, lowest = mon.bounds(robot, human)
         for k in range(5):
-            alone, low = mon.bounds(tuple(a[k : k + 1] for a in robot), tuple(a[k : k + 1] for a in human))
+            _, low = mon.bounds(tuple(a[k : k + 1] for a in robot), tuple(a[k : k + 1] for a in human))
             assert lowest[k] == low[0] == bound[k].min()
         assert np.array_equal(bound[3], bound[4]), trial  # instants 3 and 4: both bodies hold their poses
         # Lower bounds against PyBullet at every instant.

@@ -94,7 +94,7 @@ def test_ik_reaches_every_robot_station_pointing_down(robot, station):
 
 
 def test_unreachable_station_is_named(robot):
-    with pytest.raises(ValueError, match="'far'.*out of reach"):
+    with pytest.raises(ValueError, match=r"'far'.*out of reach"):
         robot.solve_ik((2.0, 0.0, 0.3), np.zeros(6), "far")
 
 

@@ -101,9 +101,9 @@ def test_classification_order():
 
 
 def test_bad_safety_values_are_named():
-    with pytest.raises(ScenarioError, match="safety.stop_speeds: must start at 0"):
+    with pytest.raises(ScenarioError, match=r"safety\.stop_speeds: must start at 0"):
         load_scenario().with_overrides({"safety.stop_speeds": [0.1, 0.25, 1.0]}).section("safety", SafetyParams)
-    with pytest.raises(ScenarioError, match="safety.substeps"):
+    with pytest.raises(ScenarioError, match=r"safety\.substeps"):
         load_scenario().with_overrides({"safety.substeps": 0}).section("safety", SafetyParams)
 
 

@@ -377,7 +377,7 @@ def test_a_task_longer_than_the_horizon_is_still_done(method):
     """With a human horizon shorter than every human task, the human-only first stage (material delivery)
     is still done: an idle agent may take one task longer than its horizon, alone."""
     scenario = SCENARIO.with_overrides({"agents.human_horizon_s": 3.0})
-    ep, log = episode(method, cycles=1200, scenario=scenario, cadence="event", oracle="off")
+    _, log = episode(method, cycles=1200, scenario=scenario, cadence="event", oracle="off")
     tasks = pd.DataFrame(log.task_rows)
     delivered = tasks[tasks["type"] == "material_delivery"]
     assert len(delivered) >= 2 and (delivered["agent"] == "human").all()
@@ -397,7 +397,7 @@ def test_an_idle_human_steps_out_of_a_robots_way():
             "workflow.tasks.material_delivery.baseline": "robot",
         }
     )
-    ep, log = episode("paper", cycles=300, scenario=scenario, cadence="event", oracle="off")
+    _, log = episode("paper", cycles=300, scenario=scenario, cadence="event", oracle="off")
     tasks = pd.DataFrame(log.task_rows)
     first = tasks[tasks["type"] == "material_delivery"].iloc[0]
     assert first["agent"] == "robot" and first["start_t"] < 5.0 and first["done_t"] < 20.0
@@ -428,5 +428,5 @@ def test_the_threshold_rule_gives_a_tired_human_no_work_and_fastest_the_quicker_
     assert len(done) > 10 and set(done.loc[done["agent"] == "human", "type"]).isdisjoint(robot_can)
     _, fresh = episode("threshold", cycles=1500, cadence="event", oracle="off")
     assert "human" in set(fresh.task_rows["agent"])
-    ep, fast = episode("fastest", cycles=1500, cadence="event", oracle="off")
+    _, fast = episode("fastest", cycles=1500, cadence="event", oracle="off")
     assert len(fast.task_rows["task"]) > 20 and not fast.rounds["cycle"]  # a rule: no auction rounds

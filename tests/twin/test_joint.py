@@ -53,13 +53,13 @@ def fastest():
     mp = pytest.MonkeyPatch()
     mp.setattr(HumanFatigue, "set_loads", spy)
     try:
-        return run("fastest") + (loads,)
+        return (*run("fastest"), loads)
     finally:
         mp.undo()
 
 
 def test_the_fastest_rule_gives_tasks_to_pairs_and_they_finish(fastest):
-    ep, log, out, _ = fastest
+    _, log, out, _ = fastest
     kinds = Counter(log.task_rows["agent"])
     assert kinds["joint"] >= 10 and kinds["human"] > 0 and kinds["robot"] > 0
     joint = [a for a, k in zip(log.task_rows["agent_id"], log.task_rows["agent"], strict=True) if k == "joint"]
@@ -78,7 +78,7 @@ def test_the_fastest_rule_gives_tasks_to_pairs_and_they_finish(fastest):
 
 
 def test_a_joint_task_loads_its_human_at_the_joint_factor(fastest):
-    ep, log, _, loads = fastest
+    _, _, _, loads = fastest
     # The loads a station's task puts on a human alone (complexity 0, 1, 2), and at the joint factor.
     alone = {tuple(sorted((r, v[c]) for r, v in t.loads.items())) for t in FACTORS.tasks.values() for c in range(3)}
     joint = {
@@ -86,7 +86,7 @@ def test_a_joint_task_loads_its_human_at_the_joint_factor(fastest):
         for t in FACTORS.tasks.values()
         for c in range(3)
     }
-    given = {tuple(sorted(l.items())) for _, l in loads if l}
+    given = {tuple(sorted(load.items())) for _, load in loads if load}
     assert given & joint and given & alone and given <= alone | joint
 
 
@@ -102,7 +102,7 @@ def test_the_event_engine_runs_the_joint_episode_of_the_step_loop():
 
 
 def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds_alike():
-    ep, log, out = run("paper", CHEAP_JOINT, cycles=12000)
+    _, log, _ = run("paper", CHEAP_JOINT, cycles=12000)
     assert "joint" in log.task_rows["agent"]
     assert any("+" in a for a in log.decision_rows["agent"])
     r = log.rounds
@@ -135,7 +135,7 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
 
 def test_the_shield_covers_joint_work():
     scenario = SHIFT.with_overrides({"shield.threshold": 0.27})
-    ep, log, out = run("fastest+shield", scenario, cycles=3000)
+    ep, log, _ = run("fastest+shield", scenario, cycles=3000)
     each = max(float(np.nanmax(v)) for k, v in log.fatigue_columns.items() if k.endswith("_fatigue"))
     assert each <= ep.shield.limit + 1e-4
     agents = log.proposal_rows["agent"]
@@ -155,5 +155,5 @@ def test_joint_keys_are_checked():
         with pytest.raises(ScenarioError, match=message):
             WorkflowConfig.from_scenario(SHIFT.with_overrides(over))
     lone = load_scenario().with_overrides({"workflow.tasks.material_delivery.joint": True})
-    with pytest.raises(ScenarioError, match="joint.*both a human_station and a robot_station"):
+    with pytest.raises(ScenarioError, match=r"joint.*both a human_station and a robot_station"):
         WorkflowConfig.from_scenario(lone)

@@ -78,7 +78,7 @@ def test_build_rejects_missing_and_mistyped_fields():
 def test_dotted_overrides():
     s = load_scenario().with_overrides({"auction.w3": 0.55})
     assert s.section("auction", Weights).w3 == 0.55
-    with pytest.raises(ScenarioError, match="unknown key 'auction.w5'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'auction\.w5'"):
         load_scenario().with_overrides({"auction.w5": 1.0})
 
 

@@ -56,7 +56,7 @@ def test_wip_cap_holds_products_at_the_door(config):
 
 def test_durations_have_the_configured_spread(config):
     wf = Workflow(config, np.random.default_rng(3))
-    for k in range(400):
+    for _ in range(400):
         wf._release_product(0.0)
     packaging = np.array([t.human_s for t in wf.tasks if t.type == "packaging"])
     mean = config.tasks["packaging"].human_s

@@ -107,7 +107,7 @@ def test_a_file_read_back_is_the_table_written(written):
 
 
 def test_the_summary_recomputed_from_the_files_is_exact(written):
-    out, output = written
+    out, _ = written
     read = {name: pq.read_table(table_path(out, name, SPEC)) for name in ("cycles", "tasks", "rounds", "proposals")}
     cycles = {c: read["cycles"][c].to_numpy() for c in read["cycles"].column_names}
     tasks = read["tasks"].to_pydict()

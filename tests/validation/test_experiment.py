@@ -194,7 +194,7 @@ def test_an_impossible_value_fails_before_any_episode_naming_the_cell_and_key(tm
         '[experiment]\nepisodes = 1\nout = "never"\n[options]\noracle = "off"\ncycles = 10\n'
         '[factors]\n"workflow.takt_s" = [30.0, -1.0]\n',
     )
-    code, out, err = cli("experiment", path, "--out", tmp_path / "out", "--no-progress")
+    code, _, err = cli("experiment", path, "--out", tmp_path / "out", "--no-progress")
     assert code == 2
     assert str(path) in err and "cell 'workflow.takt_s=-1'" in err and "takt_s: must be > 0" in err
     assert not (tmp_path / "out").exists()  # checked before anything was written
@@ -239,7 +239,7 @@ def tiny(tmp_path_factory):
 
 
 def test_each_cell_is_a_campaign_with_its_manifest(tiny):
-    folder, path, out, first, _ = tiny
+    _, _, out, first, _ = tiny
     assert first.done == 4 and first.skipped == 0 and first.failed == 0
     for takt in (30.0, 20.0):
         cell = out / "cells" / f"workflow.takt_s={takt:g}"
@@ -299,7 +299,7 @@ def test_a_rerun_runs_nothing_new(tiny, cli):
 
 
 def test_a_change_that_would_alter_an_existing_cell_is_refused(tiny, cli, tmp_path):
-    folder, path, out, _, _ = tiny
+    folder, _, out, _, _ = tiny
     copy = tmp_path / "out"
     shutil.copytree(out, copy)
     changed = write(folder, TINY.replace(f"cycles = {CYCLES}", "cycles = 100"), "changed.toml")

@@ -6,6 +6,8 @@ physics.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 import pyarrow as pa
 import pytest
@@ -62,7 +64,7 @@ def test_bars_show_only_on_a_terminal(monkeypatch):
 class RecordingBar:
     """A stand-in for tqdm that keeps what it was told."""
 
-    made: list[RecordingBar] = []
+    made: ClassVar[list[RecordingBar]] = []  # every bar made, across instances (reset by the fixture)
 
     def __init__(self, total=None, unit="", desc="", disable=False, **_):
         self.total, self.unit, self.desc, self.disable = total, unit, desc, disable

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -65,7 +66,7 @@ def test_round_trip_with_partition_columns(tmp_path):
     with pytest.raises(ResultsError, match="no column 'energy'"):
         read_table(tmp_path, "cycles", columns=["energy"])
     assert results.list_tables(tmp_path) == ["cycles", "timings"]
-    with pytest.raises(ResultsError, match="no table 'cycle' .tables: cycles, timings"):
+    with pytest.raises(ResultsError, match=r"no table 'cycle' \(tables: cycles, timings\)"):
         read_table(tmp_path, "cycle")
 
     episodes = read_episodes(tmp_path)
@@ -100,9 +101,10 @@ def test_two_directories_same_episodes_same_bytes(tmp_path):
     episodes = [(EpisodeSpec("paper", e, 100 + e), output(e)) for e in range(3)]
     write(tmp_path / "a", episodes)
     write(tmp_path / "b", episodes[::-1])  # written in another order
-    files = lambda d: {
-        p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".lock"
-    }
+
+    def files(d: Path) -> dict[Path, bytes]:
+        return {p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".lock"}
+
     assert files(tmp_path / "a") == files(tmp_path / "b") and len(files(tmp_path / "a")) == 10
 
 

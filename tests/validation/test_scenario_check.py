@@ -67,5 +67,5 @@ def test_a_third_party_fmu_replaces_the_fatigue_model_key(paper):
     # With --fatigue-fmu the project's model is not used, so its name is not checked (the FMU is, in preflight).
     bad_model = paper.with_overrides({"fatigue.model": "nope"})
     check_scenario(bad_model, EpisodeOptions(fatigue_fmu="/some/other.fmu", fmu_map="load=TL,fatigue=F"))
-    with pytest.raises(ScenarioError, match="fatigue.model"):
+    with pytest.raises(ScenarioError, match=r"fatigue\.model"):
         check_scenario(bad_model)

@@ -200,7 +200,7 @@ def test_rate_scale_is_checked_and_a_third_party_fmu_is_warned(paper):
 
     assert rate_scale(paper) == 1.0
     assert rate_scale(paper.with_overrides({"fatigue.rate_scale": 1.2})) == 1.2
-    with pytest.raises(ScenarioError, match="fatigue.rate_scale: must be > 0"):
+    with pytest.raises(ScenarioError, match=r"fatigue\.rate_scale: must be > 0"):
         rate_scale(paper.with_overrides({"fatigue.rate_scale": 0.0}))
     with pytest.warns(UserWarning, match="rate_scale = 1.2 is ignored.*other.fmu"):
         rate_scale(paper.with_overrides({"fatigue.rate_scale": 1.2}), "/x/other.fmu")

@@ -25,7 +25,7 @@ def test_markdown_table_lists_every_column_with_its_type():
     text = markdown_table()
     assert "| `rounds` | auction round | `cycle` | `int32` | the step of the round |" in text
     assert "|  |  | `bid_tasks` | `list<item: int32>` | task positions of the bids (CSR) |" in text
-    rows = [line for line in text.splitlines()[2:]]
+    rows = text.splitlines()[2:]
     assert len(rows) == sum(len(t.columns) for t in TABLES.values())
 
 

@@ -141,7 +141,7 @@ class Cell:
             )
             for i, base in enumerate(lay.robot_bases[: lay.robots])
         ]
-        for name, st in lay.robot_stations.items():
+        for name in lay.robot_stations:
             if all(name in arm.unreachable for arm in self._arms):
                 reasons = "; ".join(f"robot {arm.index}: {arm.unreachable[name]}" for arm in self._arms)
                 raise ValueError(f"robot station '{name}' is out of reach of every robot ({reasons})")

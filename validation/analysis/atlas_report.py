@@ -213,7 +213,7 @@ def markdown(
         "The instance with the lowest ratio of any allocator in each cell, as a CATS file:",
         "",
     ]
-    for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
+    for (dist, goods, bids), (_gen, i, name, ratio) in atlas.worst.items():
         lines.append(
             f"- {dist} {goods}x{bids}: instance {i}, {name} at {ratio:.3f} - "
             f"[`{worst_files[(dist, goods, bids)]}`](gap-atlas_files/{worst_files[(dist, goods, bids)]})"

@@ -182,8 +182,9 @@ def ratio_vs_size(ratios: pd.DataFrame) -> Figure:
     finite = ratios[np.isfinite(ratios["ratio"])]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
     for ax, size in zip(axes, ("n_bids", "n_tasks"), strict=True):
-        for method, g in finite.groupby("method"):
+        for method, rounds in finite.groupby("method"):
             rng = np.random.default_rng(0)  # seeded: the same results draw the same figure
+            g = rounds
             if len(g) > MAX_POINTS:
                 g = g.iloc[np.sort(rng.choice(len(g), MAX_POINTS, replace=False))]
             jitter = (rng.random(len(g)) - 0.5) * 0.3  # sizes are integers: spread the points a little
@@ -228,8 +229,8 @@ def sensitivity_curve(frame: pd.DataFrame, param: str, metric: str) -> Figure:
     ``metric`` over runs, and optionally ``method`` (one curve each); the band is +-1 sd."""
     fig, ax = plt.subplots(figsize=(6, 3.8))
     groups = frame.groupby("method") if "method" in frame else [(metric, frame)]
-    for label, g in groups:
-        g = g.sort_values("value")
+    for label, curve in groups:
+        g = curve.sort_values("value")
         x, m, s = (g[c].to_numpy(float) for c in ("value", "mean", "sd"))
         col = colour(str(label))
         ax.plot(x, m, marker="o", color=col, label=str(label))

@@ -297,11 +297,12 @@ def table_2_section(res: _Results, methods: list[str]) -> Section:
             )
         )
     verdicts = []
-    for metric, label, direction in CLAIMS:
+    for metric, claim, direction in CLAIMS:
         if metric not in metrics or (one_measurement and metric == "robot_utilisation_pct"):
             continue
+        label = claim
         if one_measurement and metric == "active_cycles_per_min":
-            label = f"{label} = 60 f × robot utilisation (%)"
+            label = f"{claim} = 60 f × robot utilisation (%)"
         ref_b = study.get(stats.BASELINE, {}).get(metric)
         ref_p = study.get(stats.CHALLENGER, {}).get(metric)
         study_diff = ref_p[0] - ref_b[0] if ref_b and ref_p else math.nan

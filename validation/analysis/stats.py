@@ -244,10 +244,9 @@ def verdict(
     diff = sign * r["diff"]
     low, high = sorted((sign * r["ci_low"], sign * r["ci_high"]))
     p = float(r["p"])
+    word = "not confirmed"
     if math.isfinite(p) and p < alpha:
         word = "confirmed" if diff * direction > 0 else "opposite"
-    else:
-        word = "not confirmed"
     inside = bool(low <= study_diff <= high) if math.isfinite(study_diff) and math.isfinite(low) else None
     return Verdict(
         metric, direction, study_diff, float(diff), float(low), float(high), p, word, inside, float(r["p_floor"])

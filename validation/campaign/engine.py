@@ -163,8 +163,8 @@ def run_campaign(
     ``episode_s``: the simulated seconds of every episode, given when ``fn`` takes a ``progress`` keyword
     (called with the simulated seconds done): a lone episode, or one wave of long ones, then shows a bar over
     simulated time (see :mod:`~fatigue_auction.validation.campaign.progress`).
-    Raises :class:`CampaignError` or :class:`~fatigue_auction.validation.campaign.results.ResultsError` before any work for a bad
-    campaign or a directory holding a different one, :class:`CampaignInterrupted` on Ctrl-C.
+    Raises :class:`CampaignError` or :class:`~fatigue_auction.validation.campaign.results.ResultsError` before
+    any work for a bad campaign or a directory holding a different one, :class:`CampaignInterrupted` on Ctrl-C.
     """
     specs = list(specs)
     _check_campaign(fn, specs)
@@ -196,16 +196,17 @@ def run_campaign(
         cycles, start = 0, time.monotonic()
         try:
             for spec, outcome in engine:
+                failure = outcome if isinstance(outcome, Failure) else None
                 if isinstance(outcome, EpisodeOutput):
                     try:
                         writer.write_episode(spec, outcome)
                         result.done.append(spec)
                         cycles += int(outcome.summary.get(CYCLES_KEY, 0))
                     except ResultsError as exc:
-                        outcome = Failure.of(spec, "invalid output", str(exc))
-                if isinstance(outcome, Failure):
-                    writer.write_failure(outcome)
-                    result.failed.append(outcome)
+                        failure = Failure.of(spec, "invalid output", str(exc))
+                if failure is not None:
+                    writer.write_failure(failure)
+                    result.failed.append(failure)
                 elapsed = max(time.monotonic() - start, 1e-9)
                 postfix = f"{cycles / elapsed:,.0f} cycles/s, {len(result.failed)} failed"
                 if feed is not None:

@@ -132,14 +132,15 @@ def _table(name: str, columns: Mapping[str, Any]) -> pa.Table:
     for column, values in columns.items():
         spec = schema.column(column)
         kind = spec.type
+        data = values
         if isinstance(values, np.ndarray) and values.dtype == object:
-            values = values.tolist()
+            data = values.tolist()
         elif isinstance(values, np.ndarray) and pa.types.is_floating(kind):
-            values = values.astype(kind.to_pandas_dtype(), copy=False)  # (pa.array would not say how it rounds)
-        if pa.types.is_list(kind) and values and isinstance(values[0], np.ndarray):
-            arrays.append(_list_array(values, kind))
+            data = values.astype(kind.to_pandas_dtype(), copy=False)  # (pa.array would not say how it rounds)
+        if pa.types.is_list(kind) and data and isinstance(data[0], np.ndarray):
+            arrays.append(_list_array(data, kind))
         else:
-            arrays.append(pa.array(values, type=kind))
+            arrays.append(pa.array(data, type=kind))
         fields.append(pa.field(column, kind, metadata={ENCODING_KEY: spec.encoding.encode()}))
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 

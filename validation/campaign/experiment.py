@@ -359,19 +359,20 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]
 def _factors(table: Mapping[str, Any], where: str) -> list[Factor]:
     factors: list[Factor] = []
     seen: set[str] = set()
-    for key, levels in _flatten(table):
+    for key, given in _flatten(table):
         label = f"factors.{key}"
         if key in seen:
             raise ExperimentError(f"{where}: factor '{key}' is given twice in [factors]")
         seen.add(key)
         if "." not in key and key not in OPTIONS:
             _option(key, None, where, label)  # raises: unknown option
-        if not isinstance(levels, list):
-            raise ExperimentError(f"{where}: '{label}' must be a list of levels, e.g. [1, 2], got {levels!r}")
-        if not levels:
+        if not isinstance(given, list):
+            raise ExperimentError(f"{where}: '{label}' must be a list of levels, e.g. [1, 2], got {given!r}")
+        if not given:
             raise ExperimentError(f"{where}: '{label}' has no levels (give at least one)")
+        levels = given
         if key in OPTIONS:
-            levels = [_option(key, level, where, f"{label}[{i}]") for i, level in enumerate(levels)]
+            levels = [_option(key, level, where, f"{label}[{i}]") for i, level in enumerate(given)]
         labels = [_canonical(level) for level in levels]
         for i, text in enumerate(labels):
             if labels.index(text) != i or level_label(levels[i]) in map(level_label, levels[:i]):
@@ -496,9 +497,9 @@ def run_experiment(
     command: Sequence[str] | None = None,
 ) -> ExperimentResult:
     """Run every cell's campaign (``design.episodes`` episodes per method) into ``out/cells/<cell>/``
-    (default ``design.out``; ``workers`` and ``scheduler`` as for ``start_campaign``) and record the design in ``out/experiment.json``. Everything is checked first
-    (:func:`check_design`); a rerun resumes, skipping finished cells and episodes. Raises
-    :class:`ExperimentError` for a bad design,
+    (default ``design.out``; ``workers`` and ``scheduler`` as for ``start_campaign``) and record the design in
+    ``out/experiment.json``. Everything is checked first (:func:`check_design`); a rerun resumes, skipping
+    finished cells and episodes. Raises :class:`ExperimentError` for a bad design,
     :class:`~fatigue_auction.validation.campaign.engine.CampaignInterrupted` on Ctrl-C (finished episodes are
     kept)."""
     from fatigue_auction.validation.campaign.engine import CampaignError

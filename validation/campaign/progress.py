@@ -15,6 +15,7 @@ its reruns in isolated processes) is wired; a Dask campaign keeps the bar over e
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 from collections.abc import Callable, Hashable
@@ -107,12 +108,8 @@ class SimulatedFeed:
 
     def close(self) -> None:
         """Stop the thread (after the updates already queued) and the manager."""
-        try:
+        with contextlib.suppress(EOFError, OSError):  # the manager already gone with a Ctrl-C
             self.queue.put(self._STOP)
-        except (EOFError, OSError):
-            pass
         self._thread.join(timeout=5)
-        try:
+        with contextlib.suppress(OSError):  # already gone with a Ctrl-C
             self.manager.shutdown()
-        except OSError:  # already gone with a Ctrl-C
-            pass

@@ -26,8 +26,8 @@ from fatigue_auction.oracle.model import ip_arrays
 
 def record() -> dict:
     commit = subprocess.run(
-        ["git", "-C", str(Path(__file__).parent), "rev-parse", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
+        ["git", "-C", str(Path(__file__).parent), "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+    ).stdout.strip()  # a recording names the commit it was made at
     out: dict = {"recorded_at": commit, "cases": {}}
     for name, inst in recorded_cases():
         rec: dict = {"digest": instance_digest(inst), "n_bids": inst.n_bids}
