@@ -147,11 +147,11 @@ class SpanStepper:
         """Step every unit by ``h`` up to ``max_steps`` times with its current load, stopping after the first
         step at which a human's colour (the largest of its units) differs from ``colours``; returns the units'
         fatigue after each step done (steps x units). The units are left as after those steps."""
+        if not self.compiled:  # each unit's own step sends its inputs (an isolated unit has no _push_inputs)
+            return self._step_python(h, max_steps, colours)
         for u in self.units:
             if u._dirty:  # the load set before the span, sent once (FatigueUnit.step would send it first)
                 u._push_inputs()
-        if not self.compiled:
-            return self._step_python(h, max_steps, colours)
         blocks, done = [], 0
         self._colours[:] = colours
         while done < max_steps:

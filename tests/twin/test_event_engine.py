@@ -157,6 +157,8 @@ def test_run_command_takes_the_engine_and_refuses_it_without_the_event_cadence(t
         ({"fatigue_fmu": "3ccr-fmi3", "fmu_map": "load=TL,fatigue=fatigue,rest=rest"}, True),
         # Model Exchange units integrate in Python: the span steps them in Python
         ({"fmi_interface": "me"}, False),
+        # isolated units (each FMU in a child process, its load sent with each step): stepped in Python too
+        ({"isolate_fmu": True}, False),
     ],
 )
 def test_other_fmus_and_interfaces_give_the_same_episode(options, compiled):
