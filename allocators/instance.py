@@ -20,6 +20,7 @@ from functools import cached_property
 from typing import ClassVar, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from fatigue_auction.allocators import _kernels
 
@@ -80,7 +81,7 @@ class Bid(NamedTuple):
         return (self.agent, *self.partners)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class WDPInstance:
     """Bids ``j = 0..m-1``: agent ``bid_agent[j]`` offers ``values[j]`` for the task bundle in CSR form.
 
@@ -89,7 +90,10 @@ class WDPInstance:
     to ``0..n_groups-1`` (keeping their order) so that allocators can index flags by group.
 
     ``bid_agent_ptr``/``bid_agents``: the agents of each bid in CSR form, ``bid_agent[j]`` first, then its
-    coalition partners (no agent twice). Leave both out (None) for an instance without coalitions.
+    coalition partners (no agent twice). Leave both out (None) for an instance without coalitions: the
+    instance then holds the trivial CSR.
+
+    The constructor takes array-likes (lists, tuples, arrays) and keeps validated read-only copies.
     """
 
     n_tasks: int
@@ -101,16 +105,16 @@ class WDPInstance:
     durations: np.ndarray
     capacities: np.ndarray
     xor_group: np.ndarray
-    bid_agent_ptr: np.ndarray | None = None
-    bid_agents: np.ndarray | None = None
+    bid_agent_ptr: np.ndarray
+    bid_agents: np.ndarray
 
     # Whether some bid names more than one agent (not a field: the constructors set it when it is true).
     has_coalitions: ClassVar[bool] = False
 
-    def _freeze(self, name: str, dtype: type) -> np.ndarray:
-        """Field ``name`` as a read-only one-dimensional copy of type ``dtype``, set back on the instance."""
+    def _freeze(self, name: str, value: ArrayLike, dtype: type) -> np.ndarray:
+        """``value`` as a read-only one-dimensional copy of type ``dtype``, set as field ``name``."""
         try:
-            a = np.array(getattr(self, name), dtype=dtype, copy=True)
+            a: np.ndarray = np.array(value, dtype=dtype, copy=True)
         except (TypeError, ValueError) as exc:
             raise InstanceError(f"{name}: not convertible to {np.dtype(dtype).name} ({exc})") from None
         if a.ndim != 1:
@@ -119,21 +123,36 @@ class WDPInstance:
         object.__setattr__(self, name, a)
         return a
 
-    def __post_init__(self) -> None:
-        if int(self.n_tasks) != self.n_tasks or self.n_tasks < 0:
-            raise InstanceError(f"n_tasks must be a non-negative integer, got {self.n_tasks!r}")
-        if int(self.n_agents) != self.n_agents or self.n_agents < 1:
-            raise InstanceError(f"n_agents must be a positive integer, got {self.n_agents!r}")
-        object.__setattr__(self, "n_tasks", int(self.n_tasks))
-        object.__setattr__(self, "n_agents", int(self.n_agents))
-        agent = self._freeze("bid_agent", np.int64)
-        ptr = self._freeze("bid_ptr", np.int64)
-        tasks = self._freeze("bid_tasks", np.int64)
-        values = self._freeze("values", np.float64)
-        durations = self._freeze("durations", np.float64)
-        caps = self._freeze("capacities", np.float64)
+    # The dataclass's own __init__ would type the fields as what they are given; they take array-likes and
+    # hold arrays, and the agent CSR is always there after construction.
+    def __init__(
+        self,
+        n_tasks: int,
+        n_agents: int,
+        bid_agent: ArrayLike,
+        bid_ptr: ArrayLike,
+        bid_tasks: ArrayLike,
+        values: ArrayLike,
+        durations: ArrayLike,
+        capacities: ArrayLike,
+        xor_group: ArrayLike,
+        bid_agent_ptr: ArrayLike | None = None,
+        bid_agents: ArrayLike | None = None,
+    ) -> None:
+        if int(n_tasks) != n_tasks or n_tasks < 0:
+            raise InstanceError(f"n_tasks must be a non-negative integer, got {n_tasks!r}")
+        if int(n_agents) != n_agents or n_agents < 1:
+            raise InstanceError(f"n_agents must be a positive integer, got {n_agents!r}")
+        object.__setattr__(self, "n_tasks", int(n_tasks))
+        object.__setattr__(self, "n_agents", int(n_agents))
+        agent = self._freeze("bid_agent", bid_agent, np.int64)
+        ptr = self._freeze("bid_ptr", bid_ptr, np.int64)
+        tasks = self._freeze("bid_tasks", bid_tasks, np.int64)
+        values = self._freeze("values", values, np.float64)
+        durations = self._freeze("durations", durations, np.float64)
+        caps = self._freeze("capacities", capacities, np.float64)
         m = agent.size
-        for name, a in (("values", values), ("durations", durations), ("xor_group", self.xor_group)):
+        for name, a in (("values", values), ("durations", durations), ("xor_group", xor_group)):
             if np.size(a) != m:
                 raise InstanceError(f"{name}: length {np.size(a)} != number of bids {m}")
         if ptr.size != m + 1 or ptr[0] != 0 or ptr[-1] != tasks.size:
@@ -168,7 +187,7 @@ class WDPInstance:
             raise InstanceError(f"bid {bid}: task {task} repeated in the bundle")
 
         try:
-            raw_groups = np.asarray(self.xor_group, dtype=np.int64)
+            raw_groups = np.asarray(xor_group, dtype=np.int64)
         except (TypeError, ValueError) as exc:
             raise InstanceError(f"xor_group: not convertible to int64 ({exc})") from None
         _first_bad(raw_groups < -1, lambda j: f"xor group must be -1 (none) or >= 0, got {raw_groups[j]}")
@@ -176,20 +195,22 @@ class WDPInstance:
         member = raw_groups >= 0
         if member.any():
             _, groups[member] = np.unique(raw_groups[member], return_inverse=True)
-        object.__setattr__(self, "xor_group", groups)
-        self._freeze("xor_group", np.int64)
-        self._check_agent_sets(agent)
+        self._freeze("xor_group", groups, np.int64)
+        self._check_agent_sets(agent, bid_agent_ptr, bid_agents)
 
-    def _check_agent_sets(self, agent: np.ndarray) -> None:
-        """Validate (or, when both are None, share the trivial) ``bid_agent_ptr`` and ``bid_agents``."""
+    def _check_agent_sets(
+        self, agent: np.ndarray, bid_agent_ptr: ArrayLike | None, bid_agents: ArrayLike | None
+    ) -> None:
+        """Validate and set (or, when both are None, share the trivial) ``bid_agent_ptr`` and ``bid_agents``."""
         m = agent.size
-        if self.bid_agent_ptr is None and self.bid_agents is None:
+        if bid_agent_ptr is None and bid_agents is None:
             object.__setattr__(self, "bid_agent_ptr", _trivial_agent_ptr(m))
             object.__setattr__(self, "bid_agents", agent)
             return
-        if self.bid_agent_ptr is None or self.bid_agents is None:
+        if bid_agent_ptr is None or bid_agents is None:
             raise InstanceError("bid_agent_ptr and bid_agents: give both (the agents of each bid) or neither")
-        aptr, agents = self._freeze("bid_agent_ptr", np.int64), self._freeze("bid_agents", np.int64)
+        aptr = self._freeze("bid_agent_ptr", bid_agent_ptr, np.int64)
+        agents = self._freeze("bid_agents", bid_agents, np.int64)
         if aptr.size != m + 1 or aptr[0] != 0 or aptr[-1] != agents.size:
             raise InstanceError(f"bid_agent_ptr: must have length m+1 = {m + 1}, start at 0, end at len(bid_agents)")
         counts = np.diff(aptr)
@@ -244,10 +265,11 @@ class WDPInstance:
             )
         caps = np.full(n_agents, np.inf) if capacities is None else capacities
         sizes = [len(b.tasks) for b in parsed]
-        agent_sets: dict[str, object] = {}
+        agent_ptr: ArrayLike | None = None
+        agents: ArrayLike | None = None
         if any(len(b.partners) for b in parsed):
-            agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum([1 + len(b.partners) for b in parsed])])
-            agent_sets["bid_agents"] = [a for b in parsed for a in b.agents]
+            agent_ptr = np.concatenate([[0], np.cumsum([1 + len(b.partners) for b in parsed])])
+            agents = [a for b in parsed for a in b.agents]
         return cls(
             n_tasks=n_tasks,
             n_agents=n_agents,
@@ -258,7 +280,8 @@ class WDPInstance:
             durations=[b.duration for b in parsed],
             capacities=caps,
             xor_group=[b.xor for b in parsed],
-            **agent_sets,
+            bid_agent_ptr=agent_ptr,
+            bid_agents=agents,
         )
 
     @classmethod
@@ -326,24 +349,24 @@ class WDPInstance:
             raise InstanceError(f"keep: needs one flag per bid ({self.n_bids}), got shape {keep.shape}")
         js = np.flatnonzero(keep)
         sizes = np.diff(self.bid_ptr)[js]
-        agent_sets: dict[str, object] = {}
+        agent_ptr: np.ndarray | None = None
+        agents: np.ndarray | None = None
         if self.has_coalitions:
             counts = np.diff(self.bid_agent_ptr)[js]
-            agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum(counts)])
-            agent_sets["bid_agents"] = (
-                np.concatenate([self.agents_of(j) for j in js]) if js.size else np.zeros(0, np.int64)
-            )
+            agent_ptr = np.concatenate([[0], np.cumsum(counts)])
+            agents = np.concatenate([self.agents_of(j) for j in js.tolist()]) if js.size else np.zeros(0, np.int64)
         return WDPInstance(
             n_tasks=self.n_tasks,
             n_agents=self.n_agents,
             bid_agent=self.bid_agent[js],
             bid_ptr=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
-            bid_tasks=np.concatenate([self.bundle(j) for j in js]) if js.size else np.zeros(0, np.int64),
+            bid_tasks=np.concatenate([self.bundle(j) for j in js.tolist()]) if js.size else np.zeros(0, np.int64),
             values=self.values[js],
             durations=self.durations[js],
             capacities=self.capacities,
             xor_group=self.xor_group[js],
-            **agent_sets,
+            bid_agent_ptr=agent_ptr,
+            bid_agents=agents,
         )
 
     # ------------------------------------------------------------------------------------------- accessors

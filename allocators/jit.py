@@ -9,21 +9,31 @@ oracle's branch and bound compile through it.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["HAVE_NUMBA", "njit"]
 
+
+def _plain(*args: Any, **kwargs: Any) -> Callable[[Any], Any]:
+    """numba's ``njit(...)`` decorator shape, returning the function itself (with ``.py_func``)."""
+
+    def wrap(f: Any) -> Any:
+        f.py_func = f
+        return f
+
+    return wrap
+
+
+# Either numba's njit or the plain stand-in: one name, two implementations, so its type is the common one.
+njit: Callable[..., Any]
 try:
     if os.environ.get("FATIGUE_AUCTION_NO_NUMBA") == "1":
         raise ImportError("numba disabled by FATIGUE_AUCTION_NO_NUMBA=1")
-    from numba import njit
+    import numba
 
+    njit = numba.njit
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only without numba
     HAVE_NUMBA = False
-
-    def njit(*args, **kwargs):
-        def wrap(f):
-            f.py_func = f
-            return f
-
-        return wrap
+    njit = _plain

@@ -64,6 +64,7 @@ def local_search(inst: WDPInstance, time_budget: float | None = None, backend: s
         welfare = float(inst.values[state.chosen].sum())
         if best is None or welfare > best[0]:
             best = (welfare, state, order)
+    assert best is not None  # both orders were filled
     welfare, state, order = best
     improve(inst, order, state, backend, deadline)
     return state.allocation(inst)

@@ -123,6 +123,7 @@ def lp_greedy(inst: WDPInstance, backend: str = DEFAULT_BACKEND) -> Allocation:
     if inst.n_bids == 0:
         return Allocation(np.zeros(0, np.int64), 0.0)
     if backend == "numba":
+        arrays: tuple[np.ndarray | int, ...]  # the kernels' arguments: with or without the agent CSR
         if inst.has_coalitions:
             arrays = (
                 inst.bid_ptr,

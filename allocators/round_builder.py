@@ -67,7 +67,9 @@ class BidderView(NamedTuple):
     An idle agent may bid for a single task longer than its capacity: such a bid uses the whole capacity, so
     the agent takes it alone (without this, a task longer than the commitment horizon would never be done)."""
 
-    index: int  # agent index in the instance (the bidders are agents 0..n-1)
+    # The agent index in the instance (the bidders are agents 0..n-1). It shadows tuple.index, which no caller
+    # uses; the master and the tests read the field by this name.
+    index: int  # type: ignore[assignment]
     kind: AgentKind
     slot: int  # index among the agents of its kind (the cell's robot / human number)
     start_station: str | None
@@ -214,22 +216,29 @@ class RoundBuilder:
         if not tasks or not bidders:
             return None
         key = (tuple(tasks), tuple(b[:4] for b in bidders), tuple(human_stations))  # all but capacity
-        if self._structure is None or key != self._key:
+        structure = self._structure
+        if structure is None or key != self._key:
             if len(self._candidates) >= 4096:  # the tasks of an episode come and go
                 self._candidates.clear()
-            self._structure = _structure(
+            structure = self._structure = _structure(
                 tasks, bidders, human_stations, self.weights, self.config, pricing, self._candidates
             )
             cacheable = all(b.start_station is not None for b in bidders)
             self._key = key if cacheable else None
-        return self._price(now, tasks, bidders, pricing)
+        return self._price(now, tasks, bidders, pricing, structure)
 
     def _price(
-        self, now: float, tasks: Sequence[TaskView], bidders: Sequence[BidderView], pricing: Pricing
+        self,
+        now: float,
+        tasks: Sequence[TaskView],
+        bidders: Sequence[BidderView],
+        pricing: Pricing,
+        structure: _Structure,
     ) -> RoundInstance | None:
-        config, weights, structure = self.config, self.weights, self._structure
+        config, weights = self.config, self.weights
         values = config.task_values(now, structure.ready_t)
-        kept: list[_HumanBundle | _RobotBundle] = []  # the bundles that keep a bid; their bids and durations:
+        # The bundles that keep a bid; their bids and durations:
+        kept: list[_HumanBundle | _RobotBundle | _JointBundle] = []
         bids: list[PricedBid] = []
         durations: list[float] = []
         literal = config.model == "paper_literal"  # it prices the current fatigue only: no look-ahead to pay for
@@ -240,7 +249,9 @@ class RoundBuilder:
             index = bidder.index
             human_work = pricing.human_work
             work = {p: human_work(index, d) for p, d in drawn.items()}
-            fitting, plans = [], []  # the bundles that fit with their durations, and their look-ahead plans
+            # The bundles that fit with their durations, and their look-ahead plans.
+            fitting: list[tuple[_HumanBundle, float]] = []
+            plans: list[list[PlannedTask]] = []
             for bundle in bundles:
                 duration = 0.0
                 for p, walk in zip(bundle.positions, bundle.walks, strict=True):
@@ -262,37 +273,40 @@ class RoundBuilder:
             else:
                 after = pricing.predict_fatigue(index, plans)
             f_now = pricing.fatigue_now(index)
-            first = len(kept)
+            won: list[_HumanBundle] = []  # this human's bundles that keep a bid
             for (bundle, duration), predicted in zip(fitting, after, strict=True):
                 bid = human_bid_valued(
                     _value(values, bundle.positions), bundle.complexity, f_now, predicted, weights, config
                 )
                 if bid.bid > 0 and math.isfinite(bid.bid):
                     kept.append(bundle)
+                    won.append(bundle)
                     bids.append(bid)
                     durations.append(duration)
-            if pricing.shield_peaks is not None and len(kept) > first:
+            if pricing.shield_peaks is not None and won:
                 peaks += pricing.shield_peaks(
                     index,
                     [
                         [(walk, loads, drawn[p]) for p, walk, loads in zip(b.positions, b.walks, b.loads, strict=True)]
-                        for b in kept[first:]
+                        for b in won
                     ],
                 )
-        for b, bundles in structure.robots:
+        for b, robot_bundles in structure.robots:
             bidder = bidders[b]
-            for bundle in bundles:
-                charged = _charged(bundle.time_s, bidder.capacity_s, bidder.idle, len(bundle.positions) == 1)
+            for robot_bundle in robot_bundles:
+                charged = _charged(
+                    robot_bundle.time_s, bidder.capacity_s, bidder.idle, len(robot_bundle.positions) == 1
+                )
                 if charged is not None:
-                    bid = robot_bid_valued(_value(values, bundle.positions), bundle.costs, config)
+                    bid = robot_bid_valued(_value(values, robot_bundle.positions), robot_bundle.costs, config)
                     if bid.bid > 0 and math.isfinite(bid.bid):
-                        kept.append(bundle)
+                        kept.append(robot_bundle)
                         bids.append(bid)
                         durations.append(charged)
                         if pricing.shield_peaks is not None:
                             peaks.append(math.nan)
         if structure.joints:
-            self._price_joints(tasks, bidders, pricing, values, drawn, kept, bids, durations, peaks)
+            self._price_joints(structure, tasks, bidders, pricing, values, drawn, kept, bids, durations, peaks)
         if not kept:
             return None
         key = tuple(map(id, kept))
@@ -314,6 +328,7 @@ class RoundBuilder:
 
     def _price_joints(
         self,
+        structure: _Structure,
         tasks: Sequence[TaskView],
         bidders: Sequence[BidderView],
         pricing: Pricing,
@@ -326,13 +341,14 @@ class RoundBuilder:
     ) -> None:
         """Price the joint bundles (a human and a robot on one task) and append those that keep a bid. The bid
         uses both agents' capacity for the whole of it: the robot's travel, the human's walk, the joint work."""
-        config, weights, structure = self.config, self.weights, self._structure
+        config, weights = self.config, self.weights
         by_index = {b.index: b for b in bidders}
         literal = config.model == "paper_literal"
         for b, bundles in structure.joints:
             human = bidders[b]
             index = human.index
-            fitting, plans = [], []
+            fitting: list[tuple[_JointBundle, float, float, float]] = []  # bundle, charged, duration, work
+            plans: list[list[PlannedTask]] = []
             joint_work: dict[int, float] = {}  # per task: the human's joint work seconds (the same with any robot)
             for bundle in bundles:
                 (p,) = bundle.positions
@@ -442,8 +458,11 @@ def _joint(task: TaskView, p: int, human: BidderView, robot: BidderView, pricing
     if travel is None:  # out of this robot's reach
         return None
     # The robot's power at its pose: the energy of one more second there (the cell's plans are linear in it).
-    standby_w = pricing.robot_plan(robot.slot, task.robot_station, 1.0, robot.start_station)[1] - travel[1]
+    standby = pricing.robot_plan(robot.slot, task.robot_station, 1.0, robot.start_station)
+    assert standby is not None  # the same pose, reached just above
+    standby_w = standby[1] - travel[1]
     walk = pricing.walk_time(human.slot, task.human_station, human.start_station)
+    assert task.joint_loads is not None  # called for the joint tasks only
     return _JointBundle(
         human.index,
         robot.index,

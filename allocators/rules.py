@@ -56,7 +56,7 @@ def assign_in_order(
     durations = np.asarray(durations, float).tolist()
     left = [float(c) for c in capacity]
     n = len(left)
-    members = [(a,) for a in range(n)] + [tuple(p) for p in pairs]
+    members: list[tuple[int, ...]] = [(a,) for a in range(n)] + [tuple(p) for p in pairs]
     queues: dict[int, list[int]] = {a: [] for a in range(n)}
     for i in np.argsort(np.asarray(order, float), kind="stable").tolist():
         room = [min(left[m] for m in ms) for ms in members]  # an option's capacity left: its agents' least
@@ -74,7 +74,8 @@ def assign_in_order(
                     queues[m].append(i)
                     left[m] = max(0.0, left[m] - durations[o][i])
                 if o >= n and joint is not None:
-                    joint[i] = members[o]
+                    human, robot = members[o]  # an option past the agents is a pair
+                    joint[i] = (human, robot)
                 break
     return queues
 

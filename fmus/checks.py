@@ -323,11 +323,11 @@ def checked_fmu(
     with _CHECKED_LOCK:
         if key not in _CHECKED:
             if not _EXTRACTED:
-                folder = tempfile.TemporaryDirectory(prefix="fatigue-fmu-")
+                extracted = tempfile.TemporaryDirectory(prefix="fatigue-fmu-")
                 # Removed at exit also in a pool's worker, which ends through os._exit (no atexit handlers)
                 # after running multiprocessing's own finalizers.
-                multiprocessing.util.Finalize(None, folder.cleanup, exitpriority=0)
-                _EXTRACTED.append(folder)
+                multiprocessing.util.Finalize(None, extracted.cleanup, exitpriority=0)
+                _EXTRACTED.append(extracted)
             folder = Path(tempfile.mkdtemp(dir=_EXTRACTED[0].name))  # a fresh one even after a failed check
             _CHECKED[key] = open_checked(path, folder, variable_map, max_bytes, interface=interface, strict=strict)
         return _CHECKED[key]
@@ -336,7 +336,10 @@ def checked_fmu(
 def check_variable_map(md: ModelDescription, vmap: VariableMap) -> list[Finding]:
     """Blocking findings about the mapped variables: missing, or of the wrong causality, type or variability."""
     variables = _variables(md)
-    wanted = [("load", vmap.load, "input", FLOAT_TYPES), ("fatigue", vmap.fatigue, "output", FLOAT_TYPES)]
+    wanted: list[tuple[str, str, str, tuple[str, ...]]] = [
+        ("load", vmap.load, "input", FLOAT_TYPES),
+        ("fatigue", vmap.fatigue, "output", FLOAT_TYPES),
+    ]
     if vmap.rest:
         wanted.append(("rest", vmap.rest, "input", ("Boolean",)))
     found = []

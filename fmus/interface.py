@@ -20,6 +20,7 @@ class FatigueModel(Protocol):
     ``predict_tasks`` is asked through it."""
 
     fatigue: float
+    time: float  # the simulated seconds it has been stepped to
 
     def set_load(self, tl: float, rest: bool | None = None) -> None: ...
     def step(self, h: float) -> float: ...
@@ -60,7 +61,7 @@ class FatigueFMUError(RuntimeError):
 
 
 def _rebuild_error(
-    cls: type, message: str, path: str, variable: Any, time: Any, value: Any, code: str | None = None
+    cls: type[FatigueFMUError], message: str, path: str, variable: Any, time: Any, value: Any, code: str | None = None
 ) -> FatigueFMUError:
     err = cls.__new__(cls)
     RuntimeError.__init__(err, message)

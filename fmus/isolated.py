@@ -15,6 +15,7 @@ import pickle
 import signal
 import struct
 from collections.abc import Mapping, Sequence
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any
 
@@ -57,13 +58,14 @@ class IsolatedFatigueUnit:
         ctx = multiprocessing.get_context("spawn")  # no fork: the parent may hold threads (dask, pybullet)
         self._conn, child = ctx.Pipe(duplex=True)
         vmap = VariableMap.coerce(variable_map)
-        self._proc = ctx.Process(
+        proc = ctx.Process(
             target=_serve,
             args=(child, str(path), vmap, dict(parameters or {}), name, options),
             name=f"fatigue-fmu-{name}",
             daemon=True,
         )
-        self._proc.start()
+        self._proc: BaseProcess | None = proc  # None once closed
+        proc.start()
         child.close()
         try:
             (
@@ -96,8 +98,11 @@ class IsolatedFatigueUnit:
         raise reply[1]
 
     def _crash(self, doing: str) -> FatigueFMUCrash:
-        self._proc.join(timeout=5.0)
-        code = self._proc.exitcode
+        proc = self._proc
+        if proc is None:
+            return FatigueFMUCrash(self.path, f"the isolated FMU was closed before {doing}", time=self.time)
+        proc.join(timeout=5.0)
+        code = proc.exitcode
         if code is None:
             how = "stopped answering"
         elif code < 0:

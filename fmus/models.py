@@ -48,7 +48,8 @@ class ModelSpec:
         """Why some of ``parameters`` (the user's, by name) would change nothing, naming the fix; None if all
         count. A preset overrides the custom parameters (3ccr: F, R, r without region = "custom")."""
         custom = [p for p in self.custom_parameters if p in parameters]
-        if not custom or parameters.get(self.region_parameter) == self.presets[0]:
+        # (custom parameters come with a region parameter: load_models checks it)
+        if not custom or self.region_parameter is None or parameters.get(self.region_parameter) == self.presets[0]:
             return None
         region = parameters.get(self.region_parameter)
         preset = (

@@ -45,7 +45,9 @@ def checked_parameters(md: ModelDescription, parameters: Mapping[str, Any]) -> l
     ``md``; raises :class:`ParameterError` listing every problem."""
     variables = {v.name: v for v in md.modelVariables}
     settable = sorted(n for n, v in variables.items() if v.causality in ("parameter", "structuralParameter"))
-    out, problems, first = [], [], None
+    out: list[Setting] = []
+    problems: list[str] = []
+    first: tuple[str, Any] | None = None  # the first bad parameter and its value
     for name, value in parameters.items():
         var = variables.get(name)
         try:
@@ -55,7 +57,7 @@ def checked_parameters(md: ModelDescription, parameters: Mapping[str, Any]) -> l
         except ValueError as exc:
             problems.append(str(exc))
             first = first or (name, value)
-    if problems:
+    if first is not None:  # some problem was found
         raise ParameterError(problems, *first)
     return out
 

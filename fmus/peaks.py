@@ -17,14 +17,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from fatigue_auction.fmus.interface import FatigueFMUError
-from fatigue_auction.fmus.span import compiled, library
+from fatigue_auction.fmus.interface import FatigueFMUError, FatigueModel
+from fatigue_auction.fmus.span import address, compiled, library
+from fatigue_auction.fmus.unit import FatigueUnit
 
 Segment = tuple[float, float]  # (load, seconds); a load of 0 is rest
 _FAIL_STEP_STATUS, _FAIL_STEP_EARLY, _FAIL_GET_STATUS, _FAIL_RANGE, _FAIL_SET_STATE, _FAIL_SET_INPUT = 1, 2, 3, 4, 5, 6
 
 
-def plan_peaks(unit: object, plans: Sequence[Sequence[Segment]], h: float) -> list[float]:
+def plan_peaks(unit: FatigueModel, plans: Sequence[Sequence[Segment]], h: float) -> list[float]:
     """Per plan of (load, seconds) segments, the largest fatigue ``unit`` would have from now (its current value
     included) over the plan, read after every step of ``h`` (a segment's last step takes what is left of it).
     The unit is left exactly as it was."""
@@ -58,15 +59,12 @@ def split(plan: Sequence[Segment], h: float) -> list[Segment]:
     return out
 
 
-def _address(function: object) -> int:
-    return ctypes.cast(function, ctypes.c_void_p).value
-
-
-def _compiled(unit, plans: Sequence[Sequence[Segment]], h: float) -> list[float]:
+def _compiled(unit: FatigueUnit, plans: Sequence[Sequence[Segment]], h: float) -> list[float]:
     if unit._dirty:  # the current inputs go into the saved state
         unit._push_inputs()
-    if unit._predict_state is None:
-        unit._bind_look_ahead()
+    state = unit._predict_state
+    if state is None:
+        state = unit._bind_look_ahead()
     status = unit._get_state_c(unit._c, unit._predict_ref)
     if status > 1:
         unit._status_error("GetFMUState", status, None, None)
@@ -77,20 +75,21 @@ def _compiled(unit, plans: Sequence[Sequence[Segment]], h: float) -> list[float]
     peaks = np.empty(len(plans))
     failure = (ctypes.c_int * 4)()
     dbl, i = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
-    rest = unit._rest_vr is not None
+    rest_vr = unit._rest_vr
+    rest = rest_vr is not None
     try:
         library().peak_plans(
             unit._c.value,
             unit.fmi,
-            _address(unit._do_step_c),
-            _address(unit._get_float),
-            _address(unit._set_float),
-            _address(unit._set_bool) if rest else None,
-            _address(unit._set_state_c),
-            unit._predict_state.value,
+            address(unit._do_step_c),
+            address(unit._get_float),
+            address(unit._set_float),
+            address(unit._set_bool) if rest else None,
+            address(unit._set_state_c),
+            state.value,
             unit._fatigue_vr[0],
             unit._load_vr[0],
-            unit._rest_vr[0] if rest else 0,
+            rest_vr[0] if rest_vr is not None else 0,
             unit.time,
             h,
             len(plans),
@@ -103,7 +102,7 @@ def _compiled(unit, plans: Sequence[Sequence[Segment]], h: float) -> list[float]
         if failure[2]:
             _raise(unit, failure, peaks, h)
     finally:
-        unit._set_state(unit._predict_state)
+        unit._set_state(state)
         unit._dirty = True  # FMU states need not hold input values: send the current ones before the next step
     return peaks.tolist()
 

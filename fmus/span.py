@@ -22,10 +22,12 @@ import subprocess
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, TypeGuard
 
 import numpy as np
 
 from fatigue_auction.fmus.build import CFLAGS, FMUBuildError, _compiler, _compiler_id, cache_dir
+from fatigue_auction.fmus.interface import FatigueModel
 from fatigue_auction.fmus.unit import FatigueUnit
 
 SOURCE = Path(__file__).resolve().parent / "stepper" / "stepper.c"
@@ -100,7 +102,15 @@ def library() -> ctypes.CDLL:
     return lib
 
 
-def compiled(unit: object) -> bool:
+def address(function: Any) -> int:
+    """A ctypes function's address, for the compiled loop to call it."""
+    value = ctypes.cast(function, ctypes.c_void_p).value
+    if value is None:
+        raise ValueError(f"{function!r}: a null function pointer")
+    return value
+
+
+def compiled(unit: FatigueModel) -> TypeGuard[FatigueUnit]:
     """Whether the compiled loop can step ``unit``: an in-process Co-Simulation unit whose steps the Python
     wrapper does not need to see (its look-ahead saves the FMU state rather than learning from the steps)."""
     return type(unit) is FatigueUnit and unit.can_save_state
@@ -110,21 +120,19 @@ class SpanStepper:
     """Steps the units of several humans (``units[k]``: human k's units, in the order their maximum is taken)
     over spans; ``green_max`` and ``red_min`` are the semaphore's thresholds."""
 
-    def __init__(self, units: Sequence[Sequence[object]], green_max: float, red_min: float) -> None:
+    def __init__(self, units: Sequence[Sequence[FatigueModel]], green_max: float, red_min: float) -> None:
         self.units = [u for group in units for u in group]
         self.human_of = [k for k, group in enumerate(units) for _ in group]
         self.n_humans = len(units)
         self.green_max, self.red_min = green_max, red_min
-        self.compiled = bool(self.units) and all(map(compiled, self.units))
+        fast = [u for u in self.units if compiled(u)]
+        self.compiled = bool(self.units) and len(fast) == len(self.units)
+        self._fast = fast  # the units as the compiled loop steps them (all of them, when it does)
         if self.compiled:
             self._bind()
 
     def _bind(self) -> None:
-        n, units = len(self.units), self.units
-
-        def address(function: object) -> int:
-            return ctypes.cast(function, ctypes.c_void_p).value
-
+        n, units = len(self.units), self._fast
         self._lib = library()
         self._components = (ctypes.c_void_p * n)(*(u._c.value for u in units))
         self._fmi = (ctypes.c_int * n)(*(u.fmi for u in units))
@@ -149,11 +157,11 @@ class SpanStepper:
         fatigue after each step done (steps x units). The units are left as after those steps."""
         if not self.compiled:  # each unit's own step sends its inputs (an isolated unit has no _push_inputs)
             return self._step_python(h, max_steps, colours)
-        for u in self.units:
+        for u in self._fast:
             if u._dirty:  # the load set before the span, sent once (FatigueUnit.step would send it first)
                 u._push_inputs()
         blocks, done = [], 0
-        self._colours[:] = colours
+        self._colours[:] = list(colours)
         while done < max_steps:
             want = min(CHUNK, max_steps - done)
             self._times[:] = [u.time for u in self.units]
@@ -180,8 +188,8 @@ class SpanStepper:
                 self._sync_failed(steps)
                 self._raise(h)
             if steps:
-                for u, t, f in zip(self.units, self._times, self._out[steps - 1].tolist(), strict=True):
-                    u.time, u.fatigue = t, f
+                for unit, t, f in zip(self.units, self._times, self._out[steps - 1].tolist(), strict=True):
+                    unit.time, unit.fatigue = t, f
             blocks.append(self._out[:steps].copy())
             done += steps
             if steps < want:  # a colour changed
@@ -200,7 +208,7 @@ class SpanStepper:
 
     def _raise(self, h: float) -> None:
         step, i, kind, status = self._failure
-        unit = self.units[i]
+        unit = self._fast[i]
         if kind in (_FAIL_STEP_STATUS, _FAIL_STEP_EARLY):
             unit._step_failed(status, unit.time, h)  # the time the failing step started from
         unit._checked_fatigue(status, float(self._out[step, i]) if kind == _FAIL_RANGE else unit._fatigue_val[0])

@@ -137,8 +137,9 @@ class FatigueUnit:
             try:
                 for snap in self._snapshots:
                     self._free_state(fmu, snap.state)
-                if getattr(self, "_predict_state", None) is not None:
-                    self._free_state(fmu, self._predict_state)
+                predict_state = getattr(self, "_predict_state", None)  # (none if it failed before binding)
+                if predict_state is not None:
+                    self._free_state(fmu, predict_state)
                 fmu.terminate()
             except Exception as exc:  # an FMU failing to terminate must not hide the original error
                 log.warning("%s: terminate failed: %s", self.path, exc)
@@ -208,7 +209,7 @@ class FatigueUnit:
             self._rest_vr = (ctypes.c_uint * 1)(self._vars[vmap.rest].valueReference)
             self._rest_val = ((ctypes.c_int if self.fmi == 2 else ctypes.c_bool) * 1)(False)
         if self.fmi == 2:
-            self._no_set_prior = ctypes.c_int(0)
+            self._no_set_prior: ctypes.c_int | ctypes.c_bool = ctypes.c_int(0)
             self._step_args: tuple = ()
         else:
             self._no_set_prior = ctypes.c_bool(False)
@@ -423,12 +424,13 @@ class FatigueUnit:
             ]
         if self._dirty:
             self._push_inputs()
-        if self._predict_state is None:
-            self._bind_look_ahead()
+        state = self._predict_state
+        if state is None:
+            state = self._bind_look_ahead()
         load_val, rest_val = self._load_val, self._rest_val
         saved_load = load_val[0]
         saved_rest = rest_val[0] if rest_val is not None else None
-        set_state, state = self._set_state_c, self._predict_state
+        set_state = self._set_state_c
         status = self._get_state_c(self._c, self._predict_ref)  # into the same buffer: no allocation per call
         if status > _OK_OR_WARNING:
             self._status_error("GetFMUState", status, None, None)
@@ -446,7 +448,7 @@ class FatigueUnit:
                     status = set_state(c, state)
                     if status > _OK_OR_WARNING:
                         self._status_error("SetFMUState", status, None, None)
-                if unrest_args is not None:  # the human is resting now; the plan's walking is no rest
+                if unrest_args is not None and rest_val is not None:  # resting now; the plan's walking is no rest
                     rest_val[0] = False
                     set_bool(*unrest_args)
                 t, f = self.time, self.fatigue
@@ -489,22 +491,23 @@ class FatigueUnit:
         finally:
             self._set_state(state)
             load_val[0] = saved_load
-            if saved_rest is not None:
+            if saved_rest is not None and rest_val is not None:
                 rest_val[0] = saved_rest
             # FMU states need not hold input values: send the current ones again before the next step.
             self._dirty = True
         return out
 
-    def _bind_look_ahead(self) -> None:
-        # The look-ahead's state buffer and the argument tuples of its C calls, built once (it runs several times
-        # a cycle).
-        self._predict_state = ctypes.c_void_p()
+    def _bind_look_ahead(self) -> ctypes.c_void_p:
+        """The look-ahead's state buffer (returned) and the argument tuples of its C calls, built once (it runs
+        several times a cycle)."""
+        state = self._predict_state = ctypes.c_void_p()
         self._predict_ref = ctypes.byref(self._predict_state)
         n1 = self._n1
         self._set_load_args = (self._c, self._load_vr, self._one, self._load_val, *n1)
         self._unrest_args = None if self._rest_val is None else (self._c, self._rest_vr, self._one, self._rest_val, *n1)
         self._get_fatigue_args = (self._c, self._fatigue_vr, self._one, self._fatigue_val, *n1)
         self._step_tail = (self._no_set_prior, *self._step_args)
+        return state
 
     def _observe(self, before: float, after: float, h: float) -> None:
         if math.isnan(before):

@@ -52,10 +52,13 @@ def cvxpy_solve(inst: WDPInstance, time_limit: float | None = None) -> OracleRes
             problem.solve(solver=cp.HIGHS, **opts)
     except cp.error.SolverError as exc:
         raise OracleError(f"cvxpy/HiGHS failed: {exc}") from exc
-    info = problem.solver_stats.extra_stats  # HiGHS's HighsInfo
+    info: object = problem.solver_stats.extra_stats  # HiGHS's HighsInfo (cvxpy's annotation says a dict)
+    if not isinstance(info, highspy.HighsInfo):
+        raise OracleError(f"cvxpy/HiGHS returned no HighsInfo (got {type(info).__name__})")
     # cvxpy hands HiGHS the negated (minimisation) problem, so HiGHS's dual bound comes back negated.
     bound = -float(info.mip_dual_bound)
-    has_primal = info.primal_solution_status == highspy.SolutionStatus.kSolutionStatusFeasible and x.value is not None
+    value = x.value
+    has_primal = info.primal_solution_status == highspy.SolutionStatus.kSolutionStatusFeasible and value is not None
     if problem.status == cp.OPTIMAL and has_primal:
         status = OPTIMAL
     elif problem.status == cp.USER_LIMIT:
@@ -63,8 +66,8 @@ def cvxpy_solve(inst: WDPInstance, time_limit: float | None = None) -> OracleRes
     else:
         raise OracleError(f"cvxpy/HiGHS ended with status {problem.status}")
     # Pitfall: on a time limit without an incumbent cvxpy still reports USER_LIMIT with an all-zero vector.
-    if has_primal:
-        winners = np.flatnonzero(x.value > 0.5)
+    if has_primal and value is not None:  # (has_primal implies it; said again for the type checker)
+        winners = np.flatnonzero(value > 0.5)
         problems = inst.violations(winners)
         if problems:
             raise OracleError(f"cvxpy/HiGHS returned an infeasible allocation: {'; '.join(problems)}")

@@ -18,8 +18,11 @@ from fatigue_auction.oracle.branch_bound import EnumerationLimits, branch_and_bo
 from fatigue_auction.oracle.model import IPArrays, ip_arrays
 from fatigue_auction.oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
+# A HiGHS option's value, as Highs.setOptionValue takes it.
+OptionValue = bool | int | float | str
+
 # Always on: an oracle must not stop at HiGHS's default 1e-4 relative gap, and must not print.
-BASE_OPTIONS: dict[str, object] = {"output_flag": False, "mip_rel_gap": 0.0, "mip_abs_gap": 0.0}
+BASE_OPTIONS: dict[str, OptionValue] = {"output_flag": False, "mip_rel_gap": 0.0, "mip_abs_gap": 0.0}
 
 # Measured on this project's instances (bench/wdp.py; tests/test_oracle.py checks that they return the same
 # optimum as HiGHS's defaults on every test instance). On small MIPs most of HiGHS's time is fixed cost:
@@ -28,11 +31,11 @@ BASE_OPTIONS: dict[str, object] = {"output_flag": False, "mip_rel_gap": 0.0, "mi
 #   instance took 8 ms per run with the default pool on the loaded machine, 0.5 ms with one thread (equal
 #   when the machine is idle);
 # - presolve off and no feasibility-jump heuristic: ~1-4 ms less per run on 20x200 and smaller.
-FAST_OPTIONS: dict[str, object] = {"threads": 1, "presolve": "off", "mip_heuristic_run_feasibility_jump": False}
+FAST_OPTIONS: dict[str, OptionValue] = {"threads": 1, "presolve": "off", "mip_heuristic_run_feasibility_jump": False}
 
 # For the LP relaxation: the same reasoning, and the dual simplex (no IPM start-up); 203 us against 375 us
 # with defaults per logged co-simulation round (tests/test_oracle.py checks equal LP values).
-LP_OPTIONS: dict[str, object] = {"threads": 1, "presolve": "off", "solver": "simplex"}
+LP_OPTIONS: dict[str, OptionValue] = {"threads": 1, "presolve": "off", "solver": "simplex"}
 
 # How far above an incumbent's welfare the LP bound may be and still certify the incumbent optimal
 # (relative, with an absolute floor of the same size): far below any welfare difference that matters and
@@ -69,7 +72,7 @@ def _swallow_banner() -> None:
         os.close(devnull)
 
 
-def configured_highs(options: Mapping[str, object]) -> highspy.Highs:
+def configured_highs(options: Mapping[str, OptionValue]) -> highspy.Highs:
     h = new_highs()
     for name, value in {**BASE_OPTIONS, **options}.items():
         if h.setOptionValue(name, value) != highspy.HighsStatus.kOk:
@@ -117,7 +120,7 @@ class HighsOracle:
     def __init__(
         self,
         time_limit: float | None = None,
-        options: Mapping[str, object] | None = None,
+        options: Mapping[str, OptionValue] | None = None,
         warm_start: bool = True,
         enumeration: EnumerationLimits = EnumerationLimits(),
     ):
@@ -245,6 +248,17 @@ class ReusedLP:
     unchanged (tests/test_oracle.py compares it with a fresh model's on sequences of rounds).
     """
 
+    # The kept model's update arrays, set when a model is passed (read only while _structure matches).
+    _n_cols: int
+    _cols: np.ndarray
+    _n_cap: int
+    _cap_agents: np.ndarray
+    _cap_rows: np.ndarray
+    _cap_lower: np.ndarray
+    _coeff_cols: np.ndarray
+    _coeff: list[tuple[int, int]]
+    _durations: np.ndarray
+
     def __init__(self) -> None:
         self.h = configured_highs(LP_OPTIONS)
         self._structure: tuple | None = None
@@ -256,7 +270,10 @@ class ReusedLP:
         if structure == self._structure:
             h.changeColsCost(self._n_cols, self._cols, inst.values)
             if self._n_cap:
-                h.changeRowsBounds(self._n_cap, self._cap_rows, self._cap_lower, inst.capacities[self._cap_agents])
+                # highspy 1.16's stubs leave out changeRowsBounds, which its binding has.
+                h.changeRowsBounds(  # type: ignore[attr-defined]
+                    self._n_cap, self._cap_rows, self._cap_lower, inst.capacities[self._cap_agents]
+                )
             # Only the durations that changed (a quarter of them from one co-simulation round to the next):
             # each changeCoeff costs microseconds.
             durations = inst.durations[self._coeff_cols]
@@ -284,8 +301,8 @@ class ReusedLP:
         # it names (a coalition bid has one per agent).
         if inst.has_coalitions:
             bid_of = np.repeat(np.arange(inst.n_bids), np.diff(inst.bid_agent_ptr))
-            k = np.flatnonzero(inst.durations[bid_of] > 0)
-            self._coeff_cols, named = bid_of[k], inst.bid_agents[k]
+            positive = np.flatnonzero(inst.durations[bid_of] > 0)
+            self._coeff_cols, named = bid_of[positive], inst.bid_agents[positive]
         else:
             self._coeff_cols = np.flatnonzero(inst.durations > 0)
             named = inst.bid_agent[self._coeff_cols]
@@ -314,6 +331,7 @@ def _structure(inst: WDPInstance) -> tuple:
 def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> highspy.HighsStatus:
     if h.passModel(lp) == highspy.HighsStatus.kError:
         raise OracleError("HiGHS rejected the model")
+    sol = None
     if start is not None:
         sol = highspy.HighsSolution()
         x = np.zeros(lp.num_col_)
@@ -326,7 +344,7 @@ def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> hig
         # "threads" value fails. Solves here are sequential, so resizing the pool between them is safe.
         highspy.Highs.resetGlobalScheduler(True)
         h.passModel(lp)
-        if start is not None:
+        if sol is not None:
             h.setSolution(sol)
         run = h.run()
         if run == highspy.HighsStatus.kError:
