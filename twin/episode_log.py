@@ -33,7 +33,7 @@ HUMAN_STATES = ("idle", "walking", "working")
 
 # The per-cycle columns and their in-memory types, in the order cycle() records them (the first, "cycle", is
 # the row's index; the per-region fatigue columns are kept apart).
-CYCLE_COLUMNS: dict[str, object] = {name: numpy_dtype(CYCLES.column(name).type) for name in CYCLES.names[1:]}
+CYCLE_COLUMNS: dict[str, type | np.dtype] = {name: numpy_dtype(CYCLES.column(name).type) for name in CYCLES.names[1:]}
 _CLASS_CODE = {name: code for code, name in enumerate(CYCLE_CLASSES)}
 _VALUE_COLUMNS = tuple((name, f"value_{name}") for name in ("paper", "los", "local_search"))  # every greedy's welfare
 
@@ -294,6 +294,7 @@ def _synergy(rnd, j: int, singles: dict[tuple[int, int], float] | None) -> float
     tasks = rnd.bid_tasks[j]
     if len(tasks) == 1:
         return 0.0
+    assert singles is not None  # the caller makes them before the first bundle
     agent, total = rnd.bid_agent[j], 0.0
     for task in tasks:
         single = singles.get((agent, task))

@@ -108,17 +108,26 @@ def human_fatigue(
     (path,) = fmu_files(scenario, fatigue_fmu)
     scale = rate_scale(scenario, fatigue_fmu)
     user = fmu_parameters(scenario, fatigue_fmu, fmu_params)
-    opts = dict(isolate=isolate, interface=interface, strict=strict)
     if fatigue_fmu:
         return HumanFatigue(
-            [ALL_REGIONS], lambda r: open_fatigue_unit(path, fmu_map, user, f"{name}:{path.name}", **opts), load_factor
+            [ALL_REGIONS],
+            lambda r: open_fatigue_unit(
+                path, fmu_map, user, f"{name}:{path.name}", isolate=isolate, interface=interface, strict=strict
+            ),
+            load_factor,
         )
     spec, _ = fatigue_model(scenario)
     per_region = list(regions) if spec.per_region else [ALL_REGIONS]
     return HumanFatigue(
         per_region,
         lambda r: open_fatigue_unit(
-            path, None, {**spec.unit_parameters(r, f0, scale), **user}, f"{name}:{spec.name}:{r}", **opts
+            path,
+            None,
+            {**spec.unit_parameters(r, f0, scale), **user},
+            f"{name}:{spec.name}:{r}",
+            isolate=isolate,
+            interface=interface,
+            strict=strict,
         ),
         load_factor,
     )

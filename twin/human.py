@@ -99,7 +99,8 @@ class HumanFatigue:
         sequences: dict[str, list[tuple]] = {r: [] for r in units}  # per region: (walk s, load, work s) tasks
         wanted = []  # per plan: the regions it loads and (region, its sequence's number there)
         for plan in plans:
-            projected, loaded = [], set()
+            projected: list[dict[str, float]] = []
+            loaded: set[str] = set()
             for _, loads, _ in plan:
                 entry = projections.get(id(loads))
                 if entry is None:
@@ -120,14 +121,16 @@ class HumanFatigue:
                         )
             wanted.append((loaded, regions))
         # Per region, one FMU pass for each sequence that does not begin a longer one (longest first).
-        results, run_of = {}, {}
+        results: dict[str, list[list[float]]] = {}
+        run_of: dict[str, Sequence[int]] = {}  # per region, per sequence: the run its values are read from
         for r, seqs in sequences.items():
             if not seqs:
                 continue
             if max(map(len, seqs)) == 1:  # single tasks: nothing begins another
                 runs, run_of[r] = seqs, range(len(seqs))
             else:
-                runs, source = [], {}  # source: sequence -> the run it is read from
+                runs = []
+                source: dict[tuple, int] = {}  # sequence -> the run it is read from
                 for seq in sorted(set(seqs), key=len, reverse=True):
                     if seq not in source:
                         for k in range(1, len(seq) + 1):

@@ -367,7 +367,7 @@ class WalkPath:
     """A polyline walked at constant speed: position and heading at a distance along it."""
 
     def __init__(self, points: list[Vec2]) -> None:
-        self.points = [tuple(p) for p in points]
+        self.points: list[Vec2] = [(x, y) for x, y in points]
         self.cumulative = [0.0]
         for a, b in pairwise(self.points):
             self.cumulative.append(self.cumulative[-1] + math.dist(a, b))
@@ -389,7 +389,7 @@ class HumanState:
     """A human's runtime state in the cell: where it is, the path it walks and the dwell it works."""
 
     def __init__(self, station: str, st: HumanStation) -> None:
-        self.station: str | None = station
+        self.station = station  # where it is or is going
         self.at_station: str | None = station
         self.xy: Vec2 = st.stand
         self.yaw = st.facing

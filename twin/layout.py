@@ -197,7 +197,7 @@ class CellLayout:
         ``start_station`` is the station the human is standing at (None while in the aisle).
         """
         target = self.station(to)
-        path = [tuple(start)]
+        path: list[Vec2] = [(start[0], start[1])]
         if start_station != to:
             if start_station is not None:
                 path.append(self.station(start_station).approach)

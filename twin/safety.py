@@ -256,7 +256,7 @@ def bounding_capsule(
         others = [d for i, d in enumerate(dims) if i != axis]
         half = np.zeros(3)
         half[axis] = dims[axis] / 2
-        radius = float(np.hypot(*others)) / 2
+        radius = float(np.hypot(others[0], others[1])) / 2
     else:
         raise ValueError(f"unsupported shape '{kind}'")
     rot = _rotations(np.asarray([orn], dtype=float))[0]
@@ -822,7 +822,8 @@ def _below(bound: np.ndarray, limit: float, skip: int) -> np.ndarray:
     return out[:n]
 
 
-Poses = tuple  # (base positions (m, 3), base quaternions xyzw (m, 4), joint values by joint index (m, n))
+# (base positions (m, 3), base quaternions xyzw (m, 4), joint values by joint index (m, n))
+Poses = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 class _Body:

@@ -170,7 +170,7 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
             except ScenarioError as exc:
                 errors.append(str(exc))
         raise ScenarioError(errors[-1] if errors else f"{key}: bad value {value!r}")
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return build(hint, value, key)
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):

@@ -135,6 +135,7 @@ class Simulator:
         if shape is None:
             return -1, -1
         kw: dict = {"physicsClientId": self._cid}
+        args: dict[str, float | list[float]]
         if shape.kind == "sphere":
             geom, args = pb.GEOM_SPHERE, {"radius": shape.radius}
         elif shape.kind == "capsule":

@@ -19,6 +19,8 @@ The records import without PyBullet; ``Cell``, ``FastPaths`` and ``SEMAPHORE_RGB
 first use (a campaign driver that only builds commands never starts a physics client).
 """
 
+from typing import TYPE_CHECKING
+
 from fatigue_auction.twin.cell.records import (
     CellObservation,
     HumanCommand,
@@ -27,6 +29,9 @@ from fatigue_auction.twin.cell.records import (
     RobotPlan,
     RobotStatus,
 )
+
+if TYPE_CHECKING:  # what __getattr__ below loads on first use, for the type checker
+    from fatigue_auction.twin.cell.core import SEMAPHORE_RGBA, Cell, FastPaths
 
 __all__ = [
     "SEMAPHORE_RGBA",

@@ -203,7 +203,8 @@ class Cell:
         # Per robot, the last speed limits and zones computed, with what they were computed from.
         self._limits: list[tuple[tuple | None, list[float]]] = [(None, [])] * self.n_robots
         self._zones: list[tuple[tuple | None, tuple[float, float, float]]] = [(None, (0.0, 0.0, 0.0))] * self.n_robots
-        p, status, best = self.safety, [], None
+        p, status = self.safety, []
+        best: tuple[Proximity, int, int] | None = None  # the closest pair, its robot and human
         stop = stop_distance(0.0, p)
         for i, row in enumerate(rows):
             j = min(range(self.n_humans), key=lambda j: row[j].distance)
@@ -226,10 +227,11 @@ class Cell:
                     "safe",
                 )
             )
+        assert best is not None  # a cell has a robot
         return self._observation(
             status,
             self._human_statuses([False] * self.n_humans),
-            (*best, self.separation.end_posture[best[2]]),
+            (best[0], best[1], best[2], self.separation.end_posture[best[2]]),
             self.n_robots * self.n_humans,
         )
 
@@ -353,8 +355,8 @@ class Cell:
         # Speed scales, decided from the separations at the end of the last step.
         plans = []  # per robot: travelling, scale, scaled peak speed, slow-down distance, motion time, motion
         for i, r in enumerate(self._rs):
-            travelling = r.travelling
-            v_r = r.motion.peak_speed if travelling else 0.0
+            travelling, motion = r.travelling, r.motion
+            v_r = motion.peak_speed if travelling and motion is not None else 0.0
             last = sep.last[i]
             if p.monitoring and travelling:
                 key = (tuple(last), v_r, tuple(colours))  # a stopped or far robot asks the same again
@@ -403,7 +405,8 @@ class Cell:
                 self.scene.show_robot(i, qs[i][-1])
                 self._end_tool[i] = self.sim.link_pose(arm.robot.name, arm.robot.tool_link)[0]
             tools.append(self._end_tool[i])
-        status, overall = [], None
+        status = []
+        overall: tuple[Proximity, int, int, int] | None = None  # the closest pair: robot, human, instant
         for i in range(nr):
             best, j_best, k_best, earlier = sep.closest(i, moving[i], bounds[i], ends[i], qs[i], postures)
             measured += earlier
@@ -438,6 +441,7 @@ class Cell:
             )
         sep.end_step(ends, qs, postures)
         self.time_s += h
+        assert overall is not None  # a cell has a robot
         best, i, j, k = overall
         if best.human_link in self.avatars[j].forearm_links:
             self.scene.show_human(j, postures[j][k])  # the hand test reads the elbow at the closest instant
@@ -486,7 +490,8 @@ class Cell:
             hu.worked, hu.dwell_left, hu.busy, human_done[j] = worked, left, not done, done
         energy = self.layout.standby_power_w * h
         ends, nh = sep.end_prox, len(hs)
-        status, overall = [], None
+        status = []
+        overall: tuple[Proximity, int, int] | None = None  # the closest pair, its robot and human
         for i, r in enumerate(rs):
             was_busy = r.busy
             done = was_busy and r.dwell(dt, n)
@@ -526,6 +531,7 @@ class Cell:
                 )
             status.append(kept[4])
         self.time_s += h
+        assert overall is not None  # a cell has a robot
         best, i, j = overall
         posture = sep.end_posture[j]
         if best.human_link in self.avatars[j].forearm_links:
@@ -586,9 +592,11 @@ class Cell:
                 _, hu.worked, hu.dwell_left = work_span(hu.worked, hu.dwell_left, dt, n, steps)
         self.time_s = clock_span(self.time_s, h, steps)
         self.still_steps_taken += steps
-        return record(CellObservation, time_s=self.time_s, **self._still_obs[5])
+        kept = self._still_obs
+        assert kept is not None  # the last step was a still step (still_steps_ahead says so)
+        return record(CellObservation, time_s=self.time_s, **kept[5])
 
-    def _index(self, kind: str, index: int, count: int) -> int:
+    def _index(self, kind: str, index: object, count: int) -> int:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < count:
             raise IndexError(f"{kind} index {index!r} out of range: the cell has {count} {kind}(s)")
         return int(index)

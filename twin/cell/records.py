@@ -7,6 +7,7 @@ so a master, a logger or a test can build and read them without a physics client
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import TypeVar
 
 from fatigue_auction.twin.cycle_class import CycleClass
 from fatigue_auction.twin.layout import Vec3
@@ -94,10 +95,12 @@ class CellObservation:
     humans: tuple[HumanStatus, ...]
 
 
+R = TypeVar("R")  # one of the records
+
 OBSERVED = tuple(f.name for f in fields(CellObservation))  # (its fields in order; time_s first)
 
 
-def record(cls: type, **values: object) -> object:
+def record(cls: type[R], **values: object) -> R:
     """``cls(**values)`` for one of the frozen records above (every field given; no __post_init__), filled in
     one step: a frozen dataclass's __init__ sets its fields one by one through object.__setattr__, which
     costs microseconds a cycle for an observation's fields."""

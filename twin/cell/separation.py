@@ -56,7 +56,9 @@ def sweep_human(
         if hu.walking:  # (what posture gives)
             postures.append(walking(hu.xy, hu.yaw, hu.odometer))
             continue
-        key = (hu.busy and hu.reach, hu.station, min(hu.worked / blend_s, 1.0) if hu.busy and hu.reach else 0.0)
+        # (mypy keeps hu.busy narrowed to True from the test above, across hu.step, which changes it)
+        reaching = hu.busy and hu.reach  # type: ignore[redundant-expr]
+        key = (reaching, hu.station, min(hu.worked / blend_s, 1.0) if reaching else 0.0)
         if held is None or held[0] != key:
             held = (key, posture(o, hu, stations, blend_s))
         postures.append(held[1])

@@ -107,7 +107,7 @@ def cell_points(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> list[
     for st in layout.stations.values():
         points += [(*st.stand, 0.0), (*st.stand, style.head_m), st.reach]
     points += [rs.tool for rs in layout.robot_stations.values()]
-    points += [tuple(b) for b in layout.robot_bases[: layout.robots]]
+    points += layout.robot_bases[: layout.robots]
     return points
 
 
@@ -118,7 +118,8 @@ def frame_cell(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> Camera
     points = cell_points(layout, style)
     lo = [min(p[k] for p in points) for k in range(3)]
     hi = [max(p[k] for p in points) for k in range(3)]
-    target = tuple((a + b) / 2 for a, b in zip(lo, hi, strict=True))
+    x, y, z = ((a + b) / 2 for a, b in zip(lo, hi, strict=True))
+    target = (x, y, z)
     radius = max(math.dist(p, target) for p in points)
     # From the robots towards the operators, horizontally: the camera stands behind the people.
     bases = layout.robot_bases[: layout.robots]

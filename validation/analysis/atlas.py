@@ -110,7 +110,8 @@ def run_atlas(
     warm_up()
     oracle.solve(WDPInstance.from_bids(1, [(0, [0], 1.0)]))  # start HiGHS outside the timed solves
     chosen = {n: ALLOCATORS[n] for n in allocators}
-    rows, worst = [], {}
+    rows: list[dict] = []
+    worst: dict[tuple[str, int, int], tuple[Generated, int, str, float]] = {}
     for dist in distributions:
         for goods, bids in sizes:
             for i in range(instances):

@@ -76,7 +76,7 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")  # a literal bar inside a Markdown table cell
 
 
-def _f(v: float, digits: int = 3) -> str:
+def _f(v: float | np.floating, digits: int = 3) -> str:
     return f"{v:.{digits}f}"
 
 
@@ -200,10 +200,10 @@ def markdown(
             "|---|---|---|---|---|---|",
         ]
         for name in ("paper", "los", "local_search"):
-            r = cell[f"ratio_{name}"].to_numpy()
+            x = cell[f"ratio_{name}"].to_numpy()
             lines.append(
-                f"| {_cell(LABELS[name])} | {r.size} | {_f(np.median(r))} | {_f(np.percentile(r, 10))} | "
-                f"{_f(r.min())} | {_f(np.mean(r >= GREEDY_BOUND), 3)} |"
+                f"| {_cell(LABELS[name])} | {x.size} | {_f(np.median(x))} | {_f(np.percentile(x, 10))} | "
+                f"{_f(x.min())} | {_f(np.mean(x >= GREEDY_BOUND), 3)} |"
             )
         lines.append("")
 

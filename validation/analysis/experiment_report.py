@@ -15,7 +15,7 @@ columns, and a one-way ANOVA across the cells per method; in cells of several hu
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -120,7 +120,7 @@ def _plus_minus(mean: float, low: float, high: float) -> str:
     return f"{fmt(mean)} ± {fmt((high - low) / 2)}"
 
 
-def _design_blocks(out: Path, plan: Mapping[str, Any], counts: Mapping[str, Mapping[str, int]]) -> list:
+def _design_blocks(out: Path, plan: Mapping[str, Any], counts: Mapping[str, Mapping[Hashable, int]]) -> list:
     from fatigue_auction.validation.analysis.report import Table, Text, fmt
 
     keys = [f["key"] for f in plan["factors"]]

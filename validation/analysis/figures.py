@@ -74,7 +74,7 @@ def fatigue_over_cycles(cycles: pd.DataFrame) -> Figure:
     the first 1000 cycles (the line drawn over the fitted range)."""
     fig, ax = plt.subplots(figsize=(8, 4.2))
     for method, g in per_cycle_mean(cycles, "fatigue").groupby("method"):
-        col = colour(method)
+        col = colour(str(method))
         c, v = g["cycle"].to_numpy(), g["value"].to_numpy()
         ax.plot(c, v, color=col, alpha=0.25, lw=0.7)
         ax.plot(c, moving_average(v), color=col, lw=1.8, label=f"{method} ({MOVING_AVERAGE}-cycle mean)")
@@ -103,7 +103,7 @@ def utilisation_over_cycles(cycles: pd.DataFrame) -> Figure:
         ax.plot(
             g["cycle"],
             moving_average(g["value"].to_numpy()),
-            color=colour(method),
+            color=colour(str(method)),
             lw=1.6,
             label=f"{method} (mean {g['value'].mean():.1f} %)",
         )
@@ -212,7 +212,7 @@ def latency_distributions(timings: pd.DataFrame) -> Figure:
                 x = g[column].to_numpy(float) / 1e3
                 x = x[np.isfinite(x) & (x > 0)]
                 if x.size:
-                    ax.hist(x, bins=bins, alpha=0.5, color=colour(method), label=f"{method} (n={x.size})")
+                    ax.hist(x, bins=bins, alpha=0.5, color=colour(str(method)), label=f"{method} (n={x.size})")
         ax.axvline(CLAIM_MS, color="tab:green", ls=":", label="study's claim 1 ms")
         ax.axvline(BUDGET_MS, color="tab:red", ls="--", label="cycle budget 100 ms")
         ax.set(xscale="log", xlabel="ms per round", title=title)
@@ -327,7 +327,7 @@ def round_sizes(rounds: pd.DataFrame) -> Figure:
     """Histogram of the tasks per auction round (``rounds``: columns ``method``, ``n_tasks``), per method."""
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     top = int(rounds["n_tasks"].max()) if len(rounds) else 1
-    bins = np.arange(0.5, top + 1.5) if top <= 60 else 60
+    bins: int | list[float] = np.arange(0.5, top + 1.5).tolist() if top <= 60 else 60
     for method, g in rounds.groupby("method", sort=False):
         ax.hist(g["n_tasks"], bins=bins, alpha=0.5, color=colour(str(method)), label=f"{method} (n={len(g)})")
     ax.set(xlabel="tasks in the round", ylabel="rounds", title="Tasks per auction round")

@@ -11,6 +11,7 @@ import re
 from collections.abc import Iterable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import stats
 
 from fatigue_auction.allocators.agents import JOINT, AgentKind
@@ -138,7 +139,7 @@ def shield_metrics(proposals: Mapping[str, list] | None) -> dict[str, float]:
     }
 
 
-def jain_index(values: np.ndarray) -> float:
+def jain_index(values: ArrayLike) -> float:
     """Jain's fairness index (sum x)^2 / (n sum x^2): 1 when all are equal, 1/n when one has everything."""
     x = np.asarray(values, float)
     square = float(np.sum(x * x))
@@ -160,7 +161,7 @@ def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h
     fatigue = np.asarray(cycles["fatigue"], float)
     n = fatigue.size
     each = human_fatigue_columns(cycles)
-    means = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
+    means: ArrayLike = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
     busy: dict[str, float] = {}
     for agents, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"], strict=True):
         for agent in agents.split("+"):  # both agents of a joint task are busy with it

@@ -17,7 +17,7 @@ import json
 import math
 import os
 import warnings
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+from numpy.typing import ArrayLike
 
 from fatigue_auction.twin.semaphore import COLOURS as SEMAPHORE_COLOURS
 from fatigue_auction.validation.analysis import figures, stats
@@ -257,6 +258,7 @@ def table_2_section(res: _Results, methods: list[str]) -> Section:
     study = table_2()
     rows = []
     desc = stats.describe_table(ep, metrics, methods)
+    r: Any  # a row of describe_table's columns (pandas-stubs types each field as any scalar)
     for r in desc.itertuples():
         ref = study.get(r.method, {}).get(r.metric)
         rows.append(
@@ -506,7 +508,7 @@ def _optimality_tables(s: Section, res: _Results, rounds: pd.DataFrame) -> None:
         )
         return
     if {"ratio"} <= have:
-        rows = [_ratio_row(m, g["ratio"]) for m, g in rounds.groupby("method")]
+        rows = [_ratio_row(str(m), g["ratio"]) for m, g in rounds.groupby("method")]
         s.blocks.append(
             Text(
                 f"The ratio is the allocator's welfare over the exact optimum, per checked round. "
@@ -544,7 +546,7 @@ def _optimality_tables(s: Section, res: _Results, rounds: pd.DataFrame) -> None:
                 )
     if {"welfare", "lp_bound"} <= have:
         lp = rounds["lp_bound"].where(rounds["lp_bound"] > 0)
-        rows = [_ratio_row(m, (g["welfare"] / lp.loc[g.index])) for m, g in rounds.groupby("method")]
+        rows = [_ratio_row(str(m), (g["welfare"] / lp.loc[g.index])) for m, g in rounds.groupby("method")]
         s.blocks.append(
             Table(
                 "Certified bound: welfare / LP bound (every round, checked or not)",
@@ -610,7 +612,7 @@ def _logged_instance(res: _Results, method: str, episode: int, cycle: int, insta
         columns = ["cycle", *INSTANCE_COLUMNS, *(["bid_partner"] if "bid_partner" in names else [])]
         rows = pq.read_table(path, columns=columns, filters=[("cycle", "=", cycle)]).to_pylist()
         row = rows[0]
-        agent_sets = {}
+        agent_sets: dict[str, ArrayLike] = {}
         if any(q >= 0 for q in row.get("bid_partner") or ()):  # joint bids: each bid's agents, lead then partner
             lead, partner = row["bid_agent"], row["bid_partner"]
             agent_sets["bid_agent_ptr"] = np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])])
@@ -673,7 +675,7 @@ def _latency_blocks(timings: pd.DataFrame | None) -> list[Text | Table | Image]:
     return blocks
 
 
-def deciding_term(row: Mapping[str, float]) -> str:
+def deciding_term(row: Mapping[Hashable, float | None]) -> str:
     """The term of largest magnitude among :data:`DECIDING_TERMS` (NaN terms ignored); "none" if all are 0."""
     best, best_value = "none", 0.0
     for term in DECIDING_TERMS:
@@ -714,7 +716,7 @@ def decisions_section(res: _Results, methods: list[str]) -> Section:
     share = counts.merge(share, on=["method", "agent"])
     s.blocks.append(Table("Share of winning bids by deciding term", _cells(share)))
     rng = np.random.default_rng(0)  # a fixed sample, so the same results give the same report
-    picks = []
+    picks: list[tuple[str, int, int]] = []
     for method in methods:
         keys = d.loc[d["method"] == method, ["episode", "cycle"]].drop_duplicates().to_numpy()
         if len(keys):
@@ -744,7 +746,7 @@ def role_colours(results_dir: str | Path) -> dict[str, int]:
     if cycles.empty or "human_station" not in cycles:
         return {}
     at = cycles[cycles["human_station"].isin(ROLES)]
-    return {role: int(group["semaphore"].mode().iloc[0]) for role, group in at.groupby("human_station")}
+    return {str(role): int(group["semaphore"].mode().iloc[0]) for role, group in at.groupby("human_station")}
 
 
 def cell_snapshots(

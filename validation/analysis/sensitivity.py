@@ -105,7 +105,7 @@ def check_claim(changes: pd.DataFrame, metric: str) -> ClaimCheck:
     rows = changes[(changes["metric"] == metric) & changes["at_step"] & changes["change_pct"].notna()]
     if rows.empty:
         return ClaimCheck(metric, False, False, math.nan, "")
-    worst = rows.loc[rows["change_pct"].abs().idxmax()]
+    worst = rows.iloc[int(rows["change_pct"].abs().to_numpy().argmax())]  # (the first of equal maxima)
     size = abs(float(worst["change_pct"]))
     return ClaimCheck(
         metric, True, size < CLAIM_PCT, size, f"{worst['method']} at {worst['param']} = {value_label(worst['value'])}"

@@ -208,7 +208,8 @@ def tradeoff_points(frame: pd.DataFrame, cells: Sequence[ShiftCell]) -> pd.DataF
             }
             for axis, metric in (("x", "peak_fatigue"), ("y", "tasks_per_hour")):
                 for stat in ("mean", "ci_low", "ci_high"):
-                    row[f"{axis}_{stat}"] = float(mine.loc[(method, metric), stat])
+                    value: Any = mine.loc[(method, metric), stat]  # one number (pandas-stubs: any scalar)
+                    row[f"{axis}_{stat}"] = float(value)
             rows.append(row)
     return pd.DataFrame(rows)
 

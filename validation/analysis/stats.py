@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 from scipy import stats
 
 ALPHA = 0.05  # significance level of the verdicts
@@ -52,12 +53,12 @@ class Anova:
     eta_sq_partial: float
 
 
-def _clean(values: Sequence[float]) -> np.ndarray:
+def _clean(values: ArrayLike) -> np.ndarray:
     x = np.asarray(values, dtype=float)
     return x[np.isfinite(x)]
 
 
-def describe(values: Sequence[float], confidence: float = CONFIDENCE) -> Summary:
+def describe(values: ArrayLike, confidence: float = CONFIDENCE) -> Summary:
     """Mean, sd and the t-distribution confidence interval of the finite entries of ``values``."""
     x = _clean(values)
     n = int(x.size)
@@ -71,7 +72,7 @@ def describe(values: Sequence[float], confidence: float = CONFIDENCE) -> Summary
     return Summary(n, mean, sd, mean - half, mean + half)
 
 
-def anova(groups: Mapping[str, Sequence[float]]) -> Anova:
+def anova(groups: Mapping[str, ArrayLike]) -> Anova:
     """One-way ANOVA (``scipy.stats.f_oneway``) over the groups with at least one finite value; NaN where the
     test is undefined (fewer than two groups, no residual degrees of freedom, or no variance at all)."""
     samples = [x for x in (_clean(v) for v in groups.values()) if x.size]
@@ -97,7 +98,7 @@ def tukey_p_floor(k: int, df: int) -> float:
     return float(stats.studentized_range.sf(FAR_RANGE, k, df))
 
 
-def tukey(groups: Mapping[str, Sequence[float]], confidence: float = CONFIDENCE) -> pd.DataFrame:
+def tukey(groups: Mapping[str, ArrayLike], confidence: float = CONFIDENCE) -> pd.DataFrame:
     """Tukey HSD (``scipy.stats.tukey_hsd``) for every pair of groups ``a < b`` in the given order: columns
     ``a``, ``b``, ``diff`` (mean of a minus mean of b), ``ci_low``, ``ci_high``, ``p``, and ``p_floor`` (the
     :func:`tukey_p_floor` of this test: a ``p`` at or below it is printed as the bound). Groups with fewer
@@ -111,16 +112,17 @@ def tukey(groups: Mapping[str, Sequence[float]], confidence: float = CONFIDENCE)
         warnings.simplefilter("ignore")
         result = stats.tukey_hsd(*samples)
         ci = result.confidence_interval(confidence_level=confidence)
+    low, high = np.asarray(ci.low), np.asarray(ci.high)  # (scipy-stubs type them as scalars)
     floor = tukey_p_floor(len(samples), sum(x.size for x in samples) - len(samples))
     rows = [
-        (names[i], names[j], result.statistic[i, j], ci.low[i, j], ci.high[i, j], result.pvalue[i, j], floor)
+        (names[i], names[j], result.statistic[i, j], low[i, j], high[i, j], result.pvalue[i, j], floor)
         for i in range(len(names))
         for j in range(i + 1, len(names))
     ]
     return pd.DataFrame(rows, columns=columns).astype(dict.fromkeys(columns[2:], float))
 
 
-def shapiro(values: Sequence[float]) -> tuple[int, float, float]:
+def shapiro(values: ArrayLike) -> tuple[int, float, float]:
     """``(n, W, p)`` of the Shapiro-Wilk test; W and p are NaN below three values or without variance."""
     x = _clean(values)
     if x.size < 3 or np.ptp(x) == 0:
@@ -129,7 +131,7 @@ def shapiro(values: Sequence[float]) -> tuple[int, float, float]:
     return int(x.size), float(result.statistic), float(result.pvalue)
 
 
-def format_p(p: float, floor: float = 0.0) -> str:
+def format_p(p: float | None, floor: float = 0.0) -> str:
     """A p-value as computed: three significant digits, scientific notation below 0.001, never a bound
     except at the test's numerical ``floor`` (e.g. :func:`tukey_p_floor`), printed as "< floor" with the
     floor rounded up to one digit, or for an exact 0.0 (the computation underflowed double precision)."""
@@ -253,7 +255,7 @@ def verdict(
     )
 
 
-def quantile_summary(values: Sequence[float], quantiles: Sequence[float] = (0.0, 0.01, 0.10, 0.5)) -> dict[str, float]:
+def quantile_summary(values: ArrayLike, quantiles: Sequence[float] = (0.0, 0.01, 0.10, 0.5)) -> dict[str, float]:
     """``n`` and the given quantiles (linear interpolation) of the finite values; names ``min``, ``p1``, ..."""
     x = _clean(values)
     out: dict[str, float] = {"n": float(x.size)}

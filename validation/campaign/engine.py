@@ -39,10 +39,11 @@ import time
 import traceback
 import uuid
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from multiprocessing.context import ForkServerContext, SpawnContext
 from pathlib import Path
 from typing import Any
 
@@ -76,7 +77,8 @@ __all__ = [
     "run_campaign",
 ]
 
-EpisodeFn = Callable[[EpisodeSpec], EpisodeOutput]
+# Called as fn(spec), or as fn(spec, progress=callback) when the campaign shows simulated seconds (episode_s).
+EpisodeFn = Callable[..., EpisodeOutput]
 
 
 class CampaignError(ValueError):
@@ -175,7 +177,7 @@ def run_campaign(
     with ResultsWriter(out_dir) as writer:
         writer.write_manifest(manifest or Manifest(), specs)
         finished = writer.committed()
-        pending = []
+        pending: list[EpisodeSpec] = []
         for spec in specs:
             (result.skipped if spec.key in finished else pending).append(spec)
         if not pending:
@@ -269,7 +271,7 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
 
 
-def _mp_context(fn: EpisodeFn) -> multiprocessing.context.BaseContext:
+def _mp_context(fn: EpisodeFn) -> SpawnContext | ForkServerContext:
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
@@ -297,7 +299,7 @@ def _died(spec: EpisodeSpec, exitcode: int | None) -> Failure:
 
 def _run_local(
     fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, reports: Any = None
-) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+) -> Generator[tuple[EpisodeSpec, EpisodeOutput | Failure], None, None]:
     ctx = _mp_context(fn)
     queue = deque(specs)
     while queue:
@@ -358,8 +360,8 @@ def _isolated_main(
 
 
 def _run_isolated(
-    fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, ctx: multiprocessing.context.BaseContext, reports: Any = None
-) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+    fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, ctx: SpawnContext | ForkServerContext, reports: Any = None
+) -> Generator[tuple[EpisodeSpec, EpisodeOutput | Failure], None, None]:
     """Each spec in a process of its own (``workers`` at a time), so a death is pinned on its episode."""
     queue = deque(specs)
     running: dict[multiprocessing.connection.Connection, tuple[Any, EpisodeSpec]] = {}
@@ -372,7 +374,7 @@ def _run_isolated(
                 process.start()
                 sender.close()  # so the receiver sees EOF when the child dies
                 running[receiver] = (process, spec)
-            for receiver in multiprocessing.connection.wait(list(running)):
+            for receiver in _ready(list(running)):
                 process, spec = running.pop(receiver)
                 try:
                     outcome = receiver.recv()
@@ -388,9 +390,16 @@ def _run_isolated(
             receiver.close()
 
 
+def _ready(receivers: list[multiprocessing.connection.Connection]) -> list[multiprocessing.connection.Connection]:
+    """The receivers with something to read (or closed), in the order multiprocessing.connection.wait gives
+    them (it returns the objects it is given; this says so to the type checker)."""
+    given = {id(r): r for r in receivers}
+    return [given[id(r)] for r in multiprocessing.connection.wait(receivers)]
+
+
 def _run_dask(
     fn: EpisodeFn, specs: list[EpisodeSpec], scheduler: Any
-) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+) -> Generator[tuple[EpisodeSpec, EpisodeOutput | Failure], None, None]:
     try:
         from distributed import Client, as_completed
     except ImportError:

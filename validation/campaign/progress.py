@@ -46,6 +46,8 @@ def choose_bar(n_episodes: int, workers: int, episode_s: float | None) -> BarKin
 def make_bar(kind: BarKind, n_episodes: int, episode_s: float | None, shown: bool) -> tqdm:
     """The tqdm bar of ``kind`` (disabled unless ``shown``)."""
     if kind == "simulated":
+        if episode_s is None:
+            raise ValueError("a bar over simulated seconds needs the episodes' simulated seconds (episode_s)")
         # Whole seconds (the feed moves it by whole seconds too): "60/28800 s", not "60.0/28800.0".
         return tqdm(
             total=round(n_episodes * float(episode_s)),

@@ -197,19 +197,25 @@ class Manifest:
 
 def check_spec(spec: EpisodeSpec) -> None:
     """Raise :class:`ResultsError` unless ``spec`` can name files."""
-    if not isinstance(spec.method, str) or not _METHOD_NAME.match(spec.method):
-        raise ResultsError(f"method {spec.method!r}: use letters, digits, '_', '+' and '-' only")
-    if isinstance(spec.episode, bool) or not isinstance(spec.episode, int) or not 0 <= spec.episode < MAX_EPISODES:
-        raise ResultsError(f"{spec.method}: episode {spec.episode!r} must be an integer in [0, {MAX_EPISODES})")
-    if isinstance(spec.seed, bool) or not isinstance(spec.seed, int) or not 0 <= spec.seed < 2**63:
-        raise ResultsError(f"{spec}: seed {spec.seed!r} must be an integer in [0, 2**63)")
+    # Checked as any values: a caller's spec may hold what its annotations do not allow.
+    method: object = spec.method
+    episode: object = spec.episode
+    seed: object = spec.seed
+    if not isinstance(method, str) or not _METHOD_NAME.match(method):
+        raise ResultsError(f"method {method!r}: use letters, digits, '_', '+' and '-' only")
+    if isinstance(episode, bool) or not isinstance(episode, int) or not 0 <= episode < MAX_EPISODES:
+        raise ResultsError(f"{method}: episode {episode!r} must be an integer in [0, {MAX_EPISODES})")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ResultsError(f"{spec}: seed {seed!r} must be an integer in [0, 2**63)")
 
 
 def check_output(spec: EpisodeSpec, output: Any) -> EpisodeOutput:
     """``output`` with summary values as plain Python scalars; :class:`ResultsError` naming the bad part."""
     if not isinstance(output, EpisodeOutput):
         raise ResultsError(f"{spec}: the episode function returned {type(output).__name__}, not EpisodeOutput")
-    for name, table in output.tables.items():
+    # Checked as any values: an episode function's output may hold what its annotations do not allow.
+    tables: Iterable[tuple[object, object]] = output.tables.items()
+    for name, table in tables:
         if not isinstance(name, str) or not _TABLE_NAME.match(name) or name in _RESERVED_TABLES:
             raise ResultsError(
                 f"{spec}: table name {name!r}: use lower-case letters, digits and '_', "
@@ -221,7 +227,8 @@ def check_output(spec: EpisodeSpec, output: Any) -> EpisodeOutput:
         if clash:
             raise ResultsError(f"{spec}: table {name!r} has reserved column {clash[0]!r} (it comes from the path)")
     summary: dict[str, float | int | str] = {}
-    for key, value in output.summary.items():
+    given: Iterable[tuple[object, object]] = output.summary.items()
+    for key, value in given:
         if not isinstance(key, str) or key in ("method", "episode", "seed"):
             raise ResultsError(f"{spec}: summary key {key!r} is reserved or not a string")
         summary[key] = _scalar(value, f"{spec}: summary[{key!r}]")
@@ -306,7 +313,8 @@ def column_options(schema: pa.Schema) -> dict[str, Any]:
         if name not in _ENCODINGS:
             raise ResultsError(f"column {f.name!r}: unknown Parquet encoding {name!r} (one of {', '.join(_ENCODINGS)})")
         leaves = _leaf_paths(f.name, f.type)
-        if _ENCODINGS[name] is None:
+        encoding = _ENCODINGS[name]
+        if encoding is None:
             dictionary.extend(leaves)
             continue
         kind = f.type.value_type if pa.types.is_list(f.type) or pa.types.is_large_list(f.type) else f.type
@@ -317,7 +325,7 @@ def column_options(schema: pa.Schema) -> dict[str, Any]:
         }[name]
         if len(leaves) != 1 or not fits:
             raise ResultsError(f"column {f.name!r}: encoding {name!r} does not fit its type {f.type}")
-        encodings[leaves[0]] = _ENCODINGS[name]
+        encodings[leaves[0]] = encoding
     return {"use_dictionary": dictionary, "column_encoding": encodings or None}
 
 
@@ -395,8 +403,8 @@ class ResultsWriter:
         try:
             import fcntl
         except ImportError:  # not POSIX: no lock
-            fcntl = None
-        if fcntl is not None:
+            pass
+        else:
             try:
                 fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -510,11 +518,11 @@ class ResultsWriter:
                         f"write to a new output directory"
                     )
             for item in old.get("episodes", []):
-                key = (item["method"], item["episode"])
-                if episodes.setdefault(key, item["seed"]) != item["seed"]:
+                episode = (item["method"], item["episode"])
+                if episodes.setdefault(episode, item["seed"]) != item["seed"]:
                     raise ResultsError(
-                        f"{path}: episode {key[0]}/{key[1]} has seed {item['seed']} here, "
-                        f"{episodes[key]} in this run; write to a new output directory"
+                        f"{path}: episode {episode[0]}/{episode[1]} has seed {item['seed']} here, "
+                        f"{episodes[episode]} in this run; write to a new output directory"
                     )
         record["methods"] = sorted({m for m, _ in episodes})
         record["episodes"] = [{"method": m, "episode": e, "seed": episodes[m, e]} for m, e in sorted(episodes)]

@@ -257,7 +257,7 @@ def _write_plan(out: Path, scenario: Scenario, param: str, settings: Sequence[Se
     nominal = nominal_value(scenario, param)
     first = settings[0]
     f = first.value if param == "frequency" else float(scenario.data["episode"]["frequency_hz"])
-    record = {
+    record: dict[str, Any] = {
         "param": param,
         "key": PARAMS[param][0],
         "nominal": nominal,
