@@ -112,11 +112,14 @@ def round_sequences(seed: int, count: int, repeats: int = 10) -> list:
     from fatigue_auction.allocators import WDPInstance
 
     rng = np.random.default_rng(seed)
+
+    def drift(a: np.ndarray) -> np.ndarray:
+        return a * rng.uniform(0.95, 1.05, a.size)
+
     out = []
     for _ in range(max(1, count // repeats)):
         base = cell_instance(int(rng.integers(2, 8)), int(rng.integers(2, 17)), rng, xor=bool(rng.integers(2)))
         for _ in range(repeats):
-            drift = lambda a: a * rng.uniform(0.95, 1.05, a.size)  # noqa: E731
             out.append(
                 WDPInstance(
                     base.n_tasks,

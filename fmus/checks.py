@@ -101,7 +101,9 @@ def parse_fmu_map(text: str) -> VariableMap:
         if role in roles:
             raise ValueError(f"--fmu-map {text!r}: role {role!r} given twice")
         roles[role] = name
-    return VariableMap.coerce(roles)  # type: ignore[return-value]
+    vmap = VariableMap.coerce(roles)
+    assert vmap is not None  # (a mapping always gives a map)
+    return vmap
 
 
 @dataclass

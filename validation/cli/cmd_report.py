@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from fatigue_auction.validation.cli.errors import UserError
+
+if TYPE_CHECKING:  # for an annotation only
+    import numpy as np
 
 DEFAULT_HTML = "report.html"  # inside the results directory
 
@@ -46,7 +50,10 @@ def write_report(
             # Results written by other tools may carry no complete scenario: the report goes without pictures.
             print(f"no cell snapshots: {exc}", file=sys.stderr)
         else:
-            render = lambda role, colour, w, h: cell.render(role, COLOURS[colour], w, h, human=0)  # noqa: E731
+
+            def render(role: str, colour: int, w: int, h: int) -> np.ndarray:
+                return cell.render(role, COLOURS[colour], w, h, human=0)
+
     try:
         report = build_report(results, render=render)
     finally:
