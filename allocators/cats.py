@@ -96,7 +96,7 @@ def parse_cats(text: str, name: str = "<string>") -> WDPInstance:
         raise CatsFormatError(f"{name}: header says bids {header['bids']} but the file has {len(bids)}")
     caps = [ext["capacity"].get(a, math.inf) for a in range(ext["agents"])]
     out = []
-    for j, (lineno, price, goods, dummy) in enumerate(bids):
+    for j, (_lineno, price, goods, dummy) in enumerate(bids):
         agent, duration, partners = ext["bid"].get(j, (0, 0.0, ()))
         out.append(Bid(agent, goods, price, duration, dummy - header["goods"] if dummy >= 0 else -1, partners))
     try:
@@ -133,7 +133,7 @@ def format_cats(inst: WDPInstance, comment: str = "") -> str:
         if inst.has_coalitions:
             for j in np.flatnonzero(np.diff(inst.bid_agent_ptr) > 1).tolist():
                 partners[j] = "".join(f" {p}" for p in inst.agents_of(j)[1:].tolist())
-        pairs = zip(inst.bid_agent.tolist(), inst.durations.tolist(), partners)
+        pairs = zip(inst.bid_agent.tolist(), inst.durations.tolist(), partners, strict=True)
         lines += [f"%! bid {j} {a} {d!r}{p}" for j, (a, d, p) in enumerate(pairs)]
         lines.append("")
     for j in range(inst.n_bids):

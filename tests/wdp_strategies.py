@@ -60,7 +60,7 @@ def subset_optimum(inst: WDPInstance) -> float:
         if (
             len(set(tasks)) == len(tasks)
             and len(set(groups)) == len(groups)
-            and all(u <= c * (1 + 1e-9) for u, c in zip(used, caps))
+            and all(u <= c * (1 + 1e-9) for u, c in zip(used, caps, strict=True))
         ):
             best = max(best, sum(b.value for b in chosen))
     return best
@@ -74,7 +74,7 @@ def brute_force_optimum(inst: WDPInstance) -> float:
         nonlocal best
         best = max(best, value)
         for j in range(start, inst.n_bids):
-            trial = chosen + [j]
+            trial = [*chosen, j]
             if not inst.violations(np.array(trial)):
                 extend(j + 1, trial, value + inst.values[j])
 

@@ -128,7 +128,7 @@ def _same_pose(pos: np.ndarray, orn: np.ndarray, q: np.ndarray, k: int, m: int) 
     for r in range(4):
         if orn[k, r] != orn[m, r]:
             return False
-    for r in range(q.shape[1]):
+    for r in range(q.shape[1]):  # noqa: SIM110 - numba cannot compile all() over a generator
         if q[k, r] != q[m, r]:
             return False
     return True
@@ -384,7 +384,8 @@ def _below(bound: np.ndarray, limit: float, skip: int) -> np.ndarray:
     return out[:n]
 
 
-Poses = tuple  # (base positions (m, 3), base quaternions xyzw (m, 4), joint values by joint index (m, n))
+# (base positions (m, 3), base quaternions xyzw (m, 4), joint values by joint index (m, n))
+Poses = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 class _Body:

@@ -33,7 +33,7 @@ HUMAN_STATES = ("idle", "walking", "working")
 
 # The per-cycle columns and their in-memory types, in the order cycle() records them (the first, "cycle", is
 # the row's index; the per-region fatigue columns are kept apart).
-CYCLE_COLUMNS: dict[str, object] = {name: numpy_dtype(CYCLES.column(name).type) for name in CYCLES.names[1:]}
+CYCLE_COLUMNS: dict[str, type | np.dtype] = {name: numpy_dtype(CYCLES.column(name).type) for name in CYCLES.names[1:]}
 _CLASS_CODE = {name: code for code, name in enumerate(CYCLE_CLASSES)}
 _VALUE_COLUMNS = tuple((name, f"value_{name}") for name in ("paper", "los", "local_search"))  # every greedy's welfare
 
@@ -257,7 +257,7 @@ class EpisodeLog:
             )
             d["tasks"].append(self._tasks_text(tasks))
             d["bid"].append(bid.bid)
-            for column, value in zip(term_columns, bid.terms):
+            for column, value in zip(term_columns, bid.terms, strict=True):
                 column.append(value)
             if len(rnd.bid_tasks[j]) > 1 and singles is None:
                 singles = _singletons(rnd)
@@ -282,7 +282,7 @@ class EpisodeLog:
 def _singletons(rnd) -> dict[tuple[int, int], float]:
     """(agent, task) -> that agent's first bid on the task alone."""
     out: dict[tuple[int, int], float] = {}
-    for a, ts, b in zip(rnd.bid_agent, rnd.bid_tasks, rnd.bids):
+    for a, ts, b in zip(rnd.bid_agent, rnd.bid_tasks, rnd.bids, strict=True):
         if len(ts) == 1:
             out.setdefault((a, ts[0]), b.bid)
     return out
@@ -294,6 +294,7 @@ def _synergy(rnd, j: int, singles: dict[tuple[int, int], float] | None) -> float
     tasks = rnd.bid_tasks[j]
     if len(tasks) == 1:
         return 0.0
+    assert singles is not None  # the caller makes them before the first bundle
     agent, total = rnd.bid_agent[j], 0.0
     for task in tasks:
         single = singles.get((agent, task))

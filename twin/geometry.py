@@ -45,7 +45,7 @@ def bounding_capsule(
         others = [d for i, d in enumerate(dims) if i != axis]
         half = np.zeros(3)
         half[axis] = dims[axis] / 2
-        radius = float(np.hypot(*others)) / 2
+        radius = float(np.hypot(others[0], others[1])) / 2
     else:
         raise ValueError(f"unsupported shape '{kind}'")
     rot = rotations(np.asarray([orn], dtype=float))[0]

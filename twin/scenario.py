@@ -108,7 +108,7 @@ RENAMED = {"cell.operator_starts": "cell.human_starts", "cell.operator": "cell.h
 def _overlay(base: dict[str, Any], user: Mapping[str, Any], source: str, prefix: tuple[str, ...]) -> None:
     """Lay ``user`` over ``base`` in place; every key must exist in ``base`` with the same kind of value."""
     for key, value in user.items():
-        dotted = ".".join(prefix + (key,))
+        dotted = ".".join((*prefix, key))
         if key not in base:
             if base.get("_open", False):
                 # A table of user-named entries (stations, task types): a new entry is taken as given and
@@ -123,7 +123,7 @@ def _overlay(base: dict[str, Any], user: Mapping[str, Any], source: str, prefix:
         if want != got and not (want == "string" and got == "number"):
             raise ScenarioError(f"{source}: key '{dotted}' must be a {want}, got {got} {value!r}")
         if want == "table":
-            _overlay(base[key], value, source, prefix + (key,))
+            _overlay(base[key], value, source, (*prefix, key))
         else:
             base[key] = copy.deepcopy(value)
 
@@ -170,7 +170,7 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
             except ScenarioError as exc:
                 errors.append(str(exc))
         raise ScenarioError(errors[-1] if errors else f"{key}: bad value {value!r}")
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return build(hint, value, key)
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
@@ -178,7 +178,7 @@ def _coerce(hint: Any, value: Any, key: str) -> Any:
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(args) != len(value):
                 raise ScenarioError(f"{key}: must have {len(args)} entries, got {len(value)}")
-            return tuple(_coerce(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+            return tuple(_coerce(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
         item = args[0] if args else Any
         items = [_coerce(item, v, f"{key}[{i}]") for i, v in enumerate(value)]
         return tuple(items) if origin is tuple else items

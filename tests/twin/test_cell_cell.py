@@ -6,6 +6,7 @@ import dataclasses
 import math
 import subprocess
 import sys
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -100,7 +101,7 @@ def test_human_walks_then_works(cell):
     walk = cell.plan_human_path("packaging", human=0)
     start = cell.layout.station("material_delivery")
     path = cell.layout.walking_path(start.stand, "packaging", "material_delivery")
-    assert walk == pytest.approx(sum(math.dist(a, b) for a, b in zip(path, path[1:])) / 1.3)
+    assert walk == pytest.approx(sum(math.dist(a, b) for a, b in pairwise(path)) / 1.3)
     obs = run_until(cell, lambda o: o.humans[0].done, humans={0: HumanCommand("packaging", 2.0)})
     assert len(obs) == math.ceil((walk + 2.0) / H - 1e-9)
     walking = [o.humans[0].walking for o in obs]
@@ -212,7 +213,7 @@ def test_layout_is_data():
     moved = load_scenario().with_overrides({"cell.stations.packaging.stand": [1.75, 1.25]})
     with Cell(moved) as c:
         assert c.layout.station("packaging").stand == (1.75, 1.25)
-    with pytest.raises(ScenarioError, match="unknown key 'cell.stations.welding'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'cell\.stations\.welding'"):
         load_scenario().with_overrides({"cell.stations.welding": {"stand": [0, 0]}})
     far = load_scenario().with_overrides({"cell.robot_stations.pick.tool": [2.0, 0.0, 1.0]})
     with pytest.raises(ValueError, match="robot station 'pick'"):

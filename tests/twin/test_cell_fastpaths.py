@@ -159,7 +159,7 @@ def test_a_batch_bounds_every_instant_as_alone(cell):
         human = sep.human_batch(0, postures)
         bound, lowest = mon.bounds(robot, human)
         for k in range(5):
-            alone, low = mon.bounds(tuple(a[k : k + 1] for a in robot), tuple(a[k : k + 1] for a in human))
+            _, low = mon.bounds(tuple(a[k : k + 1] for a in robot), tuple(a[k : k + 1] for a in human))
             assert lowest[k] == low[0] == bound[k].min()
         assert np.array_equal(bound[3], bound[4]), trial  # instants 3 and 4: both bodies hold their poses
         # Lower bounds against PyBullet at every instant.
@@ -190,9 +190,9 @@ def test_human_keeps_its_standing_and_full_blend_postures(cell):
     reach = o.reaching(cell.layout.station("part_transfer"))
     full = o.blend(b, reach, 1.0)
     assert o.blend(b, reach, 3.0) is full  # clamped to 1: the same posture object
-    assert full.joints == tuple(x + (y - x) * 1.0 for x, y in zip(b.joints, reach.joints))
+    assert full.joints == tuple(x + (y - x) * 1.0 for x, y in zip(b.joints, reach.joints, strict=True))
     half = o.blend(b, reach, 0.5)
-    assert half.joints == tuple(x + (y - x) * 0.5 for x, y in zip(b.joints, reach.joints))
+    assert half.joints == tuple(x + (y - x) * 0.5 for x, y in zip(b.joints, reach.joints, strict=True))
 
 
 def test_moves_planned_ahead_are_the_moves_planned_on_demand(monkeypatch):

@@ -349,7 +349,7 @@ def test_a_watched_episode_shows_the_masters_state(monkeypatch):
             super().show(t, floor, humans)
             views, obs = shown[-1], floor.obs
             assert [v.id for v in views] == [a.id for a in floor.agents]
-            for a, v in zip(floor.agents, views):
+            for a, v in zip(floor.agents, views, strict=True):
                 assert v.kind == a.kind.value and v.task_id == a.current and v.queued == len(a.queue)
                 assert v.task_type == (floor.workflow.tasks[a.current].type if a.current is not None else None)
                 if v.kind == "human":

@@ -56,7 +56,9 @@ def sweep_human(
         if hu.walking:  # (what posture gives)
             postures.append(walking(hu.xy, hu.yaw, hu.odometer))
             continue
-        key = (hu.busy and hu.reach, hu.station, min(hu.worked / blend_s, 1.0) if hu.busy and hu.reach else 0.0)
+        # (mypy keeps hu.busy narrowed to True from the test above, across hu.step, which changes it)
+        reaching = hu.busy and hu.reach  # type: ignore[redundant-expr]
+        key = (reaching, hu.station, min(hu.worked / blend_s, 1.0) if reaching else 0.0)
         if held is None or held[0] != key:
             held = (key, posture(o, hu, stations, blend_s))
         postures.append(held[1])
@@ -191,7 +193,7 @@ class Separation:
         """Robot ``i``'s pose batch for the monitor at the instants of ``qs`` (the last one again if the
         joint vectors are the same objects)."""
         last = self._batches.get(("robot", i))
-        if last is not None and len(last[0]) == len(qs) and all(a is b for a, b in zip(last[0], qs)):
+        if last is not None and len(last[0]) == len(qs) and all(a is b for a, b in zip(last[0], qs, strict=True)):
             return last[1]
         n = len(qs)
         if (i, n) not in self._base_batches:  # the fixed base pose repeated for n instants
@@ -207,7 +209,11 @@ class Separation:
         """Human ``j``'s pose batch for the monitor at the instants of ``postures`` (the last one again if
         the postures are the same objects)."""
         last = self._batches.get(("human", j))
-        if last is not None and len(last[0]) == len(postures) and all(a is b for a, b in zip(last[0], postures)):
+        if (
+            last is not None
+            and len(last[0]) == len(postures)
+            and all(a is b for a, b in zip(last[0], postures, strict=True))
+        ):
             return last[1]
         batch = (
             np.array([pz.pelvis for pz in postures], dtype=float),

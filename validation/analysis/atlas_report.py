@@ -37,7 +37,7 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
     dists = list(dict.fromkeys(rows["distribution"]))
     names = atlas.allocators
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), sharex=True, sharey=True, squeeze=False)
-    for ax, name in zip(axes[0], names):
+    for ax, name in zip(axes[0], names, strict=True):
         if cell is not None and f"ratio_{name}" in cell:
             ax.scatter(
                 cell["n_bids"], cell[f"ratio_{name}"], s=6, c="0.6", alpha=0.3, lw=0, label="co-simulation rounds"
@@ -62,7 +62,7 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
 
     summary = cell_summary(rows, names)
     fig, axes = plt.subplots(1, len(dists), figsize=(3.6 * len(dists), 3.4), sharey=True, squeeze=False)
-    for ax, dist in zip(axes[0], dists):
+    for ax, dist in zip(axes[0], dists, strict=True):
         s = summary[summary["distribution"] == dist]
         for name in names:
             t = s[s["allocator"] == name]
@@ -82,7 +82,7 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")  # a literal bar inside a Markdown table cell
 
 
-def _f(v: float, digits: int = 3) -> str:
+def _f(v: float | np.floating, digits: int = 3) -> str:
     return f"{v:.{digits}f}"
 
 
@@ -206,10 +206,10 @@ def markdown(
             "|---|---|---|---|---|---|",
         ]
         for name in ("paper", "los", "local_search"):
-            r = cell[f"ratio_{name}"].to_numpy()
+            x = cell[f"ratio_{name}"].to_numpy()
             lines.append(
-                f"| {_cell(LABELS[name])} | {r.size} | {_f(np.median(r))} | {_f(np.percentile(r, 10))} | "
-                f"{_f(r.min())} | {_f(np.mean(r >= GREEDY_BOUND), 3)} |"
+                f"| {_cell(LABELS[name])} | {x.size} | {_f(np.median(x))} | {_f(np.percentile(x, 10))} | "
+                f"{_f(x.min())} | {_f(np.mean(x >= GREEDY_BOUND), 3)} |"
             )
         lines.append("")
 
@@ -219,7 +219,7 @@ def markdown(
         "The instance with the lowest ratio of any allocator in each cell, as a CATS file:",
         "",
     ]
-    for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
+    for (dist, goods, bids), (_gen, i, name, ratio) in atlas.worst.items():
         lines.append(
             f"- {dist} {goods}x{bids}: instance {i}, {name} at {ratio:.3f} - "
             f"[`{worst_files[(dist, goods, bids)]}`](gap-atlas_files/{worst_files[(dist, goods, bids)]})"

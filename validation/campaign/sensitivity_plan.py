@@ -52,7 +52,7 @@ def write_plan(out: Path, param: str, nominal: float, duration_s: float, setting
     """Record the analysis of ``param`` (``nominal``, ``duration_s`` of simulated time per episode, the
     ``settings``) in ``sensitivity.json``; a directory holding another parameter's is refused."""
     path = out / PLAN_FILE
-    record = {
+    record: dict[str, Any] = {
         "param": param,
         "key": PARAMS[param][0],
         "nominal": nominal,
