@@ -212,6 +212,20 @@ RULES: tuple[Rule, ...] = (
         "a parameter that does not exist, is of another type, cannot be set before initialisation, or is "
         "overridden by the model's preset",
     ),
+    Rule(
+        "parameter-ignored",
+        BLOCKING,
+        _API,
+        "a parameter that was set, but which the FMU's log at initialisation says it ignores (or overrides, or "
+        "does not use), or which reads back changed after initialisation",
+    ),
+    Rule(
+        "initialisation-warning",
+        ADVISORY,
+        _API,
+        "any other warning of the FMU's while it is set up (its log, or a Warning status from "
+        "ExitInitializationMode), quoted",
+    ),
     Rule("instantiation", BLOCKING, _API, "instantiation or initialisation fails"),
     Rule("trial-output", BLOCKING, _API, "an error status, or a fatigue that is NaN or outside [0, 1], in the trial"),
     Rule("unclassified", BLOCKING, _MD, "a finding of fmpy's that no entry above knows (not assumed harmless)"),

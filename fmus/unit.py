@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import logging
 import math
+import re
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,10 +27,10 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
 from fmpy.fmi3 import FMU3Slave
 
-from fatigue_auction.fmus.checks import DEFAULT_MAX_BYTES, Interface, VariableMap, checked_fmu
-from fatigue_auction.fmus.findings import Finding
+from fatigue_auction.fmus.checks import DEFAULT_MAX_BYTES, FMUCheckError, Interface, VariableMap, checked_fmu
+from fatigue_auction.fmus.findings import Finding, finding
 from fatigue_auction.fmus.interface import FatigueFMUError
-from fatigue_auction.fmus.parameters import ParameterError, checked_parameters
+from fatigue_auction.fmus.parameters import ParameterError, Setting, checked_parameters
 
 __all__ = ["FatigueUnit", "Snapshot"]
 
@@ -38,6 +39,10 @@ log = logging.getLogger(__name__)
 _OK_OR_WARNING = 1  # fmi2OK/fmi3OK = 0, Warning = 1; anything above stops the episode
 _STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 _FLOAT = ("Real", "Float64")
+# What an FMU's warning says when it drops a value it was given ("F set but ignored", "has no effect", ...).
+_IGNORED = re.compile(
+    r"\b(ignor\w*|unused|not used|no effect|not applied|overrid\w*|overwrit\w*|disregard\w*)\b", re.IGNORECASE
+)
 
 
 @dataclass(eq=False)
@@ -50,6 +55,11 @@ class Snapshot:
     load: float
     rest: bool
     owner: int
+
+
+def _mention(name: str) -> re.Pattern[str]:
+    """``name`` as a whole word of a message (not part of a longer name, an index or a dotted path)."""
+    return re.compile(rf"(?<![\w.\[]){re.escape(name)}(?![\w\[])")
 
 
 class FatigueUnit:
@@ -83,16 +93,17 @@ class FatigueUnit:
         self._fmu: Any = None
         self._snapshots: list[Snapshot] = []
         self._fmu_log: deque[str] = deque(maxlen=8)
+        self._setup_warnings: list[str] | None = None  # the FMU's warnings while it is set up (then None)
         try:
             self._checked = checked_fmu(self.path, variable_map, max_bytes, interface=self.interface, strict=strict)
-            self._open(parameters or {})
+            self._open(parameters or {}, strict)
         except BaseException:
             self.close()
             raise
 
     # --- life cycle -----------------------------------------------------------------------------------
 
-    def _open(self, parameters: Mapping[str, Any]) -> None:
+    def _open(self, parameters: Mapping[str, Any], strict: bool = False) -> None:
         checked = self._checked
         md = checked.model_description
         self.fmi = checked.fmi_major
@@ -100,6 +111,7 @@ class FatigueUnit:
         self.can_save_state = checked.can_save_state
         self.advisories: tuple[Finding, ...] = checked.advisories
         self._vars = {v.name: v for v in md.modelVariables}
+        self._setup_warnings = []
         common = dict(
             guid=md.guid,
             unzipDirectory=str(checked.unzipdir),
@@ -116,13 +128,17 @@ class FatigueUnit:
             self._callbacks.freeMemory = _fmi2_default_callbacks.freeMemory
             self._guard("fmi2Instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks))
             self._guard("fmi2SetupExperiment", lambda: self._fmu.setupExperiment(startTime=self.time))
-            self._set_parameters(parameters)
+            settings = self._set_parameters(parameters)
             self._guard("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
         else:
             self._guard("fmi3Instantiate", lambda: self._fmu.instantiate(logMessage=self._log_fmi3))
-            self._set_parameters(parameters)
+            settings = self._set_parameters(parameters)
             self._guard("fmi3EnterInitializationMode", lambda: self._fmu.enterInitializationMode(startTime=self.time))
-        self._guard("ExitInitializationMode", self._fmu.exitInitializationMode)
+        status = self._guard("ExitInitializationMode", self._fmu.exitInitializationMode)
+        said = self._check_setup(settings, status)
+        if strict and said:  # as the checks refuse advisory findings under --strict
+            raise FMUCheckError(self.path, said)
+        self.advisories += said
         self._after_initialization()
         self._bind_hot_path()
         self.fatigue = self._read_fatigue()
@@ -554,7 +570,7 @@ class FatigueUnit:
 
     # --- set-up helpers -------------------------------------------------------------------------------
 
-    def _set_parameters(self, parameters: Mapping[str, Any]) -> None:
+    def _set_parameters(self, parameters: Mapping[str, Any]) -> list[Setting]:
         try:
             settings = checked_parameters(self._checked.model_description, parameters)
         except ParameterError as exc:
@@ -574,6 +590,61 @@ class FatigueUnit:
                 variable=s.name,
                 value=s.value,
             )
+        return settings
+
+    def _check_setup(self, settings: Sequence[Setting], status: Any) -> tuple[Finding, ...]:
+        """Whether the FMU took the parameters it was given, from two sources, since neither is enough alone: its
+        own warnings while it was set up (a model may keep a value and not use it, as a 3CC-r region preset keeps
+        F) and each parameter read back after initialisation (a model may replace a value without a word).
+        Raises for a parameter the FMU says it ignores or reads back changed; returns the other warnings as
+        advisory findings."""
+        said, self._setup_warnings = self._setup_warnings or [], None
+        for text in filter(_IGNORED.search, said):
+            # The parameter the warning is about: of those set, the one it names first (the sentence's subject,
+            # as in "F set but ignored: region = grip uses its preset").
+            named = [(m.start(), s) for s in settings if (m := _mention(s.name).search(text))]
+            if named:
+                s = min(named, key=lambda pair: pair[0])[1]
+                raise FatigueFMUError(
+                    self.path,
+                    f"parameter {s.name!r} was set but the FMU ignores it; its log at initialisation: {text!r}",
+                    variable=s.name,
+                    value=s.value,
+                    code="parameter-ignored",
+                )
+        for s in settings:
+            back = self._read_back(s)
+            same = (
+                math.isclose(back, s.value, rel_tol=1e-6 if s.type == "Float32" else 0.0)
+                if s.kind == "float"
+                else back == s.value
+            )
+            if not same:
+                raise FatigueFMUError(
+                    self.path,
+                    f"parameter {s.name!r} was set to {s.value!r} but reads back as {back!r} after initialisation: "
+                    "the FMU replaced it",
+                    variable=s.name,
+                    value=s.value,
+                    code="parameter-ignored",
+                )
+        found = [finding("initialisation-warning", f"the FMU warned while it was set up: {text}") for text in said]
+        if status == 1 and not said:  # fmi2Warning / fmi3Warning from ExitInitializationMode, with no message
+            found.append(finding("initialisation-warning", "ExitInitializationMode returned Warning (no message)"))
+        return tuple(found)
+
+    def _read_back(self, s: Setting) -> Any:
+        """The value of the parameter of ``s`` as the FMU reports it now (of the kind it was set as)."""
+        if s.kind == "float":
+            getter = "getReal" if self.fmi == 2 else f"get{s.type}"
+        elif s.kind == "bool":
+            getter = "getBoolean"
+        else:
+            getter = "getInteger" if self.fmi == 2 else f"get{'Int64' if s.type == 'Enumeration' else s.type}"
+        (value,) = self._guard(
+            f"read back {s.name}", lambda: getattr(self._fmu, getter)([s.value_reference]), variable=s.name
+        )
+        return float(value) if s.kind == "float" else bool(value) if s.kind == "bool" else int(value)
 
     def _start(self, name: str, default: float) -> float:
         start = self._vars[name].start
@@ -605,11 +676,14 @@ class FatigueUnit:
 
     def _record(self, status: int, category: bytes, message: bytes) -> None:
         text = (message or b"").decode("utf-8", "replace")
+        kind = (category or b"").decode("utf-8", "replace")
         self._fmu_log.append(text)
+        if self._setup_warnings is not None and (status > 0 or "warn" in kind.lower()):
+            self._setup_warnings.append(text)
         log.log(
             logging.WARNING if status > 0 else logging.DEBUG,
             "%s [%s]: %s",
             self.path.name,
-            (category or b"").decode("utf-8", "replace"),
+            kind,
             text,
         )

@@ -137,3 +137,34 @@ def craft(tmp_path) -> Callable[..., Path]:
         return dst
 
     return make
+
+
+# A model that mishandles its parameters the ways third-party FMUs do, in other words than the 3CC-r model's:
+# k above 0.01 is clamped silently; fatigue_start is kept but "has no effect in this version" (a warning that
+# names it); setting rate_scale draws a warning that names no parameter.
+QUIRKY_MODEL_C = FAULTY_MODEL_C.replace(
+    """const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
+    (void)v;
+    (void)set;
+    (void)warning;
+    (void)size;
+    return NULL;
+}""",
+    """const char *model_initialize(double v[N_VARS], const bool set[N_VARS], char *warning, size_t size) {
+    if (v[VR_k] > 0.01) v[VR_k] = 0.01;
+    if (set[VR_fatigue_start]) snprintf(warning, size, "fatigue_start has no effect in this version");
+    else if (set[VR_rate_scale]) snprintf(warning, size, "rate scaling is experimental");
+    return NULL;
+}""",
+).replace("#include <signal.h>", "#include <signal.h>\n#include <stdio.h>")
+
+
+@pytest.fixture(scope="session")
+def quirky(tmp_path_factory) -> Path:
+    """The quirky model as an FMI 2 FMU, built once per test session."""
+    tmp = tmp_path_factory.mktemp("quirky")
+    folder = tmp / "quirky"
+    shutil.copytree(model_dir("linear"), folder)
+    assert "if (v[VR_k] > 0.01)" in QUIRKY_MODEL_C
+    (folder / "model.c").write_text(QUIRKY_MODEL_C)
+    return build_fmu(folder, 2, tmp / "quirky-fmi2.fmu")

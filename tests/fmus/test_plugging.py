@@ -11,6 +11,7 @@ import pytest
 from fatigue_auction.fmus import findings
 from fatigue_auction.fmus.build import fmu_path
 from fatigue_auction.fmus.findings import RULES, classify_fmpy, finding, markdown_table
+from fatigue_auction.fmus.interface import FatigueFMUError
 from fatigue_auction.fmus.unit import FatigueUnit
 from fatigue_auction.validation.cli.main import main
 
@@ -84,10 +85,51 @@ def test_3ccr_parameter_trap(capsys, caplog):
     assert code == 2
     assert "F of model '3ccr' count only with region = 'custom'" in err and "also set region = 'custom'" in err
     assert check(capsys, "3ccr", "--param", "F=0.02", "--param", "region=custom")[0] == 0
-    # Past the tooling (a script setting the FMU directly), the FMU itself says so at initialisation.
-    with caplog.at_level("WARNING"), FatigueUnit(fmu_path("3ccr"), parameters={"region": "grip", "R": 0.002}):
-        pass
+    # Past the tooling (a script setting the FMU directly), the FMU itself says so at initialisation, and the
+    # unit refuses it, naming the parameter (not region, which the same message names as the reason).
+    with caplog.at_level("WARNING"), pytest.raises(FatigueFMUError) as caught:
+        FatigueUnit(fmu_path("3ccr"), parameters={"region": "grip", "R": 0.002})
     assert "R set but ignored: region = grip uses its preset F, R, r; set region = custom" in caplog.text
+    assert (caught.value.variable, caught.value.code) == ("R", "parameter-ignored")
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_3ccr_trap_in_a_file_fmu_fails_the_check_naming_the_file_and_the_parameter(fmi, capsys):
+    path = fmu_path("3ccr", fmi)  # the bundled model given as a file: no model table to consult, only the FMU
+    code, _, err = check(capsys, path, "--param", "F=0.02")
+    assert code == 2, err
+    assert f"{path}: parameter 'F' was set but the FMU ignores it" in err
+    assert "F set but ignored: region = general uses its preset" in err and "blocking [parameter-ignored;" in err
+    code, out, err = check(capsys, path, "--param", "F=0.02", "--param", "region=custom")
+    assert code == 0 and out.rstrip().endswith(": OK"), err
+
+
+def test_a_third_party_fmu_that_replaces_a_parameter_fails_the_check(quirky, capsys):
+    code, _, err = check(capsys, quirky, "--param", "k=0.02")  # clamped to 0.01 without a word
+    assert code == 2
+    assert f"{quirky}: parameter 'k' was set to 0.02 but reads back as 0.01 after initialisation" in err
+    assert "blocking [parameter-ignored;" in err
+    code, out, err = check(capsys, quirky, "--param", "k=0.005")  # within its range: taken
+    assert code == 0 and out.rstrip().endswith(": OK"), err
+
+
+def test_a_third_party_fmu_that_says_a_parameter_has_no_effect_fails_the_check(quirky, capsys):
+    code, _, err = check(capsys, quirky, "--param", "fatigue_start=0.1")
+    assert code == 2 and "parameter 'fatigue_start' was set but the FMU ignores it" in err
+    assert "'ExitInitializationMode: fatigue_start has no effect in this version'" in err
+
+
+def test_any_other_warning_while_the_fmu_is_set_up_is_an_advisory(quirky, capsys):
+    code, out, err = check(capsys, quirky, "--param", "rate_scale=2")
+    assert code == 0, err
+    assert out.rstrip().endswith("OK with 1 advisory warning(s) (--strict refuses them)")
+    said = "warning: advisory: the FMU warned while it was set up: ExitInitializationMode: rate scaling is experimental"
+    assert said in err
+    assert "[initialisation-warning;" in err
+    code, _, err = check(capsys, quirky, "--param", "rate_scale=2", "--strict")
+    assert code == 2 and "rate scaling is experimental" in err
+    with FatigueUnit(quirky, parameters={"rate_scale": 2.0}) as unit:  # the finding travels with the unit
+        assert [f.code for f in unit.advisories] == ["initialisation-warning"]
 
 
 # One case per entry of the classification: a message (fmpy's) or a code (the project's checks) -> its class.
@@ -144,6 +186,7 @@ def test_the_advisory_entries_are_the_issue_s():
         "initial-unknowns",
         "dependencies",
         "variable-name",
+        "initialisation-warning",
     }
 
 

@@ -79,3 +79,25 @@ def test_fmi_interface_me_on_the_project_model_gives_the_co_simulation_result(cl
         assert cli("run", linear, *SHORT, "--out", tmp_path / interface, "--fmi-interface", interface)[0] == 0
     cs, me = (read_episodes(tmp_path / i) for i in ("cs", "me"))
     assert me["mean_fatigue"].iloc[0] == pytest.approx(cs["mean_fatigue"].iloc[0], abs=1e-9)
+
+
+def test_the_3ccr_trap_in_a_file_fmu_stops_the_run_before_any_episode(cli, tmp_path):
+    from fatigue_auction.fmus.build import fmu_path
+
+    path = fmu_path("3ccr")  # the bundled model as a file, as `fatigue-auction fmu build` writes it
+    out = tmp_path / "o"
+    code, _, err = cli(
+        "run",
+        *SHORT,
+        "--out",
+        out,
+        "--fatigue-fmu",
+        path,
+        "--fmu-map",
+        "load=TL,fatigue=fatigue",
+        "--fmu-param",
+        "F=0.02",
+    )
+    assert code == 2
+    assert f"fatigue-auction run: error: {path}: parameter 'F' was set but the FMU ignores it" in err
+    assert not out.exists()
