@@ -115,6 +115,12 @@ class WorkflowConfig:
         return scenario.section("workflow", cls)
 
     @property
+    def one_task_per_product(self) -> bool:
+        """Whether every product is a single task (Poisson arrivals: each arrival is a product of its one task), so
+        that a product is done exactly when its task is and product counts and rates are the task ones."""
+        return self.arrivals == "poisson"
+
+    @property
     def arriving(self) -> list[str]:
         """The task types that arrive on their own with Poisson arrivals."""
         return [n for n in self.type_names if self.tasks[n].mean_interarrival_s > 0]

@@ -251,7 +251,7 @@ def test_table_2_numbers_come_from_the_episodes(built, results_dir):
     ep = read_episodes(results_dir)
     row = table[(table["method"] == "paper") & table["metric"].str.startswith("mean fatigue")].iloc[0]
     s = describe(ep.loc[ep["method"] == "paper", "mean_fatigue"])
-    assert row["mean ± sd"] == f"{report.fmt(s.mean)} ± {report.fmt(s.sd)}"
+    assert row["mean ± sd"] == report.plus_minus(s.mean, s.sd)
     assert row["study (mean ± sd)"] == "0.5 ± 0.01"  # validation/study.toml
     verdicts = next(t for t in _blocks(built, report.Table) if t.title == "Verdict per claim").frame
     assert len(verdicts) == 4
@@ -425,3 +425,106 @@ def test_a_campaign_without_the_oracle_says_so_instead_of_empty_tables():
     section = report.optimality_section(None, rounds.drop(columns="cycle"), None)
     titles = [b.title for b in section.blocks if isinstance(b, report.Table)]
     assert "Welfare / optimum per round" in titles
+
+
+# --- mean ± spread, one formatter for the terminal, the campaign report and the experiment report -------------
+
+
+@pytest.mark.parametrize(
+    ("mean", "spread", "printed"),
+    [
+        (43.2, 7.290014651212246e-15, "43.2 ± 0"),  # the sd of 20 equal values of 43.2, as float sums give it
+        (52.43, 4e-3, "52.43 ± 0"),  # below half of 0.01, the mean's last digit: not shown at this precision
+        (52.43, 6e-3, "52.43 ± 0.01"),
+        (0.2486, 0.006277, "0.2486 ± 0.0063"),
+        (219.6, 32.24, "219.6 ± 32.2"),
+        (0.196, 3.894e-4, "0.196 ± 0.0004"),
+        (300.0, 7.0, "300 ± 7"),
+        (1.5e6, 2.0e4, "1.500e+06 ± 2e+04"),
+        (0.0, 0.25, "0 ± 0.25"),  # no digit of the mean to round to
+        (2.0, math.nan, "2"),  # one episode: no spread
+        (math.nan, 1.0, "–"),
+    ],
+)
+def test_plus_minus_gives_the_spread_to_the_means_precision(mean, spread, printed):
+    assert report.plus_minus(mean, spread) == printed
+
+
+def _terminal_episodes(n: int, **columns: list[float]) -> pd.DataFrame:
+    """Episode summaries of ``paper`` with every column the terminal table reads (1.0 unless given)."""
+    from fatigue_auction.validation.analysis.study import CLAIMS
+
+    keys = [k for k, _, _ in CLAIMS] + [
+        "tasks_per_hour",
+        "tasks_per_hour_steady",
+        "products_per_hour",
+        "products_per_hour_steady",
+        "separation_compliance_pct",
+    ]
+    return pd.DataFrame({"method": ["paper"] * n, **{k: [1.0] * n for k in keys}, **columns})
+
+
+def test_a_metric_with_no_spread_prints_plus_minus_zero_everywhere():
+    from fatigue_auction.validation.analysis.experiment_report import _plus_minus
+    from fatigue_auction.validation.analysis.stats import describe
+    from fatigue_auction.validation.cli.cmd_run import summary_table
+
+    values = [43.2] * 20
+    d = describe(values)
+    assert 0 < d.sd < 1e-13  # the noise this is about
+    episodes = _terminal_episodes(20, products_per_hour=values)
+    (row,) = [line for line in summary_table(episodes).splitlines() if line.startswith("products/h (whole")]
+    assert row.split("  ")[-1].strip() == "43.2 ± 0"
+    assert _plus_minus(d.mean, d.ci_low, d.ci_high) == "43.2 ± 0"  # the experiment report's mean ± 95 % CI
+
+
+# --- a metric shown once when it equals another by construction -------------------------------------------------
+
+
+def _rates_campaign(out, scenario: str):
+    """A campaign of ``scenario``'s manifest whose episodes complete as many products as tasks (as every episode
+    of the shift scenario does) and enough of both."""
+    from fatigue_auction.twin.scenario import load_scenario
+
+    specs = [EpisodeSpec(m, e, e) for m in ("baseline", "paper") for e in range(3)]
+    with ResultsWriter(out) as writer:
+        writer.write_manifest(Manifest(scenario=load_scenario(scenario).data), specs)
+        for spec in specs:
+            full = _episode(spec.method, spec.episode)
+            rates = dict.fromkeys(("tasks_per_hour", "products_per_hour"), 300.0 + 10 * spec.episode)
+            counts = dict.fromkeys(("tasks_done", "products_done", "tasks_done_steady", "products_done_steady"), 30)
+            writer.write_episode(spec, EpisodeOutput(full.tables, {**full.summary, **rates, **counts}))
+        writer.write_episodes()
+    return out
+
+
+def test_the_shift_report_shows_products_per_hour_once_and_says_why(tmp_path):
+    rep = report.build_report(_rates_campaign(tmp_path / "shift", "shift"))
+    table_2 = rep.section("Table 2: the study's claims")
+    per_method = next(b for b in table_2.blocks if isinstance(b, report.Table) and b.title == "Per method").frame
+    assert not any("products/h" in m for m in per_method["metric"])
+    assert any("tasks/h, whole episode" in m for m in per_method["metric"])
+    texts = [b.text for b in table_2.blocks if isinstance(b, report.Text)]
+    assert any("every product is one task" in t and "`products_per_hour` = `tasks_per_hour`" in t for t in texts), texts
+    statistics = rep.section("Statistics")
+    anova = next(b for b in statistics.blocks if isinstance(b, report.Table) and b.title == "One-way ANOVA").frame
+    assert "tasks_per_hour" in set(anova["metric"]) and not any(m.startswith("products") for m in anova["metric"])
+    # The study's scenario (products at a takt, six task types each): both are shown.
+    rep = report.build_report(_rates_campaign(tmp_path / "paper", "paper"))
+    per_method = next(
+        b for b in rep.section("Table 2: the study's claims").blocks if getattr(b, "title", "") == "Per method"
+    ).frame
+    assert any("products/h" in m for m in per_method["metric"])
+
+
+def test_the_terminal_table_shows_products_per_hour_once_in_the_shift_scenario():
+    from fatigue_auction.twin.scenario import load_scenario
+    from fatigue_auction.validation.analysis.metrics import same_by_construction
+    from fatigue_auction.validation.cli.cmd_run import summary_table
+
+    episodes = _terminal_episodes(3, **{k: [300.0, 310.0, 320.0] for k in ("tasks_per_hour", "products_per_hour")})
+    shift = summary_table(episodes, same_by_construction(load_scenario("shift").data))
+    assert "tasks/h (whole episode)" in shift and "products/h" not in shift.split("\n\n")[0]
+    assert "every product is one task" in shift.split("\n\n")[1]
+    paper = summary_table(episodes, same_by_construction(load_scenario("paper").data))
+    assert "products/h (whole episode)" in paper and "every product is one task" not in paper

@@ -124,6 +124,7 @@ def _episode(cell: str, demand: float, method: str, episode: int, humans: int, p
         "cycles": CYCLES,
         "peak_fatigue": float(np.float32(peak)),
         "tasks_per_hour": tasks,
+        "products_per_hour": tasks,  # a product is one task in the shift scenario
         "tasks_done": 60,
         "mean_fatigue": float(cycles["fatigue"].mean()),
         "intervention_rate_pct": 12.5 if method == "paper+shield" else math.nan,
@@ -174,6 +175,17 @@ def test_the_shift_section_comes_after_the_metric_sections(shift):
     titles = [s.title for s in report.sections]
     assert "Shift" in titles and titles.index("Shift") > titles.index("peak fatigue (the most tired human's)")
     assert titles.index("Shift") == len(titles) - 2 and titles[-1] == "Other metrics"
+
+
+def test_products_per_hour_is_shown_once_as_tasks_per_hour(shift):
+    _, report = shift
+    titles = [s.title for s in report.sections]
+    assert "throughput: completed tasks/h, whole episode" in titles
+    assert not any("products/h" in t for t in titles)
+    (note,) = _blocks(report.sections[-1], Text)
+    assert "every product is one task" in note.text and "`products_per_hour` = `tasks_per_hour`" in note.text
+    holds = next((t for t in note.text.split(". ") if "also holds" in t), "")
+    assert "`products_per_hour`" not in holds  # not listed as a metric of its own either
 
 
 def test_the_shield_check_finds_the_planted_violation(shift):

@@ -118,3 +118,19 @@ def test_report_gives_one_verdict_for_the_two_claims_and_warns_on_short_episodes
         "throughput: completed products/h, whole episode",
         "throughput: completed products/h, steady state (after the warm-up)",
     } <= set(per_method["metric"])
+
+
+def test_the_terminal_table_marks_the_rates_the_report_warns_about(short_campaign):
+    from fatigue_auction.validation.analysis import report
+    from fatigue_auction.validation.campaign.results import read_episodes
+    from fatigue_auction.validation.cli.cmd_run import summary_table
+
+    table_2 = report.build_report(short_campaign).section("Table 2: the study's claims")
+    warned = [b.text for b in table_2.blocks if isinstance(b, report.Text) and b.text.startswith("Warning:")]
+    printed = summary_table(read_episodes(short_campaign))
+    # The report's warnings, word for word, under the table; each rate it names marked in the table.
+    assert [line.removeprefix("* ") for line in printed.splitlines() if line.startswith("* ")] == warned
+    assert len(warned) >= 2  # 60 s episodes: at most a product or two
+    marked = [line.split("  ")[0] for line in printed.splitlines() if line.split("  ")[0].endswith(" *")]
+    assert "products/h (whole episode) *" in marked and "products/h (steady state) *" in marked
+    assert len(marked) == len(warned)

@@ -111,13 +111,9 @@ def summarise(out: str | Path) -> pd.DataFrame:
 
 
 def _plus_minus(mean: float, low: float, high: float) -> str:
-    from fatigue_auction.validation.analysis.report import fmt
+    from fatigue_auction.validation.analysis.report import plus_minus
 
-    if not math.isfinite(mean):
-        return "–"
-    if not (math.isfinite(low) and math.isfinite(high)):
-        return fmt(mean)
-    return f"{fmt(mean)} ± {fmt((high - low) / 2)}"
+    return plus_minus(mean, (high - low) / 2 if math.isfinite(low) and math.isfinite(high) else math.nan)
 
 
 def _design_blocks(out: Path, plan: Mapping[str, Any], counts: Mapping[str, Mapping[str, int]]) -> list:
@@ -167,7 +163,7 @@ def _metric_blocks(
     frame: pd.DataFrame, plan: Mapping[str, Any], episodes: Mapping[str, pd.DataFrame], metric: str, label: str
 ) -> list:
     from fatigue_auction.validation.analysis import stats
-    from fatigue_auction.validation.analysis.report import COMPLETIONS, MIN_COMPLETIONS, Image, Table, Text, fmt
+    from fatigue_auction.validation.analysis.report import MIN_COMPLETIONS, Image, Table, Text, fmt, short_rate
 
     keys = [f["key"] for f in plan["factors"]]
     rows = frame[frame["metric"] == metric]
@@ -222,27 +218,39 @@ def _metric_blocks(
                 )
         if tests:
             blocks.append(Text("One-way ANOVA across the cells, per method: " + "; ".join(tests) + "."))
-    if metric in COMPLETIONS:
-        count, what = COMPLETIONS[metric]
-        short = [
-            f"`{name}` ({int((ep[count] < MIN_COMPLETIONS).sum())} of {len(ep)})"
-            for name, ep in episodes.items()
-            if count in ep and (ep[count] < MIN_COMPLETIONS).any()
-        ]
-        if short:
-            blocks.append(
-                Text(
-                    f"Warning: episodes completing fewer than {MIN_COMPLETIONS} {what} are too short "
-                    f"for this rate to resolve, in cells {', '.join(short)}; run longer episodes."
-                )
+    found = {name: r for name, ep in episodes.items() if (r := short_rate(ep, metric)) is not None}
+    if found:
+        what = next(iter(found.values())).what
+        cells = ", ".join(f"`{name}` ({r.short} of {r.total})" for name, r in found.items())
+        blocks.append(
+            Text(
+                f"Warning: episodes completing fewer than {MIN_COMPLETIONS} {what} are too short "
+                f"for this rate to resolve, in cells {cells}; run longer episodes."
             )
+        )
     return blocks
+
+
+def _same_in_every_cell(out: Path, plan: Mapping[str, Any], episodes: Mapping[str, pd.DataFrame]) -> dict[str, str]:
+    """The metrics equal to another by construction in the scenario of every cell that has episodes (a factor
+    may change the workflow), each with the metric it equals (``metrics.same_by_construction``)."""
+    from fatigue_auction.validation.analysis.metrics import same_by_construction
+    from fatigue_auction.validation.campaign.results import read_manifest
+
+    found = [
+        same_by_construction(read_manifest(out / c["dir"]).get("scenario", {}))
+        for c in plan["cells"]
+        if c["name"] in episodes
+    ]
+    if not found:
+        return {}
+    return {k: v for k, v in found[0].items() if all(f.get(k) == v for f in found[1:])}
 
 
 def build_experiment_report(out: str | Path) -> Report:
     """The experiment report of ``out``: the design and its cells, one section per measured metric, then the
     shift section when the cells have several humans (:mod:`.shift_report`)."""
-    from fatigue_auction.validation.analysis.report import Report, Section, Text
+    from fatigue_auction.validation.analysis.report import Report, Section, Text, same_note
 
     out = Path(out)
     plan = read_plan(out)
@@ -253,8 +261,11 @@ def build_experiment_report(out: str | Path) -> Report:
     # A metric no episode measured (a column missing, or NaN throughout: the shield's rate without the shield,
     # the ratio with the oracle off) has no section: its tables and figures would be empty.
     measured = set(frame.loc[frame["n"] > 0, "metric"])
+    same = _same_in_every_cell(out, plan, episodes)
     shown = []
     for metric, label in metrics():
+        if metric in same:  # the section of the metric it equals says it all
+            continue
         if metric in measured:
             shown.append(metric)
             sections.append(Section(label, _metric_blocks(frame, plan, episodes, metric, label)))
@@ -263,13 +274,15 @@ def build_experiment_report(out: str | Path) -> Report:
     shift = shift_section(out, plan, frame, episodes)
     if shift is not None:
         sections.append(shift)
-    others = sorted(measured - set(shown))
-    unmeasured = sorted({m for m, _ in metrics()} - measured)
+    others = sorted(measured - set(shown) - set(same))
+    unmeasured = sorted({m for m, _ in metrics()} - measured - set(same))
     notes = []
     if others:
         notes.append(f"`{SUMMARY_FILE}` also holds, per cell and method: {', '.join(f'`{m}`' for m in others)}.")
     if unmeasured and episodes:
         notes.append(f"Not measured by any episode here (no section): {', '.join(f'`{m}`' for m in unmeasured)}.")
+    if same:
+        notes.append(same_note(same))
     if notes:
         sections.append(Section("Other metrics", [Text(" ".join(notes))]))
     if not episodes:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -17,6 +18,28 @@ from fatigue_auction.allocators.agents import JOINT, AgentKind
 from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
 
 SLOPE_CYCLES = 1000  # the study fits the fatigue slope over the first 1000 cycles
+# Episode-summary columns that equal another by construction when every product is one task: the product one ->
+# the task one it repeats.
+PRODUCT_AS_TASK = {
+    "products_per_hour": "tasks_per_hour",
+    "products_per_hour_steady": "tasks_per_hour_steady",
+    "products_done": "tasks_done",
+    "products_done_steady": "tasks_done_steady",
+}
+
+
+def same_by_construction(scenario: Mapping[str, Any]) -> dict[str, str]:
+    """The metrics that episodes of ``scenario`` (its data, as a run's manifest records it) cannot tell apart from
+    another, each mapped to that other one: the product metrics to the task metrics when every product is one
+    task (:attr:`~fatigue_auction.twin.workflow.WorkflowConfig.one_task_per_product`). Reports show them once."""
+    from fatigue_auction.twin.scenario import Scenario, ScenarioError
+    from fatigue_auction.twin.workflow import WorkflowConfig
+
+    try:
+        workflow = Scenario(scenario).section("workflow", WorkflowConfig)
+    except (ScenarioError, TypeError, ValueError):  # not a scenario this version reads: claim nothing
+        return {}
+    return dict(PRODUCT_AS_TASK) if workflow.one_task_per_product else {}
 
 
 def throughput(

@@ -29,6 +29,7 @@ import pyarrow.parquet as pq
 
 from fatigue_auction.twin.semaphore import COLOURS as SEMAPHORE_COLOURS
 from fatigue_auction.validation.analysis import figures, stats
+from fatigue_auction.validation.analysis.metrics import same_by_construction
 from fatigue_auction.validation.analysis.study import CLAIMS, table_2
 from fatigue_auction.validation.campaign.results import (
     PART_FILE,
@@ -166,8 +167,31 @@ def fmt(x: Any) -> str:
     return str(x)
 
 
-def _pm(mean: float, sd: float) -> str:
-    return fmt(mean) if not math.isfinite(sd) else f"{fmt(mean)} ± {fmt(sd)}"
+SIGNIFICANT = 4  # the significant digits fmt prints
+
+
+def plus_minus(mean: float, spread: float) -> str:
+    """``mean ± spread`` (an sd, or a confidence interval's half-width) as every table and the terminal print it.
+
+    The mean through :func:`fmt` (four significant digits); the spread rounded to the decimal place of the mean's
+    fourth significant digit, so that both are given to the same precision and the spread shows no digit the
+    mean does not (``0.2486 ± 0.0063``, ``219.6 ± 32.2``, ``0.196 ± 0.0004``). A spread that rounds to nothing
+    there cannot be told apart from the mean's own rounding and prints as 0: the floating-point noise of
+    identical values (``43.2 ± 7.3e-15`` is ``43.2 ± 0``), or a spread too small to show at this precision.
+    With a mean of exactly 0 the spread is printed by :func:`fmt`. The mean alone when the spread is not finite;
+    "–" for a missing mean."""
+    if not math.isfinite(mean):
+        return fmt(mean) if math.isinf(mean) else "–"
+    if not math.isfinite(spread):
+        return fmt(mean)
+    if mean == 0:
+        return f"{fmt(mean)} ± {fmt(spread)}"
+    place = math.floor(math.log10(abs(mean))) - (SIGNIFICANT - 1)  # the mean's last digit is worth 10^place
+    rounded = round(spread / 10.0**place) * 10.0**place
+    if rounded == 0:
+        return f"{fmt(mean)} ± 0"
+    digits = max(1, math.floor(math.log10(abs(rounded))) - place + 1)  # the spread's digits down to that place
+    return f"{fmt(mean)} ± {rounded:.{digits}g}"
 
 
 def _ci(low: float, high: float) -> str:
@@ -194,6 +218,8 @@ class _Results:
         self.absent: list[str] = []
         self.attachments: dict[str, str] = {}  # file name -> text, written beside the report
         self.manifest = read_manifest(out_dir)
+        # Metrics equal to another by construction in this scenario (product -> task rates): shown once.
+        self.same = same_by_construction(self.manifest.get("scenario", {}))
         self.episodes = self._collect(read_episodes, out_dir)
         self.failures = read_failures(out_dir)
         self.tables = set(self._collect(list_tables, out_dir))
@@ -233,8 +259,9 @@ class _Results:
         return self._collect(read_table, self.dir, name, columns=[c for c in wanted if c in have])
 
     def metrics(self, wanted: Iterable[str]) -> list[str]:
-        """The episode-summary columns of ``wanted`` that these results have."""
-        wanted = list(wanted)
+        """The episode-summary columns of ``wanted`` that these results have, less those that repeat another
+        by construction (:attr:`same`)."""
+        wanted = [m for m in wanted if m not in self.same]
         self.absent.extend(f"column `episodes.{m}`" for m in wanted if m not in self.episodes.columns)
         return [m for m in wanted if m in self.episodes.columns]
 
@@ -264,9 +291,9 @@ def table_2_section(res: _Results, methods: list[str]) -> Section:
                 "metric": labels[r.metric],
                 "method": r.method,
                 "n": fmt(r.n),
-                "mean ± sd": _pm(r.mean, r.sd),
+                "mean ± sd": plus_minus(r.mean, r.sd),
                 "95 % CI": _ci(r.ci_low, r.ci_high),
-                "study (mean ± sd)": _pm(*ref) if ref else "–",
+                "study (mean ± sd)": plus_minus(*ref) if ref else "–",
             }
         )
     s.blocks.append(
@@ -284,6 +311,8 @@ def table_2_section(res: _Results, methods: list[str]) -> Section:
         )
     )
     s.blocks.extend(_throughput_notes(res))
+    if same := same_note(res.same):
+        s.blocks.append(Text(same))
     one_measurement = _identity_holds(res)
     if one_measurement:
         f = float(res.manifest["scenario"]["episode"]["frequency_hz"])
@@ -347,20 +376,59 @@ def _throughput_notes(res: _Results) -> list[Text]:
                 f"the warm-up."
             )
         )
-    for metric, (count, what) in COMPLETIONS.items():
-        if metric not in ep.columns or count not in ep.columns:
-            continue
-        short = ep[ep[count] < MIN_COMPLETIONS]
-        if len(short):
-            per = ", ".join(f"{m}: {n}" for m, n in short.groupby("method").size().items())
-            blocks.append(
-                Text(
-                    f"Warning: {len(short)} of {len(ep)} episodes completed fewer than "
-                    f"{MIN_COMPLETIONS} {what} for `{metric}` ({per}; fewest {int(short[count].min())}): "
-                    f"too short for this rate to resolve; run longer episodes (`--cycles`)."
-                )
-            )
+    for metric in COMPLETIONS:
+        short = None if metric in res.same else short_rate(ep, metric)
+        if short is not None:
+            blocks.append(Text(short.warning()))
     return blocks
+
+
+def same_note(same: Mapping[str, str]) -> str:
+    """The sentence that says which metrics are shown once, as the ones they equal by construction ("" if none)."""
+    if not same:
+        return ""
+    pairs = ", ".join(f"`{a}` = `{b}`" for a, b in same.items())
+    return (
+        f"In this scenario every product is one task (Poisson arrivals: each arrival is a product of its one "
+        f"task), so the product counts and rates equal the task ones in every episode by construction ({pairs}); "
+        f"each is shown once, under the task metric's name."
+    )
+
+
+@dataclass(frozen=True)
+class ShortRate:
+    """A throughput some of whose episodes completed fewer than :data:`MIN_COMPLETIONS` of what it counts: too
+    few for the rate to resolve. The one rule of the campaign report, the experiment report and the terminal."""
+
+    metric: str
+    what: str  # what the rate counts: "tasks" or "products"
+    short: int  # episodes below the limit
+    total: int
+    per_method: dict[str, int]
+    fewest: int
+
+    def warning(self) -> str:
+        per = ", ".join(f"{m}: {n}" for m, n in self.per_method.items())
+        return (
+            f"Warning: {self.short} of {self.total} episodes completed fewer than {MIN_COMPLETIONS} {self.what} "
+            f"for `{self.metric}` ({per}; fewest {self.fewest}): too short for this rate to resolve; run longer "
+            f"episodes (`--cycles`)."
+        )
+
+
+def short_rate(episodes: pd.DataFrame, metric: str) -> ShortRate | None:
+    """The :class:`ShortRate` of ``metric`` over ``episodes`` (an episode summary table), or None when it is not a
+    throughput, the table lacks its count, or every episode completed enough."""
+    if metric not in COMPLETIONS:
+        return None
+    count, what = COMPLETIONS[metric]
+    if metric not in episodes.columns or count not in episodes.columns:
+        return None
+    short = episodes[episodes[count] < MIN_COMPLETIONS]
+    if not len(short):
+        return None
+    per_method = {str(m): int(n) for m, n in short.groupby("method").size().items()}
+    return ShortRate(metric, what, len(short), len(episodes), per_method, int(short[count].min()))
 
 
 def _identity_holds(res: _Results) -> bool:

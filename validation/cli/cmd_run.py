@@ -6,7 +6,7 @@ import argparse
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -163,7 +163,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"\n{exc}", file=sys.stderr)
         return 130
     episodes = read_episodes(args.out)
-    print(summary_table(episodes))
+    from fatigue_auction.validation.analysis.metrics import same_by_construction
+
+    print(summary_table(episodes, same_by_construction(scenario.data)))
     print(
         f"\n{len(result.done)} episodes run, {len(result.skipped)} already done, "
         f"{len(result.failed)} failed; results in {Path(args.out).resolve()}"
@@ -178,10 +180,15 @@ def run(args: argparse.Namespace) -> int:
     return 1 if result.failed else 0
 
 
-def summary_table(episodes: pd.DataFrame) -> str:
-    """Mean +- sd per method of the study's Table 2 metrics, the study's value beside each."""
+def summary_table(episodes: pd.DataFrame, same: Mapping[str, str] | None = None) -> str:
+    """Mean ± sd per method of the study's Table 2 metrics, the study's value beside each. ``same``: metrics
+    that equal another by construction in this scenario (``metrics.same_by_construction``), left out with a
+    line that says so. A throughput the report would warn about (episodes too short for it to resolve,
+    ``report.short_rate``) is marked, with the report's warning under the table."""
+    from fatigue_auction.validation.analysis.report import plus_minus, same_note, short_rate
     from fatigue_auction.validation.analysis.study import CLAIMS, table_2
 
+    same = same or {}
     study = table_2()
     extra = (
         ("tasks_per_hour", "tasks/h (whole episode)"),
@@ -199,21 +206,30 @@ def summary_table(episodes: pd.DataFrame) -> str:
             ref = study.get(m, {}).get(key)
             cell = _mean_sd(x)
             if ref:
-                cell += f"  [study {ref[0]:g} ± {ref[1]:g}]"
+                cell += f"  [study {plus_minus(*ref)}]"
             cells.append(cell)
         rows.append((label, *cells))
+    warnings = []
     for key, label in extra:
-        rows.append((label, *(_mean_sd(episodes.loc[episodes["method"] == m, key]) for m in methods)))
+        if key in same:
+            continue
+        short = short_rate(episodes, key)
+        if short is not None:
+            warnings.append(f"* {short.warning()}")
+        shown = f"{label} *" if short is not None else label
+        rows.append((shown, *(_mean_sd(episodes.loc[episodes["method"] == m, key]) for m in methods)))
     widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)) for r in rows]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    notes = [same_note({k: v for k, v in same.items() if k in dict(extra)})] if same else []
+    return "\n".join(lines + [""] * bool(warnings or notes) + warnings + [n for n in notes if n])
 
 
 def _mean_sd(x: Sequence[float]) -> str:
+    from fatigue_auction.validation.analysis.report import plus_minus
     from fatigue_auction.validation.analysis.stats import describe
 
     d = describe(x)
     if d.n == 0:
         return "-"
-    return f"{d.mean:.4g} ± {d.sd:.2g}" if math.isfinite(d.sd) else f"{d.mean:.4g}"
+    return plus_minus(d.mean, d.sd)
