@@ -179,10 +179,16 @@ def test_failing_episodes_fail_alone_and_a_rerun_finishes_them(reference, tmp_pa
     assert deterministic_files(tmp_path) == deterministic_files(reference)
 
 
-def _campaign_subprocess(out: Path) -> subprocess.Popen:
-    """The reference campaign, slowed down, in its own process group (as a terminal runs a command)."""
+def _campaign_subprocess(out: Path, sigint: str = "default") -> subprocess.Popen:
+    """The reference campaign, slowed down, in its own process group (as a terminal runs a command). ``sigint``:
+    the child's SIGINT disposition, set by the child itself, since it would otherwise inherit this process's:
+    "default" is Python's handler (Ctrl-C raises KeyboardInterrupt), as in a shell's foreground; "ignored" is
+    how a non-interactive shell starts its background jobs (``nohup ... &``), where Python installs no handler."""
+    disposition = {"default": "signal.default_int_handler", "ignored": "signal.SIG_IGN"}[sigint]
     script = textwrap.dedent(f"""
+        import signal
         import sys
+        signal.signal(signal.SIGINT, {disposition})
         sys.path.insert(0, {str(HERE)!r})
         from test_campaign import MANIFEST, plan, synthetic_episode
         from fatigue_auction.validation.campaign.engine import CampaignInterrupted, run_campaign
@@ -190,7 +196,7 @@ def _campaign_subprocess(out: Path) -> subprocess.Popen:
             run_campaign(synthetic_episode, plan(sleep=0.3), {str(out)!r}, workers=2, manifest=MANIFEST)
         except CampaignInterrupted as exc:
             print(exc)
-            sys.exit(130)
+            sys.exit(128 + exc.signum)  # as fatigue-auction run does
     """)
     return subprocess.Popen(
         [sys.executable, "-c", script],
@@ -256,6 +262,46 @@ def test_ctrl_c_keeps_whole_episodes_and_stops_the_workers(reference, tmp_path):
     assert deterministic_files(tmp_path) == deterministic_files(reference)
 
 
+@pytest.mark.parametrize("target", ["driver", "group"])
+def test_with_sigint_ignored_ctrl_c_does_nothing_and_sigterm_stops_it_cleanly(reference, tmp_path, target):
+    proc = _campaign_subprocess(tmp_path, sigint="ignored")
+    _wait_for_episodes(tmp_path, proc, 2)
+    os.killpg(proc.pid, signal.SIGINT)  # ignored, as the shell that started it meant
+    _wait_for_episodes(tmp_path, proc, 4)  # it carries on
+    assert proc.poll() is None
+    if target == "driver":
+        os.kill(proc.pid, signal.SIGTERM)  # kill PID
+    else:
+        os.killpg(proc.pid, signal.SIGTERM)  # a service manager stopping the whole group: workers die at once
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert "stopped by SIGTERM" in stdout and "Traceback" not in stderr
+    with pytest.raises(ProcessLookupError):  # no worker outlived the driver
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            os.killpg(proc.pid, 0)
+            time.sleep(0.05)
+    finished = _assert_only_whole_episodes(tmp_path)
+    assert 4 <= finished < 12
+    assert len(results.read_episodes(tmp_path)) == finished  # episodes.parquet was rebuilt on the way out
+    assert not list(tmp_path.glob(".staging/*"))
+
+    result = run_campaign(synthetic_episode, plan(), tmp_path, workers=2, manifest=MANIFEST, progress=False)
+    assert len(result.done) == 12 - finished
+    assert deterministic_files(tmp_path) == deterministic_files(reference)
+
+
+def test_a_callers_own_sigterm_handler_is_left_alone(tmp_path):
+    calls = []
+    previous = signal.signal(signal.SIGTERM, lambda *args: calls.append(args))
+    try:
+        run_campaign(synthetic_episode, plan()[:1], tmp_path, workers=1, manifest=MANIFEST, progress=False)
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert len(calls) == 1 and signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def test_bad_campaigns_fail_before_any_work(tmp_path):
     specs = plan()
     with pytest.raises(CampaignError, match="module-level"):
@@ -301,3 +347,18 @@ def test_seeds_are_independent_of_the_method_and_distinct_per_episode():
     specs = plan_campaign(["a", "b"], 3, seed=7, first_episode=10)
     assert [(s.method, s.episode) for s in specs] == [("a", 10), ("b", 10), ("a", 11), ("b", 11), ("a", 12), ("b", 12)]
     assert specs[0].seed == specs[1].seed == episode_seed(7, 10)
+
+
+@pytest.mark.parametrize(
+    ("signum", "said"), [(signal.SIGINT, "interrupted: "), (signal.SIGTERM, "stopped by SIGTERM: ")]
+)
+def test_run_exits_with_128_plus_the_signal_that_stopped_it(monkeypatch, tmp_path, capsys, signum, said):
+    from fatigue_auction.validation.campaign import engine, start
+    from fatigue_auction.validation.cli.main import main
+
+    def stopped(*args, **kwargs):
+        raise engine.CampaignInterrupted(engine.CampaignResult(tmp_path), signum)
+
+    monkeypatch.setattr(start, "start_campaign", stopped)
+    assert main(["run", "--out", str(tmp_path), "--no-progress"]) == 128 + signum
+    assert said in capsys.readouterr().err

@@ -128,22 +128,36 @@ def test_leftovers_of_a_crashed_writer_are_invisible_and_cleared(tmp_path):
     assert read_table(tmp_path, "cycles")["episode"].unique().tolist() == [0, 1]
 
 
-def test_ctrl_c_during_a_commit_waits_for_its_end(tmp_path, monkeypatch):
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test (Ctrl-C raises KeyboardInterrupt), whatever this process started
+    with: a non-interactive shell starts its background jobs with SIGINT ignored, and Python then installs none."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_during_a_commit_waits_for_its_end(tmp_path, monkeypatch, python_sigint, signum):
+    from fatigue_auction.validation.campaign.engine import _sigterm_stops_cleanly
+
     moves = []
     real_replace = os.replace
 
-    def replace_then_ctrl_c(src, dst):
+    def replace_then_signal(src, dst):
         if not moves:
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signum)
         moves.append(dst)
         real_replace(src, dst)
 
-    monkeypatch.setattr(results.os, "replace", replace_then_ctrl_c)
-    with ResultsWriter(tmp_path) as writer, pytest.raises(KeyboardInterrupt):
+    monkeypatch.setattr(results.os, "replace", replace_then_signal)
+    # SIGTERM as a campaign's driver handles it (run_campaign installs the handler around its writer).
+    with _sigterm_stops_cleanly(), ResultsWriter(tmp_path) as writer, pytest.raises(KeyboardInterrupt):
         writer.write_episode(EpisodeSpec("paper", 0, 1), output(0))
     assert len(moves) == 3  # cycles, timings, then the summary: all of them before the interrupt
     assert len(read_table(tmp_path, "cycles")) == 5
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
 def test_damaged_or_missing_files_are_named_and_skipped(tmp_path):

@@ -26,15 +26,21 @@ wiring are in :mod:`~fatigue_auction.validation.campaign.progress`).
 
 Workers ignore SIGINT; Ctrl-C in the driver stops the workers, keeps every finished episode and raises
 :class:`CampaignInterrupted` (a ``KeyboardInterrupt``). Running the same campaign again finishes the rest.
+SIGTERM to the driver does the same (``kill``, a service manager, a batch system's time limit), unless the
+caller has a SIGTERM handler of its own. A campaign started with SIGINT ignored (a background job of a
+non-interactive shell, ``nohup``) stays deaf to Ctrl-C, as whoever started it meant; SIGTERM still stops it
+cleanly.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
 import pickle
 import signal
+import threading
 import time
 import traceback
 import uuid
@@ -94,14 +100,40 @@ class CampaignResult:
 
 
 class CampaignInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a campaign; ``result`` says what was finished and kept."""
+    """Ctrl-C (or SIGTERM) during a campaign; ``result`` says what was finished and kept, ``signum`` which signal
+    stopped it (the exit status of a process stopped by it is 128 + ``signum``)."""
 
-    def __init__(self, result: CampaignResult) -> None:
+    def __init__(self, result: CampaignResult, signum: int = signal.SIGINT) -> None:
+        how = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
         super().__init__(
-            f"interrupted: {len(result.done)} episodes written this run, "
+            f"{how}: {len(result.done)} episodes written this run, "
             f"{len(result.skipped)} from before, kept in {result.out_dir}"
         )
-        self.result = result
+        self.result, self.signum = result, int(signum)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM in the driver, raised where Ctrl-C raises ``KeyboardInterrupt``."""
+
+
+@contextlib.contextmanager
+def _sigterm_stops_cleanly() -> Iterator[None]:
+    """While the block runs (in the main thread), SIGTERM raises :class:`_Terminated`, so that it stops a campaign
+    as Ctrl-C does. Only where SIGTERM has its default action: a caller's own handler is left alone. A second
+    SIGTERM during the clean-up ends the process at once, as SIGTERM usually does."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        yield
+        return
+
+    def stop(signum: int, frame: Any) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise _Terminated()
+
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 # ----------------------------------------------------------------------------------------------- planning
@@ -172,7 +204,7 @@ def run_campaign(
     if workers < 1:
         raise CampaignError(f"workers must be >= 1, got {workers}")
     result = CampaignResult(Path(out_dir))
-    with ResultsWriter(out_dir) as writer:
+    with _sigterm_stops_cleanly(), ResultsWriter(out_dir) as writer:
         writer.write_manifest(manifest or Manifest(), specs)
         finished = writer.committed()
         pending = []
@@ -213,8 +245,9 @@ def run_campaign(
                 elif kind == "episodes":
                     bar.set_postfix_str(postfix, refresh=False)
                     bar.update()
-        except KeyboardInterrupt:
-            raise CampaignInterrupted(result) from None
+        except KeyboardInterrupt as exc:
+            signum = signal.SIGTERM if isinstance(exc, _Terminated) else signal.SIGINT
+            raise CampaignInterrupted(result, signum) from None
         finally:
             engine.close()
             if feed is not None:

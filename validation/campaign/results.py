@@ -349,22 +349,35 @@ def _write_json_atomic(path: Path, record: Any, staging: Path) -> None:
     os.replace(tmp, path)
 
 
+# The signals that stop a campaign cleanly (Ctrl-C; SIGTERM through the engine's handler), held back in a commit.
+_DEFERRED = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Hold Ctrl-C back until the block ends, so a commit is never cut in half (main thread only)."""
+def _signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM back until the block ends, so a commit is never cut in half (main thread only); a
+    signal that came is then handled as it would have been. An ignored signal stays ignored."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[Any] = []
-    previous = signal.signal(signal.SIGINT, lambda *args: caught.append(args))
+    previous = {
+        s: signal.signal(s, lambda *args: caught.append(args))
+        for s in _DEFERRED
+        if signal.getsignal(s) != signal.SIG_IGN
+    }
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught and callable(previous):
-            previous(*caught[0])  # the usual handler: raises KeyboardInterrupt here
-        elif caught and previous == signal.SIG_DFL:
-            signal.raise_signal(signal.SIGINT)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if caught:
+            signum, frame = caught[0]
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, frame)  # the usual handler: raises KeyboardInterrupt here
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 def package_versions() -> dict[str, str | None]:
@@ -459,7 +472,7 @@ class ResultsWriter:
             }
             (stage / "summary.json").write_text(_dump_json(record))
             moves.append((stage / "summary.json", marker))  # last: the commit
-            with _sigint_deferred():
+            with _signals_deferred():
                 for src, dst in moves:
                     dst.parent.mkdir(parents=True, exist_ok=True)
                     os.replace(src, dst)

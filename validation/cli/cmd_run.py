@@ -159,9 +159,9 @@ def run(args: argparse.Namespace) -> int:
         )
     except (ScenarioError, CampaignError) as exc:  # raised before any episode starts
         raise UserError(str(exc)) from None
-    except CampaignInterrupted as exc:
+    except CampaignInterrupted as exc:  # Ctrl-C, or SIGTERM: the finished episodes are kept
         print(f"\n{exc}", file=sys.stderr)
-        return 130
+        return 128 + exc.signum
     episodes = read_episodes(args.out)
     from fatigue_auction.validation.analysis.metrics import same_by_construction
 
