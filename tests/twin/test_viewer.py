@@ -7,6 +7,7 @@ PyBullet's own view matrix.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 
@@ -17,11 +18,15 @@ import pytest
 from fatigue_auction.twin.cell.viewer import (
     AgentView,
     CameraView,
+    Projection,
     Viewer,
     ViewerStyle,
     cell_points,
     fatigue_text,
     frame_cell,
+    label_box,
+    overlap,
+    station_anchors,
     station_labels,
     task_text,
 )
@@ -79,25 +84,88 @@ def _camera_coordinates(view: CameraView, points) -> tuple[np.ndarray, np.ndarra
     return (v @ homogeneous.T).T[:, :3], np.linalg.inv(v)[:3, 3]
 
 
-def test_the_camera_sees_every_station_and_robot_base(layout):
+def _pybullet_pixels(view: CameraView, style: ViewerStyle, points) -> np.ndarray:
+    """The points' pixels in PyBullet's window as PyBullet's own matrices put them (its window camera: the view
+    of resetDebugVisualizerCamera, a 90-degree vertical field of view at the window's aspect)."""
+    cid = pb.connect(pb.DIRECT)
+    try:
+        v = pb.computeViewMatrixFromYawPitchRoll(
+            view.target, view.distance, view.yaw_deg, view.pitch_deg, 0, 2, physicsClientId=cid
+        )
+        w, h = style.window_px
+        p = pb.computeProjectionMatrixFOV(style.fov_y_deg, w / h, 0.01, 100.0, physicsClientId=cid)
+    finally:
+        pb.disconnect(cid)
+    m = np.asarray(p).reshape(4, 4).T @ np.asarray(v).reshape(4, 4).T  # column-major, both
+    clip = (m @ np.c_[np.asarray(points, dtype=float), np.ones(len(points))].T).T
+    ndc = clip[:, :3] / clip[:, 3:]
+    return np.c_[(ndc[:, 0] + 1) / 2 * w, (1 - ndc[:, 1]) / 2 * h]
+
+
+def test_the_projection_is_pybullets_window_camera(layout):
     style = ViewerStyle()
     view = frame_cell(layout, style)
     points = cell_points(layout, style)
-    for st in layout.stations.values():  # the extent holds every station and every robot base
-        assert st.reach in points and (*st.stand, 0.0) in points
-    for base in layout.robot_bases[: layout.robots]:
-        assert tuple(base) in points
-    camera, eye = _camera_coordinates(view, points)
+    _, eye = _camera_coordinates(view, points)
     assert np.allclose(eye, view.eye, atol=1e-5)  # CameraView's eye follows PyBullet's convention
-    assert (camera[:, 2] < 0).all()  # all in front of the camera
-    half = math.radians(style.fov_deg) / 2
-    off_axis = np.arctan2(np.hypot(camera[:, 0], camera[:, 1]), -camera[:, 2])
-    assert (off_axis < half).all()  # inside the view cone
+    projection = Projection(view, style)
+    ours = np.array([projection.to_screen(p)[:2] for p in points])
+    assert np.allclose(ours, _pybullet_pixels(view, style, points), atol=1e-6)
+    for p in points:  # and back, at the point's depth
+        assert np.allclose(projection.to_world(*projection.to_screen(p)), p, atol=1e-9)
+
+
+def test_the_cell_fills_the_window_from_the_operators_side(layout):
+    style = ViewerStyle()
+    view = frame_cell(layout, style)
+    pixels = np.array([Projection(view, style).to_screen(p) for p in cell_points(layout, style)])
+    w, h = style.window_px
+    x, y, depth = pixels[:, 0], pixels[:, 1], pixels[:, 2]
+    assert ((x > 0) & (x < w) & (y > 0) & (y < h)).all() and (depth > 0).all()  # all seen
+    assert abs((x.max() + x.min()) / 2 - w / 2) < 0.1 and abs((y.max() + y.min()) / 2 - h / 2) < 0.1  # centred
+    span = max((x.max() - x.min()) / w, (y.max() - y.min()) / h)
+    # As much as the fill asks, unless that would bring a point nearer the eye than near_m (PyBullet's 90-degree
+    # camera from that close blows up what stands nearest): then exactly near_m. The old framing (a sphere
+    # round the cell in a 75-degree cone) gave 0.45 (study) and 0.38 (shift) of the width.
+    assert span == pytest.approx(style.fill, abs=1e-3) or depth.min() == pytest.approx(style.near_m, abs=1e-3)
+    assert span > 0.6 and depth.min() >= style.near_m - 1e-3
     assert view.pitch_deg < 0  # looking down on the cell
     # From the operators' side: the eye is nearer the stations than the robots.
     stands = np.mean([st.stand for st in layout.stations.values()], axis=0)
     bases = np.mean([b[:2] for b in layout.robot_bases[: layout.robots]], axis=0)
     assert math.dist(view.eye[:2], stands) < math.dist(view.eye[:2], bases)
+
+
+@pytest.fixture(scope="module", params=["paper", "shift"])
+def study_and_shift(request) -> CellLayout:
+    return CellLayout.from_scenario(load_scenario(None if request.param == "paper" else request.param))
+
+
+def test_station_labels_do_not_overlap_and_stand_by_their_stations(study_and_shift):
+    """The label boxes as the window shows them (each text's projected start and its extent at its size): no two
+    overlap, none covers a station's point, all are in the window, each next to the point it names. With the
+    placement before this test (every name 0.25 m above its work point, the old framing) the study's cell had
+    7 overlapping pairs (material_delivery / tray_loading, part_transfer / quality_inspection, pick / fasten,
+    ...) and the shift's 4 (pick under part_transfer and quality_inspection, fasten under packaging)."""
+    layout, style = study_and_shift, ViewerStyle()
+    view = Projection(frame_cell(layout, style), style)
+    anchors = {name: view.to_screen(a)[:2] for name, a, _ in station_anchors(layout, style)}
+    boxes = {
+        name: label_box(name, position, style.station_size, view) for name, position, _ in station_labels(layout, style)
+    }
+    assert list(boxes) == list(anchors)  # every station named once
+    names = list(boxes)
+    w, h = style.window_px
+    for i, a in enumerate(names):
+        box = boxes[a]
+        assert box[0] >= 0 and box[2] <= w and box[1] >= 0 and box[3] <= h, a
+        for b in names[i + 1 :]:
+            assert overlap(box, boxes[b]) == 0, (a, b)
+        for b, (x, y) in anchors.items():
+            assert not (box[0] <= x <= box[2] and box[1] <= y <= box[3]), (a, "covers", b)
+        x, y = anchors[a]
+        reach = math.hypot(max(box[0] - x, 0, x - box[2]), max(box[1] - y, 0, y - box[3]))
+        assert reach <= 2 * style.line_px * style.station_size, a  # next to its station
 
 
 def test_start_frames_the_camera_hides_the_panels_and_names_every_station(layout):
@@ -109,12 +177,12 @@ def test_start_frames_the_camera_hides_the_panels_and_names_every_station(layout
     assert ("camera", c.distance, c.yaw_deg, c.pitch_deg, c.target) in canvas.calls
     labels = {text: position for _, text, position, _, _ in canvas.texts()}
     assert len(canvas.texts()) == len(labels)  # one label per name
-    for name, st in layout.stations.items():
-        x, y, z = labels[name]
-        assert (x, y) == st.reach[:2] and z > st.reach[2]  # above the station's work point
     robot_only = set(layout.robot_stations) - set(layout.stations)
     assert set(labels) == set(layout.stations) | robot_only
-    assert [name for name, _, _ in station_labels(layout)] == list(labels)
+    assert [(n, p) for n, p, _ in station_labels(layout)] == list(labels.items())
+    for position in labels.values():  # in front of the whole cell, so that no body hides a text
+        assert viewer.projection.to_screen(position)[2] == pytest.approx(ViewerStyle().text_depth_m)
+    assert ViewerStyle().text_depth_m < ViewerStyle().near_m
 
 
 def test_in_direct_mode_the_window_calls_do_nothing_and_the_viewer_runs():
@@ -216,11 +284,70 @@ def test_texts_are_drawn_again_only_when_they_change():
     tired = _view(activity="working", task_id=12, task_type="fasten", fatigue=0.81, colour="red")
     assert viewer.show([tired, moving]) == 1
     assert canvas.texts()[-1][1] == "fatigue 0.81 (red)"
-    # A walking human's texts follow it, in steps of move_m (not on every millimetre).
+    # A walking human's texts follow it, in steps of move_px (not on every millimetre).
     walk = [_view(activity="travelling", station="packaging", position=(1.0 + 0.001 * k, 1.0, 0.95)) for k in range(10)]
     drawn = sum(viewer.show([w, moving]) for w in walk)
-    assert 2 <= drawn <= 4  # the new text and colour once, then at most one step of 5 cm in 1 cm
+    assert 2 <= drawn <= 4  # the new text and colour once, then at most one step of 6 px in 1 cm
     assert viewer.draws == 3 + 1 + 1 + drawn
+
+
+def _line_boxes(viewer: Viewer, placed) -> dict[str, list[tuple[float, float, float, float]]]:
+    """Each agent's lines as window boxes (a line starts at its pixel, on its baseline)."""
+    s = viewer.style
+    return {
+        agent: [
+            (x, y - s.line_px * s.agent_size, x + s.char_px * s.agent_size * len(text), y) for text, (x, y), _ in lines
+        ]
+        for agent, lines in placed.items()
+    }
+
+
+def _crowd(layout: CellLayout) -> list[AgentView]:
+    """Every operator shoulder to shoulder at the first station (30 cm apart), each on its way somewhere with a
+    long text, and every robot at its base: the crowd whose texts overlapped when each was drawn at a fixed
+    height over its agent."""
+    stand = next(iter(layout.stations.values())).stand
+    humans = [
+        _view(
+            id=f"human{k}",
+            activity="travelling",
+            station="quality_inspection",
+            task_id=10 + k,
+            task_type="station_3",
+            position=(stand[0] + 0.3 * k, stand[1], 0.95),
+        )
+        for k in range(layout.humans)
+    ]
+    robots = [
+        _view(id=f"robot{k}", kind="robot", fatigue=None, colour=None, position=tuple(layout.robot_bases[k]))
+        for k in range(layout.robots)
+    ]
+    return humans + robots
+
+
+def test_each_agents_texts_stay_next_to_it_and_clear_of_every_other_text(study_and_shift):
+    layout = study_and_shift
+    viewer = Viewer(Recorder(), layout)
+    crowd = _crowd(layout)
+    boxes = _line_boxes(viewer, viewer.layout_texts(crowd))
+    labels = [label_box(n, p, viewer.style.station_size, viewer.projection) for n, p, _ in viewer.labels]
+    line = viewer.style.line_px * viewer.style.agent_size
+    for v in crowd:
+        mine = boxes[v.id]
+        assert len(mine) == (2 if v.kind == "human" else 1)
+        others = [b for agent, bs in boxes.items() if agent != v.id for b in bs]
+        for box in mine:
+            assert all(overlap(box, o) == 0 for o in others + labels), v.id
+        # Next to the agent: the block's nearest edge within five lines of the agent's anchor (its head).
+        x, y, _ = viewer.projection.to_screen(viewer.anchor(v))
+        block = (min(b[0] for b in mine), min(b[1] for b in mine), max(b[2] for b in mine), max(b[3] for b in mine))
+        reach = math.hypot(max(block[0] - x, 0, x - block[2]), max(block[1] - y, 0, y - block[3]))
+        assert reach <= 5 * line, (v.id, reach)
+    # A step of 1 cm keeps every text where it was, beside its agent: no text hops to another side.
+    moved = [dataclasses.replace(v, position=(v.position[0] + 0.01, *v.position[1:])) for v in crowd]
+    again = _line_boxes(viewer, viewer.layout_texts(moved))
+    for agent, mine in boxes.items():
+        assert all(math.dist(a[:2], b[:2]) < 6 for a, b in zip(mine, again[agent], strict=True)), agent
 
 
 # ---------------------------------------------------------------------------------------------- the pacer
