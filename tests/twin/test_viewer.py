@@ -332,8 +332,11 @@ def test_each_agents_texts_stay_next_to_it_and_clear_of_every_other_text(study_a
     boxes = _line_boxes(viewer, viewer.layout_texts(crowd))
     labels = [label_box(n, p, viewer.style.station_size, viewer.projection) for n, p, _ in viewer.labels]
     line = viewer.style.line_px * viewer.style.agent_size
+    balls = [viewer.projection.to_screen(viewer.anchor(v))[:2] for v in crowd]  # the semaphore balls, the arms
     for v in crowd:
         mine = boxes[v.id]
+        for x, y in balls:  # every agent's anchor stays in sight
+            assert not any(b[0] <= x <= b[2] and b[1] <= y <= b[3] for b in mine), v.id
         assert len(mine) == (2 if v.kind == "human" else 1)
         others = [b for agent, bs in boxes.items() if agent != v.id for b in bs]
         for box in mine:

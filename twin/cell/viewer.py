@@ -97,10 +97,14 @@ class ViewerStyle:
     station_rgb: RGB = (0.1, 0.1, 0.45)
     robot_station_rgb: RGB = (0.35, 0.35, 0.35)
     station_size: float = 1.1
-    human_anchor_m: float = 0.9  # an operator's texts are anchored this far above the pelvis: at the head
-    robot_anchor_m: float = 0.55  # a robot's above its base: over the folded arm
+    # An operator's texts are anchored this far above the pelvis: at the semaphore ball over the head (the
+    # cell draws it 0.35 m over the head's centre); a robot's over its base, at the folded arm. No text
+    # covers an agent's anchor, within anchor_px of it: the ball stays in sight.
+    human_anchor_m: float = 1.0
+    robot_anchor_m: float = 0.55
+    anchor_px: float = 22.0  # the ball (0.07 m) seen from 1.2 m: 22 px
     task_rgb: RGB = (0.05, 0.05, 0.05)
-    agent_size: float = 1.2
+    agent_size: float = 1.0
     move_px: float = 6.0  # a text follows its agent in steps of this (fewer re-draws while walking)
     # Texts stand this far in front of the eye, nearer than any point of the cell (near_m), so that no body
     # hides them; on screen they are where their pixels say (a text's size does not depend on its depth).
@@ -407,14 +411,16 @@ class Viewer:
         and an operator's fatigue below it, as one block next to the agent that overlaps no station label and
         no other agent's block."""
         s, view = self.style, self.projection
-        taken = list(self._label_boxes)
+        anchors = {v.id: view.to_screen(self.anchor(v))[:2] for v in views}
+        r = s.anchor_px
+        taken = list(self._label_boxes) + [(x - r, y - r, x + r, y + r) for x, y in anchors.values()]
         out = {}
         for v in views:
             lines = [(task_text(v), s.task_rgb)]
             fatigue = fatigue_text(v)
             if fatigue is not None:
                 lines.append(fatigue)
-            x, y, _ = view.to_screen(self.anchor(v))
+            x, y = anchors[v.id]
             w, h = text_size_px([t for t, _ in lines], s.agent_size, s)
             # The spot it had around its anchor, moved with the agent, while that is still free (a text that
             # hops about is hard to follow), as wide as it was if that is wider (so that a shorter line does
