@@ -215,6 +215,16 @@ def _wait_for_episodes(out: Path, proc: subprocess.Popen, n: int) -> None:
         time.sleep(0.02)
 
 
+def _assert_stopped_cleanly(proc: subprocess.Popen, out: Path) -> int:
+    """No worker outlived the driver, and only whole episodes were kept; their number."""
+    with pytest.raises(ProcessLookupError):
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            os.killpg(proc.pid, 0)
+            time.sleep(0.05)
+    return _assert_only_whole_episodes(out)
+
+
 def _assert_only_whole_episodes(out: Path) -> int:
     done = {key for key, _ in results._partition_keys(out / "summaries", ".json")}
     for table in ("cycles", "rounds", "timings"):
@@ -247,12 +257,7 @@ def test_ctrl_c_keeps_whole_episodes_and_stops_the_workers(reference, tmp_path):
     stdout, stderr = proc.communicate(timeout=30)
     assert proc.returncode == 130, stderr
     assert "interrupted" in stdout and "Traceback" not in stderr
-    with pytest.raises(ProcessLookupError):  # no worker outlived the driver
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
-            os.killpg(proc.pid, 0)
-            time.sleep(0.05)
-    finished = _assert_only_whole_episodes(tmp_path)
+    finished = _assert_stopped_cleanly(proc, tmp_path)
     assert finished < 12
     assert len(results.read_episodes(tmp_path)) == finished  # episodes.parquet was rebuilt on the way out
     assert not list(tmp_path.glob(".staging/*"))
@@ -276,12 +281,7 @@ def test_with_sigint_ignored_ctrl_c_does_nothing_and_sigterm_stops_it_cleanly(re
     stdout, stderr = proc.communicate(timeout=30)
     assert proc.returncode == 128 + signal.SIGTERM, stderr
     assert "stopped by SIGTERM" in stdout and "Traceback" not in stderr
-    with pytest.raises(ProcessLookupError):  # no worker outlived the driver
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
-            os.killpg(proc.pid, 0)
-            time.sleep(0.05)
-    finished = _assert_only_whole_episodes(tmp_path)
+    finished = _assert_stopped_cleanly(proc, tmp_path)
     assert 4 <= finished < 12
     assert len(results.read_episodes(tmp_path)) == finished  # episodes.parquet was rebuilt on the way out
     assert not list(tmp_path.glob(".staging/*"))
