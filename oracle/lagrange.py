@@ -57,6 +57,19 @@ ROOT, SEARCH, INCOMPLETE = 0, 1, 2  # how run() ended: bound closed at the root,
 
 
 @dataclass(frozen=True)
+class SearchLimits:
+    """How far :class:`oracle.HighsOracle` lets the Lagrangian search go: a search (the optimum's and the tie
+    rule's together) visiting more than ``max_nodes`` nodes stops and hands the instance to HiGHS's MIP (a
+    safety net: the most a logged shift round needed is in bench/oracle_rounds.py's output)."""
+
+    max_nodes: int = 200_000
+
+    def __post_init__(self) -> None:
+        if self.max_nodes < 1:
+            raise ValueError(f"max_nodes must be >= 1, got {self.max_nodes}")
+
+
+@dataclass(frozen=True)
 class LagrangianResult:
     """Winning bid indices (ascending) of the best allocation found; ``complete``: proven optimal (by the
     root bound, ``certificate`` "lagrangian", or by the finished search, "search"); ``bound``: the best
