@@ -196,9 +196,10 @@ class HighsOracle:
         bound proves a small instance ("enumeration"), HiGHS's MIP a larger one or a small one whose optimum is
         tied with another allocation (see :class:`EnumerationLimits`).
 
-        Ties (``enumeration.tie_tol`` > 0, the exact method's): the search returns, among the allocations worth
-        within ``tie_tol`` of the optimum, the one with the lexicographically greatest winner indicator vector
-        (see :mod:`oracle.lagrange`); the value is the same to within ``tie_tol`` whichever is chosen.
+        Ties (``enumeration.tie_tol`` > 0, the exact method's): an incumbent proven optimal by a bound (the LP's
+        or the Lagrangian's) is kept; an optimum that the search had to find is, among the allocations worth
+        within ``tie_tol`` of it, the one with the lexicographically greatest winner indicator vector (see
+        :mod:`oracle.lagrange`); the value is the same to within ``tie_tol`` whichever is chosen.
 
         Each certificate holds for coalition bids as it stands: the incumbent's feasibility is checked against
         every agent's capacity over the bids naming it, the LP has the model's capacity rows (a coalition bid in

@@ -29,10 +29,14 @@ Feasibility is the one of ``WDPInstance.violations`` (capacity within ``CAPACITY
 ``IMPROVE_TOL`` of the summed values, and a node is pruned only when its bound is no better than that, so a
 proven optimum never loses to rounding.
 
-Ties (``tie_tol`` > 0): among the allocations worth at least ``optimum - tie_tol * max(1, |optimum|)``, the
-one whose winner indicator vector ``(x_0, x_1, ...)`` is lexicographically greatest: bid 0 wins if any tied
-allocation has it, then bid 1 if any tied allocation with that choice has it, and so on. A second search,
-take-first in bid index order with the same bound, finds it: its first allocation above the threshold.
+Ties (``tie_tol`` > 0, the exact method's, which allocates the oracle's winners): an incumbent that the root
+bound proves optimal is kept (as :class:`oracle.HighsOracle` keeps one that the LP proves optimal). Otherwise,
+once the search has found the optimum, the allocation chosen is, among those worth at least ``optimum -
+tie_tol * max(1, |optimum|)``, the one whose winner indicator vector ``(x_0, x_1, ...)`` is lexicographically
+greatest: bid 0 wins if any tied allocation has it, then bid 1 if any tied allocation with that choice has it,
+and so on. A second search with the same bound and branching finds it: it prunes only below the threshold, so
+it meets every tied allocation, and keeps the greatest. With ``tie_tol`` = 0 the search keeps the first
+optimum it finds.
 """
 
 from __future__ import annotations
@@ -414,7 +418,7 @@ def _run(
             lead = aptr[j]
             for q in range(lead + 1, aptr[j + 1]):
                 mu[q] -= s * ((1.0 if ysl[q] else 0.0) - (1.0 if ysl[lead] else 0.0))
-    if best_bound <= best_value + eps and tie_tol <= 0.0:
+    if best_bound <= best_value + eps:
         return np.flatnonzero(best), ROOT, best_bound, 0, 0, iterations
 
     lam[:] = best_lam
@@ -428,39 +432,44 @@ def _run(
         for q in range(aptr[j], aptr[j + 1]):
             if not ysl[q]:
                 forced[j] += share[q]
-    nodes = 0
-    status = ROOT
-    fixed = 0
     args = (ptr, tasks, aptr, agents, dur, group, values, r, lam, limit, slot_ptr, slots, slot_bid, share, wt)
-    if not bound_root <= best_value + eps:
-        # Reduced-cost fixing against the incumbent, then the search.
-        keep = np.zeros(m, np.bool_)
-        for j in range(m):
-            keep[j] = usable[j] and bound_root + forced[j] > best_value + eps
-        fixed = m - int(keep.sum())
-        cand = np.flatnonzero(keep)
-        cand = cand[np.argsort(-r[cand], kind="mergesort")]
-        best_value, nodes, st = _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_nodes)
-        if st == 1:
-            return np.flatnonzero(best), INCOMPLETE, bound_root, nodes, fixed, iterations
-        status = SEARCH
+    # Reduced-cost fixing against the incumbent, then the search.
+    keep = np.zeros(m, np.bool_)
+    for j in range(m):
+        keep[j] = usable[j] and bound_root + forced[j] > best_value + eps
+    fixed = m - int(keep.sum())
+    cand = np.flatnonzero(keep)
+    cand = cand[np.argsort(-r[cand], kind="mergesort")]
+    best_value, nodes, st = _search(
+        best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_nodes, False, 0.0
+    )
+    if st == 1:
+        return np.flatnonzero(best), INCOMPLETE, bound_root, nodes, fixed, iterations
     if tie_tol > 0.0:
-        # The tie rule: the first allocation worth at least the threshold, take-first in bid index order.
+        # The tie rule: the lexicographically greatest allocation worth at least the threshold (bids that can be
+        # in none fixed out as above).
         threshold = best_value - tie_tol * max(1.0, abs(best_value))
-        keep = np.zeros(m, np.bool_)
         for j in range(m):
             keep[j] = usable[j] and bound_root + forced[j] + eps >= threshold
-        order = np.flatnonzero(keep)
-        found = np.zeros(m, np.bool_)
-        more, st = _tie_search(
-            found, threshold, eps, max(max_nodes - nodes, 1), order, args, n_groups, work, knap_nodes
+        cand = np.flatnonzero(keep)
+        cand = cand[np.argsort(-r[cand], kind="mergesort")]
+        _, more, st = _search(
+            best, best_value, eps, max(max_nodes - nodes, 1), cand, args, n_groups, work, knap_nodes, True, threshold
         )
         nodes += more
         if st == 1:
             return np.flatnonzero(best), INCOMPLETE, bound_root, nodes, fixed, iterations
-        if st == 2:
-            best = found
-    return np.flatnonzero(best), status, bound_root, nodes, fixed, iterations
+    return np.flatnonzero(best), SEARCH, bound_root, nodes, fixed, iterations
+
+
+@njit(cache=True)
+def _lex_greater(a, b):
+    """Whether indicator vector ``a`` is lexicographically greater than ``b`` (at the first bid where they
+    differ, ``a`` has it)."""
+    for j in range(a.size):
+        if a[j] != b[j]:
+            return a[j]
+    return False
 
 
 @njit(cache=True)
@@ -560,12 +569,17 @@ def _release(j, args, taken, used, closed, chosen, used_before):
 
 
 @njit(cache=True)
-def _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_nodes):
+def _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_nodes, rival, threshold):
     """Depth-first search that branches (take, then leave) on a bid the node's subproblems disagree on; a node
     whose subproblems' choice is a feasible allocation is resolved by it when that reaches the bound, else it
     branches on the best bid that could win a priced task the choice leaves free. Improves ``best`` (in place)
     while an allocation beats it by more than ``eps``; returns (best value, nodes, status 0: exhausted, 1:
-    ``max_nodes`` ran out)."""
+    ``max_nodes`` ran out).
+
+    ``rival``: the tie rule instead. Every allocation worth at least ``threshold`` is the chosen set of some
+    node (the branching partitions the allocations, and a node is pruned only when its bound is below the
+    threshold, never resolved by its subproblems' choice), so keeping the lexicographically greatest chosen set
+    above the threshold in ``best`` (which starts as one such allocation) finds the rule's choice."""
     ptr, tasks, aptr, agents = args[:4]
     values, r, lam, limit = args[6:10]
     m = values.size
@@ -594,16 +608,28 @@ def _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_n
             if nodes > max_nodes:
                 return best_value, nodes, 1
             cur = value_at[d]
-            if cur > best_value + eps:
+            if rival:
+                if cur >= threshold and _lex_greater(chosen, best):
+                    best_value = cur
+                    best[:] = chosen
+            elif cur > best_value + eps:
                 best_value = cur
                 best[:] = chosen
             bound = cur + _node_bound(
                 cand, decided, args, taken, used, closed, usable, coverable, work, knap_nodes, ysl
             )
-            if bound <= best_value + eps:
+            if (bound + eps < threshold) if rival else (bound <= best_value + eps):
                 d -= 1
                 continue
             j = _branch_bid(cand, args, used, ysl, cover, load, cnt)
+            if j < 0 and rival:
+                for i in range(n):  # every allocation must be met: branch on any bid that still fits
+                    k = cand[i]
+                    if usable[k] and (j < 0 or r[k] > r[j]):
+                        j = k
+                if j < 0:
+                    d -= 1
+                    continue
             if j < 0:
                 # The subproblems' choice is feasible: an allocation of this subtree.
                 value = cur
@@ -654,67 +680,3 @@ def _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_n
         decided[bid_at[d]] = False
         d -= 1
     return best_value, nodes, 0
-
-
-@njit(cache=True)
-def _tie_search(best, threshold, eps, max_nodes, order, args, n_groups, work, knap_nodes):
-    """Take-first search in the fixed ``order``: the first leaf (every bid of ``order`` decided) worth at least
-    ``threshold`` goes into ``best``; returns (nodes, status 2: found, 0: none, 1: ``max_nodes`` ran out)."""
-    ptr, tasks, aptr, agents, dur, group, values = args[:7]
-    lam, limit = args[8], args[9]
-    m = values.size
-    n = order.size
-    n_tasks = lam.size
-    taken = np.zeros(n_tasks, np.bool_)
-    used = np.zeros(limit.size)
-    closed = np.zeros(max(n_groups, 1), np.bool_)
-    chosen = np.zeros(m, np.bool_)
-    decided = np.zeros(m, np.bool_)
-    usable = np.zeros(m, np.bool_)
-    coverable = np.zeros(n_tasks, np.bool_)
-    ysl = np.zeros(agents.size, np.bool_)
-    step = np.zeros(n + 1, np.int8)
-    value_at = np.zeros(n + 1)
-    used_before = np.zeros(agents.size)
-    nodes = 0
-    d = 0
-    while d >= 0:
-        if step[d] == 0:
-            nodes += 1
-            if nodes > max_nodes:
-                return nodes, 1
-            cur = value_at[d]
-            if d == n:
-                if cur >= threshold:
-                    best[:] = chosen
-                    return nodes, 2
-                d -= 1
-                continue
-            rest = order[d:]
-            bound = cur + _node_bound(
-                rest, decided, args, taken, used, closed, usable, coverable, work, knap_nodes, ysl
-            )
-            if bound + eps < threshold:
-                d -= 1
-                continue
-            step[d] = 1
-            j = order[d]
-            decided[j] = True
-            if _fits(j, ptr, tasks, aptr, agents, dur, group, limit, taken, used, closed):
-                _take(j, args, taken, used, closed, chosen, used_before)
-                value_at[d + 1] = cur + values[j]
-                d += 1
-                step[d] = 0
-                continue
-        if step[d] == 1:
-            j = order[d]
-            if chosen[j]:
-                _release(j, args, taken, used, closed, chosen, used_before)
-            step[d] = 2
-            value_at[d + 1] = value_at[d]
-            d += 1
-            step[d] = 0
-            continue
-        decided[order[d]] = False
-        d -= 1
-    return nodes, 0
