@@ -35,7 +35,13 @@ def logged_rounds() -> list[tuple[WDPInstance, float, float]]:
         bids = [
             Bid(int(a), part("bid_tasks")[p0:p1].tolist(), float(v), float(t), -1, (int(q),) if q >= 0 else ())
             for a, q, v, t, p0, p1 in zip(
-                lead, partner, part("bid_values"), part("bid_durations"), part("bid_ptr")[:-1], part("bid_ptr")[1:]
+                lead,
+                partner,
+                part("bid_values"),
+                part("bid_durations"),
+                part("bid_ptr")[:-1],
+                part("bid_ptr")[1:],
+                strict=True,
             )
         ]
         out.append(
