@@ -116,7 +116,9 @@ class HighsOracle:
     (:mod:`oracle.lagrange`), HiGHS's MIP only solving what runs out of its node limit; None: today's route
     before it, ``enumeration`` then says which instances the compiled branch and bound
     (:mod:`oracle.branch_bound`) proves rather than HiGHS's MIP (``EnumerationLimits(max_bids=0)`` turns it
-    off). ``enumeration.tie_tol`` is the tie tolerance of either route (0: any optimum will do).
+    off). ``enumeration.tie_tol`` > 0 says that ties matter (the exact method allocates the winners): the earlier
+    route then lets HiGHS's MIP choose among allocations within it of the optimum, the search applies its tie
+    rule with ``search.tie_tol``; 0: any optimum will do.
 
     ``lp_bound``: whether :meth:`check` solves the LP relaxation (HiGHS's simplex) on every round, as the first
     certificate and for the value it returns; without it the Lagrangian bound is the first certificate and
@@ -198,8 +200,8 @@ class HighsOracle:
 
         Ties (``enumeration.tie_tol`` > 0, the exact method's): an incumbent proven optimal by a bound (the LP's
         or the Lagrangian's) is kept; an optimum that the search had to find is, among the allocations worth
-        within ``tie_tol`` of it, the one with the lexicographically greatest winner indicator vector (see
-        :mod:`oracle.lagrange`); the value is the same to within ``tie_tol`` whichever is chosen.
+        within ``search.tie_tol`` (1e-9, relative) of it, the one with the lexicographically greatest winner
+        indicator vector (see :mod:`oracle.lagrange`).
 
         Each certificate holds for coalition bids as it stands: the incumbent's feasibility is checked against
         every agent's capacity over the bids naming it, the LP has the model's capacity rows (a coalition bid in
@@ -224,9 +226,10 @@ class HighsOracle:
                 return OracleResult(incumbent, welfare, OPTIMAL, lp, (time.perf_counter() - t0) * 1e3, "lp"), lp
         start = incumbent
         if self.search is not None:
-            found = lagrangian_search(inst, incumbent, self.search.max_nodes, self.enumeration.tie_tol)
+            tie_tol = self.search.tie_tol if self.enumeration.tie_tol > 0 else 0.0
+            found = lagrangian_search(inst, incumbent, self.search.max_nodes, tie_tol)
             if found.complete:
-                objective = _cross_checked(inst, found.winners, welfare, lp, tie_tol=self.enumeration.tie_tol)
+                objective = _cross_checked(inst, found.winners, welfare, lp, tie_tol=tie_tol)
                 bound = found.bound if found.certificate == "lagrangian" else objective
                 return OracleResult(
                     found.winners,

@@ -60,17 +60,26 @@ KNAPSACK_NODES = 2000
 ROOT, SEARCH, INCOMPLETE = 0, 1, 2  # how run() ended: bound closed at the root, search finished, node limit
 
 
+# The tie rule's tolerance (relative, absolute floor of the same size): allocations this close to the optimum
+# count as tied. Ties on the twin's rounds are ties to the last bits (a robot bundle valued at exactly the sum of
+# its parts, summed in another order), so this is far above rounding and far below any welfare that matters;
+# the exact method's welfare then stays within it of the maximum.
+RULE_TIE_TOL = 1e-9
+
+
 @dataclass(frozen=True)
 class SearchLimits:
-    """How far :class:`oracle.HighsOracle` lets the Lagrangian search go: a search (the optimum's and the tie
-    rule's together) visiting more than ``max_nodes`` nodes stops and hands the instance to HiGHS's MIP (a
-    safety net: the most a logged shift round needed is in bench/oracle_rounds.py's output)."""
+    """How :class:`oracle.HighsOracle` runs the Lagrangian search. ``max_nodes``: a search (the optimum's and the
+    tie rule's together) visiting more nodes stops and hands the instance to HiGHS's MIP (a safety net).
+    ``tie_tol``: the tie rule's tolerance, used when ties matter (``EnumerationLimits.tie_tol`` > 0, as the
+    master sets it for the exact method)."""
 
     max_nodes: int = 200_000
+    tie_tol: float = RULE_TIE_TOL
 
     def __post_init__(self) -> None:
-        if self.max_nodes < 1:
-            raise ValueError(f"max_nodes must be >= 1, got {self.max_nodes}")
+        if self.max_nodes < 1 or not self.tie_tol > 0:
+            raise ValueError(f"search limits must be max_nodes >= 1 and tie_tol > 0, got {self}")
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,9 @@ from wdp_strategies import instances, random_instances, subset_optimum
 
 from fatigue_auction.allocators import ALLOCATORS, Bid, WDPInstance
 from fatigue_auction.oracle import OPTIMAL, HighsOracle, SearchLimits, cvxpy_solve, lagrangian_search
-from fatigue_auction.oracle.branch_bound import TIE_TOL, EnumerationLimits
+from fatigue_auction.oracle.branch_bound import EnumerationLimits
 from fatigue_auction.oracle.highs import CERTIFY_TOL
+from fatigue_auction.oracle.lagrange import RULE_TIE_TOL as TIE_TOL
 
 DATA = Path(__file__).parent / "data" / "shift_rounds.npz"
 GREEDY = ("paper", "los", "local_search")  # the master's incumbent: the best of these
@@ -165,7 +166,9 @@ def test_tie_rule_on_hand_made_ties():
     )
     # Equal to the last bit only after rounding: 0.1 + 0.2 against 0.3 (a tie within TIE_TOL).
     rounding = WDPInstance.from_bids(2, [(0, [0, 1], 0.3), (1, [0], 0.1), (1, [1], 0.2)])
-    expected = {triangle: [0], parts: [0, 1], bundle_first: [0], capacity: [0, 3], rounding: [0]}
+    # 1e-7 apart (relative) is no tie: the better allocation wins although bid 0 is not in it.
+    near = WDPInstance.from_bids(2, [(0, [0, 1], 3.0), (1, [0], 1.0), (1, [1], 2.0000003)])
+    expected = {triangle: [0], parts: [0, 1], bundle_first: [0], capacity: [0, 3], rounding: [0], near: [1, 2]}
     for inst, winners in expected.items():
         assert lex_greatest_tied(inst) == winners
         best = subset_optimum(inst)
@@ -215,3 +218,5 @@ def test_node_limit_hands_the_round_to_highs(rounds):
     assert result.objective == pytest.approx(HighsOracle().check(inst, incumbent)[0].objective, rel=1e-9)
     with pytest.raises(ValueError, match="max_nodes"):
         SearchLimits(max_nodes=0)
+    with pytest.raises(ValueError, match="tie_tol"):
+        SearchLimits(tie_tol=0.0)
