@@ -176,7 +176,7 @@ def test_tie_rule_on_hand_made_ties():
             found = lagrangian_search(inst, np.array(incumbent, dtype=np.int64), tie_tol=TIE_TOL)
             assert found.complete
             if inst.welfare(np.array(incumbent, dtype=np.int64)) < best - TIE_TOL:  # a search: the rule decides
-                assert found.winners.tolist() == winners and found.certificate == "search"
+                assert found.winners.tolist() == winners
             else:  # an optimal incumbent (to the last bit or not): kept if the root bound proves it, else the rule's
                 assert found.winners.tolist() in (winners, incumbent)
         result, _ = HighsOracle().check(inst, np.array([inst.n_bids - 1]) if inst is not capacity else np.array([4]))
