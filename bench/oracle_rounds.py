@@ -9,8 +9,10 @@ where the queue grows to hundreds of tasks and every round holds all of it). Eac
 ``high_window`` / ``nominal_window``: every round cut to the bids on its ``--window`` oldest tasks (smallest
 workflow task ids), as a round of at most that many tasks would be.
 
-Every round is checked as the master checks it: ``HighsOracle.check(instance, incumbent)``, the incumbent the
-best of the greedy allocators the master runs on every round, the MIP's time limit the scenario's (1 s):
+Every round is checked as the master checks it for those methods: ``HighsOracle.check(instance, incumbent)``,
+the incumbent the best of the greedy allocators the master runs on every round, the MIP's time limit the
+scenario's (1 s), ties left to the solver (``EnumerationLimits(tie_tol=0.0)``: only the optimum's value is
+logged):
 
 - ``today``: the route before the Lagrangian search (``search=None``: LP, branch and bound up to 24 bids,
   HiGHS's MIP);
@@ -37,7 +39,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, warm_up
-from fatigue_auction.oracle import OPTIMAL, HighsOracle
+from fatigue_auction.oracle import OPTIMAL, EnumerationLimits, HighsOracle
 from fatigue_auction.twin.master import GREEDY, Episode, EpisodeOptions, OracleConfig
 from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.validation.campaign.episode import episode_output
@@ -146,10 +148,13 @@ def main() -> None:
     a = ap.parse_args()
     warm_up()
     limit = load_scenario("shift").section("oracle", OracleConfig).time_limit_s
+    # As the master builds it for the methods these rounds were logged with (paper, paper+shield): ties do not
+    # matter, only the optimum's value is logged.
+    ties = EnumerationLimits(tie_tol=0.0)
     oracles = {
-        "today": HighsOracle(time_limit=limit, search=None),
-        "new": HighsOracle(time_limit=limit),
-        "new_no_lp": HighsOracle(time_limit=limit, lp_bound=False),
+        "today": HighsOracle(time_limit=limit, enumeration=ties, search=None),
+        "new": HighsOracle(time_limit=limit, enumeration=ties),
+        "new_no_lp": HighsOracle(time_limit=limit, enumeration=ties, lp_bound=False),
     }
     tables: dict[str, list[Path]] = {}
     with tempfile.TemporaryDirectory() as tmp:
