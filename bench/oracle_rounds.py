@@ -40,7 +40,9 @@ import pyarrow.parquet as pq
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, warm_up
 from fatigue_auction.oracle import OPTIMAL, EnumerationLimits, HighsOracle
-from fatigue_auction.twin.master import GREEDY, Episode, EpisodeOptions, OracleConfig
+from fatigue_auction.twin.episode_config import EpisodeOptions, OracleConfig
+from fatigue_auction.twin.master import Episode
+from fatigue_auction.twin.methods import GREEDY
 from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.validation.campaign.episode import episode_output
 from fatigue_auction.validation.campaign.results import write_parquet

@@ -101,7 +101,9 @@ def parse_fmu_map(text: str) -> VariableMap:
         if role in roles:
             raise ValueError(f"--fmu-map {text!r}: role {role!r} given twice")
         roles[role] = name
-    return VariableMap.coerce(roles)  # type: ignore[return-value]
+    vmap = VariableMap.coerce(roles)
+    assert vmap is not None  # (a mapping always gives a map)
+    return vmap
 
 
 @dataclass
@@ -243,7 +245,7 @@ def open_checked(
         raise FMUCheckError(path, blocking(found))
     chosen = choose_interface(md, interface)
     if isinstance(chosen, Finding):
-        raise FMUCheckError(path, blocking(found) + [chosen])
+        raise FMUCheckError(path, [*blocking(found), chosen])
     vmap = VariableMap.coerce(variable_map) or _default_map(md)
     found += check_variable_map(md, vmap)
     built = False
@@ -295,8 +297,8 @@ def choose_interface(md: ModelDescription, interface: Interface | None) -> Inter
 
 
 # Checked FMUs of this process by (path, content, map, limit, interface, strictness), extracted under one
-# temporary folder removed at exit: a campaign worker opens the same FMU for every region of every episode, and the checks, the
-# extraction (and a source FMU's build) depend on nothing else.
+# temporary folder removed at exit: a campaign worker opens the same FMU for every region of every episode,
+# and the checks, the extraction (and a source FMU's build) depend on nothing else.
 _CHECKED: dict[tuple, CheckedFMU] = {}
 _CHECKED_LOCK = threading.Lock()
 _EXTRACTED: list[tempfile.TemporaryDirectory] = []
@@ -323,11 +325,11 @@ def checked_fmu(
     with _CHECKED_LOCK:
         if key not in _CHECKED:
             if not _EXTRACTED:
-                folder = tempfile.TemporaryDirectory(prefix="fatigue-fmu-")
+                extracted = tempfile.TemporaryDirectory(prefix="fatigue-fmu-")
                 # Removed at exit also in a pool's worker, which ends through os._exit (no atexit handlers)
                 # after running multiprocessing's own finalizers.
-                multiprocessing.util.Finalize(None, folder.cleanup, exitpriority=0)
-                _EXTRACTED.append(folder)
+                multiprocessing.util.Finalize(None, extracted.cleanup, exitpriority=0)
+                _EXTRACTED.append(extracted)
             folder = Path(tempfile.mkdtemp(dir=_EXTRACTED[0].name))  # a fresh one even after a failed check
             _CHECKED[key] = open_checked(path, folder, variable_map, max_bytes, interface=interface, strict=strict)
         return _CHECKED[key]
@@ -336,7 +338,10 @@ def checked_fmu(
 def check_variable_map(md: ModelDescription, vmap: VariableMap) -> list[Finding]:
     """Blocking findings about the mapped variables: missing, or of the wrong causality, type or variability."""
     variables = _variables(md)
-    wanted = [("load", vmap.load, "input", FLOAT_TYPES), ("fatigue", vmap.fatigue, "output", FLOAT_TYPES)]
+    wanted: list[tuple[str, str, str, tuple[str, ...]]] = [
+        ("load", vmap.load, "input", FLOAT_TYPES),
+        ("fatigue", vmap.fatigue, "output", FLOAT_TYPES),
+    ]
     if vmap.rest:
         wanted.append(("rest", vmap.rest, "input", ("Boolean",)))
     found = []

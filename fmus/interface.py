@@ -20,10 +20,12 @@ class FatigueModel(Protocol):
     ``predict_tasks`` is asked through it."""
 
     fatigue: float
+    time: float  # the simulated seconds it has been stepped to
 
     def set_load(self, tl: float, rest: bool | None = None) -> None: ...
     def step(self, h: float) -> float: ...
     def predict_each(self, segments: Sequence[tuple[float, float]]) -> list[float]: ...
+    def outputs(self) -> dict[str, float]: ...
     def close(self) -> None: ...
 
 
@@ -60,7 +62,7 @@ class FatigueFMUError(RuntimeError):
 
 
 def _rebuild_error(
-    cls: type, message: str, path: str, variable: Any, time: Any, value: Any, code: str | None = None
+    cls: type[FatigueFMUError], message: str, path: str, variable: Any, time: Any, value: Any, code: str | None = None
 ) -> FatigueFMUError:
     err = cls.__new__(cls)
     RuntimeError.__init__(err, message)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -18,8 +19,11 @@ from fatigue_auction.oracle.lagrange import SearchLimits, lagrangian_search, war
 from fatigue_auction.oracle.model import IPArrays, ip_arrays
 from fatigue_auction.oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
+# A HiGHS option's value, as Highs.setOptionValue takes it.
+OptionValue = bool | int | float | str
+
 # Always on: an oracle must not stop at HiGHS's default 1e-4 relative gap, and must not print.
-BASE_OPTIONS: dict[str, object] = {"output_flag": False, "mip_rel_gap": 0.0, "mip_abs_gap": 0.0}
+BASE_OPTIONS: dict[str, OptionValue] = {"output_flag": False, "mip_rel_gap": 0.0, "mip_abs_gap": 0.0}
 
 # Measured on this project's instances (bench/wdp.py; tests/test_oracle.py checks that they return the same
 # optimum as HiGHS's defaults on every test instance). On small MIPs most of HiGHS's time is fixed cost:
@@ -28,11 +32,11 @@ BASE_OPTIONS: dict[str, object] = {"output_flag": False, "mip_rel_gap": 0.0, "mi
 #   instance took 8 ms per run with the default pool on the loaded machine, 0.5 ms with one thread (equal
 #   when the machine is idle);
 # - presolve off and no feasibility-jump heuristic: ~1-4 ms less per run on 20x200 and smaller.
-FAST_OPTIONS: dict[str, object] = {"threads": 1, "presolve": "off", "mip_heuristic_run_feasibility_jump": False}
+FAST_OPTIONS: dict[str, OptionValue] = {"threads": 1, "presolve": "off", "mip_heuristic_run_feasibility_jump": False}
 
 # For the LP relaxation: the same reasoning, and the dual simplex (no IPM start-up); 203 us against 375 us
 # with defaults per logged co-simulation round (tests/test_oracle.py checks equal LP values).
-LP_OPTIONS: dict[str, object] = {"threads": 1, "presolve": "off", "solver": "simplex"}
+LP_OPTIONS: dict[str, OptionValue] = {"threads": 1, "presolve": "off", "solver": "simplex"}
 
 # How far above an incumbent's welfare the LP bound may be and still certify the incumbent optimal
 # (relative, with an absolute floor of the same size): far below any welfare difference that matters and
@@ -43,35 +47,35 @@ CERTIFY_TOL = 1e-9
 # branch and bound before the two are called inconsistent: HiGHS's primal/dual feasibility tolerances (1e-7).
 CROSS_CHECK_TOL = 1e-6
 
-_banner_shown = False
-
 DEFAULT_SEARCH = SearchLimits()
 
 
 def new_highs() -> highspy.Highs:
-    """A Highs object, with the copyright banner HiGHS prints on its first construction kept off stdout.
+    """A Highs object, with the copyright banner HiGHS prints on its first construction kept off stdout."""
+    _swallow_banner()
+    return highspy.Highs()
 
-    The banner would corrupt ``--json`` output. It is printed once per process, so only the first call
-    needs the redirect (cvxpy's own Highs objects are then silent too).
+
+@functools.cache
+def _swallow_banner() -> None:
+    """Construct one Highs object with stdout sent to /dev/null, once per process.
+
+    HiGHS prints its banner on its first construction only, and the banner would corrupt ``--json`` output
+    (cvxpy's own Highs objects are then silent too).
     """
-    global _banner_shown
-    if _banner_shown:
-        return highspy.Highs()
     sys.stdout.flush()
     saved = os.dup(1)
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
-        h = highspy.Highs()
+        highspy.Highs()
     finally:
         os.dup2(saved, 1)
         os.close(saved)
         os.close(devnull)
-    _banner_shown = True
-    return h
 
 
-def configured_highs(options: Mapping[str, object]) -> highspy.Highs:
+def configured_highs(options: Mapping[str, OptionValue]) -> highspy.Highs:
     h = new_highs()
     for name, value in {**BASE_OPTIONS, **options}.items():
         if h.setOptionValue(name, value) != highspy.HighsStatus.kOk:
@@ -130,7 +134,7 @@ class HighsOracle:
     def __init__(
         self,
         time_limit: float | None = None,
-        options: Mapping[str, object] | None = None,
+        options: Mapping[str, OptionValue] | None = None,
         warm_start: bool = True,
         enumeration: EnumerationLimits = EnumerationLimits(),
         search: SearchLimits | None = DEFAULT_SEARCH,
@@ -293,6 +297,17 @@ class ReusedLP:
     unchanged (tests/test_oracle.py compares it with a fresh model's on sequences of rounds).
     """
 
+    # The kept model's update arrays, set when a model is passed (read only while _structure matches).
+    _n_cols: int
+    _cols: np.ndarray
+    _n_cap: int
+    _cap_agents: np.ndarray
+    _cap_rows: np.ndarray
+    _cap_lower: np.ndarray
+    _coeff_cols: np.ndarray
+    _coeff: list[tuple[int, int]]
+    _durations: np.ndarray
+
     def __init__(self) -> None:
         self.h = configured_highs(LP_OPTIONS)
         self._structure: tuple | None = None
@@ -304,14 +319,17 @@ class ReusedLP:
         if structure == self._structure:
             h.changeColsCost(self._n_cols, self._cols, inst.values)
             if self._n_cap:
-                h.changeRowsBounds(self._n_cap, self._cap_rows, self._cap_lower, inst.capacities[self._cap_agents])
+                # highspy 1.16's stubs leave out changeRowsBounds, which its binding has.
+                h.changeRowsBounds(  # type: ignore[attr-defined]
+                    self._n_cap, self._cap_rows, self._cap_lower, inst.capacities[self._cap_agents]
+                )
             # Only the durations that changed (a quarter of them from one co-simulation round to the next):
             # each changeCoeff costs microseconds.
             durations = inst.durations[self._coeff_cols]
             changed = np.flatnonzero(durations != self._durations).tolist()
             if changed:
                 change, coeff = h.changeCoeff, self._coeff
-                for k, duration in zip(changed, durations[changed].tolist()):
+                for k, duration in zip(changed, durations[changed].tolist(), strict=True):
                     change(*coeff[k], duration)
                 self._durations = durations
             if h.run() != highspy.HighsStatus.kError and h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
@@ -332,13 +350,13 @@ class ReusedLP:
         # it names (a coalition bid has one per agent).
         if inst.has_coalitions:
             bid_of = np.repeat(np.arange(inst.n_bids), np.diff(inst.bid_agent_ptr))
-            k = np.flatnonzero(inst.durations[bid_of] > 0)
-            self._coeff_cols, named = bid_of[k], inst.bid_agents[k]
+            positive = np.flatnonzero(inst.durations[bid_of] > 0)
+            self._coeff_cols, named = bid_of[positive], inst.bid_agents[positive]
         else:
             self._coeff_cols = np.flatnonzero(inst.durations > 0)
             named = inst.bid_agent[self._coeff_cols]
         rows = arrays.capacity_row0 + np.searchsorted(agents, named)
-        self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist()))
+        self._coeff = list(zip(rows.tolist(), self._coeff_cols.tolist(), strict=True))
         self._durations = inst.durations[self._coeff_cols]
         self._structure = structure
         return h.getObjectiveValue()
@@ -362,6 +380,7 @@ def _structure(inst: WDPInstance) -> tuple:
 def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> highspy.HighsStatus:
     if h.passModel(lp) == highspy.HighsStatus.kError:
         raise OracleError("HiGHS rejected the model")
+    sol = None
     if start is not None:
         sol = highspy.HighsSolution()
         x = np.zeros(lp.num_col_)
@@ -374,7 +393,7 @@ def _run(h: highspy.Highs, lp: highspy.HighsLp, start: np.ndarray | None) -> hig
         # "threads" value fails. Solves here are sequential, so resizing the pool between them is safe.
         highspy.Highs.resetGlobalScheduler(True)
         h.passModel(lp)
-        if start is not None:
+        if sol is not None:
             h.setSolution(sol)
         run = h.run()
         if run == highspy.HighsStatus.kError:
@@ -392,12 +411,11 @@ def _checked_welfare(inst: WDPInstance, winners: np.ndarray, reported: float) ->
     return welfare
 
 
-_default: HighsOracle | None = None
-
-
 def lp_bound(inst: WDPInstance) -> float:
     """LP-relaxation value of ``inst`` (>= the optimum), from a module-wide solver."""
-    global _default
-    if _default is None:
-        _default = HighsOracle()
-    return _default.lp_bound(inst)
+    return _default_oracle().lp_bound(inst)
+
+
+@functools.cache
+def _default_oracle() -> HighsOracle:
+    return HighsOracle()

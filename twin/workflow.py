@@ -8,7 +8,7 @@ running -> done), which the conservation test checks after every cycle of an epi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Literal
@@ -72,6 +72,10 @@ class TaskType:
     def station(self, agent: AgentKind | str) -> str:
         return self.human_station if agent == AgentKind.HUMAN else self.robot_station
 
+    def loads_at(self, complexity: int) -> dict[str, float]:
+        """The target load per body region of a task of this type with ``complexity`` (0, 1 or 2)."""
+        return {region: tl[complexity] for region, tl in self.loads.items()}
+
 
 @dataclass(frozen=True)
 class WorkflowConfig:
@@ -115,6 +119,12 @@ class WorkflowConfig:
         return scenario.section("workflow", cls)
 
     @property
+    def one_task_per_product(self) -> bool:
+        """Whether every product is a single task (Poisson arrivals: each arrival is a product of its one task), so
+        that a product is done exactly when its task is and product counts and rates are the task ones."""
+        return self.arrivals == "poisson"
+
+    @property
     def arriving(self) -> list[str]:
         """The task types that arrive on their own with Poisson arrivals."""
         return [n for n in self.type_names if self.tasks[n].mean_interarrival_s > 0]
@@ -148,6 +158,10 @@ class WorkflowConfig:
     def human_duration(self, drawn_s: float, fatigue: float, skill: int) -> float:
         """Human work time: slower when tired, faster when skilled (skill l in {0, 1, 2})."""
         return drawn_s * (1.0 + self.fatigue_slowdown * fatigue) * (1.0 - self.skill_speedup * skill / 2.0)
+
+    def joint_loads(self, loads: Mapping[str, float]) -> dict[str, float]:
+        """A task's loads on the human in the collaborative mode (lighter by ``joint_load_factor``)."""
+        return {region: v * self.joint_load_factor for region, v in loads.items()}
 
 
 class State(IntEnum):
@@ -316,4 +330,4 @@ class Workflow:
         for ids in self._open_tasks.values():
             for i in ids:
                 out[tasks[i].state] += 1
-        return dict(zip(State, out))
+        return dict(zip(State, out, strict=True))

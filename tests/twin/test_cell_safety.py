@@ -9,14 +9,13 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from fatigue_auction.twin.distance import CULL_M, DistanceMonitor
+from fatigue_auction.twin.geometry import segment_distance
 from fatigue_auction.twin.safety import (
-    CULL_M,
-    DistanceMonitor,
     SafetyParams,
     classify,
     protective_distance,
     ramp,
-    segment_distance,
     slowdown_distance,
     speed_scale,
     stop_distance,
@@ -101,9 +100,9 @@ def test_classification_order():
 
 
 def test_bad_safety_values_are_named():
-    with pytest.raises(ScenarioError, match="safety.stop_speeds: must start at 0"):
+    with pytest.raises(ScenarioError, match=r"safety\.stop_speeds: must start at 0"):
         load_scenario().with_overrides({"safety.stop_speeds": [0.1, 0.25, 1.0]}).section("safety", SafetyParams)
-    with pytest.raises(ScenarioError, match="safety.substeps"):
+    with pytest.raises(ScenarioError, match=r"safety\.substeps"):
         load_scenario().with_overrides({"safety.substeps": 0}).section("safety", SafetyParams)
 
 
@@ -197,7 +196,7 @@ def test_segment_distance_matches_dense_sampling(p0, p1, q0, q1, degenerate):
 
 @pytest.mark.parametrize("body", ["robot", "human"])
 def test_forward_kinematics_matches_pybullet(cell, body):
-    from fatigue_auction.twin.safety import forward_kinematics
+    from fatigue_auction.twin.geometry import forward_kinematics
 
     tree = cell.sim.kinematic_tree(body)
     n = len(tree.parent)

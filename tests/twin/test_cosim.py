@@ -124,7 +124,7 @@ def test_baseline_ignores_fatigue_while_the_auction_does_not():
     for name, scenario in (("fresh", fresh), ("tired", tired)):
         for method in ("baseline", "paper"):
             _, log = episode(method, cycles=1500, scenario=scenario)
-            assignments[name, method] = list(zip(log.task_rows["task"], log.task_rows["agent"]))
+            assignments[name, method] = list(zip(log.task_rows["task"], log.task_rows["agent"], strict=True))
     assert assignments["fresh", "baseline"] == assignments["tired", "baseline"]
     assert assignments["fresh", "paper"] != assignments["tired", "paper"]
 
@@ -133,7 +133,9 @@ def human_share(model: str, f0: float) -> float:
     scenario = SCENARIO.with_overrides({**FROZEN, "bids.model": model, "human.fatigue_start": f0})
     _, log = episode("paper", cycles=1500, scenario=scenario)
     agents = log.task_rows["agent"]
-    either = [a for a, t in zip(agents, log.task_rows["type"]) if t in ("tray_loading", "pick", "part_transfer")]
+    either = [
+        a for a, t in zip(agents, log.task_rows["type"], strict=True) if t in ("tray_loading", "pick", "part_transfer")
+    ]
     return either.count("human") / len(either)
 
 
@@ -375,7 +377,7 @@ def test_a_task_longer_than_the_horizon_is_still_done(method):
     """With a human horizon shorter than every human task, the human-only first stage (material delivery)
     is still done: an idle agent may take one task longer than its horizon, alone."""
     scenario = SCENARIO.with_overrides({"agents.human_horizon_s": 3.0})
-    ep, log = episode(method, cycles=1200, scenario=scenario, cadence="event", oracle="off")
+    _, log = episode(method, cycles=1200, scenario=scenario, cadence="event", oracle="off")
     tasks = pd.DataFrame(log.task_rows)
     delivered = tasks[tasks["type"] == "material_delivery"]
     assert len(delivered) >= 2 and (delivered["agent"] == "human").all()
@@ -395,7 +397,7 @@ def test_an_idle_human_steps_out_of_a_robots_way():
             "workflow.tasks.material_delivery.baseline": "robot",
         }
     )
-    ep, log = episode("paper", cycles=300, scenario=scenario, cadence="event", oracle="off")
+    _, log = episode("paper", cycles=300, scenario=scenario, cadence="event", oracle="off")
     tasks = pd.DataFrame(log.task_rows)
     first = tasks[tasks["type"] == "material_delivery"].iloc[0]
     assert first["agent"] == "robot" and first["start_t"] < 5.0 and first["done_t"] < 20.0
@@ -426,5 +428,5 @@ def test_the_threshold_rule_gives_a_tired_human_no_work_and_fastest_the_quicker_
     assert len(done) > 10 and set(done.loc[done["agent"] == "human", "type"]).isdisjoint(robot_can)
     _, fresh = episode("threshold", cycles=1500, cadence="event", oracle="off")
     assert "human" in set(fresh.task_rows["agent"])
-    ep, fast = episode("fastest", cycles=1500, cadence="event", oracle="off")
+    _, fast = episode("fastest", cycles=1500, cadence="event", oracle="off")
     assert len(fast.task_rows["task"]) > 20 and not fast.rounds["cycle"]  # a rule: no auction rounds

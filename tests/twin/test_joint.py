@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -32,7 +33,9 @@ def run(method: str, scenario=SHIFT, cycles: int = 9000, seed: int = 1, **option
 def intervals(log) -> dict[str, list[tuple[float, float]]]:
     """Per agent, the (start, done) of the tasks it took part in."""
     out: dict[str, list] = {}
-    for ids, start, done in zip(log.task_rows["agent_id"], log.task_rows["start_t"], log.task_rows["done_t"]):
+    for ids, start, done in zip(
+        log.task_rows["agent_id"], log.task_rows["start_t"], log.task_rows["done_t"], strict=True
+    ):
         for agent in ids.split("+"):
             out.setdefault(agent, []).append((start, done))
     return out
@@ -50,21 +53,21 @@ def fastest():
     mp = pytest.MonkeyPatch()
     mp.setattr(HumanFatigue, "set_loads", spy)
     try:
-        return run("fastest") + (loads,)
+        return (*run("fastest"), loads)
     finally:
         mp.undo()
 
 
 def test_the_fastest_rule_gives_tasks_to_pairs_and_they_finish(fastest):
-    ep, log, out, _ = fastest
+    _, log, out, _ = fastest
     kinds = Counter(log.task_rows["agent"])
     assert kinds["joint"] >= 10 and kinds["human"] > 0 and kinds["robot"] > 0
-    joint = [a for a, k in zip(log.task_rows["agent_id"], log.task_rows["agent"]) if k == "joint"]
+    joint = [a for a, k in zip(log.task_rows["agent_id"], log.task_rows["agent"], strict=True) if k == "joint"]
     assert all(a.count("+") == 1 and a.startswith("human") and "+robot" in a for a in joint)
     # An agent of a joint task does nothing else meanwhile: nobody's tasks overlap.
     for agent, spans in intervals(log).items():
         spans.sort()
-        assert all(b[0] >= a[1] for a, b in zip(spans, spans[1:])), agent
+        assert all(b[0] >= a[1] for a, b in pairwise(spans)), agent
     assert out.summary["joint_tasks"] == kinds["joint"]
     assert out.summary["tasks_done"] == sum(kinds.values())
     # Both agents of a joint task are busy with it (the humans under their pseudonyms).
@@ -75,7 +78,7 @@ def test_the_fastest_rule_gives_tasks_to_pairs_and_they_finish(fastest):
 
 
 def test_a_joint_task_loads_its_human_at_the_joint_factor(fastest):
-    ep, log, _, loads = fastest
+    _, _, _, loads = fastest
     # The loads a station's task puts on a human alone (complexity 0, 1, 2), and at the joint factor.
     alone = {tuple(sorted((r, v[c]) for r, v in t.loads.items())) for t in FACTORS.tasks.values() for c in range(3)}
     joint = {
@@ -83,7 +86,7 @@ def test_a_joint_task_loads_its_human_at_the_joint_factor(fastest):
         for t in FACTORS.tasks.values()
         for c in range(3)
     }
-    given = {tuple(sorted(l.items())) for _, l in loads if l}
+    given = {tuple(sorted(load.items())) for _, load in loads if load}
     assert given & joint and given & alone and given <= alone | joint
 
 
@@ -99,7 +102,7 @@ def test_the_event_engine_runs_the_joint_episode_of_the_step_loop():
 
 
 def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds_alike():
-    ep, log, out = run("paper", CHEAP_JOINT, cycles=12000)
+    _, log, _ = run("paper", CHEAP_JOINT, cycles=12000)
     assert "joint" in log.task_rows["agent"]
     assert any("+" in a for a in log.decision_rows["agent"])
     r = log.rounds
@@ -119,7 +122,9 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
             capacities=r["capacities"][k],
             xor_group=np.full(r["n_bids"][k], -1),
             bid_agent_ptr=np.concatenate([[0], np.cumsum([1 + (q >= 0) for q in partner])]),
-            bid_agents=[a for a, q in zip(r["bid_agent"][k], partner) for a in ((a, q) if q >= 0 else (a,))],
+            bid_agents=[
+                a for a, q in zip(r["bid_agent"][k], partner, strict=True) for a in ((a, q) if q >= 0 else (a,))
+            ],
         )
         assert inst.has_coalitions
         a, b = highs.solve(inst), cvx.solve(inst)
@@ -130,7 +135,7 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
 
 def test_the_shield_covers_joint_work():
     scenario = SHIFT.with_overrides({"shield.threshold": 0.27})
-    ep, log, out = run("fastest+shield", scenario, cycles=3000)
+    ep, log, _ = run("fastest+shield", scenario, cycles=3000)
     each = max(float(np.nanmax(v)) for k, v in log.fatigue_columns.items() if k.endswith("_fatigue"))
     assert each <= ep.shield.limit + 1e-4
     agents = log.proposal_rows["agent"]
@@ -150,5 +155,5 @@ def test_joint_keys_are_checked():
         with pytest.raises(ScenarioError, match=message):
             WorkflowConfig.from_scenario(SHIFT.with_overrides(over))
     lone = load_scenario().with_overrides({"workflow.tasks.material_delivery.joint": True})
-    with pytest.raises(ScenarioError, match="joint.*both a human_station and a robot_station"):
+    with pytest.raises(ScenarioError, match=r"joint.*both a human_station and a robot_station"):
         WorkflowConfig.from_scenario(lone)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -65,7 +66,7 @@ def test_round_trip_with_partition_columns(tmp_path):
     with pytest.raises(ResultsError, match="no column 'energy'"):
         read_table(tmp_path, "cycles", columns=["energy"])
     assert results.list_tables(tmp_path) == ["cycles", "timings"]
-    with pytest.raises(ResultsError, match="no table 'cycle' .tables: cycles, timings"):
+    with pytest.raises(ResultsError, match=r"no table 'cycle' \(tables: cycles, timings\)"):
         read_table(tmp_path, "cycle")
 
     episodes = read_episodes(tmp_path)
@@ -100,9 +101,10 @@ def test_two_directories_same_episodes_same_bytes(tmp_path):
     episodes = [(EpisodeSpec("paper", e, 100 + e), output(e)) for e in range(3)]
     write(tmp_path / "a", episodes)
     write(tmp_path / "b", episodes[::-1])  # written in another order
-    files = lambda d: {
-        p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".lock"
-    }
+
+    def files(d: Path) -> dict[Path, bytes]:
+        return {p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".lock"}
+
     assert files(tmp_path / "a") == files(tmp_path / "b") and len(files(tmp_path / "a")) == 10
 
 
@@ -128,22 +130,36 @@ def test_leftovers_of_a_crashed_writer_are_invisible_and_cleared(tmp_path):
     assert read_table(tmp_path, "cycles")["episode"].unique().tolist() == [0, 1]
 
 
-def test_ctrl_c_during_a_commit_waits_for_its_end(tmp_path, monkeypatch):
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test (Ctrl-C raises KeyboardInterrupt), whatever this process started
+    with: a non-interactive shell starts its background jobs with SIGINT ignored, and Python then installs none."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_during_a_commit_waits_for_its_end(tmp_path, monkeypatch, python_sigint, signum):
+    from fatigue_auction.validation.campaign.engine import _sigterm_stops_cleanly
+
     moves = []
     real_replace = os.replace
 
-    def replace_then_ctrl_c(src, dst):
+    def replace_then_signal(src, dst):
         if not moves:
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signum)
         moves.append(dst)
         real_replace(src, dst)
 
-    monkeypatch.setattr(results.os, "replace", replace_then_ctrl_c)
-    with ResultsWriter(tmp_path) as writer, pytest.raises(KeyboardInterrupt):
+    monkeypatch.setattr(results.os, "replace", replace_then_signal)
+    # SIGTERM as a campaign's driver handles it (run_campaign installs the handler around its writer).
+    with _sigterm_stops_cleanly(), ResultsWriter(tmp_path) as writer, pytest.raises(KeyboardInterrupt):
         writer.write_episode(EpisodeSpec("paper", 0, 1), output(0))
     assert len(moves) == 3  # cycles, timings, then the summary: all of them before the interrupt
     assert len(read_table(tmp_path, "cycles")) == 5
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
 def test_damaged_or_missing_files_are_named_and_skipped(tmp_path):

@@ -1,10 +1,17 @@
-"""The gap atlas's figures and Markdown report (the numbers come from :mod:`validation.atlas`'s rows)."""
+"""The gap atlas's files: its rows, worst instances, figures and Markdown report (the numbers come from
+:mod:`~fatigue_auction.validation.analysis.atlas`'s rows)."""
 
 from __future__ import annotations
+
+import os
+import platform
+from datetime import UTC, datetime
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from fatigue_auction.allocators.cats import write_cats
 from fatigue_auction.allocators.lp_greedy import LP_EPS
 from fatigue_auction.validation.analysis.atlas import (
     GREEDY_BOUND,
@@ -12,7 +19,6 @@ from fatigue_auction.validation.analysis.atlas import (
     Atlas,
     cell_summary,
     published_comparison,
-    utc_now,
 )
 from fatigue_auction.validation.analysis.figures import colour, plt, png
 
@@ -31,7 +37,7 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
     dists = list(dict.fromkeys(rows["distribution"]))
     names = atlas.allocators
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), sharex=True, sharey=True, squeeze=False)
-    for ax, name in zip(axes[0], names):
+    for ax, name in zip(axes[0], names, strict=True):
         if cell is not None and f"ratio_{name}" in cell:
             ax.scatter(
                 cell["n_bids"], cell[f"ratio_{name}"], s=6, c="0.6", alpha=0.3, lw=0, label="co-simulation rounds"
@@ -56,7 +62,7 @@ def figures(atlas: Atlas, cell: pd.DataFrame | None) -> dict[str, bytes]:
 
     summary = cell_summary(rows, names)
     fig, axes = plt.subplots(1, len(dists), figsize=(3.6 * len(dists), 3.4), sharey=True, squeeze=False)
-    for ax, dist in zip(axes[0], dists):
+    for ax, dist in zip(axes[0], dists, strict=True):
         s = summary[summary["distribution"] == dist]
         for name in names:
             t = s[s["allocator"] == name]
@@ -76,7 +82,7 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")  # a literal bar inside a Markdown table cell
 
 
-def _f(v: float, digits: int = 3) -> str:
+def _f(v: float | np.floating, digits: int = 3) -> str:
     return f"{v:.{digits}f}"
 
 
@@ -200,10 +206,10 @@ def markdown(
             "|---|---|---|---|---|---|",
         ]
         for name in ("paper", "los", "local_search"):
-            r = cell[f"ratio_{name}"].to_numpy()
+            x = cell[f"ratio_{name}"].to_numpy()
             lines.append(
-                f"| {_cell(LABELS[name])} | {r.size} | {_f(np.median(r))} | {_f(np.percentile(r, 10))} | "
-                f"{_f(r.min())} | {_f(np.mean(r >= GREEDY_BOUND), 3)} |"
+                f"| {_cell(LABELS[name])} | {x.size} | {_f(np.median(x))} | {_f(np.percentile(x, 10))} | "
+                f"{_f(x.min())} | {_f(np.mean(x >= GREEDY_BOUND), 3)} |"
             )
         lines.append("")
 
@@ -213,10 +219,60 @@ def markdown(
         "The instance with the lowest ratio of any allocator in each cell, as a CATS file:",
         "",
     ]
-    for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
+    for (dist, goods, bids), (_gen, i, name, ratio) in atlas.worst.items():
         lines.append(
             f"- {dist} {goods}x{bids}: instance {i}, {name} at {ratio:.3f} - "
             f"[`{worst_files[(dist, goods, bids)]}`](gap-atlas_files/{worst_files[(dist, goods, bids)]})"
         )
     lines.append("")
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------- writing
+def write_atlas(
+    atlas: Atlas, out_dir: str | Path, command: str, cell: pd.DataFrame | None = None, cell_source: str = ""
+) -> Path:
+    """Rows (``gap-atlas.parquet``), worst instances and figures (``gap-atlas_files/``) and the report
+    (``gap-atlas.md``) under ``out_dir``; returns the report's path."""
+    out = Path(out_dir)
+    files = out / "gap-atlas_files"
+    files.mkdir(parents=True, exist_ok=True)
+    atlas.rows.to_parquet(out / "gap-atlas.parquet", index=False)
+    worst_files = {}
+    for (dist, goods, bids), (gen, i, name, ratio) in atlas.worst.items():
+        path = files / f"worst_{dist}_{goods}x{bids}.cats"
+        write_cats(
+            gen.instance,
+            path,
+            gen.comment(seed=atlas.seed) + f"\ninstance {i}; lowest ratio {ratio!r} "
+            f"({name}); regenerate: fatigue-auction gap --generate {dist}:{goods}x{bids} "
+            f"--instances {i + 1} --seed {atlas.seed}",
+        )
+        worst_files[(dist, goods, bids)] = path.name
+    for name, image in figures(atlas, cell).items():
+        (files / name).write_bytes(image)
+    report = out / "gap-atlas.md"
+    report.write_text(markdown(atlas, command, machine(), worst_files, cell, cell_source))
+    return report
+
+
+def machine() -> str:
+    """CPU model, cores and the solver's version, for the report's header."""
+    from importlib.metadata import version
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, highspy {version('highspy')}"
+    )
+
+
+def utc_now() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")

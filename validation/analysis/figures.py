@@ -74,7 +74,7 @@ def fatigue_over_cycles(cycles: pd.DataFrame) -> Figure:
     the first 1000 cycles (the line drawn over the fitted range)."""
     fig, ax = plt.subplots(figsize=(8, 4.2))
     for method, g in per_cycle_mean(cycles, "fatigue").groupby("method"):
-        col = colour(method)
+        col = colour(str(method))
         c, v = g["cycle"].to_numpy(), g["value"].to_numpy()
         ax.plot(c, v, color=col, alpha=0.25, lw=0.7)
         ax.plot(c, moving_average(v), color=col, lw=1.8, label=f"{method} ({MOVING_AVERAGE}-cycle mean)")
@@ -103,7 +103,7 @@ def utilisation_over_cycles(cycles: pd.DataFrame) -> Figure:
         ax.plot(
             g["cycle"],
             moving_average(g["value"].to_numpy()),
-            color=colour(method),
+            color=colour(str(method)),
             lw=1.6,
             label=f"{method} (mean {g['value'].mean():.1f} %)",
         )
@@ -122,7 +122,7 @@ def safety_events(cycles: pd.DataFrame, methods: Sequence[str]) -> Figure:
     """Figure 10: every separation-violation and collision cycle, by episode (y) and cycle (x), per method."""
     events = cycles[cycles["cycle_class"].isin(list(CYCLE_CLASS_EVENTS))]
     fig, axes = plt.subplots(len(methods), 1, figsize=(8, 1.2 + 1.6 * len(methods)), sharex=True, squeeze=False)
-    for ax, method in zip(axes[:, 0], methods):
+    for ax, method in zip(axes[:, 0], methods, strict=True):
         mine = events[events["method"] == method]
         for klass, (label, colour, marker) in CYCLE_CLASS_EVENTS.items():
             e = mine[mine["cycle_class"] == klass]
@@ -139,7 +139,7 @@ def safety_events(cycles: pd.DataFrame, methods: Sequence[str]) -> Figure:
 def episode_boxplots(episodes: pd.DataFrame, metrics: Sequence[tuple[str, str]], methods: Sequence[str]) -> Figure:
     """Figure 11: per-episode box plots of ``(column, label)`` metrics, one panel each, methods side by side."""
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.1 * len(metrics), 3.8), squeeze=False)
-    for ax, (column, label) in zip(axes[0], metrics):
+    for ax, (column, label) in zip(axes[0], metrics, strict=True):
         data = [episodes.loc[episodes["method"] == m, column].dropna().to_numpy(float) for m in methods]
         ax.boxplot(data, tick_labels=list(methods), showmeans=True)
         ax.set_title(label, fontsize=9)
@@ -181,9 +181,10 @@ def ratio_vs_size(ratios: pd.DataFrame) -> Figure:
     :data:`MAX_POINTS` rounds per method, a seeded sample beyond)."""
     finite = ratios[np.isfinite(ratios["ratio"])]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for ax, size in zip(axes, ("n_bids", "n_tasks")):
-        for method, g in finite.groupby("method"):
+    for ax, size in zip(axes, ("n_bids", "n_tasks"), strict=True):
+        for method, rounds in finite.groupby("method"):
             rng = np.random.default_rng(0)  # seeded: the same results draw the same figure
+            g = rounds
             if len(g) > MAX_POINTS:
                 g = g.iloc[np.sort(rng.choice(len(g), MAX_POINTS, replace=False))]
             jitter = (rng.random(len(g)) - 0.5) * 0.3  # sizes are integers: spread the points a little
@@ -201,7 +202,7 @@ def ratio_vs_size(ratios: pd.DataFrame) -> Figure:
 def latency_distributions(timings: pd.DataFrame) -> Figure:
     """Allocator and oracle latency per round (log scale, ms) against the 100 ms budget and the 1 ms claim."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for ax, column, title in zip(axes, ("allocator_us", "oracle_us"), ("allocator", "oracle (exact)")):
+    for ax, column, title in zip(axes, ("allocator_us", "oracle_us"), ("allocator", "oracle (exact)"), strict=True):
         ms = timings[column].to_numpy(float) / 1e3 if column in timings else np.array([])
         ms = ms[np.isfinite(ms) & (ms > 0)]
         if ms.size:
@@ -211,7 +212,7 @@ def latency_distributions(timings: pd.DataFrame) -> Figure:
                 x = g[column].to_numpy(float) / 1e3
                 x = x[np.isfinite(x) & (x > 0)]
                 if x.size:
-                    ax.hist(x, bins=bins, alpha=0.5, color=colour(method), label=f"{method} (n={x.size})")
+                    ax.hist(x, bins=bins, alpha=0.5, color=colour(str(method)), label=f"{method} (n={x.size})")
         ax.axvline(CLAIM_MS, color="tab:green", ls=":", label="study's claim 1 ms")
         ax.axvline(BUDGET_MS, color="tab:red", ls="--", label="cycle budget 100 ms")
         ax.set(xscale="log", xlabel="ms per round", title=title)
@@ -228,8 +229,8 @@ def sensitivity_curve(frame: pd.DataFrame, param: str, metric: str) -> Figure:
     ``metric`` over runs, and optionally ``method`` (one curve each); the band is +-1 sd."""
     fig, ax = plt.subplots(figsize=(6, 3.8))
     groups = frame.groupby("method") if "method" in frame else [(metric, frame)]
-    for label, g in groups:
-        g = g.sort_values("value")
+    for label, curve in groups:
+        g = curve.sort_values("value")
         x, m, s = (g[c].to_numpy(float) for c in ("value", "mean", "sd"))
         col = colour(str(label))
         ax.plot(x, m, marker="o", color=col, label=str(label))
@@ -267,7 +268,7 @@ def fatigue_traces(traces: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarra
     maps a method to the hours of the points and a human's name to the values at them; the threshold is drawn
     as a horizontal line."""
     fig, axes = plt.subplots(1, len(traces), figsize=(5.2 * len(traces), 3.6), sharey=True, squeeze=False)
-    for ax, (method, (hours, humans)) in zip(axes[0], traces.items()):
+    for ax, (method, (hours, humans)) in zip(axes[0], traces.items(), strict=True):
         for i, (name, values) in enumerate(humans.items()):
             ax.plot(hours, values, lw=0.8, color=f"C{i}", label=name)
         ax.axhline(threshold, color="tab:red", ls="--", lw=1, label=f"threshold {threshold:g}")
@@ -326,7 +327,7 @@ def round_sizes(rounds: pd.DataFrame) -> Figure:
     """Histogram of the tasks per auction round (``rounds``: columns ``method``, ``n_tasks``), per method."""
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     top = int(rounds["n_tasks"].max()) if len(rounds) else 1
-    bins = np.arange(0.5, top + 1.5) if top <= 60 else 60
+    bins: int | list[float] = np.arange(0.5, top + 1.5).tolist() if top <= 60 else 60
     for method, g in rounds.groupby("method", sort=False):
         ax.hist(g["n_tasks"], bins=bins, alpha=0.5, color=colour(str(method)), label=f"{method} (n={len(g)})")
     ax.set(xlabel="tasks in the round", ylabel="rounds", title="Tasks per auction round")

@@ -9,14 +9,38 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import stats
 
 from fatigue_auction.allocators.agents import JOINT, AgentKind
 from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
 
 SLOPE_CYCLES = 1000  # the study fits the fatigue slope over the first 1000 cycles
+# Episode-summary columns that equal another by construction when every product is one task: the product one ->
+# the task one it repeats.
+PRODUCT_AS_TASK = {
+    "products_per_hour": "tasks_per_hour",
+    "products_per_hour_steady": "tasks_per_hour_steady",
+    "products_done": "tasks_done",
+    "products_done_steady": "tasks_done_steady",
+}
+
+
+def same_by_construction(scenario: Mapping[str, Any]) -> dict[str, str]:
+    """The metrics that episodes of ``scenario`` (its data, as a run's manifest records it) cannot tell apart from
+    another, each mapped to that other one: the product metrics to the task metrics when every product is one
+    task (:attr:`~fatigue_auction.twin.workflow.WorkflowConfig.one_task_per_product`). Reports show them once."""
+    from fatigue_auction.twin.scenario import Scenario, ScenarioError
+    from fatigue_auction.twin.workflow import WorkflowConfig
+
+    try:
+        workflow = Scenario(scenario).section("workflow", WorkflowConfig)
+    except (ScenarioError, TypeError, ValueError):  # not a scenario this version reads: claim nothing
+        return {}
+    return dict(PRODUCT_AS_TASK) if workflow.one_task_per_product else {}
 
 
 def throughput(
@@ -138,7 +162,7 @@ def shield_metrics(proposals: Mapping[str, list] | None) -> dict[str, float]:
     }
 
 
-def jain_index(values: np.ndarray) -> float:
+def jain_index(values: ArrayLike) -> float:
     """Jain's fairness index (sum x)^2 / (n sum x^2): 1 when all are equal, 1/n when one has everything."""
     x = np.asarray(values, float)
     square = float(np.sum(x * x))
@@ -160,9 +184,9 @@ def shift_metrics(cycles: Mapping[str, np.ndarray], tasks: Mapping[str, list], h
     fatigue = np.asarray(cycles["fatigue"], float)
     n = fatigue.size
     each = human_fatigue_columns(cycles)
-    means = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
+    means: ArrayLike = np.array([np.mean(cycles[k]) for k in each]) if each else np.array([fatigue.mean()]) if n else []
     busy: dict[str, float] = {}
-    for agents, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"]):
+    for agents, start, done in zip(tasks["agent_id"], tasks["start_t"], tasks["done_t"], strict=True):
         for agent in agents.split("+"):  # both agents of a joint task are busy with it
             busy[agent] = busy.get(agent, 0.0) + (done - start)
     return {

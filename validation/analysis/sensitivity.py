@@ -3,7 +3,8 @@
 :func:`summarise` writes ``DIR/sensitivity.parquet``: one row per setting x method x metric (``param, value,
 method, metric, mean, sd, n``); :func:`write_sensitivity_report` writes ``DIR/sensitivity.html`` (and
 ``.md``): a section per metric with its curve, a table and the study's < 3 % claim checked. The campaigns are
-planned and run by :mod:`fatigue_auction.validation.campaign.sensitivity`.
+planned and run by :mod:`fatigue_auction.validation.campaign.sensitivity` (their record:
+:mod:`~fatigue_auction.validation.campaign.sensitivity_plan`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from fatigue_auction.validation.campaign.sensitivity import PARAMS, RELATIVE_STEP, read_plan, value_label
+from fatigue_auction.validation.campaign.sensitivity_plan import PARAMS, RELATIVE_STEP, read_plan, value_label
 
 if TYPE_CHECKING:  # the report modules load matplotlib: only when a report is built
     from fatigue_auction.validation.analysis.report import Report, Section
@@ -71,10 +72,10 @@ def relative_changes(frame: pd.DataFrame, nominal: float) -> pd.DataFrame:
     nominal +-10 %. NaN change where the nominal setting was not run."""
     base = frame[frame["value"].map(value_label) == value_label(nominal)].set_index(["method", "metric"])["mean"]
     out = frame.copy()
-    ref = [base.get((m, k), math.nan) for m, k in zip(frame["method"], frame["metric"])]
+    ref = [base.get((m, k), math.nan) for m, k in zip(frame["method"], frame["metric"], strict=True)]
     out["param_change_pct"] = (frame["value"] / nominal - 1.0) * 100.0 if nominal else math.nan
     out["change_pct"] = [
-        (x / r - 1.0) * 100.0 if r and math.isfinite(r) else math.nan for x, r in zip(frame["mean"], ref)
+        (x / r - 1.0) * 100.0 if r and math.isfinite(r) else math.nan for x, r in zip(frame["mean"], ref, strict=True)
     ]
     out["at_step"] = (out["param_change_pct"].abs() - RELATIVE_STEP * 100.0).abs() < 1e-6
     return out
@@ -105,7 +106,7 @@ def check_claim(changes: pd.DataFrame, metric: str) -> ClaimCheck:
     rows = changes[(changes["metric"] == metric) & changes["at_step"] & changes["change_pct"].notna()]
     if rows.empty:
         return ClaimCheck(metric, False, False, math.nan, "")
-    worst = rows.loc[rows["change_pct"].abs().idxmax()]
+    worst = rows.iloc[int(rows["change_pct"].abs().to_numpy().argmax())]  # (the first of equal maxima)
     size = abs(float(worst["change_pct"]))
     return ClaimCheck(
         metric, True, size < CLAIM_PCT, size, f"{worst['method']} at {worst['param']} = {value_label(worst['value'])}"

@@ -26,23 +26,30 @@ wiring are in :mod:`~fatigue_auction.validation.campaign.progress`).
 
 Workers ignore SIGINT; Ctrl-C in the driver stops the workers, keeps every finished episode and raises
 :class:`CampaignInterrupted` (a ``KeyboardInterrupt``). Running the same campaign again finishes the rest.
+SIGTERM to the driver does the same (``kill``, a service manager, a batch system's time limit), unless the
+caller has a SIGTERM handler of its own. A campaign started with SIGINT ignored (a background job of a
+non-interactive shell, ``nohup``) stays deaf to Ctrl-C, as whoever started it meant; SIGTERM still stops it
+cleanly.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
 import pickle
 import signal
+import threading
 import time
 import traceback
 import uuid
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from multiprocessing.context import ForkServerContext, SpawnContext
 from pathlib import Path
 from typing import Any
 
@@ -76,7 +83,8 @@ __all__ = [
     "run_campaign",
 ]
 
-EpisodeFn = Callable[[EpisodeSpec], EpisodeOutput]
+# Called as fn(spec), or as fn(spec, progress=callback) when the campaign shows simulated seconds (episode_s).
+EpisodeFn = Callable[..., EpisodeOutput]
 
 
 class CampaignError(ValueError):
@@ -94,14 +102,40 @@ class CampaignResult:
 
 
 class CampaignInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a campaign; ``result`` says what was finished and kept."""
+    """Ctrl-C (or SIGTERM) during a campaign; ``result`` says what was finished and kept, ``signum`` which signal
+    stopped it (the exit status of a process stopped by it is 128 + ``signum``)."""
 
-    def __init__(self, result: CampaignResult) -> None:
+    def __init__(self, result: CampaignResult, signum: int = signal.SIGINT) -> None:
+        how = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
         super().__init__(
-            f"interrupted: {len(result.done)} episodes written this run, "
+            f"{how}: {len(result.done)} episodes written this run, "
             f"{len(result.skipped)} from before, kept in {result.out_dir}"
         )
-        self.result = result
+        self.result, self.signum = result, int(signum)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM in the driver, raised where Ctrl-C raises ``KeyboardInterrupt``."""
+
+
+@contextlib.contextmanager
+def _sigterm_stops_cleanly() -> Iterator[None]:
+    """While the block runs (in the main thread), SIGTERM raises :class:`_Terminated`, so that it stops a campaign
+    as Ctrl-C does. Only where SIGTERM has its default action: a caller's own handler is left alone. A second
+    SIGTERM during the clean-up ends the process at once, as SIGTERM usually does."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL:
+        yield
+        return
+
+    def stop(signum: int, frame: Any) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise _Terminated()
+
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 # ----------------------------------------------------------------------------------------------- planning
@@ -163,8 +197,8 @@ def run_campaign(
     ``episode_s``: the simulated seconds of every episode, given when ``fn`` takes a ``progress`` keyword
     (called with the simulated seconds done): a lone episode, or one wave of long ones, then shows a bar over
     simulated time (see :mod:`~fatigue_auction.validation.campaign.progress`).
-    Raises :class:`CampaignError` or :class:`~fatigue_auction.validation.campaign.results.ResultsError` before any work for a bad
-    campaign or a directory holding a different one, :class:`CampaignInterrupted` on Ctrl-C.
+    Raises :class:`CampaignError` or :class:`~fatigue_auction.validation.campaign.results.ResultsError` before
+    any work for a bad campaign or a directory holding a different one, :class:`CampaignInterrupted` on Ctrl-C.
     """
     specs = list(specs)
     _check_campaign(fn, specs)
@@ -172,10 +206,10 @@ def run_campaign(
     if workers < 1:
         raise CampaignError(f"workers must be >= 1, got {workers}")
     result = CampaignResult(Path(out_dir))
-    with ResultsWriter(out_dir) as writer:
+    with _sigterm_stops_cleanly(), ResultsWriter(out_dir) as writer:
         writer.write_manifest(manifest or Manifest(), specs)
         finished = writer.committed()
-        pending = []
+        pending: list[EpisodeSpec] = []
         for spec in specs:
             (result.skipped if spec.key in finished else pending).append(spec)
         if not pending:
@@ -196,16 +230,17 @@ def run_campaign(
         cycles, start = 0, time.monotonic()
         try:
             for spec, outcome in engine:
+                failure = outcome if isinstance(outcome, Failure) else None
                 if isinstance(outcome, EpisodeOutput):
                     try:
                         writer.write_episode(spec, outcome)
                         result.done.append(spec)
                         cycles += int(outcome.summary.get(CYCLES_KEY, 0))
                     except ResultsError as exc:
-                        outcome = Failure.of(spec, "invalid output", str(exc))
-                if isinstance(outcome, Failure):
-                    writer.write_failure(outcome)
-                    result.failed.append(outcome)
+                        failure = Failure.of(spec, "invalid output", str(exc))
+                if failure is not None:
+                    writer.write_failure(failure)
+                    result.failed.append(failure)
                 elapsed = max(time.monotonic() - start, 1e-9)
                 postfix = f"{cycles / elapsed:,.0f} cycles/s, {len(result.failed)} failed"
                 if feed is not None:
@@ -213,8 +248,9 @@ def run_campaign(
                 elif kind == "episodes":
                     bar.set_postfix_str(postfix, refresh=False)
                     bar.update()
-        except KeyboardInterrupt:
-            raise CampaignInterrupted(result) from None
+        except KeyboardInterrupt as exc:
+            signum = signal.SIGTERM if isinstance(exc, _Terminated) else signal.SIGINT
+            raise CampaignInterrupted(result, signum) from None
         finally:
             engine.close()
             if feed is not None:
@@ -268,7 +304,7 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
 
 
-def _mp_context(fn: EpisodeFn) -> multiprocessing.context.BaseContext:
+def _mp_context(fn: EpisodeFn) -> SpawnContext | ForkServerContext:
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
@@ -296,7 +332,7 @@ def _died(spec: EpisodeSpec, exitcode: int | None) -> Failure:
 
 def _run_local(
     fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, reports: Any = None
-) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+) -> Generator[tuple[EpisodeSpec, EpisodeOutput | Failure], None, None]:
     ctx = _mp_context(fn)
     queue = deque(specs)
     while queue:
@@ -357,8 +393,8 @@ def _isolated_main(
 
 
 def _run_isolated(
-    fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, ctx: multiprocessing.context.BaseContext, reports: Any = None
-) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+    fn: EpisodeFn, specs: list[EpisodeSpec], workers: int, ctx: SpawnContext | ForkServerContext, reports: Any = None
+) -> Generator[tuple[EpisodeSpec, EpisodeOutput | Failure], None, None]:
     """Each spec in a process of its own (``workers`` at a time), so a death is pinned on its episode."""
     queue = deque(specs)
     running: dict[multiprocessing.connection.Connection, tuple[Any, EpisodeSpec]] = {}
@@ -371,7 +407,7 @@ def _run_isolated(
                 process.start()
                 sender.close()  # so the receiver sees EOF when the child dies
                 running[receiver] = (process, spec)
-            for receiver in multiprocessing.connection.wait(list(running)):
+            for receiver in _ready(list(running)):
                 process, spec = running.pop(receiver)
                 try:
                     outcome = receiver.recv()
@@ -387,9 +423,16 @@ def _run_isolated(
             receiver.close()
 
 
+def _ready(receivers: list[multiprocessing.connection.Connection]) -> list[multiprocessing.connection.Connection]:
+    """The receivers with something to read (or closed), in the order multiprocessing.connection.wait gives
+    them (it returns the objects it is given; this says so to the type checker)."""
+    given = {id(r): r for r in receivers}
+    return [given[id(r)] for r in multiprocessing.connection.wait(receivers)]
+
+
 def _run_dask(
     fn: EpisodeFn, specs: list[EpisodeSpec], scheduler: Any
-) -> Iterator[tuple[EpisodeSpec, EpisodeOutput | Failure]]:
+) -> Generator[tuple[EpisodeSpec, EpisodeOutput | Failure], None, None]:
     try:
         from distributed import Client, as_completed
     except ImportError:

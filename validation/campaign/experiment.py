@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
-from fatigue_auction.validation.campaign.sensitivity import value_label
+from fatigue_auction.validation.campaign.sensitivity_plan import value_label
 
 # The run options a design may fix or vary, with what each takes (the flags of `fatigue-auction run`).
 OPTIONS = {
@@ -186,7 +186,10 @@ def cell_name(levels: Mapping[str, Any]) -> str:
 def cross_product(factors: Sequence[Factor]) -> list[dict[str, Any]]:
     """Every combination of the factors' levels, the first factor varying slowest (one empty combination for
     no factors)."""
-    return [dict(zip((f.key for f in factors), combo)) for combo in itertools.product(*(f.levels for f in factors))]
+    return [
+        dict(zip((f.key for f in factors), combo, strict=True))
+        for combo in itertools.product(*(f.levels for f in factors))
+    ]
 
 
 def plan_cells(factors: Sequence[Factor], options: Mapping[str, Any]) -> list[Cell]:
@@ -308,7 +311,7 @@ def _integer(value: Any, where: str, key: str, minimum: int) -> int:
 
 def _option(key: str, value: Any, where: str, label: str) -> Any:
     """A run option's value, checked; ``label`` names it in the message."""
-    from fatigue_auction.twin.master import check_methods
+    from fatigue_auction.twin.methods import check_methods
 
     if key not in OPTIONS:
         raise ExperimentError(
@@ -356,19 +359,20 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]
 def _factors(table: Mapping[str, Any], where: str) -> list[Factor]:
     factors: list[Factor] = []
     seen: set[str] = set()
-    for key, levels in _flatten(table):
+    for key, given in _flatten(table):
         label = f"factors.{key}"
         if key in seen:
             raise ExperimentError(f"{where}: factor '{key}' is given twice in [factors]")
         seen.add(key)
         if "." not in key and key not in OPTIONS:
             _option(key, None, where, label)  # raises: unknown option
-        if not isinstance(levels, list):
-            raise ExperimentError(f"{where}: '{label}' must be a list of levels, e.g. [1, 2], got {levels!r}")
-        if not levels:
+        if not isinstance(given, list):
+            raise ExperimentError(f"{where}: '{label}' must be a list of levels, e.g. [1, 2], got {given!r}")
+        if not given:
             raise ExperimentError(f"{where}: '{label}' has no levels (give at least one)")
+        levels = given
         if key in OPTIONS:
-            levels = [_option(key, level, where, f"{label}[{i}]") for i, level in enumerate(levels)]
+            levels = [_option(key, level, where, f"{label}[{i}]") for i, level in enumerate(given)]
         labels = [_canonical(level) for level in levels]
         for i, text in enumerate(labels):
             if labels.index(text) != i or level_label(levels[i]) in map(level_label, levels[:i]):
@@ -402,7 +406,7 @@ def cell_options(design: Design, cell: Cell, scenario: Scenario | None = None) -
     """The cell campaign's options, as :func:`start_campaign` takes them: the same dict ``fatigue-auction
     run`` builds for the same flags (so the manifests agree), ``hours`` turned into cycles at the cell's
     frequency."""
-    from fatigue_auction.twin.master import EpisodeConfig
+    from fatigue_auction.twin.episode_config import EpisodeConfig
 
     run = cell.run
     cycles = run.get("cycles")
@@ -493,9 +497,9 @@ def run_experiment(
     command: Sequence[str] | None = None,
 ) -> ExperimentResult:
     """Run every cell's campaign (``design.episodes`` episodes per method) into ``out/cells/<cell>/``
-    (default ``design.out``; ``workers`` and ``scheduler`` as for ``start_campaign``) and record the design in ``out/experiment.json``. Everything is checked first
-    (:func:`check_design`); a rerun resumes, skipping finished cells and episodes. Raises
-    :class:`ExperimentError` for a bad design,
+    (default ``design.out``; ``workers`` and ``scheduler`` as for ``start_campaign``) and record the design in
+    ``out/experiment.json``. Everything is checked first (:func:`check_design`); a rerun resumes, skipping
+    finished cells and episodes. Raises :class:`ExperimentError` for a bad design,
     :class:`~fatigue_auction.validation.campaign.engine.CampaignInterrupted` on Ctrl-C (finished episodes are
     kept)."""
     from fatigue_auction.validation.campaign.engine import CampaignError

@@ -15,6 +15,7 @@ its reruns in isolated processes) is wired; a Dask campaign keeps the bar over e
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 from collections.abc import Callable, Hashable
@@ -45,6 +46,8 @@ def choose_bar(n_episodes: int, workers: int, episode_s: float | None) -> BarKin
 def make_bar(kind: BarKind, n_episodes: int, episode_s: float | None, shown: bool) -> tqdm:
     """The tqdm bar of ``kind`` (disabled unless ``shown``)."""
     if kind == "simulated":
+        if episode_s is None:
+            raise ValueError("a bar over simulated seconds needs the episodes' simulated seconds (episode_s)")
         # Whole seconds (the feed moves it by whole seconds too): "60/28800 s", not "60.0/28800.0".
         return tqdm(
             total=round(n_episodes * float(episode_s)),
@@ -107,12 +110,8 @@ class SimulatedFeed:
 
     def close(self) -> None:
         """Stop the thread (after the updates already queued) and the manager."""
-        try:
+        with contextlib.suppress(EOFError, OSError):  # the manager already gone with a Ctrl-C
             self.queue.put(self._STOP)
-        except (EOFError, OSError):
-            pass
         self._thread.join(timeout=5)
-        try:
+        with contextlib.suppress(OSError):  # already gone with a Ctrl-C
             self.manager.shutdown()
-        except OSError:  # already gone with a Ctrl-C
-            pass
