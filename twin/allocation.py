@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from fatigue_auction.allocators import ALLOCATORS, Allocation
+from fatigue_auction.allocators import ALLOCATORS, Allocation, WDPInstance
 from fatigue_auction.allocators.agents import JOINT, AgentKind
 from fatigue_auction.allocators.baseline import baseline_assign
 from fatigue_auction.allocators.bids import TERMS
@@ -29,6 +29,7 @@ from fatigue_auction.twin.floor import Assignment
 from fatigue_auction.twin.methods import GREEDY, RULES
 
 if TYPE_CHECKING:
+    from fatigue_auction.allocators.plugged import Plugged
     from fatigue_auction.oracle import CvxpyOracle, HighsOracle
     from fatigue_auction.twin.admission import Admission
     from fatigue_auction.twin.episode_log import CycleTimer, EpisodeLog
@@ -59,7 +60,8 @@ def make_oracle(kind: Literal["highs", "cvxpy", "off"], method: str, time_limit_
 class AllocationStep:
     """The allocation of one episode's rounds by ``method`` (without the shield's suffix; ``label`` is the
     method's name as logged). :meth:`allocate` takes one round and returns what every agent works through
-    next and the round's number of bids."""
+    next and the round's number of bids. ``plugged``: the method's allocator when it is a plugged one (each of
+    its allocations checked, an infeasible one refused naming the round)."""
 
     def __init__(
         self,
@@ -73,8 +75,9 @@ class AllocationStep:
         oracle_every: int,
         green_max: float,
         log: EpisodeLog,
+        plugged: Plugged | None = None,
     ) -> None:
-        self.method, self.label = method, label
+        self.method, self.label, self._plugged = method, label, plugged
         self._floor, self._inputs, self._rounds, self._admission = floor, inputs, rounds, admission
         self._oracle, self._oracle_every, self._green_max, self._log = oracle, oracle_every, green_max, log
 
@@ -94,7 +97,7 @@ class AllocationStep:
             return NOTHING, 0
         rnd, unshielded = self._admitted(rnd)
         if unshielded is not None and rnd.instance.n_bids == 0:  # the shield refused every bid
-            self._log_proposals(cycle, unshielded, self._choose(unshielded), rnd, None)
+            self._log_proposals(cycle, unshielded, self._choose(unshielded, cycle, t), rnd, None)
             timer.lap("bidding")
             return NOTHING, 0
         inst = rnd.instance
@@ -102,11 +105,15 @@ class AllocationStep:
         # The method's own allocator first (its latency is the one logged), then the other greedies.
         order = [method] + [g for g in GREEDY if g != method] if method in ALLOCATORS else list(GREEDY)
         greedy: dict[str, Allocation] = {}
+        plugged, own = self._plugged, None
         t0 = time.perf_counter()
-        greedy[order[0]] = ALLOCATORS[order[0]](inst)
+        if plugged is None:
+            greedy[order[0]] = ALLOCATORS[order[0]](inst)
+        else:  # checked: an infeasible allocation ends the episode, naming the round
+            own = plugged.allocate(inst, self._where(cycle, t, inst))
         allocator_s = time.perf_counter() - t0
         timer.lap("allocator")
-        for name in order[1:]:
+        for name in order[1:] if plugged is None else order:
             greedy[name] = ALLOCATORS[name](inst)
         timer.lap("allocator_crosscheck")
         incumbent = max(greedy.values(), key=lambda a: a.welfare).winners
@@ -120,14 +127,13 @@ class AllocationStep:
             chosen = Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
             allocator_s = checked.ms / 1e3
         else:
-            chosen = greedy[method]
+            chosen = own if own is not None else greedy[method]
         welfare = {name: a.welfare for name, a in greedy.items()}
         assignment = self._queue_winners(rnd, chosen)
         timer.lap("bidding")
         if self._admission is not None:
-            self._log_proposals(
-                cycle, unshielded or rnd, chosen if unshielded is None else self._choose(unshielded), rnd, chosen
-            )
+            proposed = chosen if unshielded is None else self._choose(unshielded, cycle, t)
+            self._log_proposals(cycle, unshielded or rnd, proposed, rnd, chosen)
         self._log.round(
             cycle, inst, rnd.task_ids, self.label, chosen, allocator_s, welfare, checked, lp, rnd.bid_partner
         )
@@ -142,8 +148,17 @@ class AllocationStep:
         admissible = [self._admission.admits(p) for p in rnd.peaks]  # (NaN: a robot's bid)
         return (rnd, None) if all(admissible) else (rnd.subset(admissible), rnd)
 
-    def _choose(self, rnd: RoundInstance) -> Allocation:
+    def _where(self, cycle: int, t: float, inst: WDPInstance, what: str = "round") -> str:
+        """Where a plugged allocator was asked: the round's number in the rounds table, its cycle and time."""
+        return (
+            f"{what} {self._log.n_rounds} of the episode (cycle {cycle}, t = {t:.1f} s; {inst.n_tasks} tasks, "
+            f"{inst.n_bids} bids)"
+        )
+
+    def _choose(self, rnd: RoundInstance, cycle: int, t: float) -> Allocation:
         """The method's allocation of a round (the exact method's: the oracle's optimum)."""
+        if self._plugged is not None:
+            return self._plugged.allocate(rnd.instance, self._where(cycle, t, rnd.instance, "the unshielded round"))
         if self.method == "exact" and self._oracle is not None:
             incumbent = ALLOCATORS["local_search"](rnd.instance).winners
             checked, _ = self._oracle.check(rnd.instance, incumbent)

@@ -4,6 +4,7 @@ import: the campaign driver and the scenario check read them without loading the
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -103,9 +104,12 @@ class EpisodeOptions:
     strict_fmu: bool = False  # --strict: refuse an FMU with advisory findings too
     gui: bool = False
     gui_speed: float = 1.0  # --gui-speed: x real time (inf: as fast as possible)
+    # A campaign's plugged allocators, label -> module:function (allocators/plugged.py): an episode's method
+    # names one by its label, as the results do.
+    allocators: Mapping[str, str] | None = None
 
     def __post_init__(self) -> None:
-        check_method(self.method)
+        check_method(self.method, self.allocators)
         if self.oracle not in ("highs", "cvxpy", "off"):
             raise ValueError(f"oracle must be highs, cvxpy or off, got {self.oracle!r}")
         if self.engine not in (None, "step", "event"):

@@ -43,6 +43,7 @@ from fatigue_auction.twin.episode_config import AgentsConfig, EpisodeConfig, Epi
 from fatigue_auction.twin.episode_log import EpisodeLog
 from fatigue_auction.twin.floor import Floor, agents_of
 from fatigue_auction.twin.human import HumanFatigue
+from fatigue_auction.twin.methods import plugged_allocator
 from fatigue_auction.twin.round_inputs import RoundInputs
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
@@ -113,6 +114,7 @@ class Episode:
         self.oracle_every = options.oracle_every or self.oracle_cfg.every
         self.engine = options.engine or ("event" if self.cadence == "event" else "step")
         self.method, suffix = split_method(options.method)
+        self.plugged = plugged_allocator(self.method, options.allocators)  # None: a built-in method
         shield = scenario.section("shield", ShieldConfig)
         # The shield, if the method's suffix or the scenario asks for it (twin/shield.py)
         self.shield = Shield(shield, self.semaphore.red_min, self.h) if suffix or shield.enabled else None
@@ -195,6 +197,7 @@ class Episode:
             self.oracle_every,
             self.semaphore.green_max,
             self.log,
+            self.plugged,
         )
 
     def close(self, failed: bool = False) -> None:

@@ -69,7 +69,7 @@ def test_table_output(capsys):
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["--allocators", "paper,best"], "--allocators: unknown best"),
+        (["--allocators", "paper,best"], "--allocators: unknown allocator 'best'"),
         (["--time-limit", "-1"], "--time-limit must be a positive number"),
     ],
 )

@@ -22,6 +22,7 @@ import pandas as pd
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, warm_up
 from fatigue_auction.allocators.distributions import DISTRIBUTIONS, Generated
+from fatigue_auction.allocators.plugged import allocators_named
 from fatigue_auction.oracle import OPTIMAL, HighsOracle
 from fatigue_auction.oracle.report import gap_report
 
@@ -100,12 +101,14 @@ def run_atlas(
     progress: Callable[[str], None] | None = None,
 ) -> Atlas:
     """Generate, solve and allocate every instance of the grid; the worst instance of each cell (lowest ratio
-    of any allocator) is kept for :func:`~fatigue_auction.validation.analysis.atlas_report.write_atlas`."""
+    of any allocator) is kept for :func:`~fatigue_auction.validation.analysis.atlas_report.write_atlas`.
+    ``allocators``: built-in names or plugged allocators (``module:function``, an entry point's name; see
+    :func:`~fatigue_auction.allocators.plugged.allocators_named`)."""
     t_start = time.perf_counter()
     oracle = HighsOracle(time_limit=time_limit)
     warm_up()
     oracle.solve(WDPInstance.from_bids(1, [(0, [0], 1.0)]))  # start HiGHS outside the timed solves
-    chosen = {n: ALLOCATORS[n] for n in allocators}
+    chosen = allocators_named(list(allocators), ALLOCATORS)  # (a plugged one by its label)
     rows: list[dict] = []
     worst: dict[tuple[str, int, int], tuple[Generated, int, str, float]] = {}
     for dist in distributions:
@@ -155,7 +158,7 @@ def run_atlas(
                     )
     return Atlas(
         pd.DataFrame(rows),
-        list(allocators),
+        list(chosen),
         list(sizes),
         instances,
         time_limit,

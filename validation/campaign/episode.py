@@ -1,8 +1,9 @@
 """The campaign's episode function: one co-simulation episode from an EpisodeSpec to its tables and summary.
 
 Module-level and picklable, so the process pool and Dask workers can call it. ``spec.config`` carries the
-merged scenario data (``scenario``, ``source``) and the run options (``options``: the fields of
-:class:`fatigue_auction.twin.episode_config.EpisodeOptions` other than method and seed).
+merged scenario data (``scenario``, ``source``), the run options (``options``: the fields of
+:class:`fatigue_auction.twin.episode_config.EpisodeOptions` other than method and seed) and, when the campaign
+has plugged allocators, ``allocators``: per label its ``target`` (``module:function``) and ``import_root``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 import pyarrow as pa
 
 from fatigue_auction.allocators.agents import AgentKind, kind_of
+from fatigue_auction.allocators.plugged import add_import_root
 from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.master import Episode
 from fatigue_auction.twin.scenario import Scenario
@@ -51,7 +53,15 @@ def episode_config(
 def run_episode(spec: EpisodeSpec, progress: Callable[[float], None] | None = None) -> EpisodeOutput:
     """One episode; ``progress`` (the campaign's simulated-time bar) gets the simulated seconds done."""
     scenario = Scenario(spec.config["scenario"], spec.config.get("source", "scenario"))
-    options = EpisodeOptions(method=spec.method, seed=spec.seed, **spec.config.get("options", {}))
+    plugged = spec.config.get("allocators", {})
+    for entry in plugged.values():  # a module of the driver's working directory imports here too
+        add_import_root(entry["import_root"])
+    options = EpisodeOptions(
+        method=spec.method,
+        seed=spec.seed,
+        allocators={label: e["target"] for label, e in plugged.items()} or None,
+        **spec.config.get("options", {}),
+    )
     episode = Episode(scenario, options)
     log = episode.run(progress=progress)
     key = spec.config.get("pseudonym_key")

@@ -97,11 +97,12 @@ _SCAN = ds.ParquetFileFormat(
 )
 
 _TABLE_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
-_METHOD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_+-]*$")  # '+': a shielded method, "paper+shield"
+# '+': a shielded method, "paper+shield"; '.': a plugged allocator's label, "mypkg.alloc.greedy"
+_METHOD_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 _RESERVED_TABLES = {SUMMARIES, FAILURES, "episodes", "manifest"}
 MAX_EPISODES = 100_000  # five digits in the path
 # Keys of manifest.json that must match when a campaign is resumed or extended in the same directory.
-MANIFEST_IDENTITY = ("format", "scenario", "options", "fmu_hashes", "packages", "pseudonym_key")
+MANIFEST_IDENTITY = ("format", "scenario", "options", "fmu_hashes", "packages", "pseudonym_key", "allocators")
 _PACKAGES = (
     "fatigue-auction",
     "fmpy",
@@ -190,6 +191,8 @@ class Manifest:
     fmu_findings: Mapping[str, Sequence[Mapping[str, str]]] = field(default_factory=dict)
     command: Sequence[str] | None = None
     pseudonym_key: str = ""
+    # Per plugged allocator (by its method name): its import path, package, version and source hash.
+    allocators: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
 
 
 # ----------------------------------------------------------------------------------------------- checks
@@ -519,12 +522,14 @@ class ResultsWriter:
                 }
             )
         )
+        if manifest.allocators:
+            record["allocators"] = json.loads(_dump_json(manifest.allocators))
         episodes = {(s.method, s.episode): s.seed for s in specs}
         path = self.dir / MANIFEST_FILE
         if path.exists():
             old = read_manifest(self.dir)
             for key in MANIFEST_IDENTITY:
-                where = _first_difference(old.get(key), record[key], key)
+                where = _first_difference(old.get(key), record.get(key), key)
                 if where is not None:
                     raise ResultsError(
                         f"{path}: this run differs from the results already here at {where}; "

@@ -16,6 +16,7 @@ from typing import Any
 
 from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
+from fatigue_auction.twin.methods import plugged_methods
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario
 from fatigue_auction.validation.campaign.engine import (
@@ -57,10 +58,18 @@ def start_campaign(
     FMU that fails its checks, bad specs, an unusable cluster), both before any episode runs;
     ``CampaignInterrupted`` on Ctrl-C (finished episodes are kept).
 
+    A method may be a plugged allocator (``module:function``, or an installed entry point's name, each also
+    with the shield's suffix): it is imported and checked here, its episodes are named by its label
+    (``module.function``) and the manifest records its import path, package, version and source hash.
+
     A scenario that pseudonymises the humans gets the campaign's key from
     :func:`~fatigue_auction.validation.campaign.keys.campaign_key` (``key_file``: where to keep a generated
     one); the manifest records its fingerprint only."""
     check_campaign(scenario, methods, options)
+    try:
+        methods, plugged = plugged_methods(methods)  # a plugged allocator by its label, as the results name it
+    except ValueError as exc:
+        raise CampaignError(str(exc)) from None
     try:
         checked = preflight(scenario, options)
     except (ValueError, RuntimeError) as exc:
@@ -71,7 +80,12 @@ def start_campaign(
             key = campaign_key({"scenario": scenario.data, "options": dict(options), "seed": seed}, key_file)
         except (OSError, ValueError) as exc:
             raise CampaignError(f"pseudonym key: {exc}") from None
-    specs = plan_campaign(methods, episodes, seed, episode_config(scenario, options, key))
+    config = episode_config(scenario, options, key)
+    if plugged:
+        config["allocators"] = {
+            label: {"target": p.target, "import_root": p.import_root} for label, p in plugged.items()
+        }
+    specs = plan_campaign(methods, episodes, seed, config)
     manifest = Manifest(
         scenario=scenario.data,
         options=dict(options),
@@ -79,6 +93,7 @@ def start_campaign(
         fmu_findings=checked.advisories,
         command=list(sys.argv if command is None else command),
         pseudonym_key=fingerprint(key) if key is not None else "",
+        allocators={label: p.record() for label, p in plugged.items()},
     )
     return run_campaign(
         run_episode,

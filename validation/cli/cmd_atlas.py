@@ -9,6 +9,7 @@ import sys
 
 from fatigue_auction.allocators import ALLOCATORS
 from fatigue_auction.allocators.distributions import DISTRIBUTIONS
+from fatigue_auction.allocators.plugged import allocators_named
 from fatigue_auction.validation.analysis.atlas import (
     DEFAULT_INSTANCES,
     DEFAULT_SEED,
@@ -51,6 +52,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="HiGHS seconds per instance; beyond it the ratio is against the proven bound (default: %(default)s)",
     )
+    p.add_argument(
+        "--allocators",
+        default=",".join(ALLOCATORS),
+        metavar="A,...",
+        help="comma-separated, built-in (default: %(default)s) or plugged (module:function, or an installed "
+        "entry point's name)",
+    )
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="atlas seed (default: %(default)s)")
     p.add_argument("--cell", metavar="DIR", help="a campaign's results folder: its checked rounds on the same axes")
     p.add_argument(
@@ -82,12 +90,19 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--instances must be >= 1, got {args.instances}")
     if not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise UserError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    names = [a.strip() for a in args.allocators.split(",") if a.strip()]
+    try:  # imported and checked now, not after the first instance's solve
+        allocators_named(names, ALLOCATORS)
+    except ValueError as exc:
+        raise UserError(f"--allocators: {exc}") from None
+    if not names:
+        raise UserError("--allocators: empty")
     cell, source = None, ""
     if args.cell:
         cell = cell_rounds(args.cell)
         source = campaign_source(args.cell)
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    atlas = run_atlas(sizes, dists, args.instances, args.time_limit, args.seed, tuple(ALLOCATORS), progress)
+    atlas = run_atlas(sizes, dists, args.instances, args.time_limit, args.seed, names, progress)
     # Every option spelled out, so that the report names a command that reproduces it whatever the defaults.
     command = " ".join(
         shlex.quote(a)
@@ -104,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
             f"{args.time_limit:g}",
             "--seed",
             str(args.seed),
+            *(["--allocators", args.allocators] if names != list(ALLOCATORS) else []),
             *(["--cell", args.cell] if args.cell else []),
             "--out",
             args.out,

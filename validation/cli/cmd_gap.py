@@ -17,6 +17,7 @@ from pathlib import Path
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, warm_up
 from fatigue_auction.allocators.cats import CatsFormatError, read_cats, write_cats
 from fatigue_auction.allocators.distributions import parse_spec
+from fatigue_auction.allocators.plugged import PluggedAllocatorError, allocators_named
 from fatigue_auction.oracle import CvxpyOracle, HighsOracle
 from fatigue_auction.oracle.report import GapReport, gap_report
 from fatigue_auction.validation.analysis.atlas import generate, instance_label
@@ -29,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--allocators",
         default=",".join(ALLOCATORS),
-        help=f"comma-separated, from {', '.join(ALLOCATORS)} (default: all)",
+        help=f"comma-separated, from {', '.join(ALLOCATORS)} (default: all), or a plugged allocator "
+        f"(module:function, or an installed entry point's name)",
     )
     p.add_argument(
         "--oracle",
@@ -64,10 +66,14 @@ def example_files() -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    names = [n.strip() for n in args.allocators.split(",") if n.strip()]
-    unknown = [n for n in names if n not in ALLOCATORS]
-    if unknown or not names:
-        raise UserError(f"--allocators: unknown {', '.join(unknown) or '(empty)'}; choose from {', '.join(ALLOCATORS)}")
+    given = [n.strip() for n in args.allocators.split(",") if n.strip()]
+    if not given:
+        raise UserError(f"--allocators: empty; choose from {', '.join(ALLOCATORS)}")
+    try:
+        chosen = allocators_named(given, ALLOCATORS)
+    except ValueError as exc:
+        raise UserError(f"--allocators: {exc}") from None
+    names = list(chosen)
     if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise UserError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     oracle = HighsOracle if args.oracle == "highs" else CvxpyOracle
@@ -88,14 +94,22 @@ def run(args: argparse.Namespace) -> int:
         except CatsFormatError as exc:
             raise UserError(str(exc)) from None
         label = path.name if not args.files else str(path)
-        reports.append(gap_report(inst, label, {n: ALLOCATORS[n] for n in names}, solve))
+        reports.append(_report(inst, label, chosen, solve))
     for label, inst in generated:
-        reports.append(gap_report(inst, label, {n: ALLOCATORS[n] for n in names}, solve))
+        reports.append(_report(inst, label, chosen, solve))
     if args.json:
         print(json.dumps({"instances": [r.to_dict() for r in reports]}))
     else:
         print(format_table(reports, names))
     return 0
+
+
+def _report(inst: WDPInstance, label: str, chosen: dict, solve) -> GapReport:
+    """The instance's gap report; a plugged allocator that fails on it is refused naming the instance."""
+    try:
+        return gap_report(inst, label, chosen, solve)
+    except PluggedAllocatorError as exc:
+        raise UserError(f"{label}: {exc}") from None
 
 
 def generated_instances(specs: list[str], instances: int, seed: int, save: str | None) -> list[tuple[str, WDPInstance]]:

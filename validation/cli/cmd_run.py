@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--methods",
         default=",".join(DEFAULT_METHODS),
-        help=f"comma-separated, from {', '.join(METHODS)}; each also with +shield (the fatigue shield)",
+        help=f"comma-separated, from {', '.join(METHODS)}, or a plugged allocator (module:function, or an "
+        f"installed entry point's name); each also with +shield (the fatigue shield)",
     )
     p.add_argument("--seed", type=int, default=1, help="campaign seed (episode seeds derive from it)")
     p.add_argument("--out", default=DEFAULT_OUT, help="results directory (a rerun resumes it)")
