@@ -16,13 +16,16 @@ import pytest
 
 ROOT = "fatigue_auction"
 # The architecture's folders; the build maps each onto a subpackage of ROOT, wherever the folder lies.
-PACKAGES = ("fmus", "allocators", "oracle", "twin", "validation")
+PACKAGES = ("fmus", "allocators", "oracle", "twin", "validation", "gym")
 # Per package, the packages of this project it must not import (ARCHITECTURE.md: twin observes -> allocators decide ->
 # oracle checks; allocators and oracle know nothing of the twin or fmpy; fmus knows nothing of the twin).
 FORBIDDEN = {
     "fmus": {"twin", "allocators", "oracle", "validation"},
     "allocators": {"twin", "fmus", "oracle", "validation"},
     "oracle": {"twin", "fmus", "validation"},
+    # The simulation does not know the environment that drives it.
+    "twin": {"validation", "gym"},
+    "validation": {"gym"},
 }
 
 

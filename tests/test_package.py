@@ -16,6 +16,7 @@ MAPPED = {
     "package": "fatigue_auction",
     "allocators": "fatigue_auction/allocators",
     "fmus": "fatigue_auction/fmus",
+    "gym": "fatigue_auction/gym",
     "oracle": "fatigue_auction/oracle",
     "twin": "fatigue_auction/twin",
     "validation": "fatigue_auction/validation",

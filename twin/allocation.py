@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -31,6 +32,7 @@ from fatigue_auction.twin.methods import GREEDY, RULES
 if TYPE_CHECKING:
     from fatigue_auction.allocators.plugged import Plugged
     from fatigue_auction.oracle import CvxpyOracle, HighsOracle
+    from fatigue_auction.oracle.result import OracleResult
     from fatigue_auction.twin.admission import Admission
     from fatigue_auction.twin.episode_log import CycleTimer, EpisodeLog
     from fatigue_auction.twin.floor import Floor
@@ -39,6 +41,30 @@ if TYPE_CHECKING:
     Oracle = HighsOracle | CvxpyOracle
 
 NOTHING = Assignment({}, {})  # no agent has anything queued
+
+
+@dataclass(frozen=True)
+class OpenRound:
+    """A priced round waiting for its decision (:meth:`AllocationStep.open_round`): the cycle and time, the
+    round (with the shield: of its admissible bids), the whole round when the shield refused some bids (else
+    None) and the cycle's timer."""
+
+    cycle: int
+    t: float
+    rnd: RoundInstance
+    unshielded: RoundInstance | None
+    timer: CycleTimer
+
+
+@dataclass(frozen=True)
+class RoundResult:
+    """What the last decided round gave: the round, the chosen allocation, the greedies' welfare by name and
+    the oracle's check (None on a round it did not check)."""
+
+    rnd: RoundInstance
+    chosen: Allocation
+    welfare: dict[str, float]
+    checked: OracleResult | None
 
 
 def make_oracle(kind: Literal["highs", "cvxpy", "off"], method: str, time_limit_s: float) -> Oracle | None:
@@ -78,6 +104,7 @@ class AllocationStep:
         plugged: Plugged | None = None,
     ) -> None:
         self.method, self.label, self._plugged = method, label, plugged
+        self.last: RoundResult | None = None  # the last decided round
         self._floor, self._inputs, self._rounds, self._admission = floor, inputs, rounds, admission
         self._oracle, self._oracle_every, self._green_max, self._log = oracle, oracle_every, green_max, log
 
@@ -87,6 +114,22 @@ class AllocationStep:
         """One round over the ``pending`` tasks at time ``t``: the agents' new queues, and the number of bids (0
         when nothing could be bid on, and for a rule). With the shield the round is the one of the admissible
         bids, and the method's choice without the shield is logged against it (the proposals table)."""
+        opened = self.open_round(cycle, t, fatigue, pending, timer)
+        return opened if not isinstance(opened, OpenRound) else self.close_round(opened)
+
+    def open_round(
+        self,
+        cycle: int,
+        t: float,
+        fatigue: dict[int, float],
+        pending: list[int],
+        timer: CycleTimer,
+        propose: bool = True,
+    ) -> OpenRound | tuple[Assignment, int]:
+        """The first half of :meth:`allocate`: the round priced (with the shield: its admissible bids), to be
+        decided by :meth:`close_round`; or, when there is nothing to decide (a rule's round, no bid, every bid
+        refused by the shield), what :meth:`allocate` returns. ``propose``: log the method's proposals of a
+        round the shield refused whole (not for a policy's rounds, whose choice without the shield is unknown)."""
         inputs = self._inputs
         inputs.start_round(t, fatigue)
         if self.method in RULES:
@@ -97,9 +140,18 @@ class AllocationStep:
             return NOTHING, 0
         rnd, unshielded = self._admitted(rnd)
         if unshielded is not None and rnd.instance.n_bids == 0:  # the shield refused every bid
-            self._log_proposals(cycle, unshielded, self._choose(unshielded, cycle, t), rnd, None)
+            if propose:
+                self._log_proposals(cycle, unshielded, self._choose(unshielded, cycle, t), rnd, None)
             timer.lap("bidding")
             return NOTHING, 0
+        return OpenRound(cycle, t, rnd, unshielded, timer)
+
+    def close_round(self, opened: OpenRound, policy: Allocation | None = None) -> tuple[Assignment, int]:
+        """The second half of :meth:`allocate`: the round decided by the method (``policy`` None) or by a
+        policy's feasible ``policy`` allocation (a Gymnasium agent's, ``fatigue_auction.gym``: the greedies
+        still run as cross-checks and the oracle checks it as any method's; no proposals are logged, since what
+        the policy would choose without the shield is not known). Returns the queues and the number of bids."""
+        cycle, t, rnd, unshielded, timer = opened.cycle, opened.t, opened.rnd, opened.unshielded, opened.timer
         inst = rnd.instance
         method = self.method
         # The method's own allocator first (its latency is the one logged), then the other greedies.
@@ -107,13 +159,19 @@ class AllocationStep:
         greedy: dict[str, Allocation] = {}
         plugged, own = self._plugged, None
         t0 = time.perf_counter()
-        if plugged is None:
+        if policy is not None:
+            if not inst.is_feasible(policy.winners):
+                raise ValueError(
+                    f"the policy's allocation of round {self._log.n_rounds}: {inst.violations(policy.winners)}"
+                )
+            own = policy
+        elif plugged is None:
             greedy[order[0]] = ALLOCATORS[order[0]](inst)
         else:  # checked: an infeasible allocation ends the episode, naming the round
             own = plugged.allocate(inst, self._where(cycle, t, inst))
-        allocator_s = time.perf_counter() - t0
+        allocator_s = time.perf_counter() - t0 if policy is None else math.nan  # (a policy's time is its own)
         timer.lap("allocator")
-        for name in order[1:] if plugged is None else order:
+        for name in order if own is not None else order[1:]:
             greedy[name] = ALLOCATORS[name](inst)
         timer.lap("allocator_crosscheck")
         incumbent = max(greedy.values(), key=lambda a: a.welfare).winners
@@ -122,7 +180,7 @@ class AllocationStep:
         if oracle is not None and (method == "exact" or self._log.n_rounds % self._oracle_every == 0):
             checked, lp = oracle.check(inst, incumbent)
             timer.lap("oracle")
-        if method == "exact" and checked is not None:
+        if method == "exact" and checked is not None and policy is None:
             # The exact method allocates the oracle's optimum; its latency is the whole exact check.
             chosen = Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
             allocator_s = checked.ms / 1e3
@@ -131,7 +189,7 @@ class AllocationStep:
         welfare = {name: a.welfare for name, a in greedy.items()}
         assignment = self._queue_winners(rnd, chosen)
         timer.lap("bidding")
-        if self._admission is not None:
+        if self._admission is not None and policy is None:
             proposed = chosen if unshielded is None else self._choose(unshielded, cycle, t)
             self._log_proposals(cycle, unshielded or rnd, proposed, rnd, chosen)
         self._log.round(
@@ -139,6 +197,7 @@ class AllocationStep:
         )
         self._log.decisions(cycle, rnd, chosen, [a.id for a in self._floor.agents], TERMS)
         timer.lap("logging")
+        self.last = RoundResult(rnd, chosen, welfare, checked)
         return assignment, inst.n_bids
 
     def _admitted(self, rnd: RoundInstance) -> tuple[RoundInstance, RoundInstance | None]:

@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,7 +38,7 @@ from fatigue_auction.allocators.agents import AgentKind
 from fatigue_auction.allocators.bids import BidConfig, BidWeights
 from fatigue_auction.allocators.round_builder import RoundBuilder
 from fatigue_auction.twin.admission import Admission
-from fatigue_auction.twin.allocation import AllocationStep, make_oracle
+from fatigue_auction.twin.allocation import AllocationStep, OpenRound, make_oracle
 from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_config import AgentsConfig, EpisodeConfig, EpisodeOptions, HumanConfig, OracleConfig
 from fatigue_auction.twin.episode_log import EpisodeLog
@@ -51,8 +52,10 @@ from fatigue_auction.twin.shield import Shield, ShieldConfig, split_method
 from fatigue_auction.twin.workflow import Workflow, WorkflowConfig
 
 if TYPE_CHECKING:
+    from fatigue_auction.allocators import Allocation
     from fatigue_auction.fmus.span import SpanStepper
     from fatigue_auction.twin.cell import Cell
+    from fatigue_auction.twin.episode_log import CycleTimer
     from fatigue_auction.twin.watch import Watch
 
 __all__ = ["Episode", "EpisodeOptions"]
@@ -90,6 +93,19 @@ class _IdleCell(threading.local):
 
 
 _IDLE_CELL = _IdleCell()
+
+
+@dataclass
+class _Observed:
+    """What the first step of a cycle saw: its time and timer, each human's fatigue and colour, the pending
+    tasks of its round (none when no round is due) and the round's number of bids (set by the round)."""
+
+    t: float
+    timer: CycleTimer
+    fatigue: dict[int, float]
+    colours: list[int]
+    pending: list[int]
+    n_bids: int = 0
 
 
 class Episode:
@@ -215,12 +231,36 @@ class Episode:
     def run(self, progress: Callable[[float], None] | None = None) -> EpisodeLog:
         """Run the episode; ``progress`` (if given) is called with the simulated seconds done, once per
         simulated minute and at the end (for a progress bar over a long episode)."""
+        for _ in self.rounds(progress, ask=False):  # (asks nothing: runs to the end)
+            pass
+        return self.log
+
+    def rounds(
+        self, progress: Callable[[float], None] | None = None, ask: bool = True
+    ) -> Generator[OpenRound, Allocation | None, None]:
+        """The episode's loop, from set-up to tear-down. With ``ask``, every round that has bids is yielded
+        before it is decided (:class:`~fatigue_auction.twin.allocation.OpenRound`) and decided by the
+        allocation sent back (None: by the method; what a Gymnasium environment drives, ``fatigue_auction.gym``);
+        without, the method decides every round (:meth:`run`). The log is ``self.log``."""
         report_every = max(1, round(60.0 / self.h))
         try:
             self._open()
             cycle, next_report = 0, report_every
             while cycle < self.cycles:
-                quiet = self._cycle(cycle)
+                opened = self._observe(cycle)
+                if opened.pending:
+                    step = self.allocation
+                    if ask:
+                        round_ = step.open_round(cycle, opened.t, opened.fatigue, opened.pending, opened.timer, False)
+                        if isinstance(round_, OpenRound):
+                            round_ = step.close_round(round_, (yield round_))
+                        assignment, opened.n_bids = round_
+                    else:
+                        assignment, opened.n_bids = step.allocate(
+                            cycle, opened.t, opened.fatigue, opened.pending, opened.timer
+                        )
+                    self.floor.assign(assignment)
+                quiet = self._finish(cycle, opened)
                 cycle += 1
                 if quiet and self._stepper is not None and cycle < self.cycles:
                     cycle += self._span(cycle, self._stepper)
@@ -233,14 +273,11 @@ class Episode:
             self.close(failed=True)
             raise
         self.close()
-        return self.log
 
-    def _cycle(self, cycle: int) -> bool:
-        """One cycle, step by step; True when it was quiet: no command, no load change, a still step in the
-        cell in which nothing finished. Then the next cycles are still until a release, a completion or a
-        colour change (the event engine's span)."""
+    def _observe(self, cycle: int) -> _Observed:
+        """Step 1 of a cycle (observe), and the pending tasks when a round is due (else none)."""
         t = cycle * self.h
-        floor, cell, timer = self.floor, self.floor.cell, self.log.timer(cycle)
+        floor, timer = self.floor, self.log.timer(cycle)
         # 1. observe
         newly_ready = self.workflow.release_due(t)
         fatigue = {i: op.fatigue for i, op in self.humans.items()}
@@ -256,11 +293,12 @@ class Episode:
             or colours != self._colours_before
             or breaks_changed
         )
-        pending = self.workflow.pending() if due else []
-        n_bids = 0
-        if pending:
-            assignment, n_bids = self.allocation.allocate(cycle, t, fatigue, pending, timer)
-            floor.assign(assignment)
+        return _Observed(t, timer, fatigue, colours, self.workflow.pending() if due else [])
+
+    def _finish(self, cycle: int, opened: _Observed) -> bool:
+        """Steps 3 to 6 of a cycle (act, step, complete, log), after its round; True when it was quiet."""
+        t, timer, fatigue, colours, n_bids = opened.t, opened.timer, opened.fatigue, opened.colours, opened.n_bids
+        floor, cell = self.floor, self.floor.cell
         self._colours_before = colours
         # 3. act
         robots, humans = floor.dispatch(t, fatigue)
