@@ -119,6 +119,9 @@ class CellEnv(gymnasium.Env[dict[str, Any], Any]):
         self._round: OpenRound | None = None
         self._chosen: list[int] = []
         self._tasks_seen = 0
+        self._opened = 0  # rounds opened (or episodes ended): the mask's key with the bids chosen
+        self._mask_key: tuple[int, int] | None = None
+        self._mask_now = np.zeros(max_bids + 1, np.int8)
 
     # ------------------------------------------------------------------ the Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
@@ -173,6 +176,7 @@ class CellEnv(gymnasium.Env[dict[str, Any], Any]):
         """Run the episode to its next round with bids (sending ``chosen`` for the open one), or to its end."""
         assert self._loop is not None
         try:
+            self._opened += 1
             self._round = next(self._loop) if chosen is None else self._loop.send(chosen)
         except StopIteration:
             self._round, self._loop = None, None
@@ -237,9 +241,17 @@ class CellEnv(gymnasium.Env[dict[str, Any], Any]):
         if self._loop is not None:
             self._loop.close()  # (the episode tears down its FMUs and cell)
         self._loop, self._round = None, None
+        self._opened += 1
 
     # ------------------------------------------------------------------ observations
     def _mask(self) -> np.ndarray:
+        """The allowed actions now (kept until a bid is chosen or the round changes: a step asks several times)."""
+        key = (self._opened, len(self._chosen))
+        if self._mask_key != key:
+            self._mask_key, self._mask_now = key, self._allowed()
+        return self._mask_now.copy()
+
+    def _allowed(self) -> np.ndarray:
         mask = np.zeros(self.done_action + 1, np.int8)
         mask[self.done_action] = 1
         if self._round is None:
