@@ -7,7 +7,10 @@ keyword arguments of :class:`~fatigue_auction.gym.env.CellEnv`.
 
 from __future__ import annotations
 
-import gymnasium
+try:
+    import gymnasium
+except ImportError as exc:  # an optional extra: say how to get it
+    raise ImportError("fatigue_auction.gym needs gymnasium: pip install 'fatigue-auction[gym]'") from exc
 
 from fatigue_auction.gym.env import CellEnv
 from fatigue_auction.gym.policies import paper_policy, random_policy, run_policy

@@ -159,3 +159,18 @@ def test_an_allocator_wrong_on_a_round_is_refused_naming_the_round(example):
     )
     paper = pd.read_parquet(out / "rounds")
     assert set(paper["method"]) == {"paper"}  # the other method's episode was written
+
+
+def test_an_experiment_takes_a_plugged_method_and_its_report_shows_it(example):
+    design = example / "plugged.toml"
+    design.write_text(
+        '[experiment]\nname = "plugged"\nscenario = "paper"\nepisodes = 1\nseed = 1\nout = "results-plugged"\n\n'
+        '[options]\nmethods = ["paper", "my_allocators:best_first"]\ncycles = 200\noracle = "highs"\n\n'
+        '[factors]\n"bids.bundle_size" = [3]\n'
+    )
+    code, _, err = run("experiment", design, "--workers", "1", "--no-progress")
+    assert code == 0, err
+    record = json.loads((example / "results-plugged" / "experiment.json").read_text())
+    assert all(c["methods"] == ["paper", "my_allocators.best_first"] for c in record["cells"])
+    report = (example / "results-plugged" / "report.md").read_text()
+    assert "my_allocators.best_first" in report

@@ -437,6 +437,7 @@ def check_design(design: Design, out: Path | None = None) -> None:
     """Check every cell as its campaign would (the scenario's values, the options), and that the results a
     cell already has in ``out`` were run with the configuration the design now gives it; raises
     :class:`ExperimentError` naming the file, the cell and the key."""
+    from fatigue_auction.twin.methods import plugged_methods
     from fatigue_auction.validation.campaign.engine import episode_seed
     from fatigue_auction.validation.campaign.results import MANIFEST_FILE, _dump_json, _first_difference
     from fatigue_auction.validation.campaign.start import check_campaign
@@ -474,7 +475,7 @@ def check_design(design: Design, out: Path | None = None) -> None:
                     f"experiment to another directory (--out)"
                 )
         seeds = {(e["method"], e["episode"]): e["seed"] for e in old.get("episodes", [])}
-        for method in cell.run["methods"]:
+        for method in plugged_methods(cell.run["methods"])[0]:  # (a plugged allocator by its label)
             for episode in range(design.episodes):
                 if seeds.get((method, episode)) not in (None, episode_seed(design.seed, episode)):
                     raise ExperimentError(
@@ -542,6 +543,8 @@ def run_experiment(
 
 def plan_record(design: Design) -> dict[str, Any]:
     """What ``experiment.json`` holds: the design as run and its cells (name, directory, levels, options)."""
+    from fatigue_auction.twin.methods import plugged_methods
+
     return {
         "name": design.name,
         "design_file": str(design.path),
@@ -555,7 +558,7 @@ def plan_record(design: Design) -> dict[str, Any]:
                 "name": c.name,
                 "dir": f"{CELLS}/{c.name}",
                 "levels": dict(c.levels),
-                "methods": list(c.run["methods"]),
+                "methods": plugged_methods(c.run["methods"])[0],  # as the results name them (a plugged one's label)
                 "options": cell_options(design, c),
             }
             for c in design.cells
