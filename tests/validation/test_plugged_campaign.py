@@ -174,3 +174,30 @@ def test_an_experiment_takes_a_plugged_method_and_its_report_shows_it(example):
     assert all(c["methods"] == ["paper", "my_allocators.best_first"] for c in record["cells"])
     report = (example / "results-plugged" / "report.md").read_text()
     assert "my_allocators.best_first" in report
+
+
+def test_an_installed_packages_entry_point_runs_a_campaign_with_its_version(tmp_path, monkeypatch):
+    """A package on a temporary site folder (a dist-info with the entry point, as pip leaves it): its name is a
+    method, its episodes run in worker processes started without that folder on their path."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "market_rules_alloc.py").write_text(
+        "from fatigue_auction.allocators import los\n\ndef best(inst):\n    return los(inst)\n"
+    )
+    info = site / "market_rules-1.2.3.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: market-rules\nVersion: 1.2.3\n")
+    (info / "entry_points.txt").write_text("[fatigue_auction.allocators]\nmarket_best = market_rules_alloc:best\n")
+    (info / "RECORD").write_text("")
+    monkeypatch.syspath_prepend(str(site))
+    out = tmp_path / "out"
+    try:
+        code, _, err = run("run", *SHORT, "--cycles", "100", "--methods", "market_best", "--out", out, "--no-report")
+    finally:
+        plug.cache_clear()
+    assert code == 0, err
+    record = json.loads((out / "manifest.json").read_text())["allocators"]["market_best"]
+    assert record["target"] == "market_rules_alloc:best"
+    assert (record["distribution"], record["version"]) == ("market-rules", "1.2.3")
+    rounds = pd.read_parquet(out / "rounds")
+    assert set(rounds["method"]) == {"market_best"} and (rounds["welfare"] == rounds["value_los"]).all()
