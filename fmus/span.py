@@ -96,7 +96,9 @@ def library() -> ctypes.CDLL:
         p(ctypes.c_int),
         p(ctypes.c_double),
         p(ctypes.c_double),
+        ctypes.c_int,
         p(ctypes.c_double),
+        p(ctypes.c_int),
         p(ctypes.c_int),
     ]
     return lib

@@ -7,6 +7,7 @@ largest load of the current task.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 
 from fatigue_auction.allocators.round_builder import PlannedTask
@@ -182,26 +183,29 @@ class HumanFatigue:
             out.append([value])
         return out
 
-    def predict_peaks(self, plans: Sequence[Sequence[PlannedTask]], h: float, rest_after_s: float = 0.0) -> list[float]:
+    def predict_peaks(self, plans: Sequence[Sequence[PlannedTask]], h: float, tail_max_s: float = 0.0) -> list[float]:
         """Per plan, the largest scalar fatigue over it (the current value included), read after every step of
-        ``h`` and over ``rest_after_s`` of rest after it: the fatigue shield's look-ahead
-        (:func:`fatigue_auction.fmus.peaks.plan_peaks`). As in :meth:`predict`, a region the plan does not load
-        keeps its current value, and the FMUs are left as they were."""
+        ``h``, and over the rest after it while the fatigue still rises (at most ``tail_max_s``): the fatigue
+        shield's look-ahead (:func:`fatigue_auction.fmus.peaks.plan_peaks`). A region the plan does not load
+        rests throughout: its peak is that of rest from now (the rise after its last work included), one
+        look-ahead per region, not per plan. The FMUs are left as they were."""
         from fatigue_auction.fmus.peaks import plan_peaks
 
-        out = [self.fatigue] * len(plans)
+        out = [-math.inf] * len(plans)
         projected = [[(walk, self.project(loads), work) for walk, loads, work in plan] for plan in plans]
         for region, unit in self.units.items():
             wanted, segments = [], []
             for k, plan in enumerate(projected):
                 if any(loads[region] > 0.0 for _, loads, _ in plan):
                     wanted.append(k)
-                    segments.append(
-                        [seg for walk, loads, work in plan for seg in ((0.0, walk), (loads[region], work))]
-                        + [(0.0, rest_after_s)]
-                    )
-            for k, peak in zip(wanted, plan_peaks(unit, segments, h) if segments else (), strict=True):
-                out[k] = max(out[k], peak)
+                    segments.append([seg for walk, loads, work in plan for seg in ((0.0, walk), (loads[region], work))])
+            if len(wanted) < len(plans):  # some plan leaves this region at rest
+                segments.append([])
+            peaks = plan_peaks(unit, segments, h, tail_max_s) if segments else []
+            resting = peaks[-1] if len(wanted) < len(plans) else -math.inf
+            loaded = dict(zip(wanted, peaks, strict=False))
+            for k in range(len(plans)):
+                out[k] = max(out[k], loaded.get(k, resting))
         return out
 
     def close(self) -> None:

@@ -116,6 +116,10 @@ class Episode:
         shield = scenario.section("shield", ShieldConfig)
         # The shield, if the method's suffix or the scenario asks for it (twin/shield.py)
         self.shield = Shield(shield, self.semaphore.red_min, self.h) if suffix or shield.enabled else None
+        if self.shield is not None and not options.fatigue_fmu:  # (a third-party FMU's start: in _open)
+            shield.check_limit(
+                self.semaphore.red_min, self.human_cfg.fatigue_start, "human.fatigue_start", scenario.source
+            )
         if self.engine == "event" and self.cadence != "event":
             raise ValueError(
                 "the event engine needs the event cadence (--cadence event): with an auction every "
@@ -173,6 +177,11 @@ class Episode:
                     strict=o.strict_fmu,
                     load_factor=self._load_factor[agent.slot],
                 )
+        if self.shield is not None:  # any FMU: its fatigue at the start is where it stays at rest
+            start = max(op.fatigue for op in self.humans.values())
+            self.shield.config.check_limit(
+                self.semaphore.red_min, start, "the fatigue the humans' FMUs start at", self.scenario.source
+            )
         if self.engine == "event":
             from fatigue_auction.fmus.span import SpanStepper
 

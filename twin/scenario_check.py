@@ -23,6 +23,7 @@ from fatigue_auction.twin.layout import CellLayout
 from fatigue_auction.twin.safety import SafetyParams
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
 from fatigue_auction.twin.semaphore import SemaphoreConfig
+from fatigue_auction.twin.shield import ShieldConfig, split_method
 from fatigue_auction.twin.workflow import WorkflowConfig
 
 # The sections an episode builds from the scenario, with the dataclass that checks each.
@@ -55,6 +56,7 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     rate_scale(scenario)  # (without the FMU: the campaign's preflight warns once that one ignores it)
     # Against the model table here; against the FMU's model description in the campaign's preflight.
     fmu_parameters(scenario, options.fatigue_fmu, options.fmu_params)
+    check_shield(scenario, split_method(options.method)[1], options.fatigue_fmu)
     for task, tt in workflow.tasks.items():
         # The cell raises on an unknown station only when a task is dispatched there, mid-episode.
         if tt.human_station and tt.human_station not in layout.stations:
@@ -67,3 +69,14 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
                 f"{scenario.source}: workflow.tasks.{task}.robot_station: '{tt.robot_station}' "
                 f"is not a robot station of the cell (known: {', '.join(layout.robot_stations)})"
             )
+
+
+def check_shield(scenario: Scenario, suffix: bool, fatigue_fmu: str | None = None) -> None:
+    """The shield's section, and, when a shield is used (a method's suffix, or ``shield.enabled``) with the
+    project's fatigue model, its limit against ``human.fatigue_start``, the offset every project FMU's fatigue
+    starts at and never falls below (a third-party FMU's own start value is checked when an episode opens it)."""
+    shield = scenario.section("shield", ShieldConfig)
+    if (suffix or shield.enabled) and not fatigue_fmu:
+        red_min = scenario.section("semaphore", SemaphoreConfig).red_min
+        offset = scenario.section("human", HumanConfig).fatigue_start
+        shield.check_limit(red_min, offset, "human.fatigue_start", scenario.source)

@@ -4,23 +4,25 @@ a method's ``+shield`` suffix).
 
 The peak over a bundle is checked one of two ways:
 - ``lookahead`` (any FMU): the FMUs themselves are stepped ahead at the communication step over the running
-  task's remainder, the bundle and a short rest after it, and the largest value is taken
+  task's remainder, the bundle and the rest after it for as long as the fatigue still rises (the after-work
+  rise of the FMU at hand, at most ``tail_max_s``), and the largest value is taken
   (``HumanFatigue.predict_peaks``);
 - ``certified`` (the project's 3CC-r only): the closed-form upper bound of ``fmus/bound_3ccr.py``, chained over
   the same plan, which is proven to lie above the model.
-Either way the plan is made pessimistic where the future is not known: the running task's remainder is
-counted as work under its loads (walking is rest), and each task's work time is the one at the limit itself
-(a human works more slowly when tired, and a shielded human starts a task at or below the limit): the
-admission (:mod:`.admission`) makes that plan from the floor.
+Either way the plan is the one the master will execute (the admission, :mod:`.admission`, makes it from the
+floor): its loads change on whole communication steps, where the master changes them, and each task not yet
+started takes the work time of a human at the limit itself (a human works more slowly when tired, and a
+shielded human starts a task at or below the limit).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-from fatigue_auction.twin.scenario import require
+from fatigue_auction.twin.scenario import ScenarioError, require
 
 if TYPE_CHECKING:
     from fatigue_auction.allocators.round_builder import PlannedTask
@@ -28,7 +30,6 @@ if TYPE_CHECKING:
 
 SUFFIX = "+shield"
 MODES = ("lookahead", "certified")
-REST_TAIL_S = 1.0  # rest after a bundle in the look-ahead: a muscle relaxing after work still fatigues briefly
 
 
 @dataclass(frozen=True)
@@ -37,11 +38,13 @@ class ShieldConfig:
     threshold: float | Literal["red"]  # "red": the semaphore's red_min
     margin: float
     mode: Literal["lookahead", "certified"]
+    tail_max_s: float  # the look-ahead's rest after a plan lasts while the fatigue rises, at most this long
 
     def __post_init__(self) -> None:
         require(self.threshold == "red" or 0 < self.threshold <= 1, "threshold", 'must be in (0, 1] or "red"')
         require(self.margin >= 0, "margin", "must be >= 0")
         require(self.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
+        require(0 < self.tail_max_s < math.inf, "tail_max_s", "must be a finite number of seconds > 0")
 
     def threshold_value(self, red_min: float) -> float:
         """The threshold every shielded episode must stay at or below."""
@@ -50,6 +53,19 @@ class ShieldConfig:
     def limit(self, red_min: float) -> float:
         """The largest fatigue a shielded bundle may reach: ``threshold - margin``."""
         return self.threshold_value(red_min) - self.margin
+
+    def check_limit(self, red_min: float, floor: float, what: str, source: str) -> None:
+        """Refuse a limit at or below ``floor``, the fatigue a human starts at (``what`` names it; ``source`` is
+        the scenario's file): for the project's FMUs an offset fatigue never falls below, so no human could
+        ever be given work, and nothing else would say why."""
+        limit = self.limit(red_min)
+        if not limit > floor:
+            raise ScenarioError(
+                f"{source}: shield.threshold: the shield's limit threshold - margin = "
+                f"{self.threshold_value(red_min):g} - {self.margin:g} = {limit:g} is at or below {what} = "
+                f"{floor:g}: a fresh human is already at the limit, and the shield would refuse every human bid "
+                "(raise shield.threshold or lower shield.margin)"
+            )
 
 
 def split_method(name: str) -> tuple[str, bool]:
@@ -72,7 +88,7 @@ class Shield:
 
     def peaks(self, human: HumanFatigue, plans: Sequence[Sequence[PlannedTask]]) -> list[float]:
         if self.config.mode == "lookahead":
-            return human.predict_peaks(plans, self.h, REST_TAIL_S)
+            return human.predict_peaks(plans, self.h, self.config.tail_max_s)
         from fatigue_auction.fmus.bound_3ccr import human_bound, state_of
 
         params = self._parameters(human)

@@ -63,26 +63,38 @@ agents = st.integers(1, 4)
 @settings(max_examples=300, deadline=None)
 @given(data=st.data(), n_agents=agents, n_tasks=st.integers(0, 7))
 def test_every_rule_gives_each_task_once_to_an_agent_that_can_do_it_within_capacity(data, n_agents, n_tasks):
+    """Also with pairs of a human and a robot as options (fastest, baseline): a task given to a pair is in both
+    of its agents' queues, recorded as joint, and uses both agents' capacity; every other task is in one queue."""
     time = st.one_of(st.just(INF), st.floats(0.5, 30.0))
-    durations = [[data.draw(time) for _ in range(n_tasks)] for _ in range(n_agents)]
+    kinds = [data.draw(st.integers(0, 1)) for _ in range(n_agents)]
+    all_pairs = [(h, r) for h in range(n_agents) for r in range(n_agents) if kinds[h] == 0 and kinds[r] == 1]
+    pairs = data.draw(st.lists(st.sampled_from(all_pairs), unique=True)) if all_pairs else []
+    durations = [[data.draw(time) for _ in range(n_tasks)] for _ in range(n_agents + len(pairs))]
     capacity = [data.draw(st.floats(0.0, 40.0)) for _ in range(n_agents)]
     idle = [data.draw(st.booleans()) for _ in range(n_agents)]
-    kinds = [data.draw(st.integers(0, 1)) for _ in range(n_agents)]
     rested = [data.draw(st.booleans()) for _ in range(n_agents)]
     order = [data.draw(st.floats(0.0, 100.0)) for _ in range(n_tasks)]
-    task_kind = [data.draw(st.integers(0, 1)) for _ in range(n_tasks)]
-    for queues in (
-        fastest_assign(order, durations, capacity, idle),
-        threshold_assign(order, durations, kinds, capacity, rested, idle),
-        baseline_assign(task_kind, order, durations, kinds, capacity, idle),
+    task_kind = [data.draw(st.integers(0, 2 if pairs else 1)) for _ in range(n_tasks)]
+    fastest_joint: dict[int, tuple[int, int]] = {}
+    baseline_joint: dict[int, tuple[int, int]] = {}
+    for queues, joint in (
+        (fastest_assign(order, durations, capacity, idle, pairs, fastest_joint), fastest_joint),
+        (threshold_assign(order, durations[:n_agents], kinds, capacity, rested, idle), {}),
+        (baseline_assign(task_kind, order, durations, kinds, capacity, idle, pairs, baseline_joint), baseline_joint),
     ):
+        assert set(queues) == set(range(n_agents))
         given_tasks = [i for q in queues.values() for i in q]
-        assert len(given_tasks) == len(set(given_tasks))
+        # a joint task twice (its human's queue and its robot's), every other task once
+        assert sorted(given_tasks) == sorted([*set(given_tasks), *joint])
+        for i, (h, r) in joint.items():
+            assert (h, r) in pairs and i in queues[h] and i in queues[r]
         for a, q in queues.items():
-            assert all(durations[a][i] < INF for i in q)
-            used = sum(durations[a][i] for i in q)
+            option = {i: n_agents + pairs.index(joint[i]) if i in joint else a for i in q}
+            assert all(durations[option[i]][i] < INF for i in q)
+            used = sum(durations[option[i]][i] for i in q)
             # within capacity, or one lone task of an idle agent
             assert used <= capacity[a] + 1e-9 or (len(q) == 1 and idle[a])
+        assert all(task_kind[i] == 2 for i in baseline_joint)
 
 
 def test_pairs_by_hand():

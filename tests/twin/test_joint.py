@@ -134,12 +134,31 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
 
 
 def test_the_shield_covers_joint_work():
+    """fastest with the shield keeps every human at or below the limit itself, where fastest without it takes a
+    human past the threshold in the same window; joint picks are looked ahead and some refused."""
     scenario = SHIFT.with_overrides({"shield.threshold": 0.27})
     ep, log, _ = run("fastest+shield", scenario, cycles=3000)
-    each = max(float(np.nanmax(v)) for k, v in log.fatigue_columns.items() if k.endswith("_fatigue"))
-    assert each <= ep.shield.limit + 1e-4
-    agents = log.proposal_rows["agent"]
+    _, free, _ = run("fastest", scenario, cycles=3000)
+
+    def peak(log) -> float:
+        return max(float(np.nanmax(v)) for k, v in log.fatigue_columns.items() if k.endswith("_fatigue"))
+
+    assert peak(free) > 0.27 + 0.01
+    assert peak(log) <= ep.shield.limit
+    p = log.proposal_rows
+    agents = p["agent"]
     assert any("+" in a for a in agents) and any("+" not in a for a in agents)
+    refused_joint = [
+        (c, a, t)
+        for c, a, t, ok in zip(p["cycle"], agents, p["tasks"], p["admissible"], strict=True)
+        if "+" in a and not ok
+    ]
+    assert refused_joint  # a joint pick refused ...
+    started = {
+        (round(s / ep.h), a, str(t))
+        for s, t, a in zip(log.task_rows["start_t"], log.task_rows["task"], log.task_rows["agent_id"], strict=True)
+    }
+    assert started.isdisjoint(refused_joint)  # ... is not started by that pair in that round
     assert "joint" in log.task_rows["agent"]
 
 

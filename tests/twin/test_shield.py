@@ -21,6 +21,7 @@ KEY = bytes(range(32))
 THRESHOLD, MARGIN = 0.27, 0.01
 SHIFT = load_scenario("shift").with_overrides({"shield.threshold": THRESHOLD})
 CYCLES = 3000  # 5 minutes
+H = 0.1  # the shift's communication step
 
 
 def run(method: str, scenario=SHIFT, cycles: int = CYCLES, seed: int = 1, **options):
@@ -33,60 +34,88 @@ def peak_fatigue(log) -> float:
     return max(float(np.nanmax(v)) for k, v in log.fatigue_columns.items() if k.endswith("_fatigue"))
 
 
+UNSHIELDED: dict[str, tuple] = {}  # per method, its unshielded run of the window (each made once)
+
+
+def unshielded_run(method: str):
+    if method not in UNSHIELDED:
+        UNSHIELDED[method] = run(method)
+    return UNSHIELDED[method]
+
+
 @pytest.fixture(scope="module")
 def unshielded():
-    return run("paper")
+    return unshielded_run("paper")
 
 
-@pytest.mark.parametrize(
-    "method, mode",
-    [
-        ("paper+shield", "lookahead"),
-        ("paper+shield", "certified"),
-        ("threshold+shield", "lookahead"),
-        ("exact+shield", "certified"),
-    ],
-)
-def test_shielded_humans_stay_at_or_below_the_limit(unshielded, method, mode):
+def refused_were_not_given(log) -> None:
+    """No bundle the shield refused is given to its human: for an auction, no winner of the round (the
+    decisions table, logged from the allocation itself) is the refused agent with the refused tasks; for a
+    rule, which logs no decisions, no refused task is started by the refused agent in the round's cycle."""
+    p, d, tasks = log.proposal_rows, log.decision_rows, log.task_rows
+    refused = {
+        (c, a, t) for c, a, t, ok in zip(p["cycle"], p["agent"], p["tasks"], p["admissible"], strict=True) if not ok
+    }
+    assert refused  # (not vacuous)
+    if d["cycle"]:
+        assert refused.isdisjoint(zip(d["cycle"], d["agent"], d["tasks"], strict=True))
+    else:  # a rule's proposal is one task
+        started = {
+            (round(s / H), a, str(t))
+            for s, t, a in zip(tasks["start_t"], tasks["task"], tasks["agent_id"], strict=True)
+        }
+        assert refused.isdisjoint(started)
+
+
+@pytest.mark.parametrize("mode", ["lookahead", "certified"])
+@pytest.mark.parametrize("method", ["paper", "threshold", "exact", "fastest"])
+def test_shielded_humans_stay_at_or_below_the_limit(method, mode):
+    """Every shielded episode keeps every human at or below the limit itself (no tolerance: the plan the shield
+    checks is the one the master executes), where the same unshielded window passes the threshold."""
     scenario = SHIFT.with_overrides({"shield.mode": mode})
-    ep, log, out = run(method, scenario)
+    ep, log, out = run(f"{method}+shield", scenario)
     assert ep.shield is not None and ep.shield.limit == pytest.approx(THRESHOLD - MARGIN)
     # Not vacuous: without the shield the same window takes a human past the threshold.
-    assert peak_fatigue(unshielded[1]) > THRESHOLD + 0.01
-    assert peak_fatigue(log) <= THRESHOLD - MARGIN + 1e-4  # (the look-ahead steps at h like the episode)
+    assert peak_fatigue(unshielded_run(method)[1]) > THRESHOLD + 0.01
+    assert peak_fatigue(log) <= ep.shield.limit
     s = out.summary
     assert s["human_proposals"] > 0 and s["interventions"] > 0 and s["proposals_refused"] > 0
     assert s["intervention_rate_pct"] == pytest.approx(100.0 * s["interventions"] / s["human_proposals"])
-    p = log.proposal_rows
-    # A refused bundle is never given; an admitted one may still be displaced by the shielded allocation.
-    assert all(i for a, i in zip(p["admissible"], p["intervened"], strict=True) if not a)
-    assert all(pk <= ep.shield.limit for pk, a in zip(p["peak"], p["admissible"], strict=True) if a)
-    assert all(pk > ep.shield.limit for pk, a in zip(p["peak"], p["admissible"], strict=True) if not a)
+    refused_were_not_given(log)
     # The humans still work: the robots do not take everything.
     assert sum(1 for a in log.task_rows["agent"] if a == "human") > 0
-    assert out.tables["proposals"].num_rows == len(p["cycle"])
+    assert out.tables["proposals"].num_rows == len(log.proposal_rows["cycle"])
 
 
 def test_the_certified_bound_lies_above_the_look_ahead():
-    """On the same rounds (the first one of a shift, the humans fresh) the proven bound is at or above the FMU's
-    own look-ahead peak for every bundle."""
+    """On the same plans, from the states of a shift's humans (fresh, then tired and mid-task after 4 minutes
+    without the shield), the proven bound is at or above the FMU's own look-ahead peak for every plan, and close
+    to it."""
     scenario = SHIFT.with_overrides({"shield.threshold": 0.99})
-    ep = Episode(scenario, EpisodeOptions(method="paper+shield", seed=3, cycles=400))
-    ep.run()
+    ep = Episode(scenario, EpisodeOptions(method="paper+shield", seed=3, cycles=2400, engine="step"))
     ep._open()
     try:
-        human = next(iter(ep.humans))
         plans = [
             [(w, {"shoulder": tl, "trunk": tl / 2}, d)]
             for w in (0.0, 5.0)
             for tl in (0.1, 0.3, 0.5)
             for d in (10.0, 45.0)
-        ]
-        look = ep.shield.peaks(ep.humans[human], plans)
-        ep.shield.config = ShieldConfig(True, 0.99, 0.0, "certified")
-        bound = ep.shield.peaks(ep.humans[human], plans)
-        assert all(b >= x - 1e-9 for b, x in zip(bound, look, strict=True))
-        assert max(b - x for b, x in zip(bound, look, strict=True)) < 0.01  # and close to it: the fast-controller limit
+        ] + [[(1.0, {"grip": 0.2}, 20.0), (3.0, {"elbow": 0.35, "grip": 0.17}, 30.0)]]
+        gaps: dict[int, list[float]] = {0: [], 2400: []}
+        for cycle in range(2401):
+            if cycle in gaps:
+                for human in ep.humans.values():
+                    ep.shield.config = ShieldConfig(True, 0.99, 0.0, "lookahead", 600.0)
+                    look = ep.shield.peaks(human, plans)
+                    ep.shield.config = ShieldConfig(True, 0.99, 0.0, "certified", 600.0)
+                    bound = ep.shield.peaks(human, plans)
+                    assert all(b >= x for b, x in zip(bound, look, strict=True))
+                    gaps[cycle] += [b - x for b, x in zip(bound, look, strict=True)]
+            if cycle < 2400:
+                ep._cycle(cycle)
+        assert max(f.fatigue for f in ep.humans.values()) > THRESHOLD  # tired by then
+        # and close to it (the fast-controller limit), a little less so for a tired muscle under a heavy load
+        assert max(gaps[0]) < 0.01 and max(gaps[2400]) < 0.02
     finally:
         ep.close()
 
@@ -99,7 +128,7 @@ def test_without_the_shield_nothing_is_proposed(unshielded):
 
 def test_the_scenario_can_turn_the_shield_on_for_any_method():
     ep, log, out = run("paper", SHIFT.with_overrides({"shield.enabled": True}), cycles=1500)
-    assert ep.shield is not None and peak_fatigue(log) <= THRESHOLD - MARGIN + 1e-4
+    assert ep.shield is not None and peak_fatigue(log) <= ep.shield.limit
     assert out.summary["human_proposals"] > 0
 
 
@@ -141,6 +170,42 @@ def test_method_names_and_the_shield_section_are_checked():
     assert SHIFT.section("shield", ShieldConfig).threshold_value(0.40) == THRESHOLD
 
 
+@pytest.mark.parametrize("threshold, margin", [(0.2, 0.01), (0.21, 0.01), (0.25, 0.06)])
+def test_a_limit_at_or_below_the_fatigue_offset_is_refused_before_any_episode(threshold, margin):
+    """The humans start at (and the project's FMUs never fall below) human.fatigue_start = 0.2: a limit there or
+    under it would refuse every human bid for good. The scenario check, the campaign's check and the episode
+    refuse it, naming the key; without a shield it is no error."""
+    from fatigue_auction.twin.scenario_check import check_scenario
+    from fatigue_auction.validation.campaign.start import check_campaign
+
+    scenario = SHIFT.with_overrides({"shield.threshold": threshold, "shield.margin": margin})
+    pattern = r"shift.*shield\.threshold: .* at or below human\.fatigue_start = 0\.2"
+    with pytest.raises(ScenarioError, match=pattern):
+        check_scenario(scenario, EpisodeOptions(method="paper+shield"))
+    with pytest.raises(ScenarioError, match=pattern):
+        check_campaign(scenario, ["paper", "threshold+shield"], {})
+    with pytest.raises(ScenarioError, match=pattern):
+        Episode(scenario, EpisodeOptions(method="fastest+shield", cycles=10))
+    with pytest.raises(ScenarioError, match=pattern):
+        check_scenario(scenario.with_overrides({"shield.enabled": True}), EpisodeOptions(method="paper"))
+    check_scenario(scenario, EpisodeOptions(method="paper"))  # no shield, no limit
+    check_campaign(scenario, ["paper", "threshold"], {})
+    check_scenario(SHIFT.with_overrides({"shield.threshold": 0.2101}), EpisodeOptions(method="paper+shield"))
+
+
+def test_a_third_party_fmus_start_above_the_limit_is_refused_when_the_episode_opens():
+    scenario = load_scenario("shift").with_overrides({"shield.threshold": 0.3})
+    with pytest.raises(ScenarioError, match=r"shield\.threshold: .* at or below the fatigue the humans' FMUs start"):
+        run(
+            "paper+shield",
+            scenario,
+            cycles=10,
+            fatigue_fmu=str(fmu_path("linear")),
+            fmu_map="load=TL,fatigue=fatigue",
+            fmu_params={"fatigue_start": 0.35},
+        )
+
+
 def test_the_event_engine_runs_the_shielded_episode_of_the_step_loop():
     from fatigue_auction.validation.campaign.results import is_wall_clock
 
@@ -165,3 +230,15 @@ def test_an_instance_subset_keeps_the_bids_it_names():
     assert inst.subset(np.zeros(3, bool)).n_bids == 0
     with pytest.raises(ValueError, match="one flag per bid"):
         inst.subset(np.array([True]))
+
+
+@pytest.mark.slow
+def test_the_issues_run_holds_the_limit():
+    """The run in which the former plan (off the step grid, a fixed second of rest after it) let human0 reach
+    0.2600189 above the limit 0.26 at cycles 33489-33490: the shift, threshold+shield at threshold 0.27, the
+    look-ahead, seed 2, 36000 cycles (about 4 minutes on 2 busy cores). Now no cycle passes the limit."""
+    scenario = SHIFT.with_overrides({"shield.mode": "lookahead"})
+    ep, log, _ = run("threshold+shield", scenario, cycles=36000, seed=2)
+    assert ep.shield is not None and ep.shield.limit == pytest.approx(0.26)
+    assert peak_fatigue(log) <= ep.shield.limit
+    assert peak_fatigue(log) > ep.shield.limit - 0.001  # (the shield binds: the humans work up to the limit)

@@ -255,6 +255,15 @@ class Cell:
         """Human ``human`` is on the way to a station (not working there)."""
         return self._hs[self._index("human", human, self.n_humans)].walking
 
+    def human_time_left(self, human: int) -> tuple[float, float]:
+        """Human ``human``'s command as it stands: (walking seconds, work seconds) left of it ((0, 0) with none)."""
+        hu = self._hs[self._index("human", human, self.n_humans)]
+        if not hu.busy:
+            return 0.0, 0.0
+        path = hu.path
+        walk = (path.length - hu.s) / self.layout.human_body.walking_speed if hu.walking and path is not None else 0.0
+        return walk, hu.dwell_left
+
     def robot_can_reach(self, robot: int, station: str) -> bool:
         """Whether robot ``robot`` can plan tasks at ``station`` (its IK reaches the tool point from its base);
         KeyError for a station the layout does not have."""

@@ -17,7 +17,8 @@ from typing import Any
 from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
 from fatigue_auction.twin.scenario import Scenario
-from fatigue_auction.twin.scenario_check import check_scenario
+from fatigue_auction.twin.scenario_check import check_scenario, check_shield
+from fatigue_auction.twin.shield import split_method
 from fatigue_auction.validation.campaign.engine import (
     CampaignError,
     CampaignResult,
@@ -33,6 +34,8 @@ def check_campaign(scenario: Scenario, methods: Sequence[str], options: Mapping[
     """Raise :class:`~fatigue_auction.twin.scenario.ScenarioError` (naming the file and the key) or
     ``ValueError`` (an option) for anything an episode of the campaign would refuse."""
     check_scenario(scenario, EpisodeOptions(method=methods[0] if methods else "paper", **options))
+    # (the first method's shield, above; any other method's here)
+    check_shield(scenario, any(split_method(m)[1] for m in methods), options.get("fatigue_fmu"))
     scenario.section("privacy", PrivacyConfig)  # read by the episode function, not by the twin
 
 
