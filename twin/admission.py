@@ -11,18 +11,22 @@ whose walk ends at ``x_w`` and whose work ends at ``x_e`` (seconds from now) loa
 grid time within a millionth of a step of ``x_w`` or ``x_e`` counts as loaded (the cell's own rounding may go
 either way there).
 
-Where the future is not known the plan is pessimistic: each task not yet started takes the work time of a
-human at the shield's limit (the floor slows a human by its scalar fatigue, the most tired region's, loaded
-by the task or not, and a shielded human starts a task at or below the limit), and a joint task whose robot
-is still on its way has its human walk in at once. The running task is taken as the cell has it: the walking
-and the work it has left. The auction prices every human bid's peak with it and the rules look ahead at their
-picks with it; a bundle is given only if it is admitted.
+Where the future is not known the plan is pessimistic. A task not yet started takes between the work time of
+a human at the fatigue floor (``fatigue_floor``: the offset the project's FMUs never fall below) and that of a
+human at the shield's limit (the floor slows a human by its scalar fatigue, the most tired region's, loaded by
+the task or not, and a shielded human starts a task at or below the limit). So a task's load covers every
+step it may load: from its walk's end after the earliest end of the tasks before it to its work's end at the
+latest, each region under the largest load any task may put on it then. A joint task whose robot is still on
+its way has its human walk in at once. The running task is taken as the cell has it: the walking and the work
+it has left. The auction prices every human bid's peak with it and the rules look ahead at their picks with
+it; a bundle is given only if it is admitted.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from itertools import pairwise
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -47,10 +51,13 @@ def loaded_steps(start: int, walk_end: float, work_end: float, h: float) -> tupl
 
 class Admission:
     """The shield's admission of one episode's humans: the plan a human's tasks would follow after its running
-    task, on the master's step grid, pessimistic where it is not known, and the peak of that plan."""
+    task, on the master's step grid, pessimistic where it is not known, and the peak of that plan.
+    ``fatigue_floor`` is the least fatigue a human can have (a lower bound of its work time)."""
 
-    def __init__(self, shield: Shield, floor: Floor, humans: Mapping[int, HumanFatigue]) -> None:
-        self.shield, self._floor, self._humans = shield, floor, humans
+    def __init__(
+        self, shield: Shield, floor: Floor, humans: Mapping[int, HumanFatigue], fatigue_floor: float = 0.0
+    ) -> None:
+        self.shield, self._floor, self._humans, self.fatigue_floor = shield, floor, humans, fatigue_floor
 
     def admits(self, peak: float) -> bool:
         """Whether a bundle of this peak may be given (NaN, a robot's bid: yes)."""
@@ -63,26 +70,32 @@ class Admission:
 
     def plans(self, index: int, now: float, plans: Sequence[Sequence[PlannedTask]]) -> list[list[PlannedTask]]:
         """Each plan as the master will execute it, after human ``index``'s running task: (rest s, loads, loaded
-        s) tasks whose boundaries are whole steps from ``now`` (see the module note)."""
-        floor, h = self._floor, self.shield.h
+        s) segments whose boundaries are whole steps from ``now`` (see the module note)."""
+        floor, h, limit = self._floor, self.shield.h, self.shield.limit
         a = floor.agents[index]
-        prefix: list[PlannedTask] = []
-        start = 0  # the step at which the plan's first task starts
+        windows: list[tuple[int, int, Mapping[str, float]]] = []  # (first, end) steps loaded, and the loads
+        start = 0  # the step at which the plan's first task starts (the same at the earliest and the latest)
         if a.current is not None:
-            prefix, start = self._running(index, h)
+            first, start, loads = self._running(index, h)
+            windows.append((first, start, loads))
         out = []
         for plan in plans:
-            steps, k = list(prefix), start
+            tasks, early, late = list(windows), start, start
             for walk, loads, drawn in plan:
-                walk_end = k * h + walk
-                first, end = loaded_steps(k, walk_end, walk_end + floor.work_s(a, drawn, self.shield.limit), h)
-                steps.append(((first - k) * h, loads, (end - first) * h))
-                k = end
-            out.append(steps)
+                # The earliest this task's load may start, and the latest it may end.
+                first, _ = loaded_steps(early, early * h + walk, early * h + walk, h)
+                _, end = loaded_steps(late, late * h + walk, late * h + walk + floor.work_s(a, drawn, limit), h)
+                _, early = loaded_steps(
+                    early, early * h + walk, early * h + walk + floor.work_s(a, drawn, self.fatigue_floor), h
+                )
+                late = end
+                tasks.append((first, end, loads))
+            out.append(timeline(tasks, h))
         return out
 
-    def _running(self, index: int, h: float) -> tuple[list[PlannedTask], int]:
-        """The running task of human ``index`` on the grid, and the step at which its next task may start."""
+    def _running(self, index: int, h: float) -> tuple[int, int, Mapping[str, float]]:
+        """The running task of human ``index`` on the grid: its first and one past its last loaded step, and
+        its loads. Its end is where the next task may start."""
         floor, limit = self._floor, self.shield.limit
         a = floor.agents[index]
         assert a.current is not None
@@ -98,4 +111,24 @@ class Admission:
         else:
             walk, work = floor.cell.human_time_left(a.slot)
         first, end = loaded_steps(0, walk, walk + work, h)
-        return [(first * h, loads, (end - first) * h)], end
+        return first, end, loads
+
+
+def timeline(windows: Sequence[tuple[int, int, Mapping[str, float]]], h: float) -> list[PlannedTask]:
+    """Loaded windows of steps ((first, end) steps from now, loads), which may overlap, as (rest s, loads, loaded
+    s) segments in order: each step under, per region, the largest load of the windows that hold it."""
+    cuts = sorted({0, *(k for first, end, _ in windows for k in (first, end))})
+    out: list[PlannedTask] = []
+    rest = 0
+    for k0, k1 in pairwise(cuts):
+        held = [loads for first, end, loads in windows if first <= k0 and k1 <= end]
+        if not held:
+            rest += k1 - k0
+            continue
+        loads = held[0] if len(held) == 1 else {r: max(x.get(r, 0.0) for x in held) for r in set().union(*held)}
+        if out and rest == 0 and out[-1][1] == loads:  # (a window of the same loads goes on)
+            out[-1] = (out[-1][0], loads, out[-1][2] + (k1 - k0) * h)
+        else:
+            out.append((rest * h, loads, (k1 - k0) * h))
+        rest = 0
+    return out

@@ -159,7 +159,9 @@ class Episode:
             cell,
             cell.reset(self.options.seed),
         )
-        admission = None if self.shield is None else Admission(self.shield, self.floor, self.humans)
+        # The least fatigue a human can have: the project's FMUs' offset (a third-party FMU's is not known).
+        floor_f = 0.0 if self.options.fatigue_fmu else self.human_cfg.fatigue_start
+        admission = None if self.shield is None else Admission(self.shield, self.floor, self.humans, floor_f)
         inputs = RoundInputs(self.floor, cell, self.humans, admission)
         o = self.options
         for agent in self.agents:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from fatigue_auction.twin.admission import loaded_steps
+from fatigue_auction.twin.admission import loaded_steps, timeline
 from fatigue_auction.twin.cell import HumanCommand
 
 H = 0.1
@@ -85,3 +85,52 @@ def test_the_issues_task_crosses_an_off_grid_plans_peak_and_not_the_plans_own(ce
         unit.restore(snap)
     assert max(executed) > former  # a limit at the former plan's peak: admitted, then crossed
     assert on_grid == pytest.approx(max(executed), abs=1e-12)
+
+
+def test_timeline_takes_the_largest_load_where_windows_overlap():
+    a, b = {"trunk": 0.15}, {"trunk": 0.1, "grip": 0.2}
+    assert timeline([], H) == []
+    assert timeline([(3, 10, a)], H) == [(pytest.approx(0.3), a, pytest.approx(0.7))]
+    assert timeline([(3, 10, a), (12, 15, b)], H) == [
+        (pytest.approx(0.3), a, pytest.approx(0.7)),
+        (pytest.approx(0.2), b, pytest.approx(0.3)),
+    ]
+    assert timeline([(3, 10, a), (8, 15, b)], H) == [
+        (pytest.approx(0.3), a, pytest.approx(0.5)),
+        (0.0, {"trunk": 0.15, "grip": 0.2}, pytest.approx(0.2)),
+        (0.0, b, pytest.approx(0.5)),
+    ]
+
+
+def test_a_later_task_is_loaded_from_its_earliest_start_to_its_latest_end():
+    """A two-task plan of an idle human: the first task's work lasts between that of a human at the fatigue floor
+    (0.2) and at the limit, so the second may start anywhere between; its load covers both, and where it may
+    overlap the first's the larger load holds. By hand from the floor's own work times."""
+    import math
+
+    from fatigue_auction.twin.master import Episode, EpisodeOptions
+    from fatigue_auction.twin.scenario import load_scenario
+
+    scenario = load_scenario("shift").with_overrides({"shield.threshold": 0.27})
+    ep = Episode(scenario, EpisodeOptions(method="paper+shield", seed=1, cycles=10))
+    ep._open()
+    try:
+        adm, floor = ep.allocation._admission, ep.floor
+        assert adm is not None and adm.fatigue_floor == 0.2
+        a = floor.agents[0]
+        first_loads, second_loads = {"trunk": 0.15}, {"trunk": 0.1, "grip": 0.2}
+        (plan,) = adm.plans(0, 0.0, [[(2.69, first_loads, 30.0), (1.0, second_loads, 20.0)]])
+        short, long = floor.work_s(a, 30.0, 0.2), floor.work_s(a, 30.0, 0.26)
+        assert long - short > 1.0  # (human0 is slow: the second task's walk may overlap the first's work)
+        end_first = math.ceil((2.69 + long) / H)
+        earliest = math.ceil((2.69 + short) / H)  # the second task's earliest start
+        first_second = math.ceil(earliest + 1.0 / H)
+        end_second = math.ceil(end_first + (1.0 + floor.work_s(a, 20.0, 0.26)) / H)
+        assert 27 < first_second < end_first
+        assert plan == [
+            (pytest.approx(2.7), first_loads, pytest.approx((first_second - 27) * H)),
+            (0.0, {"trunk": 0.15, "grip": 0.2}, pytest.approx((end_first - first_second) * H)),
+            (0.0, second_loads, pytest.approx((end_second - end_first) * H)),
+        ]
+    finally:
+        ep.close()
