@@ -79,6 +79,8 @@ def test_shielded_humans_stay_at_or_below_the_limit(method, mode):
     assert peak_fatigue(unshielded_run(method)[1]) > THRESHOLD + 0.01
     assert peak_fatigue(log) <= ep.shield.limit
     s = out.summary
+    assert s["limit_violation"] == 0 and s["time_above_limit_pct"] == 0.0  # the summary says so too
+    assert unshielded_run(method)[2].summary["limit_violation"] == 1
     assert s["human_proposals"] > 0 and s["interventions"] > 0 and s["proposals_refused"] > 0
     assert s["intervention_rate_pct"] == pytest.approx(100.0 * s["interventions"] / s["human_proposals"])
     refused_were_not_given(log)

@@ -7,7 +7,7 @@ import pytest
 
 from fatigue_auction.twin.master import Episode, EpisodeOptions
 from fatigue_auction.twin.scenario import load_scenario
-from fatigue_auction.validation.analysis.metrics import jain_index, shift_metrics
+from fatigue_auction.validation.analysis.metrics import jain_index, limit_metrics, shift_metrics
 from fatigue_auction.validation.campaign.episode import episode_output
 
 KEY = bytes(range(32))
@@ -38,6 +38,15 @@ def test_shift_metrics_by_hand():
     assert one["jain_fatigue"] == 1.0  # one human is treated alike with itself
 
 
+def test_limit_metrics_by_hand():
+    fatigue = np.array([0.2, 0.26, 0.2600189, 0.25], dtype=np.float32)
+    m = limit_metrics({"fatigue": fatigue}, 0.26)
+    assert m == {"shield_limit": 0.26, "limit_violation": 1, "time_above_limit_pct": 25.0}
+    # at the limit is not above it, also in the stored float32 (the limit compared in the same precision)
+    assert limit_metrics({"fatigue": fatigue[:2]}, 0.26)["limit_violation"] == 0
+    assert limit_metrics({"fatigue": np.array([np.float32(0.26)])}, 0.26)["limit_violation"] == 0
+
+
 @pytest.mark.parametrize("detail", ["full", "semaphore"])
 def test_each_humans_fatigue_is_logged_in_a_cell_of_several(detail):
     scenario = load_scenario("cell_2x2").with_overrides({"privacy.fatigue_detail": detail})
@@ -53,3 +62,8 @@ def test_each_humans_fatigue_is_logged_in_a_cell_of_several(detail):
     means = each.astype(float).mean(axis=0)
     assert out.summary["jain_fatigue"] == pytest.approx(means.sum() ** 2 / (2 * (means**2).sum()))
     assert out.summary["peak_fatigue"] == pytest.approx(float(cycles["fatigue"].max()))
+    limit = out.summary["shield_limit"]
+    assert limit == pytest.approx(0.39)  # the default: red 0.40 - 0.01, whether shielded or not
+    above = cycles["fatigue"].to_numpy() > np.float32(limit)
+    assert out.summary["limit_violation"] == int(above.any())
+    assert out.summary["time_above_limit_pct"] == pytest.approx(100.0 * above.mean())

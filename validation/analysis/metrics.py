@@ -82,6 +82,7 @@ def episode_metrics(
     n_humans: int = 1,
     warmup_s: float = 0.0,
     proposals: Mapping[str, list] | None = None,
+    limit: float | None = None,
 ) -> dict[str, float]:
     """The episode summary row: throughput (whole episode and after the warm-up ``warmup_s``, see
     :func:`throughput`), fatigue, utilisation, safety, energy, auction figures.
@@ -145,6 +146,21 @@ def episode_metrics(
         "ratio_min": float(ratio.min()) if ratio.size else math.nan,
         **shift_metrics(cycles, tasks, h),
         **shield_metrics(proposals),
+        **({} if limit is None else limit_metrics(cycles, limit)),
+    }
+
+
+def limit_metrics(cycles: Mapping[str, np.ndarray], limit: float) -> dict[str, float]:
+    """The episode against the fatigue shield's limit (the scenario's ``threshold - margin``, shielded or not):
+    whether the most tired human's fatigue passed it in any cycle (``limit_violation``, 0 or 1) and the share of
+    cycles in which it was above it. Compared in the stored precision: a value at or below the limit stays at
+    or below it when stored as float32."""
+    fatigue = np.asarray(cycles["fatigue"])
+    above = fatigue > np.asarray(limit, dtype=fatigue.dtype)
+    return {
+        "shield_limit": float(limit),
+        "limit_violation": int(above.any()),
+        "time_above_limit_pct": 100.0 * float(above.mean()) if above.size else math.nan,
     }
 
 

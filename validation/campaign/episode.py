@@ -20,6 +20,8 @@ from fatigue_auction.allocators.agents import AgentKind, kind_of
 from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.master import Episode
 from fatigue_auction.twin.scenario import Scenario
+from fatigue_auction.twin.semaphore import SemaphoreConfig
+from fatigue_auction.twin.shield import ShieldConfig
 from fatigue_auction.twin.tables import TABLES
 from fatigue_auction.twin.workflow import WorkflowConfig
 from fatigue_auction.validation.analysis.metrics import episode_metrics
@@ -96,7 +98,11 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
         tasks["agent_id"] = [names[a] for a in tasks["agent_id"]]
     # From the stored values and the agent ids as written, so that the files give the same summary (all of it
     # unless the fatigue columns were left out).
-    summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup, proposals)
+    shield = scenario.section("shield", ShieldConfig)
+    limit = shield.limit(scenario.section("semaphore", SemaphoreConfig).red_min)
+    summary = episode_metrics(
+        cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup, proposals, limit
+    )
     tables = {
         name: _table(name, columns)
         for name, columns in (
