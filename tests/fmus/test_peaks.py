@@ -147,3 +147,19 @@ def test_a_failing_look_ahead_raises_the_units_own_error_and_restores_it(faulty,
             plan_peaks(unit, [[(0.0, 0.5)], [(load, 10.0)]], H)
         assert info.value.path == str(faulty)
         assert (unit.time, unit.fatigue) == before
+
+
+def test_a_unit_in_a_child_process_is_looked_ahead_through_its_own_steps_alike():
+    """The unit the compiled loop cannot drive (isolated in a child process) steps the same plans, rest after
+    them included, through its own look-ahead: the same peaks as the in-process unit's compiled loop."""
+    from fatigue_auction.fmus.isolated import IsolatedFatigueUnit
+
+    params = {"region": "trunk", "fatigue_offset": 0.2, "LR": 0.3}
+    plans = [[(0.0, 2.0), (0.3, 30.0)], [], [(0.2, 5.05), (0.0, 1.0), (0.4, 3.0)]]
+    with FatigueUnit(fmu_path("3ccr", 2), parameters=params) as local:
+        with IsolatedFatigueUnit(fmu_path("3ccr", 2), parameters=params) as isolated:
+            for unit in (local, isolated):
+                unit.set_load(0.3)
+                for _ in range(100):
+                    unit.step(H)
+            assert plan_peaks(isolated, plans, H, 600.0) == pytest.approx(plan_peaks(local, plans, H, 600.0), abs=1e-12)
