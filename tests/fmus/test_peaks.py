@@ -156,10 +156,12 @@ def test_a_unit_in_a_child_process_is_looked_ahead_through_its_own_steps_alike()
 
     params = {"region": "trunk", "fatigue_offset": 0.2, "LR": 0.3}
     plans = [[(0.0, 2.0), (0.3, 30.0)], [], [(0.2, 5.05), (0.0, 1.0), (0.4, 3.0)]]
-    with FatigueUnit(fmu_path("3ccr", 2), parameters=params) as local:
-        with IsolatedFatigueUnit(fmu_path("3ccr", 2), parameters=params) as isolated:
-            for unit in (local, isolated):
-                unit.set_load(0.3)
-                for _ in range(100):
-                    unit.step(H)
-            assert plan_peaks(isolated, plans, H, 600.0) == pytest.approx(plan_peaks(local, plans, H, 600.0), abs=1e-12)
+    with (
+        FatigueUnit(fmu_path("3ccr", 2), parameters=params) as local,
+        IsolatedFatigueUnit(fmu_path("3ccr", 2), parameters=params) as isolated,
+    ):
+        for unit in (local, isolated):
+            unit.set_load(0.3)
+            for _ in range(100):
+                unit.step(H)
+        assert plan_peaks(isolated, plans, H, 600.0) == pytest.approx(plan_peaks(local, plans, H, 600.0), abs=1e-12)
