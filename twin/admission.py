@@ -16,10 +16,11 @@ a human at the fatigue floor (``fatigue_floor``: the offset the project's FMUs n
 human at the shield's limit (the floor slows a human by its scalar fatigue, the most tired region's, loaded by
 the task or not, and a shielded human starts a task at or below the limit). So a task's load covers every
 step it may load: from its walk's end after the earliest end of the tasks before it to its work's end at the
-latest, each region under the largest load any task may put on it then. A joint task whose robot is still on
-its way has its human walk in at once. The running task is taken as the cell has it: the walking and the work
-it has left. The auction prices every human bid's peak with it and the rules look ahead at their picks with
-it; a bundle is given only if it is admitted.
+latest, each region under the largest load any task may put on it then. Waits the plan cannot know are left
+out (a task held by the station interlock, a joint task whose robot is still on its way: planned to start at
+once). The running task is taken as the cell has it: the walking and the work it has left. The auction prices
+every human bid's peak with it and the rules look ahead at their picks with it; a bundle is given only if it
+is admitted.
 """
 
 from __future__ import annotations
