@@ -258,20 +258,18 @@ class Episode:
             self._open()
             cycle, next_report = 0, report_every
             while cycle < self.cycles:
-                opened = self._observe(cycle)
-                if opened.pending:
-                    step = self.allocation
-                    if ask:
+                if ask:
+                    opened = self._observe(cycle)
+                    if opened.pending:
+                        step = self.allocation
                         round_ = step.open_round(cycle, opened.t, opened.fatigue, opened.pending, opened.timer, False)
                         if isinstance(round_, OpenRound):
                             round_ = step.close_round(round_, (yield round_))
                         assignment, opened.n_bids = round_
-                    else:
-                        assignment, opened.n_bids = step.allocate(
-                            cycle, opened.t, opened.fatigue, opened.pending, opened.timer
-                        )
-                    self.floor.assign(assignment)
-                quiet = self._finish(cycle, opened)
+                        self.floor.assign(assignment)
+                    quiet = self._finish(cycle, opened)
+                else:
+                    quiet = self._cycle(cycle)
                 cycle += 1
                 if quiet and self._stepper is not None and cycle < self.cycles:
                     cycle += self._span(cycle, self._stepper)
@@ -284,6 +282,17 @@ class Episode:
             self.close(failed=True)
             raise
         self.close()
+
+    def _cycle(self, cycle: int) -> bool:
+        """One cycle of h with the method deciding its round (the table "One master cycle" in
+        ARCHITECTURE.md); True when it was quiet."""
+        opened = self._observe(cycle)
+        if opened.pending:
+            assignment, opened.n_bids = self.allocation.allocate(
+                cycle, opened.t, opened.fatigue, opened.pending, opened.timer
+            )
+            self.floor.assign(assignment)
+        return self._finish(cycle, opened)
 
     def _observe(self, cycle: int) -> _Observed:
         """Step 1 of a cycle (observe), and the pending tasks when a round is due (else none)."""
