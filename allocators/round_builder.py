@@ -59,6 +59,7 @@ class TaskView:
     # its station and both work for the human's (shorter) work time.
     joint_loads: dict[str, float] | None = None
     joint_time: float = 1.0
+    joint_station: str = ""  # the robot's pose in the joint mode (its hand-over point; "": robot_station)
 
 
 class BidderView(NamedTuple):
@@ -454,11 +455,12 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
 
 
 def _joint(task: TaskView, p: int, human: BidderView, robot: BidderView, pricing: Pricing) -> _JointBundle | None:
-    travel = pricing.robot_plan(robot.slot, task.robot_station, 0.0, robot.start_station)
+    pose = task.joint_station or task.robot_station
+    travel = pricing.robot_plan(robot.slot, pose, 0.0, robot.start_station)
     if travel is None:  # out of this robot's reach
         return None
     # The robot's power at its pose: the energy of one more second there (the cell's plans are linear in it).
-    standby = pricing.robot_plan(robot.slot, task.robot_station, 1.0, robot.start_station)
+    standby = pricing.robot_plan(robot.slot, pose, 1.0, robot.start_station)
     assert standby is not None  # the same pose, reached just above
     standby_w = standby[1] - travel[1]
     walk = pricing.walk_time(human.slot, task.human_station, human.start_station)

@@ -227,7 +227,7 @@ class AllocationStep:
             for j, v in enumerate(views):
                 if v.joint_loads is None:
                     continue
-                travel = pricing.robot_plan(r.slot, v.robot_station, 0.0, r.station)
+                travel = pricing.robot_plan(r.slot, v.joint_station or v.robot_station, 0.0, r.station)
                 if travel is not None:
                     walk = pricing.walk_time(h.slot, v.human_station, h.station)
                     drawn = v.human_s * v.joint_time

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from fatigue_auction.twin.cycle_class import CONTACT_TOLERANCE_M
 from fatigue_auction.twin.geometry import (
     bounding_capsule,
     bounding_spheres,
@@ -28,9 +29,6 @@ from fatigue_auction.twin.geometry import (
 )
 from fatigue_auction.twin.sim import Simulator, Vec3
 
-# Touching within this gap counts as contact: PyBullet's primitive distances are exact to ~1e-7 m, so
-# "exactly touching" reads back as a few 1e-8 either side of zero.
-CONTACT_TOLERANCE_M = 1e-6
 _FAR = 100.0  # query radius for the first exact pair: beyond any cell
 # The analytic box-capsule distance is lowered by this much before it serves as a bound: PyBullet's own
 # distance for a box is never below it (its boxes have rounded edges) but may round the other way on a face.

@@ -165,6 +165,10 @@ class EpisodeLog:
             workflow.products_done,
             auction,
             n_bids,
+            obs.ssm_distance,
+            obs.pfl_distance,
+            obs.pfl_speed,
+            obs.pfl_v_max,
         )
 
     @property

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal, NamedTuple
 
 from fatigue_auction.allocators.agents import JOINT, AgentKind, agent_id
-from fatigue_auction.twin.cell import CellObservation, HumanCommand, RobotCommand
+from fatigue_auction.twin.cell import CellObservation, HumanCommand, PflPair, RobotCommand
 from fatigue_auction.twin.interlock import StationInterlock
 from fatigue_auction.twin.layout import HOME
 from fatigue_auction.twin.workflow import State, Task, Workflow
@@ -40,7 +40,8 @@ if TYPE_CHECKING:
 class JointRun:
     """A task a human and a robot do together: the robot travels to its pose first ("travel"); when it is there
     ("ready") the human walks to its station while the robot waits, then both work ("work"); the task is done
-    when both are."""
+    when both are. In the work phase the robot is in power and force limiting with its human, its speed capped
+    at ``v_max``; before it (the robot on its way) speed and separation monitoring covers the human too."""
 
     human: int  # agent indices
     robot: int
@@ -48,6 +49,7 @@ class JointRun:
     pose: str  # where the robot works
     phase: Literal["travel", "ready", "work"] = "travel"
     done: set[int] = field(default_factory=set)
+    v_max: float = math.inf  # m/s, the PFL cap of the work phase (the cell's, for this robot and station)
 
 
 @dataclass
@@ -152,6 +154,21 @@ class Floor:
     def station_of(self, task_id: int, kind: AgentKind) -> str:
         return self.workflow.config.tasks[self.workflow.tasks[task_id].type].station(kind)
 
+    def joint_station_of(self, task_id: int, kind: AgentKind) -> str:
+        """Where ``kind`` does ``task_id`` jointly: the human at its station, the robot at that station's hand-over
+        point (the layout's shared workspace)."""
+        station = self.station_of(task_id, AgentKind.HUMAN)
+        return station if kind is AgentKind.HUMAN else self.cell.layout.handover(station)
+
+    def pfl_pairs(self) -> dict[int, PflPair]:
+        """Per robot (its number in the cell) in the work phase of a joint task: its partner and its speed cap,
+        for the cell's power and force limiting."""
+        return {
+            self.agents[run.robot].slot: PflPair(self.agents[run.human].slot, run.v_max)
+            for run in self.joint.values()
+            if run.phase == "work"
+        }
+
     def place(self, agent: AgentState) -> str | None:
         """Where an agent is: its last station, or where a human starts before its first task."""
         if agent.station is None and agent.kind is AgentKind.HUMAN:
@@ -169,11 +186,13 @@ class Floor:
         self._work_together(fatigue, robots, humans)
         waiting: dict[AgentKind, list[str]] = {AgentKind.HUMAN: [], AgentKind.ROBOT: []}  # stations waited for
         for a in self.agents:
-            if a.current is not None or not a.queue or self.resting(a):
+            if a.current is not None or not a.queue or self.resting(a) or self._parking(a):
                 continue
             free = next(((k, st) for k, i in enumerate(a.queue) if (st := self._startable(a, i)) is not None), None)
             if free is None:
-                waiting[a.kind].append(self.station_of(a.queue[0], a.kind))
+                head = a.queue[0]
+                joint = head in self.joint_queued
+                waiting[a.kind].append(self.joint_station_of(head, a.kind) if joint else self.station_of(head, a.kind))
                 continue
             k, station = free
             if a.queue[k] in self.joint_queued:
@@ -188,8 +207,10 @@ class Floor:
                 a.expected_s = self.cell.plan_human_path(station, a.station, human=a.slot) + work
                 humans[a.slot] = HumanCommand(station, work)
             a.current, a.came_from, a.station, a.started_t = task.id, a.station, station, t
-        for station in waiting[AgentKind.HUMAN]:  # robots left idle in a human's way clear it
+        for station in waiting[AgentKind.HUMAN]:  # robots and idle humans left in a human's way clear it
             robots.update(self._park_robots(station))
+            for slot, command in self._make_room(station).items():
+                humans.setdefault(slot, command)
         for station in waiting[AgentKind.ROBOT]:  # and idle humans in a robot's way step aside
             humans.update(self._step_aside(station))
         for slot, command in self._clear_held_robots(t).items():
@@ -206,7 +227,10 @@ class Floor:
         partner = self.agents[pair[1] if a.kind is AgentKind.HUMAN else pair[0]]
         if partner.current is not None or self.resting(partner) or task_id not in partner.queue:
             return None
-        if self._blocked(a, station, partner) or self._blocked(partner, self.station_of(task_id, partner.kind), a):
+        station = self.joint_station_of(task_id, a.kind)
+        if self._blocked(a, station, partner) or self._blocked(
+            partner, self.joint_station_of(task_id, partner.kind), a
+        ):
             return None
         return station
 
@@ -216,7 +240,7 @@ class Floor:
         """Start a joint task: its robot travels to its pose (its human follows when the robot is there)."""
         h, r = (self.agents[i] for i in self.joint_queued[task_id])
         task = self.workflow.start(task_id, f"{h.id}+{r.id}", t)
-        pose, station = self.station_of(task_id, AgentKind.ROBOT), self.station_of(task_id, AgentKind.HUMAN)
+        pose, station = self.joint_station_of(task_id, AgentKind.ROBOT), self.joint_station_of(task_id, AgentKind.HUMAN)
         travel = self.cell.plan_robot_task(pose, 0.0, r.station, robot=r.slot).duration_s
         walk = self.cell.plan_human_path(station, h.station, human=h.slot)
         work = self.work_s(h, task.human_s, fatigue[h.index]) * self.workflow.config.joint_time_factor
@@ -240,13 +264,28 @@ class Floor:
             walk = self.cell.plan_human_path(run.station, human=h.slot)
             humans[h.slot] = HumanCommand(run.station, work)
             robots[r.slot] = RobotCommand(run.pose, walk + work)
-            run.phase = "work"
+            run.phase, run.v_max = "work", self.cell.pfl_limit(run.station)[0]
 
     # ------------------------------------------------------------------ the interlock and clearing the way
+    def _parking(self, a: AgentState) -> bool:
+        """A robot without a task whose arm is still on its way (sent home): it takes no task until it is there,
+        or its task would be planned from where it is not."""
+        return a.kind is AgentKind.ROBOT and a.current is None and self.cell.robot_states[a.slot].travelling
+
     def _occupied(self, o: AgentState) -> tuple[str | None, ...]:
-        # Where an agent works or last worked is occupied (an idle agent stays where it finished); a robot
-        # running a task also occupies where its travel began, since SSM may freeze the arm on the way out.
-        return (o.station, o.came_from) if o.current is not None else (self.place(o),)
+        # Where an agent works, is bound for or last worked is occupied (an idle agent stays where it finished);
+        # a robot running a task also occupies where its travel began. And where it physically is, read from
+        # the cell: a robot's arm at its pose or anywhere along the move it is on (the separation monitor may
+        # hold it there: a robot sent home is not home until it has arrived), a human at the station it stands at.
+        commanded = (o.station, o.came_from) if o.current is not None else (self.place(o),)
+        if o.kind is AgentKind.ROBOT:
+            return (*commanded, *self.cell.robot_places(o.slot))
+        return (*commanded, self.cell.human_place(o.slot))
+
+    def _humans_at(self, station: str, but: AgentState | None = None) -> bool:
+        """Whether a human other than ``but`` works, stands at or is bound for ``station`` (a station holds one
+        human at a time: the cell does not monitor human-human contact)."""
+        return any(station in self._occupied(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not but)
 
     def _blocked(self, agent: AgentState, station: str, partner: AgentState | None = None) -> bool:
         """Whether the station interlock keeps ``agent`` from starting work at ``station`` (its joint task's
@@ -259,7 +298,9 @@ class Floor:
                 else any(self.interlock.robots_clash(station, place) for place in self._occupied(o))
                 for o in others
             )
-        return any(conflict(place, station) for o in others if o.kind is AgentKind.ROBOT for place in self._occupied(o))
+        if any(conflict(place, station) for o in others if o.kind is AgentKind.ROBOT for place in self._occupied(o)):
+            return True
+        return self._humans_at(station, agent)
 
     def _park_robots(self, human_station: str) -> dict[int, RobotCommand]:
         """Send idle robots that stand in the human's way to their home pose."""
@@ -287,9 +328,40 @@ class Floor:
                 or not conflict(robot_station, self.place(h))
             ):
                 continue
-            taken = {self.place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
             clear = [
-                s for s in self.cell.layout.stations if s not in taken and not any(conflict(p, s) for p in robot_places)
+                s
+                for s in self.cell.layout.stations
+                if not self._humans_at(s, h) and not any(conflict(p, s) for p in robot_places)
+            ]
+            if clear:
+                target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self.place(h), human=h.slot), s))
+                commands[h.slot] = HumanCommand(target, 0.0, reach=False)
+                h.station = target
+        return commands
+
+    def _make_room(self, human_station: str) -> dict[int, HumanCommand]:
+        """Send idle humans that stand at a station another human waits for to the nearest human station clear
+        of every robot's work and of the other humans (one human per station: without this, two idle humans who
+        each wait for the other's station would wait for good)."""
+        commands: dict[int, HumanCommand] = {}
+        conflict = self.interlock.conflict
+        robot_places = {p for r in self.agents if r.kind is AgentKind.ROBOT for p in self._occupied(r)}
+        for h in self.agents:
+            if h.kind is not AgentKind.HUMAN or h.current is not None or human_station not in self._occupied(h):
+                continue
+            if not any(
+                o.kind is AgentKind.HUMAN
+                and o is not h
+                and o.current is None
+                and o.queue
+                and self.station_of(o.queue[0], o.kind) == human_station
+                for o in self.agents
+            ):
+                continue
+            clear = [
+                s
+                for s in self.cell.layout.stations
+                if s != human_station and not self._humans_at(s, h) and not any(conflict(p, s) for p in robot_places)
             ]
             if clear:
                 target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self.place(h), human=h.slot), s))
@@ -309,7 +381,8 @@ class Floor:
             if r.kind is not AgentKind.ROBOT:
                 continue
             status = self.obs.robots[r.slot]
-            if r.current is None or status.speed_scale > 1e-9 or not self.cell.robot_states[r.slot].travelling:
+            # (a robot on its way home counts: it holds the work that waits for its pose to clear)
+            if status.speed_scale > 1e-9 or not self.cell.robot_states[r.slot].travelling:
                 self._held_since.pop(r.slot, None)
                 continue
             since = self._held_since.setdefault(r.slot, t)
@@ -321,12 +394,11 @@ class Floor:
             here = (self.obs.humans[h.slot].station or h.came_from) if waits else self.place(h)
             assert here is not None  # a human stands at a station, or comes from one
             reach = math.dist(layout.station(here).reach, status.tool)
-            taken = {self.place(o) for o in self.agents if o.kind is AgentKind.HUMAN and o is not h}
             robot_places = {p for o in self.agents if o.kind is AgentKind.ROBOT for p in self._occupied(o)}
             away = [
                 s
                 for s in layout.stations
-                if s not in taken
+                if not self._humans_at(s, h)
                 and math.dist(layout.station(s).reach, status.tool) > reach
                 and not any(self.interlock.conflict(p, s) for p in robot_places)
             ]

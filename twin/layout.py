@@ -104,6 +104,12 @@ class CellLayout:
     human_body: HumanBody
     stations: dict[str, HumanStation] = field(default_factory=dict)
     robot_stations: dict[str, RobotStation] = field(default_factory=dict)
+    # Joint work's shared workspace: per human station, the robot pose (a robot station) at which the robot
+    # presents its tool to the human working there, a hand-over point at least handover_clearance_m clear of
+    # the human (measured by the cell) and at most handover_reach_m from the station's work point.
+    handovers: dict[str, str] = field(default_factory=dict)
+    handover_clearance_m: float = 0.05
+    handover_reach_m: float = 0.35
     robots: int = 1  # agents.robots
     humans: int = 1  # agents.humans
 
@@ -145,6 +151,22 @@ class CellLayout:
                 f"'{start}' is human {starts.index(start)}'s start too: two bodies in one place",
             )
         require(HOME not in self.robot_stations, f"robot_stations.{HOME}", "is the robot's start pose, reserved")
+        require(self.handover_clearance_m > 0, "handover_clearance_m", "must be > 0")
+        require(
+            self.handover_reach_m > self.handover_clearance_m,
+            "handover_reach_m",
+            "must be > handover_clearance_m (a hand-over point both clear of the hand and within its reach)",
+        )
+        for station, pose in self.handovers.items():
+            require(station in self.stations, f"handovers.{station}", "must name a human station")
+            require(pose in self.robot_stations, f"handovers.{station}", f"must name a robot station, got '{pose}'")
+            gap = math.dist(self.robot_stations[pose].tool, self.stations[station].reach)
+            require(
+                gap <= self.handover_reach_m,
+                f"handovers.{station}",
+                f"'{pose}' is {gap:.3f} m from the station's work point, beyond handover_reach_m "
+                f"({self.handover_reach_m} m): no shared workspace",
+            )
 
     @classmethod
     def from_scenario(cls, scenario: Scenario | None = None) -> CellLayout:
@@ -183,6 +205,17 @@ class CellLayout:
             return self.stations[name]
         except KeyError:
             raise KeyError(f"unknown human station '{name}' (known: {', '.join(self.stations)})") from None
+
+    def handover(self, human_station: str) -> str:
+        """The robot pose of joint work with a human at ``human_station`` (its hand-over point)."""
+        try:
+            return self.handovers[human_station]
+        except KeyError:
+            known = ", ".join(self.handovers) or "none"
+            raise KeyError(
+                f"no hand-over point for joint work at human station '{human_station}' in cell.handovers "
+                f"(known: {known})"
+            ) from None
 
     def robot_station(self, name: str) -> RobotStation:
         try:

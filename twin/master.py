@@ -270,7 +270,9 @@ class Episode:
             op.step(self.h)
         timer.lap("fmu")
         still_before = cell.still_steps_taken
-        obs = cell.advance(self.h, robots=robots, humans=humans, semaphores=[COLOURS[c] for c in colours])
+        obs = cell.advance(
+            self.h, robots=robots, humans=humans, semaphores=[COLOURS[c] for c in colours], pfl=floor.pfl_pairs()
+        )
         floor.observe(obs)
         timer.lap("cell")
         # 5. complete

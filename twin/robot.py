@@ -190,6 +190,9 @@ class RobotState:
     def __init__(self, q: np.ndarray) -> None:
         self.q = q
         self.station = HOME
+        # The stations the arm stands at or moves between: the one it rests or works at, or both ends of a
+        # move in progress (every end of a move re-targeted mid-way). What occupies the cell, not a command.
+        self._ends: tuple[str, ...] = (HOME,)
         self.motion: Motion | None = None
         self.t = 0.0
         self.dwell_left = 0.0
@@ -201,8 +204,18 @@ class RobotState:
     def travelling(self) -> bool:
         return self.busy and self.motion is not None and self.t < self.motion.duration_s
 
+    @property
+    def places(self) -> tuple[str, ...]:
+        """Where the arm physically is: the station it stands at, or every end of the move it is on (a move
+        held by the separation monitor is still on its way: the arm may stand anywhere between them)."""
+        if not self.travelling:
+            return (self.station,)
+        return self._ends
+
     def assign(self, motion: Motion, station: str, dwell_s: float) -> None:
         """Run ``motion`` to ``station``, then work there for ``dwell_s``."""
+        starts = self._ends if self.travelling else (self.station,)
+        self._ends = (*dict.fromkeys((*starts, station)),)
         self.motion, self.t, self.dwell_left, self.busy, self.station = motion, 0.0, dwell_s, True, station
 
     def energy_at(self, motion: Motion, t: float) -> float:

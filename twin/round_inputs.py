@@ -65,6 +65,7 @@ class RoundInputs:
             loads=loads,
             joint_loads=cfg.joint_loads(loads) if tt.joint else None,
             joint_time=cfg.joint_time_factor,
+            joint_station=self._floor.joint_station_of(task_id, AgentKind.ROBOT) if tt.joint else "",
         )
 
     def bidders(self, t: float) -> list[BidderView]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from itertools import pairwise
 
-from fatigue_auction.twin.cycle_class import CycleClass
+from fatigue_auction.twin.cycle_class import SEVERITY, CycleClass
 from fatigue_auction.twin.scenario import Scenario, load_scenario, require
 from fatigue_auction.twin.semaphore import COLOURS as SEMAPHORE  # the colour names the cell accepts
 
@@ -189,3 +189,13 @@ def classify(contact: bool, min_distance: float, stop: float, robot_moved: bool,
     if throttled:
         return "throttled"
     return "safe"
+
+
+def classify_pfl(ssm: CycleClass, partner_contact: bool, speed: float, v_max: float) -> CycleClass:
+    """The verdict of a robot in power and force limiting with its joint task's partner: ``ssm`` its verdict
+    against the other humans (speed and separation monitoring), and the partner's contact intended if the
+    robot's speed bound was at or below the cap ``v_max``, a collision above it; the more severe of the two."""
+    if not partner_contact:
+        return ssm
+    pfl: CycleClass = "intended_contact" if speed <= v_max else "collision"
+    return min(ssm, pfl, key=SEVERITY.index)

@@ -20,6 +20,7 @@ from fatigue_auction.twin.episode_config import (
 )
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale
 from fatigue_auction.twin.layout import CellLayout
+from fatigue_auction.twin.pfl import PflParams
 from fatigue_auction.twin.safety import SafetyParams
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
 from fatigue_auction.twin.semaphore import SemaphoreConfig
@@ -50,6 +51,7 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     workflow = WorkflowConfig.from_scenario(scenario)
     layout = CellLayout.from_scenario(scenario)
     SafetyParams.from_scenario(scenario)
+    PflParams.from_scenario(scenario)
     if not options.fatigue_fmu:  # a third-party FMU replaces the project's model
         fatigue_model(scenario)
     rate_scale(scenario)  # (without the FMU: the campaign's preflight warns once that one ignores it)
@@ -66,4 +68,10 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
             raise ScenarioError(
                 f"{scenario.source}: workflow.tasks.{task}.robot_station: '{tt.robot_station}' "
                 f"is not a robot station of the cell (known: {', '.join(layout.robot_stations)})"
+            )
+        if tt.joint and tt.human_station not in layout.handovers:
+            raise ScenarioError(
+                f"{scenario.source}: workflow.tasks.{task}.joint: joint work at '{tt.human_station}' needs a "
+                f"hand-over point there, cell.handovers.{tt.human_station} (a robot station near the station's "
+                "work point): without it the two share no workspace"
             )

@@ -96,7 +96,9 @@ CYCLES = Table(
         Column("speed_scale", _F, "robot speed scale that separation monitoring allowed"),
         Column("min_distance", _F, "exact minimum human-robot distance over the sub-steps; <= 0 is contact"),
         Column("protective_distance", _F, "ISO/TS 15066 protective separation distance S_p"),
-        Column("cycle_class", pa.int8(), "0 safe, 1 throttled, 2 separation violation, 3 collision"),
+        Column(
+            "cycle_class", pa.int8(), "0 safe, 1 throttled, 2 separation violation, 3 collision, 4 intended contact"
+        ),
         Column("closest_region", _S, "the human's body region closest to a robot"),
         Column("human_station", _S, "human 0's station: target while walking, station while working or idle there"),
         Column("robot_energy_j", _F, "robot energy drawn during the step"),
@@ -105,6 +107,18 @@ CYCLES = Table(
         Column("products_done", _I, "products finished so far", _DELTA),
         Column("auction", _B, "an auction round with bids ran this step", _PLAIN),
         Column("n_bids", _I, "bids in this step's round"),
+        Column(
+            "ssm_distance",
+            _F,
+            "the smallest distance of a robot-human pair under speed and separation monitoring (inf: none)",
+        ),
+        Column(
+            "pfl_distance",
+            _F,
+            "the smallest distance of a robot to its joint task's partner in power and force limiting (inf: none)",
+        ),
+        Column("pfl_speed", _F, "that robot's speed bound in the step, m/s (0: no PFL pair)"),
+        Column("pfl_v_max", _F, "that robot's PFL speed cap, m/s (inf: no PFL pair)"),
         Column(f"fatigue_{REGION}", _F32, "fatigue per body region (the largest over humans; float32)", _BSS),
         Column(f"human{HUMAN}_fatigue", _F32, "human k's fatigue, in cells of several humans (float32)", _BSS),
     ),

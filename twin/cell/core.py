@@ -36,6 +36,7 @@ from fatigue_auction.twin.cell.records import (
     CellObservation,
     HumanCommand,
     HumanStatus,
+    PflPair,
     RobotCommand,
     RobotPlan,
     RobotStatus,
@@ -46,13 +47,15 @@ from fatigue_auction.twin.cell.separation import Separation, sweep_human, sweep_
 from fatigue_auction.twin.cell.span_timers import clock_span, dwell_span, work_span
 from fatigue_auction.twin.cycle_class import SEVERITY
 from fatigue_auction.twin.distance import Proximity
-from fatigue_auction.twin.human_body import HumanAvatar, HumanState, Posture, WalkPath, posture
+from fatigue_auction.twin.human_body import REGION, HumanAvatar, HumanState, Posture, WalkPath, posture
 from fatigue_auction.twin.layout import HOME, CellLayout, agent_name, path_length
+from fatigue_auction.twin.pfl import PflParams, speed_cap
 from fatigue_auction.twin.robot import Motion, Robot, RobotState
 from fatigue_auction.twin.safety import (
     SEMAPHORE,
     SafetyParams,
     classify,
+    classify_pfl,
     protective_distance,
     slowdown_distance,
     speed_scale,
@@ -132,6 +135,7 @@ class Cell:
         scenario = scenario or load_scenario()
         self.layout = CellLayout.from_scenario(scenario)
         self.safety = SafetyParams.from_scenario(scenario)
+        self.pfl = PflParams.from_scenario(scenario)
         self.fast_paths = fast_paths
         self.sim = Simulator(gui=gui)
         for name, (center, size) in self.layout.obstacles().items():
@@ -159,6 +163,26 @@ class Cell:
         self.separation = Separation(self.sim, self.scene, lay.human_body.forearm, fast_paths.still_pairs)
         self.still_steps_taken = 0  # steps the still_steps shortcut answered, for tests and benchmarks
         self._walks: dict[tuple[str, str], float] = {}  # (start, station) -> walking seconds
+        # Per (robot, human station): the body regions of a human working there within the robot's reach.
+        # Per human station with a hand-over point: the body regions a robot in joint work there can reach.
+        self._reachable = {station: self._regions_in_reach(station) for station in lay.handovers}
+        # Per (robot, human station with a hand-over point the robot reaches): the arm's clearance there.
+        self.handover_clearances = {
+            (arm.index, station): self._clearance(arm, station)
+            for station, pose in lay.handovers.items()
+            for arm in self._arms
+            if pose in arm.q_station
+        }
+        for (i, station), gap in self.handover_clearances.items():
+            if gap < lay.handover_clearance_m:
+                raise ValueError(
+                    f"cell.handovers.{station}: robot {i} at '{lay.handovers[station]}' comes within {gap:.3f} m "
+                    f"of a human working at '{station}', less than cell.handover_clearance_m "
+                    f"({lay.handover_clearance_m} m)"
+                )
+        for station, pose in lay.handovers.items():
+            if all(pose not in arm.q_station for arm in self._arms):
+                raise ValueError(f"cell.handovers.{station}: no robot reaches '{pose}'")
         self.reset(0)
 
     @property
@@ -231,6 +255,10 @@ class Cell:
                     stop,
                     slowdown_distance(stop, "green", p),
                     "safe",
+                    row[j].distance,
+                    math.inf,
+                    0.0,
+                    math.inf,
                 )
             )
         assert best is not None  # a cell has a robot
@@ -254,6 +282,65 @@ class Cell:
     def human_walking_of(self, human: int) -> bool:
         """Human ``human`` is on the way to a station (not working there)."""
         return self._hs[self._index("human", human, self.n_humans)].walking
+
+    def robot_places(self, robot: int) -> tuple[str, ...]:
+        """Where robot ``robot``'s arm physically is: the station it stands or works at, or every end of the
+        move it is on (held by the separation monitor or not), whatever it has been commanded since."""
+        return self._rs[self._index("robot", robot, self.n_robots)].places
+
+    def human_place(self, human: int) -> str | None:
+        """The station human ``human`` stands at (None while it walks)."""
+        return self._hs[self._index("human", human, self.n_humans)].at_station
+
+    def reachable_regions(self, human_station: str) -> tuple[str, ...]:
+        """The body regions of a human working at ``human_station`` (in its reaching posture) that a robot in
+        joint work there can reach: a link's bounding box within ``pfl.workspace_m`` of the station's hand-over
+        point, sorted by name. KeyError for a station without a hand-over point."""
+        self.layout.handover(human_station)  # KeyError, naming cell.handovers
+        return self._reachable[human_station]
+
+    def pfl_limit(self, human_station: str) -> tuple[float, str]:
+        """The power-and-force-limiting speed cap of a robot working with a human at ``human_station``: the
+        lowest transient-contact v_max (m/s) among the body regions it can reach there, and that region.
+        ValueError if it reaches none (a hand-over point without a shared workspace)."""
+        regions = self.reachable_regions(human_station)
+        try:
+            return speed_cap(regions, self.pfl)
+        except ValueError:
+            raise ValueError(
+                f"cell.handovers.{human_station}: no body region of a human working there is within "
+                f"pfl.workspace_m ({self.pfl.workspace_m} m) of the hand-over point: no shared workspace"
+            ) from None
+
+    def _clearance(self, arm: _Arm, human_station: str) -> float:
+        """The smallest distance between the arm at ``human_station``'s hand-over point and a human working there
+        (in its reaching posture)."""
+        arm.robot.set_configuration(arm.q_station[self.layout.handovers[human_station]])
+        self.scene.forget(arm.robot.name)
+        o = self.avatars[0]
+        o.apply(o.reaching(self.layout.station(human_station)))
+        self.scene.forget(o.name)
+        gaps = [
+            found[0]
+            for link in arm.robot.collision_links
+            for human_link in o.collision_links
+            if (found := self.sim.closest(arm.robot.name, link, o.name, human_link, 2.0)) is not None
+        ]
+        return min(gaps, default=2.0)
+
+    def _regions_in_reach(self, human_station: str) -> tuple[str, ...]:
+        o = self.avatars[0]
+        point = np.asarray(self.layout.robot_station(self.layout.handover(human_station)).tool)
+        o.apply(o.reaching(self.layout.station(human_station)))
+        self.scene.forget(o.name)
+        regions = set()
+        for link, (lo, hi) in zip(o.collision_links, self.sim.aabbs(o.name, o.collision_links), strict=True):
+            nearest = np.clip(point, lo, hi)  # the box's point nearest the hand-over point
+            if math.dist(nearest, point) <= self.pfl.workspace_m:
+                regions.add(REGION[o.segments[link]])
+                if link in o.forearm_links:  # (the forearm's capsule carries the hand)
+                    regions.add("hand")
+        return tuple(sorted(regions))
 
     def robot_can_reach(self, robot: int, station: str) -> bool:
         """Whether robot ``robot`` can plan tasks at ``station`` (its IK reaches the tool point from its base);
@@ -324,20 +411,25 @@ class Cell:
         robots: Mapping[int, RobotCommand] | None = None,
         humans: Mapping[int, HumanCommand] | None = None,
         semaphores: Sequence[str] | None = None,
+        pfl: Mapping[int, PflPair] | None = None,
     ) -> CellObservation:
         """Move the cell on by ``h`` seconds; a command is a new assignment for the agent of its index (None
         or absent: carry on). ``semaphores`` gives every human's colour (one per human; default: all
-        green). IndexError for an agent index the cell does not have; ValueError for a station the robot
-        cannot reach, a negative dwell, an unknown colour or a step ``h`` <= 0.
+        green). ``pfl`` names, per robot, the joint task's partner it works with in power and force limiting
+        this step (default: none; the robot's speed and separation monitoring leaves that human out, its speed
+        is capped at the pair's ``v_max``, and their contact at or below it is ``intended_contact``).
+        IndexError for an agent index the cell does not have; ValueError for a station the robot cannot
+        reach, a negative dwell or cap, an unknown colour or a step ``h`` <= 0.
         """
         if not h > 0:
             raise ValueError(f"step h must be > 0, got {h}")
         colours = self._colours(semaphores)
         robot_cmds = self._commands("robot", robots, self.n_robots)
         human_cmds = self._commands("human", humans, self.n_humans)
+        pairs = self._pfl_pairs(pfl)
         self._repeatable = False
         if not robot_cmds and not human_cmds and self.fast_paths.still_steps:
-            obs = self._advance_still(h, colours)
+            obs = self._advance_still(h, colours, pairs)
             if obs is not None:
                 self.still_steps_taken += 1
                 # The next still steps report this observation again, unless an agent finished in this one.
@@ -364,16 +456,26 @@ class Cell:
             travelling, motion = r.travelling, r.motion
             v_r = motion.peak_speed if travelling and motion is not None else 0.0
             last = sep.last[i]
+            pair = pairs.get(i)
             if p.monitoring and travelling:
-                key = (tuple(last), v_r, tuple(colours))  # a stopped or far robot asks the same again
+                key = (tuple(last), v_r, tuple(colours), pair)  # a stopped or far robot asks the same again
                 if self._limits[i][0] != key:
-                    self._limits[i] = (key, [speed_scale(last[j], v_r, colours[j], p) for j in range(nh)])
+                    # (the partner in power and force limiting is not monitored: contact with it is allowed)
+                    self._limits[i] = (
+                        key,
+                        [
+                            1.0 if pair is not None and j == pair.human else speed_scale(last[j], v_r, colours[j], p)
+                            for j in range(nh)
+                        ],
+                    )
                 limits = self._limits[i][1]
             else:
                 limits = [1.0] * nh
             # The human that limits the speed most (ties: the closest) sets the slow-down band reported.
             bind = 0 if nh == 1 else min(range(nh), key=lambda j: (limits[j], last[j]))
             scale = limits[bind]
+            if pair is not None and travelling and v_r * scale > pair.v_max:  # the PFL speed cap
+                scale = pair.v_max / v_r
             v_r *= scale
             plans.append((travelling, scale, v_r, self._zones_at(i, v_r, colours[bind]), r.t, r.motion, r.busy))
 
@@ -426,7 +528,30 @@ class Cell:
                 if end != t_before:  # (else the motion's energy did not change: + 0.0)
                     energy += r.energy_at(motion_before, end) - r.energy_at(motion_before, t_before)
             moved, done = sweeps[i][1], sweeps[i][2]
-            verdict = classify(best.contact, best.distance, stop, moved, travelling and scale < 1.0)
+            speed = v_r if travelling else 0.0
+            pair = pairs.get(i)
+            throttled = travelling and scale < 1.0
+            ssm: Proximity | None = best
+            partner: Proximity | None = None
+            if pair is None:
+                verdict = classify(best.contact, best.distance, stop, moved, throttled)
+            else:
+                # The closest pair over all humans is the closest of its own group (the partner's or the
+                # others'); the other group's is measured on its own.
+                others = [j for j in range(nh) if j != pair.human]
+                group = [pair.human] if j_best != pair.human else others
+                found = None
+                if group:
+                    found, _, _, extra = sep.closest(i, moving[i], bounds[i], ends[i], qs[i], postures, among=group)
+                    measured += extra
+                ssm, partner = (best, found) if j_best != pair.human else (found, best)
+                assert partner is not None  # (the partner is a human of the cell)
+                ssm_verdict = (
+                    classify(ssm.contact, ssm.distance, stop, moved, throttled)
+                    if ssm is not None
+                    else ("throttled" if throttled else "safe")
+                )
+                verdict = classify_pfl(ssm_verdict, partner.contact, speed, pair.v_max)
             status.append(
                 record(
                     RobotStatus,
@@ -443,6 +568,10 @@ class Cell:
                     stop_distance=stop,
                     slowdown_distance=slow,
                     cycle_class=verdict,
+                    ssm_distance=math.inf if ssm is None else ssm.distance,
+                    pfl_distance=math.inf if partner is None else partner.distance,
+                    speed=speed,
+                    pfl_v_max=math.inf if pair is None else pair.v_max,
                 )
             )
         sep.end_step(ends, qs, postures)
@@ -467,7 +596,7 @@ class Cell:
             self._zones[i] = (key, (stop, slowdown_distance(stop, colour, p), protective_distance(v_r, p)))
         return self._zones[i][1]
 
-    def _advance_still(self, h: float, colours: list[str]) -> CellObservation | None:
+    def _advance_still(self, h: float, colours: list[str], pairs: Mapping[int, PflPair]) -> CellObservation | None:
         """:meth:`advance` without commands for a step in which, as known before it starts, no agent moves:
         every robot idle or dwelling at its station, every human idle or working in the posture it ended
         the last step in (not reaching, or the reach blend complete and the dwell not ending in this step,
@@ -510,10 +639,20 @@ class Cell:
             if overall is None or best.distance < overall[0].distance:
                 overall = (best, i, j_best)
             # A robot still step after step reports the same record: kept while what it is made of is.
-            tool, rest = self._end_tool[i], (r.station, was_busy, done, energy, j_best)
+            pair = pairs.get(i)
+            tool, rest = self._end_tool[i], (r.station, was_busy, done, energy, j_best, pair)
             kept = self._still_status[i]
             if kept is None or not (kept[0] is best and kept[1] is tool and kept[2] is zones and kept[3] == rest):
                 stop, slow, protective = zones
+                if pair is None:
+                    ssm_d, pfl_d = best.distance, math.inf
+                    verdict = classify(best.contact, best.distance, stop, False, False)
+                else:  # (not travelling: speed 0, within any cap)
+                    others = [row[j] for j in range(nh) if j != pair.human]
+                    ssm = min(others, key=lambda prox: prox.distance) if others else None
+                    ssm_d, pfl_d = math.inf if ssm is None else ssm.distance, row[pair.human].distance
+                    ssm_verdict = "safe" if ssm is None else classify(ssm.contact, ssm.distance, stop, False, False)
+                    verdict = classify_pfl(ssm_verdict, row[pair.human].contact, 0.0, pair.v_max)
                 kept = self._still_status[i] = (
                     best,
                     tool,
@@ -532,7 +671,11 @@ class Cell:
                         protective,
                         stop,
                         slow,
-                        classify(best.contact, best.distance, stop, False, False),
+                        verdict,
+                        ssm_d,
+                        pfl_d,
+                        0.0,
+                        math.inf if pair is None else pair.v_max,
                     ),
                 )
             status.append(kept[4])
@@ -607,6 +750,16 @@ class Cell:
             raise IndexError(f"{kind} index {index!r} out of range: the cell has {count} {kind}(s)")
         return int(index)
 
+    def _pfl_pairs(self, pfl: Mapping[int, PflPair] | None) -> dict[int, PflPair]:
+        if not pfl:
+            return {}
+        pairs = self._commands("robot", pfl, self.n_robots)
+        for pair in pairs.values():
+            self._index("human", pair.human, self.n_humans)
+            if not pair.v_max >= 0:
+                raise ValueError(f"a PFL speed cap must be >= 0 m/s, got {pair.v_max}")
+        return pairs
+
     def _commands(self, kind: str, many: Mapping | None, count: int) -> dict:
         if not many:
             return {}
@@ -668,6 +821,8 @@ class Cell:
         measured: int,
     ) -> CellObservation:
         best, i, j, posture = closest
+        in_pfl = [r for r in robots if r.pfl_v_max != math.inf]
+        pfl = min(in_pfl, key=lambda r: r.pfl_distance) if in_pfl else None  # the PFL robot closest to its partner
         return record(
             CellObservation,
             time_s=self.time_s,
@@ -677,6 +832,10 @@ class Cell:
             closest_robot_link=self._arms[i].robot.link_names[best.robot_link],
             protective_distance=max(r.protective_distance for r in robots),
             cycle_class=min((r.cycle_class for r in robots), key=SEVERITY.index),
+            ssm_distance=min(r.ssm_distance for r in robots),
+            pfl_distance=pfl.pfl_distance if pfl is not None else math.inf,
+            pfl_speed=pfl.speed if pfl is not None else 0.0,
+            pfl_v_max=pfl.pfl_v_max if pfl is not None else math.inf,
             robot_energy_j=sum(r.energy_j for r in robots),
             substeps_measured=measured,
             robots=tuple(robots),

@@ -31,6 +31,16 @@ class HumanCommand:
 
 
 @dataclass(frozen=True)
+class PflPair:
+    """A robot in power and force limiting with ``human``, its joint task's partner in the work phase: the
+    partner is left out of the robot's speed and separation monitoring, the robot's speed is capped at
+    ``v_max`` (m/s), and contact between the two at or below it is intended."""
+
+    human: int
+    v_max: float
+
+
+@dataclass(frozen=True)
 class RobotPlan:
     """Time and energy of a robot task: travel (at ``speed_fraction`` of the joint limits) plus dwell."""
 
@@ -60,6 +70,10 @@ class RobotStatus:
     stop_distance: float  # max(S_p, the study's fixed zone)
     slowdown_distance: float  # where slowing starts, for the human that limited the speed
     cycle_class: CycleClass  # this robot's verdict against all humans
+    ssm_distance: float  # m, min_distance over the humans under speed and separation monitoring (inf: none)
+    pfl_distance: float  # m, to its power-and-force-limiting partner (inf: none this step)
+    speed: float  # m/s, its fastest point's speed bound during the step (scaled peak; 0 unless travelling)
+    pfl_v_max: float  # m/s, its PFL speed cap (inf: not in PFL)
 
 
 @dataclass(frozen=True)
@@ -89,6 +103,10 @@ class CellObservation:
     closest_robot_link: str
     protective_distance: float  # the largest S_p of ISO/TS 15066 over the robots' (scaled) peak speeds
     cycle_class: CycleClass  # the most severe robot's verdict
+    ssm_distance: float  # m, the smallest distance of a pair under speed and separation monitoring (inf: none)
+    pfl_distance: float  # m, the smallest distance of a robot to its PFL partner (inf: no PFL pair)
+    pfl_speed: float  # m/s, that robot's speed bound in the step (0: no PFL pair)
+    pfl_v_max: float  # m/s, that robot's PFL cap (inf: no PFL pair)
     robot_energy_j: float  # energy all robots drew this step (motion + standby)
     substeps_measured: int  # exact (instant, robot-human pair) measurements made
     robots: tuple[RobotStatus, ...]

@@ -160,13 +160,18 @@ class Separation:
         ends: list[Proximity],
         qs: list[np.ndarray],
         postures: list[list[Posture]],
+        among: list[int] | None = None,
     ) -> tuple[Proximity, int, int, int]:
-        """Robot ``i``'s exact closest pair over the step's instants and all humans: (closest pair, its
-        human, its instant, exact measurements made before the end). ``moving``, ``bounds`` and ``ends``
-        are robot ``i``'s from :meth:`measure_ends`."""
+        """Robot ``i``'s exact closest pair over the step's instants and all humans (or the humans ``among``):
+        (closest pair, its human, its instant, exact measurements made before the end). ``moving``,
+        ``bounds`` and ``ends`` are robot ``i``'s from :meth:`measure_ends`."""
         n = len(qs)
         nh = self.nh
-        j_best = 0 if nh == 1 else min(range(nh), key=lambda j: ends[j].distance)
+        if among is not None:
+            moving = [j for j in moving if j in among]
+            j_best = min(among, key=lambda j: ends[j].distance)
+        else:
+            j_best = 0 if nh == 1 else min(range(nh), key=lambda j: ends[j].distance)
         best, k_best, measured = ends[j_best], n - 1, 0
         if n == 1 or not moving:
             return best, j_best, k_best, measured

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 from scipy import stats
 
 from fatigue_auction.allocators.agents import JOINT, AgentKind
-from fatigue_auction.twin.cycle_class import CYCLE_CLASSES
+from fatigue_auction.twin.cycle_class import CONTACT_TOLERANCE_M, CYCLE_CLASSES
 
 SLOPE_CYCLES = 1000  # the study fits the fatigue slope over the first 1000 cycles
 # Episode-summary columns that equal another by construction when every product is one task: the product one ->
@@ -72,6 +72,26 @@ def throughput(
     }
 
 
+def contacts(cycles: Mapping[str, ArrayLike]) -> dict[str, np.ndarray]:
+    """Per cycle, from the logged distances and speeds alone (not the classes): ``unintended`` a contact of a
+    robot-human pair under speed and separation monitoring, ``intended`` the joint partners in contact at or
+    below the power-and-force-limiting cap, ``above_pfl`` the partners in contact above it. A collision is an
+    unintended contact or one above the cap; the cycle classes the cell logged must say the same (a check of
+    the log, two paths to one answer). Tables written before the PFL columns have none of the latter."""
+    n = len(np.asarray(cycles["t"]))
+    ssm = np.asarray(cycles.get("ssm_distance", cycles["min_distance"]), float)
+    none = np.full(n, math.inf)
+    pfl = np.asarray(cycles.get("pfl_distance", none), float)
+    speed = np.asarray(cycles.get("pfl_speed", np.zeros(n)), float)
+    v_max = np.asarray(cycles.get("pfl_v_max", none), float)
+    partner = pfl <= CONTACT_TOLERANCE_M  # (inf: no PFL pair, no contact)
+    return {
+        "unintended": ssm <= CONTACT_TOLERANCE_M,
+        "intended": partner & (speed <= v_max),
+        "above_pfl": partner & ~(speed <= v_max),
+    }
+
+
 def episode_metrics(
     cycles: Mapping[str, np.ndarray],
     tasks: Mapping[str, list],
@@ -94,6 +114,8 @@ def episode_metrics(
     colour = np.asarray(cycles["semaphore"])
     klass = np.asarray(cycles["cycle_class"])
     collision = klass == CYCLE_CLASSES.index("collision")
+    intended = klass == CYCLE_CLASSES.index("intended_contact")
+    touch = contacts(cycles)
     violation = collision | (klass == CYCLE_CLASSES.index("separation_violation"))
     robot_active = np.asarray(cycles["robot_active"], bool)
     human_state = np.asarray(cycles["human_state"])
@@ -128,9 +150,15 @@ def episode_metrics(
         "robot_utilisation_pct": 100.0 * float(np.mean(cycles["robots_active"])) / n_robots,
         "human_utilisation_pct": 100.0 * float(np.mean(cycles["humans_working"])) / n_humans,
         "human_busy_pct": 100.0 * float(np.mean(human_state > 0)),
+        # Collisions only: unintended contact, or joint partners in contact above the PFL cap.
         "collision_free_pct": 100.0 * (1.0 - float(collision.mean())),
+        # Contact the joint task intends (its partners, the robot at or below the PFL cap), and nothing worse.
+        "intended_contact_pct": 100.0 * float(intended.mean()),
         "separation_compliance_pct": 100.0 * (1.0 - float(violation.mean())),
         "collisions": int(collision.sum()),
+        "intended_contacts": int(intended.sum()),
+        "contacts_above_pfl": int(touch["above_pfl"].sum()),
+        "unintended_contacts": int(touch["unintended"].sum()),
         "separation_violations": int(violation.sum() - collision.sum()),
         "min_distance_m": float(finite_d.min()) if finite_d.size else math.nan,
         "min_distance_p5_m": float(np.percentile(finite_d, 5)) if finite_d.size else math.nan,
