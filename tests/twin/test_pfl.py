@@ -59,7 +59,7 @@ def test_the_head_allows_no_transient_contact_and_the_cap_is_the_lowest_limit():
     assert speed_cap(["hand", "chest", "skull"], PFL) == (0.0, "skull")
     with pytest.raises(ValueError, match="no body region"):
         speed_cap([], PFL)
-    with pytest.raises(KeyError, match="pfl.regions has no body region 'elbow'"):
+    with pytest.raises(KeyError, match=r"pfl\.regions has no body region 'elbow'"):
         transient_speed_limit("elbow", PFL)
 
 
