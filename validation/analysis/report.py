@@ -53,7 +53,9 @@ TABLE_2_METRICS = (
     ("products_per_hour_steady", "throughput: completed products/h, steady state (after the warm-up)"),
     ("mean_fatigue", "mean fatigue per cycle"),
     ("robot_utilisation_pct", "robot utilisation (%)"),
-    ("collision_free_pct", "collision-free cycles (%)"),
+    ("collision_free_pct", "collision-free cycles (%): no unintended contact, no partner contact above the PFL cap"),
+    ("intended_contact_pct", "intended-contact cycles (%): joint partners in contact under PFL, at or below the cap"),
+    ("contacts_above_pfl", "joint partners' contact cycles above the PFL cap (collisions)"),
     ("separation_compliance_pct", "separation-compliant cycles (%)"),
 )
 BOXPLOT_METRICS = (
