@@ -81,3 +81,42 @@ def test_a_pfl_pair_is_checked(cell):
         cell.advance(H, pfl={0: PflPair(2, 1.0)})
     with pytest.raises(ValueError, match="cap must be >= 0"):
         cell.advance(H, pfl={0: PflPair(0, -1.0)})
+
+
+def test_joint_work_needs_a_hand_over_point_clear_of_the_operator_and_near_its_work():
+    from fatigue_auction.twin.scenario import ScenarioError, load_scenario
+    from fatigue_auction.twin.scenario_check import check_scenario
+
+    shift = load_scenario("shift")
+    check_scenario(shift)
+    # A joint task at a station without a hand-over point.
+    with pytest.raises(ScenarioError, match=r"workflow\.tasks\.station_4\.joint: joint work at 'material_delivery'"):
+        check_scenario(shift.with_overrides({"workflow.tasks.station_4.joint": True}))
+    # A hand-over point beyond handover_reach_m of the station's work point: no shared workspace.
+    far = shift.with_overrides({"cell.handovers.part_transfer": "place"})
+    with pytest.raises(ScenarioError, match=r"cell\.handovers\.part_transfer: 'place' is 0\.8\d\d m from"):
+        check_scenario(far)
+    # The study's part-transfer pose (its tool 5 cm from the work point) puts the arm into the operator.
+    inside = shift.with_overrides({"cell.handovers.part_transfer": "part_transfer"})
+    check_scenario(inside)  # (plain data: the layout cannot tell; the cell measures it)
+    with pytest.raises(ValueError, match=r"cell\.handovers\.part_transfer: robot 0 at 'part_transfer' comes within -"):
+        Cell(inside)
+
+
+def test_the_shift_cells_hand_over_points_are_clear_and_reach_the_lower_arm_and_hand():
+    from fatigue_auction.twin.pfl import transient_speed_limit
+    from fatigue_auction.twin.scenario import load_scenario
+
+    with Cell(load_scenario("shift")) as shift:
+        assert set(shift.handover_clearances) == {
+            (0, "tray_loading"),
+            (0, "part_transfer"),
+            (1, "quality_inspection"),
+            (1, "packaging"),
+        }
+        assert all(0.1 < gap < 0.2 for gap in shift.handover_clearances.values())
+        for station in shift.layout.handovers:
+            assert shift.reachable_regions(station) == ("hand", "lower_arm")
+            assert shift.pfl_limit(station) == (transient_speed_limit("lower_arm", shift.pfl), "lower_arm")
+        with pytest.raises(KeyError, match="no hand-over point for joint work at human station 'material_delivery'"):
+            shift.pfl_limit("material_delivery")
