@@ -120,3 +120,22 @@ def test_the_shift_cells_hand_over_points_are_clear_and_reach_the_lower_arm_and_
             assert shift.pfl_limit(station) == (transient_speed_limit("lower_arm", shift.pfl), "lower_arm")
         with pytest.raises(KeyError, match="no hand-over point for joint work at human station 'material_delivery'"):
             shift.pfl_limit("material_delivery")
+
+
+def test_the_still_step_shortcut_reports_the_pfl_verdicts_of_the_long_way(cell, two_by_two):
+    from fatigue_auction.twin.cell import FastPaths
+
+    with Cell(two_by_two, fast_paths=FastPaths.none()) as long_way:
+        for pfl in (None, {0: PflPair(0, 1.19)}, {0: PflPair(1, 1.19)}):
+            fast, slow = in_contact(cell, pfl), in_contact(long_way, pfl)
+            assert cell.still_steps_taken > 0
+            for a, b in zip(fast, slow, strict=True):
+                assert (a.cycle_class, a.min_distance, a.ssm_distance, a.pfl_distance, a.pfl_speed, a.pfl_v_max) == (
+                    b.cycle_class,
+                    b.min_distance,
+                    b.ssm_distance,
+                    b.pfl_distance,
+                    b.pfl_speed,
+                    b.pfl_v_max,
+                )
+                assert [r.cycle_class for r in a.robots] == [r.cycle_class for r in b.robots]

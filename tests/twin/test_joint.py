@@ -108,6 +108,8 @@ def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds
     r = log.rounds
     rounds = [k for k, p in enumerate(r["bid_partner"]) if (np.asarray(p) >= 0).any()]
     assert len(rounds) > 20
+    # (a round whose MIP hit oracle.time_limit_s, as on a loaded machine, logged its incumbent, not the optimum)
+    rounds = [k for k in rounds if r["status"][k] == "optimal"]
     highs, cvx = HighsOracle(), CvxpyOracle()
     for k in rounds[:: max(1, len(rounds) // 8)]:
         partner = list(r["bid_partner"][k])
