@@ -66,7 +66,9 @@ def _episode(method: str, episode: int) -> EpisodeOutput:
         "mean_fatigue": float(fatigue.mean()),
         "robot_utilisation_pct": 100 * float(active.mean()),
         "collision_free_pct": 100 * (1 - float(np.mean(klass == 3))),
-        "separation_compliance_pct": 100 * (1 - float(np.mean(klass >= 2))),
+        "intended_contact_pct": 100 * float(np.mean(klass == 4)),
+        "contacts_above_pfl": 0,
+        "separation_compliance_pct": 100 * (1 - float(np.mean((klass == 2) | (klass == 3)))),
     }
     return EpisodeOutput(tables, summary)
 
