@@ -196,6 +196,8 @@ def summary_table(episodes: pd.DataFrame, same: Mapping[str, str] | None = None)
         ("tasks_per_hour_steady", "tasks/h (steady state)"),
         ("products_per_hour", "products/h (whole episode)"),
         ("products_per_hour_steady", "products/h (steady state)"),
+        ("intended_contact_pct", "intended contact (%: PFL partners, at or below the cap)"),
+        ("contacts_above_pfl", "partner contacts above the PFL cap (cycles)"),
         ("separation_compliance_pct", "separation compliance (%)"),
     )
     rows = [("metric", *(f"{m} (n={n})" for m, n in episodes.groupby("method").size().items()))]
@@ -212,7 +214,7 @@ def summary_table(episodes: pd.DataFrame, same: Mapping[str, str] | None = None)
         rows.append((label, *cells))
     warnings = []
     for key, label in extra:
-        if key in same:
+        if key in same or key not in episodes.columns:  # (results written before a metric existed)
             continue
         short = short_rate(episodes, key)
         if short is not None:
