@@ -404,9 +404,11 @@ def test_an_idle_human_steps_out_of_a_robots_way():
 
 
 def test_an_idle_human_does_not_hold_a_travelling_robot_for_good():
-    """In this 2x2 episode both humans end up idle at part_transfer, next to robot 0's way from home to
-    place: the separation monitor holds the robot still there, with the work queued behind it. Without the
-    step-aside rule (its delay set out of reach) no task is done after 548 s; with it the cell works on."""
+    """In this 2x2 episode both humans used to end up idle at part_transfer, next to robot 0's way from home to
+    place: the separation monitor held the robot still there, with the work queued behind it, and without the
+    step-aside rule (its delay set out of reach) no task was done after 548 s. Since the interlock reads where
+    each arm is and a station holds one operator, they no longer end up there together: the cell works on to
+    the end of the episode with the rule and without it (seeds 0-6 alike, when this changed)."""
 
     def last_done(after_s: float) -> tuple[float, int]:
         scenario = load_scenario("cell_2x2").with_overrides({"agents.step_aside_after_s": after_s})
@@ -416,8 +418,8 @@ def test_an_idle_human_does_not_hold_a_travelling_robot_for_good():
 
     held, n_held = last_done(1e9)
     cleared, n_cleared = last_done(5.0)
-    assert held < 560.0
-    assert cleared > 850.0 and n_cleared > n_held + 80
+    assert held > 890.0 and cleared > 890.0
+    assert min(n_held, n_cleared) > 200
 
 
 def test_the_threshold_rule_gives_a_tired_human_no_work_and_fastest_the_quicker_agent():
