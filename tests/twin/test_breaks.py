@@ -68,4 +68,7 @@ def test_no_human_starts_work_on_a_break_and_breaks_are_events():
         if any(ep.breaks.on_break(k, c * ep.h) != ep.breaks.on_break(k, (c - 1) * ep.h) for k in range(2))
     ]
     pending = log.columns["pending"]
-    assert all(c in rounds for c in boundaries if pending[c - 1] > 0)
+    # (a round is logged when it has bids: with every human on break, the pending work may be theirs only)
+    everyone_resting = {c for c in boundaries if all(ep.breaks.on_break(k, c * ep.h) for k in range(2))}
+    assert all(c in rounds for c in boundaries if pending[c - 1] > 0 and c not in everyone_resting)
+    assert len([c for c in boundaries if c not in everyone_resting]) > 10
