@@ -310,16 +310,19 @@ def frame_cell(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> Camera
 def station_anchors(layout: CellLayout, style: ViewerStyle = ViewerStyle()) -> list[tuple[str, Vec3, RGB]]:
     """One label per station: its name, the point it names (just above its work point) and its colour. The
     robot's own poses (pick, place, ...) that are not also a human station get one too, in grey, so every
-    station an agent's text names is on screen."""
+    station an agent's text names is on screen (a hand-over point by the human station it serves)."""
     lift = style.station_lift_m
     labels = [
         (name, (st.reach[0], st.reach[1], st.reach[2] + lift), style.station_rgb)
         for name, st in layout.stations.items()
     ]
+    # (A hand-over point of joint work has none: it lies a hand's breadth from its human station, whose label
+    # names it, and a label of its own would crowd that station's.)
+    handovers = set(layout.handovers.values())
     labels += [
         (name, (rs.tool[0], rs.tool[1], rs.tool[2] + lift), style.robot_station_rgb)
         for name, rs in layout.robot_stations.items()
-        if name not in layout.stations
+        if name not in layout.stations and name not in handovers
     ]
     return labels
 
