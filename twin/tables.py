@@ -206,7 +206,23 @@ ROUND_TIMINGS = Table(
         Column("oracle_us", _F, "wall-clock microseconds of the oracle"),
     ),
 )
-TABLES: dict[str, Table] = {t.name: t for t in (CYCLES, ROUNDS, DECISIONS, TASKS, PROPOSALS, TIMINGS, ROUND_TIMINGS)}
+# Compact results (``--results compact``) write this in place of ``cycles``: the fatigue and semaphore columns
+# binned over a fixed span of cycles, each bin holding the maximum, so a plotted trace keeps every peak.
+TRACE = Table(
+    "trace",
+    "bin of consecutive communication steps (compact results)",
+    (
+        Column("cycle", _I, "the bin's first step", _DELTA),
+        Column("t", _F, "end of the bin's first step", _BSS),
+        Column("fatigue", _F32, "the maximum over the bin of the most tired human's fatigue", _BSS),
+        Column("semaphore", pa.int8(), "the bin's worst colour: 0 green, 1 orange, 2 red"),
+        Column(f"fatigue_{REGION}", _F32, "the maximum over the bin of the region's fatigue", _BSS),
+        Column(f"human{HUMAN}_fatigue", _F32, "the maximum over the bin of human k's fatigue", _BSS),
+    ),
+)
+TABLES: dict[str, Table] = {
+    t.name: t for t in (CYCLES, ROUNDS, DECISIONS, TASKS, PROPOSALS, TIMINGS, ROUND_TIMINGS, TRACE)
+}
 
 
 def numpy_dtype(kind: pa.DataType) -> type | np.dtype:

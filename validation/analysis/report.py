@@ -32,6 +32,7 @@ from fatigue_auction.twin.semaphore import COLOURS as SEMAPHORE_COLOURS
 from fatigue_auction.validation.analysis import figures, stats
 from fatigue_auction.validation.analysis.metrics import same_by_construction
 from fatigue_auction.validation.analysis.study import CLAIMS, table_2
+from fatigue_auction.validation.campaign.compact import COMPACT, TRACE_STEP_S
 from fatigue_auction.validation.campaign.results import (
     PART_FILE,
     ResultsWarning,
@@ -40,6 +41,7 @@ from fatigue_auction.validation.campaign.results import (
     read_failures,
     read_manifest,
     read_table,
+    results_form,
     summary_path,
     table_path,
 )
@@ -482,8 +484,16 @@ def statistics_section(res: _Results, methods: list[str]) -> Section:
 
 def figures_section(res: _Results, methods: list[str]) -> Section:
     s = Section("Figures")
-    cycles = res.table("cycles", CYCLE_COLUMNS)
-    if cycles is not None and len(cycles):
+    compact = results_form(res.manifest) == COMPACT
+    cycles = None if compact else res.table("cycles", CYCLE_COLUMNS)
+    if compact:
+        s.blocks.append(
+            Text(
+                "Compact results (`--results compact`) keep no per-cycle table: the over-cycles figures are left "
+                f"out. Fatigue over time is in the `trace` table, the maximum over every {TRACE_STEP_S:g} s."
+            )
+        )
+    elif cycles is not None and len(cycles):
         have = set(cycles.columns)
         if {"cycle", "fatigue"} <= have:
             s.blocks.append(
@@ -641,25 +651,10 @@ def _worst_rounds(res: _Results, rounds: pd.DataFrame) -> list[Text | Table]:
     worst = finite.sort_values(["ratio", "method", "episode", "cycle"]).head(WORST_ROUNDS)
     if worst.empty:
         return []
-    try:
-        from fatigue_auction.allocators.cats import format_cats
-        from fatigue_auction.allocators.instance import WDPInstance
-    except ImportError as exc:
-        export, files = f"No CATS export: it needs `allocators.instance` and `allocators.cats` ({exc}).", None
+    if results_form(res.manifest) == COMPACT:  # (its rounds table has no instance columns)
+        export, files = "No CATS export: compact results keep no round instances (run with `--results full`).", None
     else:
-        export, files = f"Each round's instance is written as a CATS file in `{ASSETS}/` next to this report.", []
-        for r in worst.to_dict("records"):
-            name = f"worst_{r['method']}_e{int(r['episode']):05d}_c{int(r['cycle']):06d}.cats"
-            comment = (
-                f"{r['method']} episode {int(r['episode'])} cycle {int(r['cycle'])}: welfare "
-                f"{r.get('welfare')!r}, optimum {r.get('optimum')!r}, ratio {r['ratio']!r}"
-            )
-            inst = _logged_instance(res, r["method"], int(r["episode"]), int(r["cycle"]), WDPInstance)
-            if inst is None:
-                files.append("– (instance not readable)")
-            else:
-                files.append(name)
-                res.attachments[name] = format_cats(inst, comment)
+        export, files = _export_instances(res, worst)
     columns = [
         c
         for c in ("method", "episode", "cycle", "n_tasks", "n_bids", "welfare", "optimum", "ratio")
@@ -669,6 +664,29 @@ def _worst_rounds(res: _Results, rounds: pd.DataFrame) -> list[Text | Table]:
     if files is not None:
         table = table.assign(file=files)
     return [Text(f"The {len(worst)} rounds with the lowest ratio. {export}"), Table("Worst rounds", table)]
+
+
+def _export_instances(res: _Results, worst: pd.DataFrame) -> tuple[str, list[str] | None]:
+    """Each worst round's instance as a CATS attachment: the sentence that says so and the file per round."""
+    try:
+        from fatigue_auction.allocators.cats import format_cats
+        from fatigue_auction.allocators.instance import WDPInstance
+    except ImportError as exc:
+        return f"No CATS export: it needs `allocators.instance` and `allocators.cats` ({exc}).", None
+    files = []
+    for r in worst.to_dict("records"):
+        name = f"worst_{r['method']}_e{int(r['episode']):05d}_c{int(r['cycle']):06d}.cats"
+        comment = (
+            f"{r['method']} episode {int(r['episode'])} cycle {int(r['cycle'])}: welfare "
+            f"{r.get('welfare')!r}, optimum {r.get('optimum')!r}, ratio {r['ratio']!r}"
+        )
+        inst = _logged_instance(res, r["method"], int(r["episode"]), int(r["cycle"]), WDPInstance)
+        if inst is None:
+            files.append("– (instance not readable)")
+        else:
+            files.append(name)
+            res.attachments[name] = format_cats(inst, comment)
+    return f"Each round's instance is written as a CATS file in `{ASSETS}/` next to this report.", files
 
 
 def _logged_instance(res: _Results, method: str, episode: int, cycle: int, instance_type: type) -> Any:

@@ -49,15 +49,24 @@ class ShiftCell:
 # ------------------------------------------------------------------------------------------ reading
 
 
+def _per_cycle_table(folder: Path, key: tuple[str, int]) -> tuple[str, Path]:
+    """The table of an episode that holds its fatigue over time, and its file: ``cycles`` (full results) or
+    ``trace`` (compact results, ``campaign/compact.py``); ``cycles`` when neither file is there."""
+    from fatigue_auction.validation.campaign.results import table_path
+
+    for name in ("cycles", "trace"):
+        if table_path(folder, name, key).exists():
+            return name, table_path(folder, name, key)
+    return "cycles", table_path(folder, "cycles", key)
+
+
 def _cycles_columns(folder: Path, method: str, episode: int) -> list[str]:
-    """The column names of one episode's cycles file (its schema only: the file may be a shift long)."""
+    """The column names of one episode's cycles (or trace) file (its schema only: the file may be a shift long)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from fatigue_auction.validation.campaign.results import table_path
-
     try:
-        return pq.read_schema(table_path(folder, "cycles", (method, episode))).names
+        return pq.read_schema(_per_cycle_table(folder, (method, episode))[1]).names
     except (OSError, pa.ArrowException):
         return []
 
@@ -133,18 +142,19 @@ def method_pairs(methods: Sequence[str]) -> list[list[str]]:
 
 
 def _trace(cell: ShiftCell, method: str) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
-    """One episode's humans' fatigue (the method's first episode): hours, values per human, the bin width."""
+    """One episode's humans' fatigue (the method's first episode): hours, values per human, the bin width in
+    cycles. From compact results the trace is already binned by its maximum; binning it again keeps that."""
     import pyarrow.parquet as pq
 
-    from fatigue_auction.validation.campaign.results import table_path
+    from fatigue_auction.validation.campaign.compact import trace_every
 
-    path = table_path(cell.folder, "cycles", (method, _first_episode(cell.episodes, method)))
+    name, path = _per_cycle_table(cell.folder, (method, _first_episode(cell.episodes, method)))
     table = pq.read_table(path, columns=["t", *cell.humans])
     n = table.num_rows
     every = max(1, math.ceil(n / TRACE_POINTS))
     hours = table.column("t").to_numpy()[::every] / 3600.0
     humans = {c.removesuffix("_fatigue"): downsample_max(table.column(c).to_numpy(), every) for c in cell.humans}
-    return hours, humans, every
+    return hours, humans, every * (trace_every(cell.h) if name == "trace" else 1)
 
 
 def trace_blocks(cell: ShiftCell) -> list:
@@ -155,7 +165,8 @@ def trace_blocks(cell: ShiftCell) -> list:
     blocks: list = [
         Text(
             f"Fatigue traces of one shift: cell `{cell.name}`, each method's first episode, each human's fatigue "
-            f"from the cycles table, the shield's threshold {fmt(cell.threshold)} as a dashed line."
+            "from the cycles table (compact results: the trace table), the shield's threshold "
+            f"{fmt(cell.threshold)} as a dashed line."
         )
     ]
     for pair in method_pairs(cell.methods):

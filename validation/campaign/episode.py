@@ -23,6 +23,14 @@ from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.tables import TABLES
 from fatigue_auction.twin.workflow import WorkflowConfig
 from fatigue_auction.validation.analysis.metrics import episode_metrics
+from fatigue_auction.validation.campaign.compact import (
+    COMPACT,
+    FULL,
+    LEFT_OUT,
+    check_form,
+    compact_rounds,
+    trace_columns,
+)
 from fatigue_auction.validation.campaign.results import ENCODING_KEY, EpisodeOutput, EpisodeSpec
 
 
@@ -38,13 +46,16 @@ def pseudonym(agent_id: str, key: bytes) -> str:
 
 
 def episode_config(
-    scenario: Scenario, options: Mapping[str, Any], pseudonym_key: bytes | None = None
+    scenario: Scenario, options: Mapping[str, Any], pseudonym_key: bytes | None = None, results: str = FULL
 ) -> dict[str, Any]:
     """The ``config`` of an EpisodeSpec: plain, picklable data. ``pseudonym_key`` (the campaign's, from
-    :func:`~fatigue_auction.validation.campaign.keys.campaign_key`) is needed when the scenario pseudonymises."""
+    :func:`~fatigue_auction.validation.campaign.keys.campaign_key`) is needed when the scenario pseudonymises;
+    ``results`` is the results form (:mod:`.compact`)."""
     config = {"scenario": _plain(scenario.data), "source": scenario.source, "options": dict(options)}
     if pseudonym_key is not None:
         config["pseudonym_key"] = pseudonym_key.hex()
+    if check_form(results) != FULL:
+        config["results"] = results
     return config
 
 
@@ -55,12 +66,17 @@ def run_episode(spec: EpisodeSpec, progress: Callable[[float], None] | None = No
     episode = Episode(scenario, options)
     log = episode.run(progress=progress)
     key = spec.config.get("pseudonym_key")
-    return episode_output(log, episode.h, scenario, bytes.fromhex(key) if key is not None else None)
+    form = spec.config.get("results", FULL)
+    return episode_output(log, episode.h, scenario, bytes.fromhex(key) if key is not None else None, form)
 
 
-def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | None = None) -> EpisodeOutput:
+def episode_output(
+    log, h: float, scenario: Scenario, pseudonym_key: bytes | None = None, form: str = FULL
+) -> EpisodeOutput:
     """Turn an episode's in-memory log into the results tables and its summary row. A scenario that
-    pseudonymises needs ``pseudonym_key``: there is no default key, since anyone with the code could use it."""
+    pseudonymises needs ``pseudonym_key``: there is no default key, since anyone with the code could use it.
+    ``form`` is the results form (:mod:`.compact`); the summary is the same in every form."""
+    check_form(form)
     cycles = log.columns  # (a new dict of new arrays on every access)
     for name, values in sorted(log.fatigue_columns.items()):  # per region, then per human
         cycles[name] = values
@@ -97,18 +113,19 @@ def episode_output(log, h: float, scenario: Scenario, pseudonym_key: bytes | Non
     # From the stored values and the agent ids as written, so that the files give the same summary (all of it
     # unless the fatigue columns were left out).
     summary = episode_metrics(cycles, tasks, log.rounds, h, grid, agents["robots"], agents["humans"], warmup, proposals)
-    tables = {
-        name: _table(name, columns)
-        for name, columns in (
-            ("cycles", written),
-            ("rounds", log.rounds),
-            ("decisions", decisions),
-            ("tasks", tasks),
-            ("proposals", proposals),
-            ("timings", timings),
-            ("round_timings", log.round_timings),
-        )
-    }
+    parts = [
+        ("cycles", written),
+        ("rounds", log.rounds),
+        ("decisions", decisions),
+        ("tasks", tasks),
+        ("proposals", proposals),
+        ("timings", timings),
+        ("round_timings", log.round_timings),
+    ]
+    if form == COMPACT:  # after the summary: it comes from every cycle, whatever the form leaves out
+        kept = {"rounds": compact_rounds(log.rounds), "trace": trace_columns(written, h)}
+        parts = [(n, kept.get(n, c)) for n, c in parts if n not in LEFT_OUT] + [("trace", kept["trace"])]
+    tables = {name: _table(name, columns) for name, columns in parts}
     return EpisodeOutput(tables, summary)
 
 

@@ -14,6 +14,7 @@ A design file (README "Experiments")::
     cycles = 2500                 # or hours = 8
     oracle = "highs"              # highs | cvxpy | off
     # oracle_every = 1, cadence = "cycle" | "event", engine = "step" | "event"
+    # results = "full" | "compact"   # the results form (campaign/compact.py); not a factor
 
     [factors]                     # one axis per key; the cells are the cross product of the levels
     "workflow.takt_s" = [30.0, 20.0]     # a scenario key (dotted), as `Scenario.with_overrides` takes it
@@ -54,6 +55,7 @@ from pathlib import Path
 from typing import Any
 
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
+from fatigue_auction.validation.campaign.compact import FORMS, FULL
 from fatigue_auction.validation.campaign.sensitivity_plan import value_label
 
 # The run options a design may fix or vary, with what each takes (the flags of `fatigue-auction run`).
@@ -65,6 +67,7 @@ OPTIONS = {
     "oracle_every": "an integer >= 1 (check every n-th auction round)",
     "cadence": "cycle or event",
     "engine": "step or event",
+    "results": "full or compact (the results form, campaign/compact.py; fixed for the whole design)",
 }
 EXPERIMENT_KEYS = ("name", "scenario", "episodes", "seed", "out")
 SECTIONS = ("experiment", "options", "factors")
@@ -259,6 +262,10 @@ def load_design(
         raise ExperimentError(f"{where}: 'options.cycles' and 'options.hours' are both given (give one length)")
     factors = _factors(data.get("factors", {}), where)
     keys = [f.key for f in factors]
+    if "results" in keys:
+        raise ExperimentError(
+            f"{where}: 'factors.results': the results form is one for the whole design; give it in [options]"
+        )
     for key in keys:
         if key in options:
             raise ExperimentError(f"{where}: '{key}' is given twice: fixed in [options] and a factor in [factors]")
@@ -338,7 +345,12 @@ def _option(key: str, value: Any, where: str, label: str) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0 and math.isfinite(value)):
             raise bad
         return float(value)
-    choices = {"oracle": ("highs", "cvxpy", "off"), "cadence": ("cycle", "event"), "engine": ("step", "event")}[key]
+    choices = {
+        "oracle": ("highs", "cvxpy", "off"),
+        "cadence": ("cycle", "event"),
+        "engine": ("step", "event"),
+        "results": FORMS,
+    }[key]
     if value not in choices:
         raise bad
     return value
@@ -438,7 +450,7 @@ def check_design(design: Design, out: Path | None = None) -> None:
     cell already has in ``out`` were run with the configuration the design now gives it; raises
     :class:`ExperimentError` naming the file, the cell and the key."""
     from fatigue_auction.validation.campaign.engine import episode_seed
-    from fatigue_auction.validation.campaign.results import MANIFEST_FILE, _dump_json, _first_difference
+    from fatigue_auction.validation.campaign.results import MANIFEST_FILE, _dump_json, _first_difference, results_form
     from fatigue_auction.validation.campaign.start import check_campaign
 
     where = str(design.path)
@@ -464,6 +476,13 @@ def check_design(design: Design, out: Path | None = None) -> None:
             old = json.loads(manifest.read_text())
         except (OSError, ValueError) as exc:
             raise ExperimentError(f"{manifest}: unreadable ({exc})") from None
+        here, now = results_form(old), cell.run.get("results", FULL)
+        if here != now:
+            raise ExperimentError(
+                f"{where}: cell '{cell.name}' already has results in {cell_dir(out, cell)} in the {here!r} form and "
+                f"the design writes the {now!r} form; one directory holds one form: set options.results = "
+                f'"{here}", or write the experiment to another directory (--out)'
+            )
         new = json.loads(_dump_json({"scenario": scenario.data, "options": options}))
         for key in ("scenario", "options"):
             diff = _first_difference(old.get(key), new[key], key)
@@ -534,6 +553,7 @@ def run_experiment(
                 scheduler=scheduler,
                 progress=progress,
                 command=command,
+                results=cell.run.get("results", FULL),
             )
         except (ScenarioError, CampaignError, ResultsError) as exc:
             raise ExperimentError(f"{design.path}: cell '{cell.name}': {exc}") from None

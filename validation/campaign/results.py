@@ -10,6 +10,10 @@ Layout under an output directory ``DIR`` (README "Results layout" documents the 
     DIR/failures/method=<m>/episode=<eeeee>.json             why an episode failed; cleared by a later success
     DIR/.staging/, DIR/.lock                                 writes in progress; the writer's lock
 
+A directory holds one results form (``campaign/compact.py``): ``full`` (every table of the episode log) or
+``compact`` (no ``cycles`` or ``timings``, a binned ``trace`` and ``rounds`` without the instances); the manifest
+names a form other than ``full`` under ``results``, and a run that would write another form is refused.
+
 An episode is written atomically: every file goes first into a private directory under ``.staging/`` (same
 file system), then each is moved into place with ``os.replace`` and the summary file goes last. The summary is
 the commit marker: readers see only episodes that have one, a writer that dies between two moves leaves files
@@ -182,7 +186,8 @@ class Manifest:
     results (cycles, oracle, cadence...), ``fmu_hashes`` maps an FMU to its SHA-256, ``command`` defaults to
     ``sys.argv``, ``fmu_findings`` maps an FMU to its advisory findings (code, severity, clause, message),
     ``pseudonym_key`` is the fingerprint of the key that pseudonymised the humans ("" when
-    none did; never the key itself)."""
+    none did; never the key itself), ``results`` the results form (``campaign/compact.py``: ``full`` or
+    ``compact``; the manifest names it only when it is not ``full``, so full results keep their manifest)."""
 
     scenario: Mapping[str, Any] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
@@ -190,6 +195,12 @@ class Manifest:
     fmu_findings: Mapping[str, Sequence[Mapping[str, str]]] = field(default_factory=dict)
     command: Sequence[str] | None = None
     pseudonym_key: str = ""
+    results: str = "full"
+
+
+def results_form(manifest: Mapping[str, Any]) -> str:
+    """The results form a manifest (``manifest.json`` as read) records: ``full`` unless it names another."""
+    return str(manifest.get("results", "full"))
 
 
 # ----------------------------------------------------------------------------------------------- checks
@@ -519,10 +530,18 @@ class ResultsWriter:
                 }
             )
         )
+        if manifest.results != "full":
+            record["results"] = manifest.results
         episodes = {(s.method, s.episode): s.seed for s in specs}
         path = self.dir / MANIFEST_FILE
         if path.exists():
             old = read_manifest(self.dir)
+            here, now = results_form(old), results_form(record)
+            if here != now:
+                raise ResultsError(
+                    f"{path}: the results here are in the {here!r} form and this run writes the {now!r} form; "
+                    f"one directory holds one form: resume with --results {here}, or write to a new output directory"
+                )
             for key in MANIFEST_IDENTITY:
                 where = _first_difference(old.get(key), record[key], key)
                 if where is not None:

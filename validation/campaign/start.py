@@ -18,6 +18,7 @@ from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
 from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario
+from fatigue_auction.validation.campaign.compact import FULL, check_form
 from fatigue_auction.validation.campaign.engine import (
     CampaignError,
     CampaignResult,
@@ -49,6 +50,7 @@ def start_campaign(
     progress: bool = True,
     command: Sequence[str] | None = None,
     key_file: str | Path | None = None,
+    results: str = FULL,
 ) -> CampaignResult:
     """Run ``episodes`` episodes per method of ``scenario`` into ``out`` (a rerun resumes it). ``options`` are
     the fields of :class:`~fatigue_auction.twin.episode_config.EpisodeOptions` other than method and seed.
@@ -59,7 +61,12 @@ def start_campaign(
 
     A scenario that pseudonymises the humans gets the campaign's key from
     :func:`~fatigue_auction.validation.campaign.keys.campaign_key` (``key_file``: where to keep a generated
-    one); the manifest records its fingerprint only."""
+    one); the manifest records its fingerprint only. ``results`` is the results form (``full`` or ``compact``,
+    :mod:`~fatigue_auction.validation.campaign.compact`); a directory holds one form."""
+    try:
+        check_form(results, "results form")
+    except ValueError as exc:
+        raise CampaignError(str(exc)) from None
     check_campaign(scenario, methods, options)
     try:
         checked = preflight(scenario, options)
@@ -71,7 +78,7 @@ def start_campaign(
             key = campaign_key({"scenario": scenario.data, "options": dict(options), "seed": seed}, key_file)
         except (OSError, ValueError) as exc:
             raise CampaignError(f"pseudonym key: {exc}") from None
-    specs = plan_campaign(methods, episodes, seed, episode_config(scenario, options, key))
+    specs = plan_campaign(methods, episodes, seed, episode_config(scenario, options, key, results))
     manifest = Manifest(
         scenario=scenario.data,
         options=dict(options),
@@ -79,6 +86,7 @@ def start_campaign(
         fmu_findings=checked.advisories,
         command=list(sys.argv if command is None else command),
         pseudonym_key=fingerprint(key) if key is not None else "",
+        results=results,
     )
     return run_campaign(
         run_episode,

@@ -15,6 +15,7 @@ import pandas as pd
 from fatigue_auction.twin.episode_config import EpisodeConfig
 from fatigue_auction.twin.methods import METHODS, check_methods
 from fatigue_auction.twin.scenario import Scenario, ScenarioError, load_scenario
+from fatigue_auction.validation.campaign.compact import FORMS, FULL, TRACE_STEP_S
 from fatigue_auction.validation.cli.cmd_fmu import add_fmu_options, fmu_options
 from fatigue_auction.validation.cli.errors import UserError
 
@@ -63,6 +64,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         metavar="X",
         help="with --gui: play X times faster than real time (default 1; 0 or inf: as fast as possible)",
+    )
+    p.add_argument(
+        "--results",
+        choices=FORMS,
+        default=FULL,
+        help="full: every table; compact: the summaries, round statistics and fatigue traces at a "
+        f"{TRACE_STEP_S:g} s step, no per-cycle tables (a shift study small enough to commit); a directory "
+        "holds one form",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true", help="do not write RESULTS/report.html at the end")
@@ -141,7 +150,7 @@ def _watch_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from fatigue_auction.validation.campaign.engine import CampaignError, CampaignInterrupted
-    from fatigue_auction.validation.campaign.results import read_episodes
+    from fatigue_auction.validation.campaign.results import ResultsError, read_episodes
     from fatigue_auction.validation.campaign.start import start_campaign
 
     scenario, methods, options = campaign_inputs(args)
@@ -157,8 +166,9 @@ def run(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             progress=not args.no_progress,
             key_file=args.pseudonym_key_file,
+            results=args.results,
         )
-    except (ScenarioError, CampaignError) as exc:  # raised before any episode starts
+    except (ScenarioError, CampaignError, ResultsError) as exc:  # raised before any episode starts
         raise UserError(str(exc)) from None
     except CampaignInterrupted as exc:  # Ctrl-C, or SIGTERM: the finished episodes are kept
         print(f"\n{exc}", file=sys.stderr)
