@@ -46,6 +46,7 @@ def main() -> None:
     parser.add_argument("--oracle", choices=("highs", "off"), default="highs")
     parser.add_argument("--demand", type=float, default=1.0, help="workflow.demand")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--keep", type=Path, default=None, help="write the tables here instead of a temporary dir")
     args = parser.parse_args()
 
     scenario = load_scenario(args.scenario).with_overrides({"workflow.demand": args.demand})
@@ -69,11 +70,13 @@ def main() -> None:
     }
     summaries = {}
     with tempfile.TemporaryDirectory() as tmp:
+        folder = args.keep or Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
         for form in FORMS:
             output = episode_output(log, episode.h, scenario, key, form)
             summaries[form] = output.summary
             sizes = {
-                name: table_bytes(table, str(Path(tmp) / f"{form}-{name}.parquet")) / MB
+                name: table_bytes(table, str(folder / f"{form}-{name}.parquet")) / MB
                 for name, table in sorted(output.tables.items())
             }
             sizes["summary"] = len(_dump_json(dict(output.summary)).encode()) / MB

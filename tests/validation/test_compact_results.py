@@ -71,7 +71,7 @@ def test_compact_summaries_equal_full_summaries_of_the_same_episodes(runs):
 
 def test_compact_writes_the_trace_and_reduced_rounds_instead_of_the_per_cycle_tables(runs):
     full, compact = runs
-    assert {"cycles", "timings", "trace"} - set(list_tables(compact)) == {"cycles", "timings"}
+    assert {"cycles", "timings", "decisions", "trace"} - set(list_tables(compact)) == {"cycles", "timings", "decisions"}
     assert "trace" not in list_tables(full)
     # The trace from the full cycles file by another path: pandas' group maximum over 100-cycle bins.
     cycles = read_table(full, "cycles")
@@ -90,7 +90,7 @@ def test_compact_writes_the_trace_and_reduced_rounds_instead_of_the_per_cycle_ta
     assert len(compact_rounds) > 0
     assert set(full_rounds.columns) - set(compact_rounds.columns) == set(INSTANCE_COLUMNS)
     pd.testing.assert_frame_equal(compact_rounds, full_rounds[list(compact_rounds.columns)])
-    for name in ("decisions", "tasks", "proposals"):
+    for name in ("tasks", "proposals"):
         pd.testing.assert_frame_equal(read_table(full, name), read_table(compact, name))
 
 
@@ -158,6 +158,11 @@ def test_the_report_of_compact_results_says_what_it_leaves_out(runs):
     worst = [b.text for s in rep.sections for b in s.blocks if isinstance(b, Text) and "lowest ratio" in b.text]
     assert worst and all("No CATS export: compact results keep no round instances" in t for t in worst)
     assert not rep.attachments and ref.attachments  # the full form's worst rounds go out as CATS files
+    why = [b.text for b in rep.section("Why the winners won").blocks if isinstance(b, Text)]
+    assert why == [
+        "Compact results (`--results compact`) keep no `decisions` table (one row per winning bid, with its "
+        "utility's terms): run with `--results full` to explain the winners."
+    ]
 
 
 def _design(tmp_path: Path, results: str) -> Path:
@@ -198,3 +203,11 @@ def test_the_summary_files_are_the_same_json(runs):
     b = json.loads((compact / "summaries" / "method=paper" / "episode=00000.json").read_text())
     assert a["summary"] == b["summary"] and a["tables"] != b["tables"]
     assert str(pq.read_schema(table_path(compact, "trace", ("paper", 0))).field("fatigue").type) == "float"
+
+
+def test_an_unknown_form_is_refused_before_any_episode(tmp_path):
+    from fatigue_auction.validation.campaign.engine import CampaignError
+
+    with pytest.raises(CampaignError, match=r"results form: must be one of full, compact, got 'tiny'"):
+        _campaign(tmp_path / "out", "tiny")
+    assert not (tmp_path / "out").exists()

@@ -774,6 +774,14 @@ def deciding_term(row: Mapping[Hashable, float | None]) -> str:
 
 def decisions_section(res: _Results, methods: list[str]) -> Section:
     s = Section("Why the winners won")
+    if results_form(res.manifest) == COMPACT:
+        s.blocks.append(
+            Text(
+                "Compact results (`--results compact`) keep no `decisions` table (one row per winning bid, with "
+                "its utility's terms): run with `--results full` to explain the winners."
+            )
+        )
+        return s
     wanted = ("cycle", "agent", "tasks", "bid", "term_value", *(f"term_{t}" for t in DECIDING_TERMS[:-1]), "synergy")
     d = res.table("decisions", wanted)
     if d is None or not len(d):

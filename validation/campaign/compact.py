@@ -11,8 +11,10 @@ Compact, per episode:
   would flatten them) at the bin's first cycle and time;
 - ``rounds`` without the instance (the per-bid lists that let a round be re-solved), keeping every per-round
   statistic and ``bid_partner`` (the shift report tells rounds with joint bids by it);
-- ``decisions``, ``tasks``, ``proposals`` and ``round_timings`` as in the full form;
-- no ``cycles`` and no ``timings`` (one row per cycle: the bulk of a full episode's bytes).
+- ``tasks``, ``proposals`` and ``round_timings`` as in the full form;
+- no ``cycles`` and no ``timings`` (one row per cycle: the bulk of a full episode's bytes), and no ``decisions``
+  (one row per winning bid with its utility's terms: after the cycles, the largest table of a shift; the
+  report's "Why the winners won" needs the full form).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ TRACE_STEP_S = 10.0
 # The rounds columns a compact episode leaves out: the instance in CSR form (bid lists, capacities).
 INSTANCE_COLUMNS = ("task_ids", "bid_agent", "bid_ptr", "bid_tasks", "bid_values", "bid_durations", "capacities")
 # The tables a compact episode does not write.
-LEFT_OUT = ("cycles", "timings")
+LEFT_OUT = ("cycles", "timings", "decisions")
 
 
 def check_form(form: object, where: str = "results") -> str:
