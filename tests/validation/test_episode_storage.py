@@ -16,6 +16,7 @@ from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.twin.workflow import WorkflowConfig
 from fatigue_auction.validation.analysis.metrics import episode_metrics
 from fatigue_auction.validation.campaign import results
+from fatigue_auction.validation.campaign.compact import COMPACT_ONLY
 from fatigue_auction.validation.campaign.episode import _table, as_stored, episode_config, run_episode
 from fatigue_auction.validation.campaign.results import (
     EpisodeSpec,
@@ -62,8 +63,10 @@ def _leaf(kind: pa.DataType) -> pa.DataType:
 
 def test_files_hold_the_schema_types_and_encodings(written):
     out, output = written
-    assert set(output.tables) == set(schema.TABLES)
+    assert set(output.tables) == set(schema.TABLES) - set(COMPACT_ONLY)  # the full form: every table of the log
     for name, table in schema.TABLES.items():
+        if name in COMPACT_ONLY:
+            continue
         path = table_path(out, name, SPEC)
         stored = pq.read_schema(path)
         assert stored.names == output.tables[name].column_names and all(not f.metadata for f in stored)

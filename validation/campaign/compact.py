@@ -31,7 +31,8 @@ FORMS = (FULL, COMPACT)
 TRACE_STEP_S = 10.0
 # The rounds columns a compact episode leaves out: the instance in CSR form (bid lists, capacities).
 INSTANCE_COLUMNS = ("task_ids", "bid_agent", "bid_ptr", "bid_tasks", "bid_values", "bid_durations", "capacities")
-# The tables a compact episode does not write.
+# The tables only a compact episode writes, and those it does not write.
+COMPACT_ONLY = ("trace",)
 LEFT_OUT = ("cycles", "timings", "decisions")
 
 
