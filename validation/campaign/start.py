@@ -20,6 +20,7 @@ from fatigue_auction.twin.methods import plugged_methods
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario, check_shield
 from fatigue_auction.twin.shield import split_method
+from fatigue_auction.validation.campaign.compact import FULL, check_form
 from fatigue_auction.validation.campaign.engine import (
     CampaignError,
     CampaignResult,
@@ -53,6 +54,7 @@ def start_campaign(
     progress: bool = True,
     command: Sequence[str] | None = None,
     key_file: str | Path | None = None,
+    results: str = FULL,
 ) -> CampaignResult:
     """Run ``episodes`` episodes per method of ``scenario`` into ``out`` (a rerun resumes it). ``options`` are
     the fields of :class:`~fatigue_auction.twin.episode_config.EpisodeOptions` other than method and seed.
@@ -67,7 +69,12 @@ def start_campaign(
 
     A scenario that pseudonymises the humans gets the campaign's key from
     :func:`~fatigue_auction.validation.campaign.keys.campaign_key` (``key_file``: where to keep a generated
-    one); the manifest records its fingerprint only."""
+    one); the manifest records its fingerprint only. ``results`` is the results form (``full`` or ``compact``,
+    :mod:`~fatigue_auction.validation.campaign.compact`); a directory holds one form."""
+    try:
+        check_form(results, "results form")
+    except ValueError as exc:
+        raise CampaignError(str(exc)) from None
     check_campaign(scenario, methods, options)
     try:
         methods, plugged = plugged_methods(methods)  # a plugged allocator by its label, as the results name it
@@ -83,7 +90,7 @@ def start_campaign(
             key = campaign_key({"scenario": scenario.data, "options": dict(options), "seed": seed}, key_file)
         except (OSError, ValueError) as exc:
             raise CampaignError(f"pseudonym key: {exc}") from None
-    config = episode_config(scenario, options, key)
+    config = episode_config(scenario, options, key, results)
     if plugged:
         config["allocators"] = {
             label: {"target": p.target, "import_root": p.import_root} for label, p in plugged.items()
@@ -97,6 +104,7 @@ def start_campaign(
         command=list(sys.argv if command is None else command),
         pseudonym_key=fingerprint(key) if key is not None else "",
         allocators={label: p.record() for label, p in plugged.items()},
+        results=results,
     )
     return run_campaign(
         run_episode,
