@@ -6,7 +6,7 @@ import re
 import subprocess
 import sys
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -24,13 +24,19 @@ def _pseudonym_key_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[N
         yield
 
 
-def readme_example(name: str) -> str:
-    """The code block of the README marked ``<!-- plugging-example: NAME -->`` (the plugging guide's)."""
+def readme_block(marker: str, name: str) -> str:
+    """The code block of the README marked ``<!-- MARKER: NAME -->`` (a worked example the tests run)."""
     if not README.is_file():
         pytest.skip("not run from a checkout")
-    found = re.search(rf"<!-- plugging-example: {re.escape(name)} -->\n```\w*\n(.*?)```", README.read_text(), re.S)
-    assert found, f"README: no example marked {name}"
+    found = re.search(rf"<!-- {re.escape(marker)}: {re.escape(name)} -->\n```\w*\n(.*?)```", README.read_text(), re.S)
+    assert found, f"README: no example marked {marker}: {name}"
     return found.group(1)
+
+
+@pytest.fixture(scope="session")
+def readme() -> Callable[[str, str], str]:
+    """:func:`readme_block`, for test modules (which cannot import the conftest)."""
+    return readme_block
 
 
 @pytest.fixture(scope="session")
@@ -38,7 +44,7 @@ def vendor_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A third-party FMU as a user makes it: the README's worked example built by ``python -m pythonfmu build``
     (pythonfmu 0.7: foreign names, Outputs listed but InitialUnknowns left out)."""
     folder = tmp_path_factory.mktemp("vendor")
-    (folder / "vendor_fatigue.py").write_text(readme_example("vendor_fatigue.py"))
+    (folder / "vendor_fatigue.py").write_text(readme_block("plugging-example", "vendor_fatigue.py"))
     subprocess.run(
         [sys.executable, "-m", "pythonfmu", "build", "-f", "vendor_fatigue.py"],
         cwd=folder,

@@ -315,7 +315,8 @@ class Floor:
         """Send idle humans with nothing queued that stand in a robot's way to the nearest human station clear
         of every robot's work and of the other humans (without this, a robot whose queue the idle human blocks
         would wait for good)."""
-        conflict, commands = self.interlock.conflict, {}
+        conflict = self.interlock.conflict
+        commands: dict[int, HumanCommand] = {}
         robot_places = {
             robot_station,
             *(p for r in self.agents if r.kind is AgentKind.ROBOT for p in self._occupied(r)),
@@ -328,15 +329,7 @@ class Floor:
                 or not conflict(robot_station, self.place(h))
             ):
                 continue
-            clear = [
-                s
-                for s in self.cell.layout.stations
-                if not self._humans_at(s, h) and not any(conflict(p, s) for p in robot_places)
-            ]
-            if clear:
-                target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self.place(h), human=h.slot), s))
-                commands[h.slot] = HumanCommand(target, 0.0, reach=False)
-                h.station = target
+            self._send_to_clear(h, robot_places, commands)
         return commands
 
     def _make_room(self, human_station: str) -> dict[int, HumanCommand]:
@@ -344,7 +337,6 @@ class Floor:
         of every robot's work and of the other humans (one human per station: without this, two idle humans who
         each wait for the other's station would wait for good)."""
         commands: dict[int, HumanCommand] = {}
-        conflict = self.interlock.conflict
         robot_places = {p for r in self.agents if r.kind is AgentKind.ROBOT for p in self._occupied(r)}
         for h in self.agents:
             if h.kind is not AgentKind.HUMAN or h.current is not None or human_station not in self._occupied(h):
@@ -358,16 +350,24 @@ class Floor:
                 for o in self.agents
             ):
                 continue
-            clear = [
-                s
-                for s in self.cell.layout.stations
-                if s != human_station and not self._humans_at(s, h) and not any(conflict(p, s) for p in robot_places)
-            ]
-            if clear:
-                target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self.place(h), human=h.slot), s))
-                commands[h.slot] = HumanCommand(target, 0.0, reach=False)
-                h.station = target
+            self._send_to_clear(h, robot_places, commands, avoid=human_station)
         return commands
+
+    def _send_to_clear(
+        self, h: AgentState, robot_places: set[str | None], commands: dict[int, HumanCommand], avoid: str | None = None
+    ) -> None:
+        """Send idle human ``h`` to the nearest human station (not ``avoid``) clear of ``robot_places`` and of
+        the other humans, if there is one."""
+        conflict = self.interlock.conflict
+        clear = [
+            s
+            for s in self.cell.layout.stations
+            if s != avoid and not self._humans_at(s, h) and not any(conflict(p, s) for p in robot_places)
+        ]
+        if clear:
+            target = min(clear, key=lambda s: (self.cell.plan_human_path(s, self.place(h), human=h.slot), s))
+            commands[h.slot] = HumanCommand(target, 0.0, reach=False)
+            h.station = target
 
     def _clear_held_robots(self, t: float) -> dict[int, HumanCommand]:
         """Send an idle human for whom the separation monitor has held a travelling robot still (the robot's

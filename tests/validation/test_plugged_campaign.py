@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 import shlex
 from collections.abc import Iterator
 from pathlib import Path
@@ -25,20 +24,11 @@ SHORT = ["--episodes", "1", "--workers", "1", "--no-progress"]
 GOOD = "paper,my_allocators:best_first,my_allocators:best_first+shield"
 
 
-def readme_example(name: str) -> str:
-    """The README's code block marked ``<!-- allocator-example: NAME -->``."""
-    if not README.is_file():
-        pytest.skip("not run from a checkout")
-    found = re.search(rf"<!-- allocator-example: {re.escape(name)} -->\n```\w*\n(.*?)```", README.read_text(), re.S)
-    assert found, f"README: no example marked {name}"
-    return found.group(1)
-
-
 @pytest.fixture(scope="module")
-def example(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+def example(tmp_path_factory: pytest.TempPathFactory, readme) -> Iterator[Path]:
     """The README's module saved as a user would, in the directory the commands run from."""
     folder = tmp_path_factory.mktemp("user")
-    (folder / "my_allocators.py").write_text(readme_example("my_allocators.py"))
+    (folder / "my_allocators.py").write_text(readme("allocator-example", "my_allocators.py"))
     with pytest.MonkeyPatch.context() as patch:
         patch.chdir(folder)
         patch.syspath_prepend(str(folder))  # (restores sys.path afterwards, with what the import added)
@@ -139,16 +129,16 @@ def readme_run(block: str) -> tuple[list[str], list[str]]:
     return shlex.split(lines[0])[2:], [line for line in lines[1:] if line != "..."]
 
 
-def test_an_allocator_wrong_on_the_check_instance_is_refused_before_any_episode(example):
-    argv, printed = readme_run(readme_example("refused"))
+def test_an_allocator_wrong_on_the_check_instance_is_refused_before_any_episode(example, readme):
+    argv, printed = readme_run(readme("allocator-example", "refused"))
     out = example / "refused"
     code, _, err = run(*argv, "--out", out, *SHORT)
     assert code == 2 and err.strip() == printed[0]
     assert not out.exists()
 
 
-def test_an_allocator_wrong_on_a_round_is_refused_naming_the_round(example):
-    argv, printed = readme_run(readme_example("refused in a run"))
+def test_an_allocator_wrong_on_a_round_is_refused_naming_the_round(example, readme):
+    argv, printed = readme_run(readme("allocator-example", "refused in a run"))
     out = example / "overbooked"
     code, text, err = run(*argv, "--out", out, "--workers", "1", "--no-progress", "--no-report")
     assert code == 1 and "1 episodes run, 0 already done, 1 failed" in text
