@@ -186,6 +186,7 @@ def check_feasible(inst):
     assert results["local_search"].welfare >= max(results["paper"].welfare, results["los"].welfare) - 1e-9
 
 
+@pytest.mark.slow
 @settings(max_examples=500, deadline=None)
 @given(instances(max_tasks=10, max_bids=30))
 def test_every_allocator_returns_a_feasible_allocation(inst):

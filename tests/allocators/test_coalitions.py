@@ -217,6 +217,7 @@ def check_feasible(inst):
     assert results["local_search"].welfare >= max(results["paper"].welfare, results["los"].welfare) - 1e-9
 
 
+@pytest.mark.slow
 @settings(max_examples=500, deadline=None)
 @given(instances(max_tasks=10, max_bids=30, coalitions=0.4))
 def test_every_allocator_is_feasible_with_coalitions(inst):
@@ -248,6 +249,7 @@ def test_no_allocator_beats_the_subset_optimum_with_coalitions(inst):
         assert allocate(inst).welfare <= best + 1e-9
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(instances(max_tasks=8, max_bids=20, coalitions=0.4))
 def test_sort_once_equals_literal_rescanning_with_coalitions(inst):
@@ -255,6 +257,7 @@ def test_sort_once_equals_literal_rescanning_with_coalitions(inst):
     assert los(inst).winners.tolist() == literal_greedy(inst, lambda v, s: v / math.sqrt(s)).tolist()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(len(BACKENDS) < 2, reason="numba not installed")
 @settings(max_examples=300, deadline=None)
 @given(instances(max_tasks=8, max_bids=20, coalitions=0.4))

@@ -315,6 +315,7 @@ def test_run_command_end_to_end(tmp_path, capsys):
     shutil.rmtree(out)
 
 
+@pytest.mark.slow
 def test_dask_cluster_writes_the_same_files_as_the_process_pool(campaign, tmp_path):
     """The `--scheduler` path on a local Dask cluster: the same episodes, byte for byte."""
     distributed = pytest.importorskip("distributed")

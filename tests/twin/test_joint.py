@@ -101,6 +101,7 @@ def test_the_event_engine_runs_the_joint_episode_of_the_step_loop():
     assert [n for n in tables["step"] if not tables["step"][n].equals(tables["event"][n])] == []
 
 
+@pytest.mark.slow
 def test_the_auction_wins_and_runs_joint_bids_and_the_oracle_solves_their_rounds_alike():
     _, log, _ = run("paper", CHEAP_JOINT, cycles=12000)
     assert "joint" in log.task_rows["agent"]

@@ -27,6 +27,9 @@ from fatigue_auction.validation.campaign.results import (
 )
 from fatigue_auction.validation.campaign.start import start_campaign
 
+# Whole campaigns: with the slow tests (CI runs them), to keep the default run short.
+pytestmark = pytest.mark.slow
+
 # The shift cell (three humans: one fatigue column each), 45 s: four full 10 s trace bins and a half one.
 CYCLES = 450
 OPTIONS = {"cycles": CYCLES, "oracle": "highs", "cadence": "event"}

@@ -326,6 +326,7 @@ def test_a_change_that_would_alter_an_existing_cell_is_refused(tiny, cli, tmp_pa
     assert (result.done, result.skipped) == (2, 4)
 
 
+@pytest.mark.slow
 def test_the_study_design_is_the_run_command_s_campaign(tmp_path, cli):
     """experiments/study.toml at a tiny size writes the campaign `fatigue-auction run` writes for the study's
     flags: the same manifest (so each resumes the other) and the same episodes."""

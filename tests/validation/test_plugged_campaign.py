@@ -19,6 +19,9 @@ from fatigue_auction.allocators import WDPInstance
 from fatigue_auction.allocators.plugged import plug
 from fatigue_auction.validation.cli.main import main
 
+# Whole campaigns: with the slow tests (CI runs them), to keep the default run short.
+pytestmark = pytest.mark.slow
+
 README = Path(__file__).resolve().parents[2] / "README.md"
 SHORT = ["--episodes", "1", "--workers", "1", "--no-progress"]
 GOOD = "paper,my_allocators:best_first,my_allocators:best_first+shield"

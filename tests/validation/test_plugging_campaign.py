@@ -71,6 +71,7 @@ def test_a_model_exchange_only_fmu_runs_a_campaign(cli, me_only_fmu, tmp_path):
     assert "1 episodes run" in text and manifest(out)["fmu_findings"] == {}
 
 
+@pytest.mark.slow
 def test_fmi_interface_me_on_the_project_model_gives_the_co_simulation_result(cli, scenario_file, tmp_path):
     from fatigue_auction.validation.campaign.results import read_episodes
 

@@ -68,6 +68,7 @@ def test_pseudonyms_cannot_be_recomputed_from_code_and_results(tmp_path):
     assert not any(hex_key in p.read_bytes() for p in out.rglob("*") if p.is_file())
 
 
+@pytest.mark.slow
 def test_a_rerun_reproduces_the_pseudonyms_and_a_new_key_does_not(tmp_path):
     _run(tmp_path / "a")
     _run(tmp_path / "b")  # the same campaign elsewhere finds its key in the cache

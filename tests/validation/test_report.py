@@ -500,6 +500,7 @@ def _rates_campaign(out, scenario: str):
     return out
 
 
+@pytest.mark.slow
 def test_the_shift_report_shows_products_per_hour_once_and_says_why(tmp_path):
     rep = report.build_report(_rates_campaign(tmp_path / "shift", "shift"))
     table_2 = rep.section("Table 2: the study's claims")

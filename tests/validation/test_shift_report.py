@@ -344,6 +344,7 @@ def test_one_human_has_no_shift_section(tmp_path):
     assert "## Shift" not in write_experiment_report(out)[1].read_text()
 
 
+@pytest.mark.slow
 def test_a_real_shift_experiment_has_the_section(tmp_path):
     """Real episodes of the 3-human shift cell, a few hundred cycles: the tables the section reads are the
     ones episodes write (the per-human columns, rounds, round timings)."""
