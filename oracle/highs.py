@@ -15,6 +15,7 @@ import numpy as np
 from fatigue_auction.allocators.instance import WDPInstance
 from fatigue_auction.allocators.local_search import local_search
 from fatigue_auction.oracle.branch_bound import EnumerationLimits, branch_and_bound, warm_up_branch_and_bound
+from fatigue_auction.oracle.lagrange import SearchLimits, lagrangian_search, warm_up_lagrangian
 from fatigue_auction.oracle.model import IPArrays, ip_arrays
 from fatigue_auction.oracle.result import OPTIMAL, TIME_LIMIT, OracleError, OracleResult
 
@@ -45,6 +46,8 @@ CERTIFY_TOL = 1e-9
 # How far (relative, absolute floor of the same size) HiGHS's LP value may fall below an optimum proven by
 # branch and bound before the two are called inconsistent: HiGHS's primal/dual feasibility tolerances (1e-7).
 CROSS_CHECK_TOL = 1e-6
+
+DEFAULT_SEARCH = SearchLimits()
 
 
 def new_highs() -> highspy.Highs:
@@ -113,8 +116,19 @@ class HighsOracle:
     first incumbent (its time is included in ``ms``). It only prunes the search: optimality is still proven
     by HiGHS. Measured on co-simulation-shaped rounds: median 2.8 ms without, 1.6 ms with (bench/wdp.py).
 
-    ``enumeration``: which instances :meth:`check` proves by the compiled branch and bound
-    (:mod:`oracle.branch_bound`) rather than HiGHS's MIP; ``EnumerationLimits(max_bids=0)`` turns it off.
+    ``search``: :meth:`check` proves an instance that no bound closed by the Lagrangian search
+    (:mod:`oracle.lagrange`), HiGHS's MIP only solving what runs out of its node limit; None: today's route
+    before it, ``enumeration`` then says which instances the compiled branch and bound
+    (:mod:`oracle.branch_bound`) proves rather than HiGHS's MIP (``EnumerationLimits(max_bids=0)`` turns it
+    off). ``enumeration.tie_tol`` > 0 says that ties matter (the exact method allocates the winners): the earlier
+    route then lets HiGHS's MIP choose among allocations within it of the optimum, the search applies its tie
+    rule with ``search.tie_tol``; 0: any optimum will do.
+
+    ``lp_bound``: whether :meth:`check` solves the LP relaxation (HiGHS's simplex) on every round, as the first
+    certificate and for the value it returns; without it the Lagrangian bound is the first certificate and
+    :meth:`check` returns NaN for the LP. On the shift's rounds the LP is most of what the check costs (its model
+    changes shape nearly every round, so it is rebuilt: 0.5 ms at the median round, 5 ms at the 99th
+    percentile), and it proves little there (17 % above the optimum at the median round that needs a search).
     """
 
     def __init__(
@@ -123,6 +137,8 @@ class HighsOracle:
         options: Mapping[str, OptionValue] | None = None,
         warm_start: bool = True,
         enumeration: EnumerationLimits = EnumerationLimits(),
+        search: SearchLimits | None = DEFAULT_SEARCH,
+        lp_bound: bool = True,
     ):
         if time_limit is not None and not time_limit > 0:
             raise ValueError(f"time_limit must be > 0 seconds, got {time_limit!r}")
@@ -133,7 +149,11 @@ class HighsOracle:
         self.options = {**BASE_OPTIONS, **opts}
         self.warm_start = warm_start
         self.enumeration = enumeration
-        if enumeration.max_bids:
+        self.search = search
+        self.solve_lp = lp_bound
+        if search is not None:
+            warm_up_lagrangian()
+        elif enumeration.max_bids:
             warm_up_branch_and_bound()
         self._mip = configured_highs(opts)
         self._lp: ReusedLP | None = None
@@ -172,16 +192,24 @@ class HighsOracle:
         e.g. the best greedy's winners).
 
         When every bid wins, that is optimal (all values are positive) and no solver runs (``certificate``
-        "all bids"). Otherwise HiGHS solves the LP relaxation. When it is no better than the incumbent's
-        welfare (within :data:`CERTIFY_TOL`), the incumbent is optimal, since optimum <= LP <= welfare <=
-        optimum (``certificate`` "lp"). Otherwise the compiled branch and bound proves the optimum of a small
-        instance (``certificate`` "enumeration"; the LP value must not be below it: a cross-check between two
-        independent solvers), and HiGHS's MIP, warm-started from the incumbent, solves a larger one ("mip"),
-        or a small one whose optimum is tied with another allocation (see :class:`EnumerationLimits`).
+        "all bids"). Otherwise HiGHS solves the LP relaxation (unless ``lp_bound`` is off). When it is no better
+        than the incumbent's welfare (within :data:`CERTIFY_TOL`), the incumbent is optimal, since optimum <= LP
+        <= welfare <= optimum (``certificate`` "lp"). Otherwise the Lagrangian search (``search``) proves the
+        optimum: by its root bound ("lagrangian": the incumbent, or with ties the allocation of the tie rule)
+        or by the finished search ("search"); the LP value, when solved, must not be below it (a cross-check
+        between two independent solvers). A search that runs out of nodes hands the instance to HiGHS's MIP,
+        warm-started from the best allocation it found ("mip"). With ``search`` None: the compiled branch and
+        bound proves a small instance ("enumeration"), HiGHS's MIP a larger one or a small one whose optimum is
+        tied with another allocation (see :class:`EnumerationLimits`).
+
+        Ties (``enumeration.tie_tol`` > 0, the exact method's): an incumbent proven optimal by a bound (the LP's
+        or the Lagrangian's) is kept; an optimum that the search had to find is, among the allocations worth
+        within ``search.tie_tol`` (1e-9, relative) of it, the one with the lexicographically greatest winner
+        indicator vector (see :mod:`oracle.lagrange`).
 
         Each certificate holds for coalition bids as it stands: the incumbent's feasibility is checked against
         every agent's capacity over the bids naming it, the LP has the model's capacity rows (a coalition bid in
-        the row of each of its agents), and the branch and bound charges a coalition bid to all of its agents.
+        the row of each of its agents), and both searches charge a coalition bid to all of its agents.
         """
         t0 = time.perf_counter()
         incumbent = np.asarray(incumbent, dtype=np.int64)
@@ -195,22 +223,40 @@ class HighsOracle:
             return OracleResult(
                 incumbent, welfare, OPTIMAL, welfare, (time.perf_counter() - t0) * 1e3, "all bids"
             ), welfare
-        lp = self.lp_bound(inst)
-        if lp <= welfare + CERTIFY_TOL * max(1.0, abs(welfare)):
-            return OracleResult(incumbent, welfare, OPTIMAL, lp, (time.perf_counter() - t0) * 1e3, "lp"), lp
-        if inst.n_bids <= self.enumeration.max_bids:
-            found = branch_and_bound(inst, incumbent, self.enumeration.max_nodes, self.enumeration.tie_tol)
-            if found.complete and not found.tied:
-                objective = _cross_checked(inst, found.winners, welfare, lp)
+        lp = math.nan
+        if self.solve_lp or self.search is None:
+            lp = self.lp_bound(inst)
+            if lp <= welfare + CERTIFY_TOL * max(1.0, abs(welfare)):
+                return OracleResult(incumbent, welfare, OPTIMAL, lp, (time.perf_counter() - t0) * 1e3, "lp"), lp
+        start = incumbent
+        if self.search is not None:
+            tie_tol = self.search.tie_tol if self.enumeration.tie_tol > 0 else 0.0
+            found = lagrangian_search(inst, incumbent, self.search.max_nodes, tie_tol)
+            if found.complete:
+                objective = _cross_checked(inst, found.winners, welfare, lp, tie_tol=tie_tol)
+                bound = found.bound if found.certificate == "lagrangian" else objective
                 return OracleResult(
-                    found.winners, objective, OPTIMAL, objective, (time.perf_counter() - t0) * 1e3, "enumeration"
+                    found.winners,
+                    objective,
+                    OPTIMAL,
+                    max(objective, min(bound, lp)) if math.isfinite(lp) else max(objective, bound),
+                    (time.perf_counter() - t0) * 1e3,
+                    found.certificate,
                 ), lp
-        result = self.solve(inst, start=incumbent)
+            start = found.winners
+        elif inst.n_bids <= self.enumeration.max_bids:
+            found_bb = branch_and_bound(inst, incumbent, self.enumeration.max_nodes, self.enumeration.tie_tol)
+            if found_bb.complete and not found_bb.tied:
+                objective = _cross_checked(inst, found_bb.winners, welfare, lp)
+                return OracleResult(
+                    found_bb.winners, objective, OPTIMAL, objective, (time.perf_counter() - t0) * 1e3, "enumeration"
+                ), lp
+        result = self.solve(inst, start=start)
         return OracleResult(
             result.winners,
             result.objective,
             result.status,
-            min(result.dual_bound, lp),
+            min(result.dual_bound, lp) if math.isfinite(lp) else result.dual_bound,
             (time.perf_counter() - t0) * 1e3,
         ), lp
 
@@ -223,12 +269,15 @@ class HighsOracle:
         return self._lp.value(inst)
 
 
-def _cross_checked(inst: WDPInstance, winners: np.ndarray, incumbent_welfare: float, lp: float) -> float:
-    """Welfare of the branch and bound's winners, after checking them against the incumbent and HiGHS's LP."""
+def _cross_checked(
+    inst: WDPInstance, winners: np.ndarray, incumbent_welfare: float, lp: float, tie_tol: float = 0.0
+) -> float:
+    """Welfare of a search's winners, after checking them against the incumbent (less ``tie_tol``, relative:
+    the tie rule may choose a tied allocation a little below it) and HiGHS's LP (when it was solved)."""
     if not inst.is_feasible(winners):
         raise OracleError(f"branch and bound returned an infeasible allocation: {'; '.join(inst.violations(winners))}")
     objective = inst.welfare(winners)
-    if objective < incumbent_welfare:
+    if objective < incumbent_welfare - tie_tol * max(1.0, abs(incumbent_welfare)):
         raise OracleError(
             f"branch and bound's optimum {objective} is below the incumbent's welfare {incumbent_welfare}"
         )

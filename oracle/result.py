@@ -22,8 +22,10 @@ class OracleResult:
     ``objective`` is the welfare of ``winners`` (the best incumbent; NaN when a time limit expired before any
     incumbent was found, with ``winners`` empty). ``dual_bound`` is a proven upper bound on the optimum;
     with status ``optimal`` the two agree to the solver's tolerance. ``ms`` is wall time of build + solve.
-    ``certificate`` says what proved optimality: ``mip`` (the solver's branch and bound), ``enumeration``
-    (the compiled branch and bound of :mod:`oracle.branch_bound`, on small instances), ``lp`` (the LP
+    ``certificate`` says what proved optimality: ``mip`` (the solver's branch and bound), ``lagrangian`` (the
+    Lagrangian bound over the agents' knapsacks was no better than a known feasible allocation), ``search``
+    (the compiled search of :mod:`oracle.lagrange` finished), ``enumeration`` (the compiled branch and bound of
+    :mod:`oracle.branch_bound`, on small instances, on the route without the search), ``lp`` (the LP
     relaxation was no better than a known feasible allocation) or ``all bids`` (every bid wins); see
     :meth:`oracle.HighsOracle.check`.
     """

@@ -1,5 +1,6 @@
-"""The compiled branch and bound against HiGHS's MIP and brute force; how check() uses it, and what it does
-when an instance is too large or the two solvers disagree."""
+"""The compiled branch and bound against HiGHS's MIP and brute force; how check() uses it on the route without
+the Lagrangian search (``search=None``), and what it does when an instance is too large or the two solvers
+disagree."""
 
 import numpy as np
 import pytest
@@ -48,7 +49,7 @@ def test_triangle_goes_to_enumeration_with_the_lp_above_the_optimum():
     # Three pairwise-overlapping pairs: the LP takes each at 1/2 (3.0), the optimum is one pair (2.0). Bid 1
     # is worth a little more, so the optimum is unique.
     inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
-    result, lp = HighsOracle().check(inst, np.array([0]))
+    result, lp = HighsOracle(search=None).check(inst, np.array([0]))
     assert (result.certificate, result.status, result.winners.tolist(), result.objective) == (
         "enumeration",
         OPTIMAL,
@@ -96,7 +97,7 @@ def test_equals_highs_mip_on_seeded_instances_up_to_the_size_limit(mip):
 
 def uncertified(n_bids: tuple[int, int], seed: int) -> list[tuple[WDPInstance, np.ndarray]]:
     """Seeded instances whose best greedy the LP relaxation does not certify (so check() must search)."""
-    oracle = HighsOracle()
+    oracle = HighsOracle(search=None)
     out = []
     for inst in random_instances(300, seed=seed, n_tasks=(6, 14), n_bids=n_bids):
         incumbent = local_search(inst).winners
@@ -107,8 +108,8 @@ def uncertified(n_bids: tuple[int, int], seed: int) -> list[tuple[WDPInstance, n
 
 
 def test_check_uses_enumeration_up_to_max_bids_and_highs_beyond():
-    small = HighsOracle(enumeration=EnumerationLimits(max_bids=24))
-    off = HighsOracle(enumeration=EnumerationLimits(max_bids=0))
+    small = HighsOracle(search=None, enumeration=EnumerationLimits(max_bids=24))
+    off = HighsOracle(search=None, enumeration=EnumerationLimits(max_bids=0))
     for inst, incumbent in uncertified((8, 40), seed=81):
         a, lp_a = small.check(inst, incumbent)
         b, lp_b = off.check(inst, incumbent)
@@ -120,14 +121,14 @@ def test_check_uses_enumeration_up_to_max_bids_and_highs_beyond():
 def test_node_limit_hands_the_instance_to_highs():
     inst, incumbent = uncertified((15, 25), seed=91)[0]
     assert not branch_and_bound(inst, incumbent, max_nodes=1).complete
-    result, _ = HighsOracle(enumeration=EnumerationLimits(max_nodes=1)).check(inst, incumbent)
+    result, _ = HighsOracle(search=None, enumeration=EnumerationLimits(max_nodes=1)).check(inst, incumbent)
     assert result.certificate == "mip"
-    assert result.objective == pytest.approx(HighsOracle().check(inst, incumbent)[0].objective, rel=1e-12)
+    assert result.objective == pytest.approx(HighsOracle(search=None).check(inst, incumbent)[0].objective, rel=1e-12)
 
 
 def test_an_lp_below_the_proven_optimum_is_an_error():
     inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.5), (0, [0, 2], 2.0)])
-    oracle = HighsOracle()
+    oracle = HighsOracle(search=None)
     oracle.check(inst, np.array([0]))
 
     class Broken:
@@ -156,10 +157,10 @@ def test_tied_optima_are_left_to_highs_unless_tie_tol_is_zero():
     inst = WDPInstance.from_bids(3, [(0, [0, 1], 2.0), (0, [1, 2], 2.0), (0, [0, 2], 2.0)])
     assert branch_and_bound(inst, np.array([2]), tie_tol=1e-6).tied
     assert not branch_and_bound(inst, np.array([2])).tied  # no tie search by default
-    faithful, lp = HighsOracle().check(inst, np.array([2]))
-    expected = HighsOracle(enumeration=EnumerationLimits(max_bids=0)).check(inst, np.array([2]))[0]
+    faithful, lp = HighsOracle(search=None).check(inst, np.array([2]))
+    expected = HighsOracle(search=None, enumeration=EnumerationLimits(max_bids=0)).check(inst, np.array([2]))[0]
     assert (faithful.certificate, faithful.winners.tolist()) == ("mip", expected.winners.tolist())
-    keep, _ = HighsOracle(enumeration=EnumerationLimits(tie_tol=0.0)).check(inst, np.array([2]))
+    keep, _ = HighsOracle(search=None, enumeration=EnumerationLimits(tie_tol=0.0)).check(inst, np.array([2]))
     assert (keep.certificate, keep.winners.tolist(), keep.objective, lp) == ("enumeration", [2], 2.0, 3.0)
     # A bundle worth exactly the sum of its parts ties with them; a unique optimum is no tie.
     parts = WDPInstance.from_bids(2, [(1, [0], 1.0), (1, [1], 2.0), (1, [0, 1], 3.0), (0, [0, 1], 2.5)])

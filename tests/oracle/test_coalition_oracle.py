@@ -61,10 +61,14 @@ def test_hand_solved_optimum_on_every_path(fast):
     for r in (fast.solve(inst), cvxpy_solve(inst), HighsOracle(options={}, warm_start=False).solve(inst)):
         assert r.status == OPTIMAL and r.winners.tolist() == [1, 5, 6] and r.objective == pytest.approx(13.4)
     assert branch_and_bound(inst, np.array([0, 3, 4])).winners.tolist() == [1, 5, 6]
-    # From the paper greedy's 9.5 the LP does not certify, so check() searches.
+    # From the paper greedy's 9.5 the LP does not certify, so check() searches (the Lagrangian search, or on the
+    # earlier route the branch and bound).
     result, lp = fast.check(inst, ALLOCATORS["paper"](inst).winners)
-    assert result.certificate == "enumeration" and result.winners.tolist() == [1, 5, 6] and lp >= 13.4 - 1e-9
-    off = HighsOracle(enumeration=EnumerationLimits(max_bids=0)).check(inst, np.array([0, 3, 4]))[0]
+    assert result.certificate in ("lagrangian", "search") and result.winners.tolist() == [1, 5, 6]
+    assert lp >= 13.4 - 1e-9
+    result = HighsOracle(search=None).check(inst, ALLOCATORS["paper"](inst).winners)[0]
+    assert result.certificate == "enumeration" and result.winners.tolist() == [1, 5, 6]
+    off = HighsOracle(search=None, enumeration=EnumerationLimits(max_bids=0)).check(inst, np.array([0, 3, 4]))[0]
     assert off.certificate == "mip" and off.objective == pytest.approx(13.4)
 
 
@@ -100,18 +104,23 @@ def test_highs_cvxpy_and_branch_and_bound_equal_the_subset_enumeration(inst):
     assert lp_bound(inst) >= best - 1e-7
 
 
-def test_check_on_coalition_instances_returns_the_optimum(fast):
+@pytest.mark.parametrize("route", ["search", "enumeration"])
+def test_check_on_coalition_instances_returns_the_optimum(fast, route):
+    oracle = fast if route == "search" else HighsOracle(search=None)
     seen = set()
     for inst in random_instances(200, seed=23, n_bids=(1, 36), coalitions=0.4, n_agents=3):
         expected = fast.solve(inst).objective
         for name in ("paper", "local_search"):
             incumbent = ALLOCATORS[name](inst).winners
-            result, lp = fast.check(inst, incumbent)
+            result, lp = oracle.check(inst, incumbent)
             seen.add(result.certificate)
             assert result.status == OPTIMAL and inst.violations(result.winners) == []
             assert result.objective == pytest.approx(expected, rel=1e-9, abs=1e-9)
             assert lp >= result.objective - 1e-7
-    assert {"lp", "enumeration", "mip"} <= seen
+    if route == "search":
+        assert {"lp", "search"} <= seen <= {"lp", "all bids", "lagrangian", "search"}
+    else:
+        assert {"lp", "enumeration", "mip"} <= seen
 
 
 def test_branch_and_bound_equals_highs_on_seeded_coalition_instances():

@@ -191,22 +191,30 @@ def test_lp_options_return_the_same_lp_value_as_highs_defaults():
         assert tuned.lp_bound(inst) == pytest.approx(plain.getInfo().objective_function_value, rel=1e-9, abs=1e-9)
 
 
-def test_check_certifies_or_solves_and_always_returns_the_optimum(fast):
-    """check(): the LP certificate (or the trivial one) never replaces a MIP whose optimum is higher."""
+@pytest.mark.parametrize("route", ["search", "enumeration"])
+def test_check_certifies_or_solves_and_always_returns_the_optimum(fast, route):
+    """check(): the LP certificate (or the trivial one) never replaces a MIP whose optimum is higher; on the
+    default route the Lagrangian search proves what the LP does not, on the earlier one (``search=None``) the
+    branch and bound and HiGHS's MIP."""
+    oracle = fast if route == "search" else HighsOracle(search=None)
     seen = set()
     for inst in tuning_instances():
         if inst.n_bids == 0:
             continue
         for name in ("paper", "local_search"):
             incumbent = ALLOCATORS[name](inst).winners
-            result, lp = fast.check(inst, incumbent)
+            result, lp = oracle.check(inst, incumbent)
             seen.add(result.certificate)
             assert result.status == OPTIMAL
             assert result.objective == pytest.approx(fast.solve(inst).objective, rel=1e-9, abs=1e-9)
             assert lp >= result.objective - 1e-7 and inst.violations(result.winners) == []
+            assert result.objective == inst.welfare(result.winners)
             if result.certificate in ("lp", "all bids"):
                 assert list(result.winners) == list(incumbent)
-    assert {"lp", "enumeration", "mip"} <= seen
+    if route == "search":
+        assert {"lp", "search"} <= seen <= {"lp", "all bids", "lagrangian", "search"}
+    else:
+        assert {"lp", "enumeration", "mip"} <= seen
     single = WDPInstance.from_bids(2, [(0, [0, 1], 1.5)])
     result, lp = fast.check(single, np.array([0]))
     assert (result.certificate, result.objective, lp) == ("all bids", 1.5, 1.5)
