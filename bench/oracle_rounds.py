@@ -1,28 +1,32 @@
-"""Benchmark: the exact oracle on logged shift rounds, the new path against today's, in the same run.
+"""Benchmark: the exact oracle's routes on logged shift rounds, side by side in the same run.
 
-    python bench/oracle_rounds.py                      # runs the shift episodes itself (a few minutes)
-    python bench/oracle_rounds.py --results DIR ...    # rounds of earlier runs (``fatigue-auction run``)
+    python bench/oracle_rounds.py                         # runs the shift episodes itself (minutes)
+    python bench/oracle_rounds.py --rounds FILE ...       # rounds tables (Parquet) written earlier
+    python bench/oracle_rounds.py --results DIR ...       # rounds of earlier runs (``fatigue-auction run``)
 
-Without ``--results`` it runs one shift episode per set (``--hours``, default 1; the event engine, the oracle on
-every round): ``nominal`` (``paper``, ``workflow.demand`` 1.0) and ``high`` (``paper+shield``, demand 1.5,
-where the queue grows to hundreds of tasks and every round holds all of it). Each set is also replayed as
-``high_window`` / ``nominal_window``: every round cut to the bids on its ``--window`` oldest tasks (smallest
-workflow task ids), as a round of at most that many tasks would be.
+Without ``--rounds``/``--results`` it runs one shift episode per set (``--hours``, default 1; the event engine,
+the oracle off: the rounds of ``paper`` and ``paper+shield`` do not depend on it) and keeps its rounds table in
+``--keep`` when given: ``nominal`` (``paper``, ``workflow.demand`` 1.0) and ``high`` (``paper+shield``, demand
+1.5, where the queue grows to hundreds of tasks and every round holds all of it). With ``--window N`` each set
+is also replayed as ``*_window``: every round cut to the bids on its N oldest tasks (smallest workflow task
+ids), as a round of at most that many tasks would be.
 
 Every round is checked as the master checks it for those methods: ``HighsOracle.check(instance, incumbent)``,
 the incumbent the best of the greedy allocators the master runs on every round, the MIP's time limit the
 scenario's (1 s), ties left to the solver (``EnumerationLimits(tie_tol=0.0)``: only the optimum's value is
-logged):
+logged). The routes:
 
-- ``today``: the route before the Lagrangian search (``search=None``: LP, branch and bound up to 24 bids,
+- ``mip``: HiGHS's MIP alone (warm-started with the incumbent, no LP first): the baseline;
+- ``today``: main's route before the Lagrangian search (``search=None``: LP, branch and bound up to 24 bids,
   HiGHS's MIP);
-- ``new``: the default (the LP, then the Lagrangian search; HiGHS's MIP past its node limit);
-- ``new_no_lp``: without the per-round LP (``lp_bound=False``): the Lagrangian bound first.
+- ``work_W`` for each ``--budgets`` W: the LP, then the Lagrangian search with a budget of W bid visits
+  (``SearchLimits.max_work``), HiGHS's MIP past it; the default budget is among them;
+- ``no_lp_W``: the same without the per-round LP (``lp_bound=False``), for the default budget.
 
-The three run on each round one after the other (their order rotating from round to round), so that a busy
-machine slows them alike; a round's optima must agree (to 1e-9, relative) unless today's MIP stopped at its
-time limit. Per set: median and 99th percentile of the per-round milliseconds, today's median and total over
-the new ones, the certificates. Last line: one JSON object.
+The routes run on each round one after the other (their order rotating from round to round), so that a busy
+machine slows them alike; a round's optima must agree (to 1e-9, relative) unless a MIP stopped at its time
+limit. Per set and route: median and 99th percentile of the per-round milliseconds, the total, the
+certificates and the rounds left at the time limit. Last line: one JSON object.
 """
 
 from __future__ import annotations
@@ -39,7 +43,8 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from fatigue_auction.allocators import ALLOCATORS, WDPInstance, warm_up
-from fatigue_auction.oracle import OPTIMAL, EnumerationLimits, HighsOracle
+from fatigue_auction.oracle import OPTIMAL, EnumerationLimits, HighsOracle, SearchLimits
+from fatigue_auction.oracle.lagrange import DEFAULT_WORK
 from fatigue_auction.twin.episode_config import EpisodeOptions, OracleConfig
 from fatigue_auction.twin.master import Episode
 from fatigue_auction.twin.methods import GREEDY
@@ -55,7 +60,7 @@ SETS = {"nominal": ("paper", 1.0), "high": ("paper+shield", 1.5)}
 def run_episode(out: Path, method: str, demand: float, hours: float, seed: int) -> Path:
     """One shift episode's rounds table, written as a campaign writes it."""
     scenario = load_scenario("shift").with_overrides({"workflow.demand": demand}, label=f"demand {demand}")
-    ep = Episode(scenario, EpisodeOptions(method=method, seed=seed, cycles=int(hours * 36_000), oracle_every=1))
+    ep = Episode(scenario, EpisodeOptions(method=method, seed=seed, cycles=int(hours * 36_000), oracle="off"))
     log = ep.run()
     tables = episode_output(log, ep.h, scenario, KEY).tables
     path = out / f"{method}-{demand}.parquet"
@@ -111,41 +116,46 @@ def replay(insts: list[WDPInstance], oracles: dict[str, HighsOracle]) -> dict:
     names = list(oracles)
     ms: dict[str, list[float]] = {n: [] for n in names}
     certificates: dict[str, dict[str, int]] = {n: {} for n in names}
-    time_limited = 0
+    time_limited = dict.fromkeys(names, 0)
     for k, inst in enumerate(insts):
         incumbent = max((ALLOCATORS[g](inst) for g in GREEDY), key=lambda a: a.welfare).winners
         results = {}
         for name in names[k % len(names) :] + names[: k % len(names)]:
             t0 = time.perf_counter()
-            result, _ = oracles[name].check(inst, incumbent)
+            if name == "mip":
+                result = oracles[name].solve(inst, start=incumbent)
+            else:
+                result, _ = oracles[name].check(inst, incumbent)
             ms[name].append((time.perf_counter() - t0) * 1e3)
             results[name] = result
             certificates[name][result.certificate] = certificates[name].get(result.certificate, 0) + 1
-        if results["today"].status != OPTIMAL:
-            time_limited += 1  # the new path's optimum is at least as good: HiGHS's stopped on its time limit
-            assert all(r.objective >= results["today"].objective - 1e-9 for r in results.values())
-            continue
-        for name, r in results.items():
-            ref = results["today"].objective
-            assert r.status == OPTIMAL and abs(r.objective - ref) <= 1e-9 * max(1.0, ref), (name, r, results)
-    out: dict = {"rounds": len(insts), "max_bids": max(i.n_bids for i in insts), "today_time_limited": time_limited}
+            time_limited[name] += result.status != OPTIMAL
+        proven = [r.objective for r in results.values() if r.status == OPTIMAL]
+        for r in results.values():
+            # Every proven optimum agrees; a MIP stopped at its time limit has one no better.
+            ref = proven[0] if proven else r.objective
+            tol = 1e-9 * max(1.0, abs(ref))
+            assert (abs(r.objective - ref) <= tol) if r.status == OPTIMAL else (r.objective <= ref + tol), results
+    out: dict = {"rounds": len(insts), "max_bids": max(i.n_bids for i in insts)}
     for name in names:
         t = np.asarray(ms[name])
         out[name] = {"median_ms": round(float(np.median(t)), 4), "p99_ms": round(float(np.percentile(t, 99)), 3)}
         out[name]["total_s"] = round(float(t.sum()) / 1e3, 3)
         out[name]["certificates"] = certificates[name]
-    for name in names[1:]:
-        out[f"today_over_{name}_median"] = round(out["today"]["median_ms"] / out[name]["median_ms"], 1)
-        out[f"today_over_{name}_total"] = round(out["today"]["total_s"] / out[name]["total_s"], 1)
+        out[name]["time_limited"] = time_limited[name]
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--rounds", nargs="*", help="rounds tables (Parquet files) instead of new runs")
     ap.add_argument("--results", nargs="*", help="results directories (their rounds tables) instead of new runs")
     ap.add_argument("--hours", type=float, default=1.0, help="simulated hours per episode run here")
-    ap.add_argument("--window", type=int, default=30, help="tasks per round in the *_window sets")
+    ap.add_argument("--keep", type=Path, help="directory to keep the rounds tables of the episodes run here")
+    ap.add_argument("--window", type=int, help="also replay every round cut to its N oldest tasks")
     ap.add_argument("--every", type=int, default=1, help="replay every n-th round only")
+    ap.add_argument("--budgets", type=int, nargs="*", default=[10_000, DEFAULT_WORK, 200_000])
+    ap.add_argument("--no-today", action="store_true", help="leave main's route out (it is the slowest)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
     warm_up()
@@ -153,36 +163,47 @@ def main() -> None:
     # As the master builds it for the methods these rounds were logged with (paper, paper+shield): ties do not
     # matter, only the optimum's value is logged.
     ties = EnumerationLimits(tie_tol=0.0)
-    oracles = {
-        "today": HighsOracle(time_limit=limit, enumeration=ties, search=None),
-        "new": HighsOracle(time_limit=limit, enumeration=ties),
-        "new_no_lp": HighsOracle(time_limit=limit, enumeration=ties, lp_bound=False),
-    }
+    oracles = {"mip": HighsOracle(time_limit=limit, enumeration=ties, search=None)}
+    if not a.no_today:
+        oracles["today"] = HighsOracle(time_limit=limit, enumeration=ties, search=None)
+    for w in sorted(set(a.budgets) | {DEFAULT_WORK}):
+        oracles[f"work_{w}"] = HighsOracle(time_limit=limit, enumeration=ties, search=SearchLimits(max_work=w))
+    oracles[f"no_lp_{DEFAULT_WORK}"] = HighsOracle(
+        time_limit=limit, enumeration=ties, search=SearchLimits(max_work=DEFAULT_WORK), lp_bound=False
+    )
     tables: dict[str, list[Path]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        if a.results:
+        if a.rounds:
+            for p in a.rounds:
+                tables.setdefault(Path(p).stem, []).append(Path(p))
+        elif a.results:
             for d in a.results:
                 tables.setdefault(Path(d).name, []).extend(
                     Path(p) for p in glob.glob(f"{d}/rounds/**/*.parquet", recursive=True)
                 )
         else:
+            keep = a.keep or Path(tmp)
+            keep.mkdir(parents=True, exist_ok=True)
             for name, (method, demand) in SETS.items():
                 t0 = time.perf_counter()
-                tables[name] = [run_episode(Path(tmp), method, demand, a.hours, a.seed)]
+                tables[name] = [run_episode(keep, method, demand, a.hours, a.seed)]
                 print(
                     f"{name}: {method}, demand {demand}, {a.hours} h run in {time.perf_counter() - t0:.0f} s",
                     flush=True,
                 )
         report = {}
         for name, paths in tables.items():
-            for label, window in ((name, None), (f"{name}_window", a.window)):
+            windows = [(name, None)] + ([(f"{name}_window", a.window)] if a.window else [])
+            for label, window in windows:
                 insts = [i for p in paths for i in logged_rounds(p, window)][:: a.every]
                 report[label] = replay(insts, oracles)
                 r = report[label]
                 print(
                     f"{label}: {r['rounds']} rounds (up to {r['max_bids']} bids); "
-                    + "; ".join(f"{n} median {r[n]['median_ms']} ms, p99 {r[n]['p99_ms']} ms" for n in oracles)
-                    + f"; today / new: median x{r['today_over_new_median']}, total x{r['today_over_new_total']}",
+                    + "; ".join(
+                        f"{n} median {r[n]['median_ms']} ms, p99 {r[n]['p99_ms']} ms, total {r[n]['total_s']} s"
+                        for n in oracles
+                    ),
                     flush=True,
                 )
     report["machine"] = {"cpu": platform.processor() or platform.machine(), "python": platform.python_version()}

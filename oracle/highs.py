@@ -231,7 +231,7 @@ class HighsOracle:
         start = incumbent
         if self.search is not None:
             tie_tol = self.search.tie_tol if self.enumeration.tie_tol > 0 else 0.0
-            found = lagrangian_search(inst, incumbent, self.search.max_nodes, tie_tol)
+            found = lagrangian_search(inst, incumbent, self.search.max_nodes, tie_tol, self.search.max_work)
             if found.complete:
                 objective = _cross_checked(inst, found.winners, welfare, lp, tie_tol=tie_tol)
                 bound = found.bound if found.certificate == "lagrangian" else objective

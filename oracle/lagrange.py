@@ -64,7 +64,12 @@ MIN_THETA = 1e-3
 # Nodes of one knapsack search before its fractional value stands in for it.
 KNAPSACK_NODES = 2000
 
-ROOT, SEARCH, INCOMPLETE = 0, 1, 2  # how run() ended: bound closed at the root, search finished, node limit
+ROOT, SEARCH, INCOMPLETE = 0, 1, 2  # how run() ended: bound closed at the root, search finished, budget spent
+
+# The search's default budget, in bid visits: a node's bound visits every candidate bid of the search once (its
+# fit, then its slot in a knapsack), so a node costs about its candidates' number; the budget is the nodes times
+# the candidates. Measured on logged shift rounds (bench/oracle_rounds.py): see SearchLimits.
+DEFAULT_WORK = 50_000
 
 
 # The tie rule's tolerance (relative, absolute floor of the same size): allocations this close to the optimum
@@ -76,17 +81,23 @@ RULE_TIE_TOL = 1e-9
 
 @dataclass(frozen=True)
 class SearchLimits:
-    """How :class:`oracle.HighsOracle` runs the Lagrangian search. ``max_nodes``: a search (the optimum's and the
-    tie rule's together) visiting more nodes stops and hands the instance to HiGHS's MIP (a safety net).
-    ``tie_tol``: the tie rule's tolerance, used when ties matter (``EnumerationLimits.tie_tol`` > 0, as the
-    master sets it for the exact method)."""
+    """How :class:`oracle.HighsOracle` runs the Lagrangian search: its budget, after which it hands the round to
+    HiGHS's MIP (warm-started with the best allocation it found), so that a round the bound leaves open costs at
+    most the budget more than the MIP alone. ``max_work``: the budget in bid visits (nodes times the search's
+    candidate bids, :data:`DEFAULT_WORK`), for the optimum's search and the tie rule's together, so that a
+    large round gets fewer nodes than a small one (a node of a 500-bid round costs about ten of a 50-bid
+    one). ``max_nodes``: a cap on the nodes whatever the round's size. The budget is counted, not timed, so
+    which route proves a round does not depend on the machine or its load. ``tie_tol``: the tie rule's
+    tolerance, used when ties matter (``EnumerationLimits.tie_tol`` > 0, as the master sets it for the exact
+    method)."""
 
     max_nodes: int = 200_000
+    max_work: int = DEFAULT_WORK
     tie_tol: float = RULE_TIE_TOL
 
     def __post_init__(self) -> None:
-        if self.max_nodes < 1 or not self.tie_tol > 0:
-            raise ValueError(f"search limits must be max_nodes >= 1 and tie_tol > 0, got {self}")
+        if self.max_nodes < 1 or self.max_work < 1 or not self.tie_tol > 0:
+            raise ValueError(f"search limits must be max_nodes >= 1, max_work >= 1 and tie_tol > 0, got {self}")
 
 
 @dataclass(frozen=True)
@@ -106,10 +117,15 @@ class LagrangianResult:
 
 
 def lagrangian_search(
-    inst: WDPInstance, incumbent: np.ndarray, max_nodes: int = 200_000, tie_tol: float = 0.0
+    inst: WDPInstance,
+    incumbent: np.ndarray,
+    max_nodes: int = 200_000,
+    tie_tol: float = 0.0,
+    max_work: int = 2**62,
 ) -> LagrangianResult:
     """Maximise welfare over the feasible allocations of ``inst`` from the feasible ``incumbent`` (bid indices);
-    with ``tie_tol`` > 0 the tied allocation of the rule above is returned (see the module's docstring)."""
+    with ``tie_tol`` > 0 the tied allocation of the rule above is returned (see the module's docstring). The
+    search stops, incomplete, past ``max_nodes`` nodes or ``max_work`` bid visits (see :class:`SearchLimits`)."""
     incumbent = np.asarray(incumbent, dtype=np.int64)
     winners, status, bound, nodes, fixed, iterations = _run(
         inst.bid_ptr,
@@ -127,6 +143,7 @@ def lagrangian_search(
         IMPROVE_TOL,
         float(tie_tol),
         int(max_nodes),
+        int(max_work),
         MAX_ITERATIONS,
         KNAPSACK_NODES,
     )
@@ -334,6 +351,7 @@ def _run(
     improve_tol,
     tie_tol,
     max_nodes,
+    max_work,
     max_iterations,
     knap_nodes,
 ):
@@ -494,12 +512,14 @@ def _run(
         keep[j] = usable[j] and bound_root + forced[j] > best_value + eps
     fixed = m - int(keep.sum())
     nodes = 0
+    spent = 0  # bid visits
     if not certified:
         cand = np.flatnonzero(keep)
         cand = cand[np.argsort(-r[cand], kind="mergesort")]
         best_value, nodes, st = _search(
-            best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_nodes, False, 0.0
+            best, best_value, eps, max_nodes, max_work, cand, args, n_groups, work, knap_nodes, False, 0.0
         )
+        spent = nodes * cand.size
         if st == 1:
             return np.flatnonzero(best), INCOMPLETE, bound_root, nodes, fixed, iterations
     if tie_tol > 0.0:
@@ -511,7 +531,18 @@ def _run(
         cand = np.flatnonzero(keep)
         cand = cand[np.argsort(-r[cand], kind="mergesort")]
         _, more, st = _search(
-            best, best_value, eps, max(max_nodes - nodes, 1), cand, args, n_groups, work, knap_nodes, True, threshold
+            best,
+            best_value,
+            eps,
+            max(max_nodes - nodes, 1),
+            max(max_work - spent, 1),
+            cand,
+            args,
+            n_groups,
+            work,
+            knap_nodes,
+            True,
+            threshold,
         )
         nodes += more
         if st == 1:
@@ -654,12 +685,12 @@ def _release(j, args, taken, used, closed, chosen, used_before):
 
 
 @njit(cache=True)
-def _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_nodes, rival, threshold):
+def _search(best, best_value, eps, max_nodes, max_work, cand, args, n_groups, work, knap_nodes, rival, threshold):
     """Depth-first search that branches (take, then leave) on a bid the node's subproblems disagree on; a node
     whose subproblems' choice is a feasible allocation is resolved by it when that reaches the bound, else it
     branches on the best bid that could win a priced task the choice leaves free. Improves ``best`` (in place)
     while an allocation beats it by more than ``eps``; returns (best value, nodes, status 0: exhausted, 1:
-    ``max_nodes`` ran out).
+    ``max_nodes`` nodes or ``max_work`` bid visits, nodes times the candidates, ran out).
 
     ``rival``: the tie rule instead. Every allocation worth at least ``threshold`` is the chosen set of some
     node (the branching partitions the allocations, and a node is pruned only when its bound is below the
@@ -690,7 +721,7 @@ def _search(best, best_value, eps, max_nodes, cand, args, n_groups, work, knap_n
     while d >= 0:
         if step[d] == 0:
             nodes += 1
-            if nodes > max_nodes:
+            if nodes > max_nodes or nodes * n > max_work:
                 return best_value, nodes, 1
             cur = value_at[d]
             if rival:

@@ -13,6 +13,7 @@ from fatigue_auction.allocators import ALLOCATORS, Bid, WDPInstance
 from fatigue_auction.oracle import OPTIMAL, HighsOracle, SearchLimits, cvxpy_solve, lagrangian_search
 from fatigue_auction.oracle.branch_bound import EnumerationLimits
 from fatigue_auction.oracle.highs import CERTIFY_TOL
+from fatigue_auction.oracle.lagrange import DEFAULT_WORK
 from fatigue_auction.oracle.lagrange import RULE_TIE_TOL as TIE_TOL
 
 DATA = Path(__file__).parent / "data" / "shift_rounds.npz"
@@ -218,5 +219,28 @@ def test_node_limit_hands_the_round_to_highs(rounds):
     assert result.objective == pytest.approx(HighsOracle().check(inst, incumbent)[0].objective, rel=1e-9)
     with pytest.raises(ValueError, match="max_nodes"):
         SearchLimits(max_nodes=0)
+    with pytest.raises(ValueError, match="max_work"):
+        SearchLimits(max_work=0)
     with pytest.raises(ValueError, match="tie_tol"):
         SearchLimits(tie_tol=0.0)
+
+
+def test_default_budget_hands_a_large_round_to_highs_and_stays_exact(rounds):
+    # The logged 1.5x round (257 bids) whose search needs 545 nodes, more bid visits than the default budget: the
+    # default oracle hands it to HiGHS's MIP (certificate "mip"), which proves the optimum the unbounded search
+    # finds and the run logged; with a budget that covers its nodes the search proves it itself.
+    inst, logged, _ = next(r for r in rounds if r[0].n_bids == 257)
+    incumbent = incumbent_of(inst)
+    unbounded = lagrangian_search(inst, incumbent)
+    assert unbounded.certificate == "search" and unbounded.nodes * inst.n_bids > DEFAULT_WORK
+    assert not lagrangian_search(inst, incumbent, max_work=DEFAULT_WORK).complete
+    optimum = inst.welfare(unbounded.winners)
+    assert optimum == pytest.approx(logged, rel=1e-9) and optimum > inst.welfare(incumbent) + 1e-6
+    for ties in (EnumerationLimits(tie_tol=0.0), EnumerationLimits()):  # the other methods', the exact method's
+        result, lp = HighsOracle(enumeration=ties).check(inst, incumbent)
+        assert (result.certificate, result.status) == ("mip", OPTIMAL)
+        assert result.objective == pytest.approx(optimum, rel=1e-9) and inst.is_feasible(result.winners)
+        assert optimum - 1e-9 * optimum <= result.dual_bound <= lp + 1e-9 * lp
+    roomy = HighsOracle(enumeration=EnumerationLimits(tie_tol=0.0), search=SearchLimits(max_work=inst.n_bids * 10**4))
+    result, _ = roomy.check(inst, incumbent)
+    assert result.certificate == "search" and result.objective == pytest.approx(optimum, rel=1e-9)
