@@ -117,8 +117,8 @@ class HighsOracle:
     by HiGHS. Measured on co-simulation-shaped rounds: median 2.8 ms without, 1.6 ms with (bench/wdp.py).
 
     ``search``: :meth:`check` proves an instance that no bound closed by the Lagrangian search
-    (:mod:`oracle.lagrange`), HiGHS's MIP only solving what runs out of its node limit; None: today's route
-    before it, ``enumeration`` then says which instances the compiled branch and bound
+    (:mod:`oracle.lagrange`), HiGHS's MIP only solving what runs out of its budget (:class:`SearchLimits`);
+    None: today's route before it, ``enumeration`` then says which instances the compiled branch and bound
     (:mod:`oracle.branch_bound`) proves rather than HiGHS's MIP (``EnumerationLimits(max_bids=0)`` turns it
     off). ``enumeration.tie_tol`` > 0 says that ties matter (the exact method allocates the winners): the earlier
     route then lets HiGHS's MIP choose among allocations within it of the optimum, the search applies its tie
@@ -197,8 +197,9 @@ class HighsOracle:
         <= welfare <= optimum (``certificate`` "lp"). Otherwise the Lagrangian search (``search``) proves the
         optimum: by its root bound ("lagrangian": the incumbent, or with ties the allocation of the tie rule)
         or by the finished search ("search"); the LP value, when solved, must not be below it (a cross-check
-        between two independent solvers). A search that runs out of nodes hands the instance to HiGHS's MIP,
-        warm-started from the best allocation it found ("mip"). With ``search`` None: the compiled branch and
+        between two independent solvers). A search that spends its budget (``search.max_work`` bid visits, or
+        ``search.max_nodes``) hands the instance to HiGHS's MIP, warm-started from the best allocation it found
+        ("mip"; with ties, HiGHS's choice among them). With ``search`` None: the compiled branch and
         bound proves a small instance ("enumeration"), HiGHS's MIP a larger one or a small one whose optimum is
         tied with another allocation (see :class:`EnumerationLimits`).
 

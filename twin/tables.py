@@ -140,7 +140,7 @@ ROUNDS = Table(
         Column("lp_bound", _F, "the LP relaxation's bound"),
         Column("dual_bound", _F, "the oracle's dual bound"),
         Column("status", _S, "optimal, time_limit or unchecked"),
-        Column("certificate", _S, "how the optimum was proven: all bids, lp, enumeration, mip"),
+        Column("certificate", _S, "how the optimum was proven: all bids, lp, lagrangian, search, enumeration, mip"),
         Column("task_ids", _LI, "the instance: workflow task id per task position", _DELTA),
         Column("bid_agent", _LI, "agent index per bid (a joint bid's human)"),
         Column("bid_partner", _LI, "per bid, a joint bid's robot (-1: a bid of one agent)"),
