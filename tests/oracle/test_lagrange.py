@@ -93,15 +93,26 @@ def test_logged_rounds_against_cvxpy(rounds):
 
 def test_check_on_logged_rounds_with_and_without_the_lp(rounds):
     with_lp, without = HighsOracle(), HighsOracle(lp_bound=False)
+    by_mip = []
     for inst, logged, _ in rounds:
         incumbent = incumbent_of(inst)
         a, lp = with_lp.check(inst, incumbent)
         b, none = without.check(inst, incumbent)
         assert np.isnan(none) and lp >= a.objective - 1e-7
         assert a.objective == inst.welfare(a.winners) and b.objective == inst.welfare(b.winners)
-        assert a.objective == pytest.approx(logged, rel=1e-9, abs=1e-9) and b.objective == a.objective
-        assert b.certificate in ("lagrangian", "search") and a.certificate in ("lp", "lagrangian", "search")
+        assert a.objective == pytest.approx(logged, rel=1e-9, abs=1e-9)
+        assert b.objective == a.objective or (b.certificate == "mip" and b.objective == pytest.approx(a.objective))
+        assert b.certificate in ("lagrangian", "search", "mip") and a.certificate in (
+            "lp",
+            "lagrangian",
+            "search",
+            "mip",
+        )
         assert a.dual_bound >= a.objective and b.dual_bound >= b.objective
+        if "mip" in (a.certificate, b.certificate):
+            by_mip.append(inst.n_bids)
+    # Only the round whose search needs more than the default budget goes to the MIP (both routes).
+    assert by_mip == [257]
 
 
 @given(instances(max_tasks=8, max_bids=12, coalitions=0.3))

@@ -212,7 +212,7 @@ def test_check_certifies_or_solves_and_always_returns_the_optimum(fast, route):
             if result.certificate in ("lp", "all bids"):
                 assert list(result.winners) == list(incumbent)
     if route == "search":
-        assert {"lp", "search"} <= seen <= {"lp", "all bids", "lagrangian", "search"}
+        assert {"lp", "search"} <= seen <= {"lp", "all bids", "lagrangian", "search", "mip"}
     else:
         assert {"lp", "enumeration", "mip"} <= seen
     single = WDPInstance.from_bids(2, [(0, [0, 1], 1.5)])
