@@ -3,6 +3,7 @@
     python bench/oracle_rounds.py                         # runs the shift episodes itself (minutes)
     python bench/oracle_rounds.py --rounds FILE ...       # rounds tables (Parquet) written earlier
     python bench/oracle_rounds.py --results DIR ...       # rounds of earlier runs (``fatigue-auction run``)
+    python bench/oracle_rounds.py --episode-with-oracle   # each set's episode with the oracle on every round
 
 Without ``--rounds``/``--results`` it runs one shift episode per set (``--hours``, default 1; the event engine,
 the oracle off: the rounds of ``paper`` and ``paper+shield`` do not depend on it) and keeps its rounds table in
@@ -23,6 +24,10 @@ logged). The routes:
   (``SearchLimits.max_work``), HiGHS's MIP past it; the default budget is among them;
 - ``no_lp_W``: the same without the per-round LP (``lp_bound=False``), for the default budget.
 
+``--episode-with-oracle`` instead runs each set's episode with the default oracle on every round, as a campaign
+would, and reports its wall and CPU seconds, the oracle's median and 99th percentile milliseconds per round (the
+``round_timings`` table), its total, the certificates and statuses of the ``rounds`` table.
+
 The routes run on each round one after the other (their order rotating from round to round), so that a busy
 machine slows them alike; a round's optima must agree (to 1e-9, relative) unless a MIP stopped at its time
 limit. Per set and route: median and 99th percentile of the per-round milliseconds, the total, the
@@ -37,6 +42,7 @@ import json
 import platform
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +72,32 @@ def run_episode(out: Path, method: str, demand: float, hours: float, seed: int) 
     path = out / f"{method}-{demand}.parquet"
     write_parquet(tables["rounds"], path)
     return path
+
+
+def episode_with_oracle(method: str, demand: float, hours: float, seed: int) -> dict:
+    """One shift episode with the default oracle on every round: wall and CPU seconds and the oracle's figures."""
+    scenario = load_scenario("shift").with_overrides({"workflow.demand": demand}, label=f"demand {demand}")
+    t0, c0 = time.perf_counter(), time.process_time()
+    ep = Episode(scenario, EpisodeOptions(method=method, seed=seed, cycles=int(hours * 36_000), oracle_every=1))
+    log = ep.run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    tables = episode_output(log, ep.h, scenario, KEY).tables
+    us = np.asarray(tables["round_timings"]["oracle_us"].to_pylist(), dtype=float)
+    us = us[~np.isnan(us)]
+    rounds = tables["rounds"]
+    return {
+        "method": method,
+        "demand": demand,
+        "hours": hours,
+        "wall_s": round(wall, 1),
+        "cpu_s": round(cpu, 1),
+        "rounds": rounds.num_rows,
+        "oracle_median_ms": round(float(np.median(us)) / 1e3, 3),
+        "oracle_p99_ms": round(float(np.percentile(us, 99)) / 1e3, 3),
+        "oracle_total_s": round(float(us.sum()) / 1e6, 1),
+        "certificates": dict(Counter(rounds["certificate"].to_pylist())),
+        "status": dict(Counter(rounds["status"].to_pylist())),
+    }
 
 
 def logged_rounds(path: Path, window: int | None = None) -> list[WDPInstance]:
@@ -157,8 +189,17 @@ def main() -> None:
     ap.add_argument("--budgets", type=int, nargs="*", default=[10_000, DEFAULT_WORK, 200_000])
     ap.add_argument("--no-today", action="store_true", help="leave main's route out (it is the slowest)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episode-with-oracle", action="store_true", help="time each set's episode, oracle on")
     a = ap.parse_args()
     warm_up()
+    if a.episode_with_oracle:
+        episodes = {
+            name: episode_with_oracle(method, demand, a.hours, a.seed) for name, (method, demand) in SETS.items()
+        }
+        for name, figures in episodes.items():
+            print(f"{name}: {figures}", flush=True)
+        print(json.dumps(episodes))
+        return
     limit = load_scenario("shift").section("oracle", OracleConfig).time_limit_s
     # As the master builds it for the methods these rounds were logged with (paper, paper+shield): ties do not
     # matter, only the optimum's value is logged.
