@@ -158,7 +158,8 @@ _warm: list[bool] = []  # non-empty once warmed up
 
 def warm_up_lagrangian() -> None:
     """One tiny search per process (with and without coalitions), so that loading the compiled code from
-    numba's cache happens when an oracle is built, not in its first round."""
+    numba's cache happens when an oracle is built, not in its first round; the instance's compiled feasibility
+    check too, which :meth:`oracle.HighsOracle.check` calls first (its loading took 19 ms of the first round)."""
     if not _warm:
         inst = WDPInstance.from_bids(
             3, [(0, [0, 1], 2.0, 1.0), (1, [1, 2], 2.5, 1.0), (0, [0, 2], 2.0, 1.0)], capacities=[1.0, 1.0]
@@ -168,6 +169,8 @@ def warm_up_lagrangian() -> None:
             2, [(0, [0], 2.0, 1.0, -1, (1,)), (1, [1], 1.0, 1.0), (0, [1], 1.5, 1.0)], capacities=[1.0, 1.0]
         )
         lagrangian_search(joint, np.array([0]), tie_tol=1e-6)
+        inst.is_feasible(np.array([0]))
+        joint.is_feasible(np.array([0]))
         _warm.append(True)
 
 
