@@ -35,7 +35,7 @@ import numpy as np
 
 from fatigue_auction.allocators import warm_up
 from fatigue_auction.allocators.agents import AgentKind
-from fatigue_auction.allocators.bids import BidConfig, BidWeights
+from fatigue_auction.allocators.bids import BidConfig
 from fatigue_auction.allocators.round_builder import RoundBuilder
 from fatigue_auction.twin.admission import Admission
 from fatigue_auction.twin.allocation import AllocationStep, OpenRound, make_oracle
@@ -46,6 +46,7 @@ from fatigue_auction.twin.floor import Floor, agents_of
 from fatigue_auction.twin.human import HumanFatigue
 from fatigue_auction.twin.methods import plugged_allocator
 from fatigue_auction.twin.round_inputs import RoundInputs
+from fatigue_auction.twin.round_window import RoundWindow, auction_section
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
 from fatigue_auction.twin.shield import Shield, ShieldConfig, split_method
@@ -121,7 +122,7 @@ class Episode:
         self.semaphore = scenario.section("semaphore", SemaphoreConfig)
         self.breaks = scenario.section("breaks", BreaksConfig)
         self.oracle_cfg = scenario.section("oracle", OracleConfig)
-        self.weights = scenario.section("auction", BidWeights)
+        self.weights, self.window_cfg = auction_section(scenario)
         self.bids = scenario.section("bids", BidConfig)
         self.workflow_cfg = WorkflowConfig.from_scenario(scenario)
         self.h = 1.0 / self.episode.frequency_hz
@@ -157,6 +158,7 @@ class Episode:
     def _open(self) -> None:
         seeds = np.random.SeedSequence(self.options.seed).spawn(1)
         self.workflow = Workflow(self.workflow_cfg, np.random.default_rng(seeds[0]))
+        self.window = RoundWindow(self.window_cfg, self.workflow)
         from fatigue_auction.twin.fatigue_setup import human_fatigue
 
         warm_up()  # the allocators' compiled kernels load (or compile) here, not inside the first timed round
@@ -312,8 +314,9 @@ class Episode:
             or self._freed
             or colours != self._colours_before
             or breaks_changed
+            or self.window.due()
         )
-        return _Observed(t, timer, fatigue, colours, self.workflow.pending() if due else [])
+        return _Observed(t, timer, fatigue, colours, self.window.tasks(self.workflow.pending()) if due else [])
 
     def _finish(self, cycle: int, opened: _Observed) -> bool:
         """Steps 3 to 6 of a cycle (act, step, complete, log), after its round; True when it was quiet."""
@@ -363,7 +366,7 @@ class Episode:
         """
         h, cell, started = self.h, self.floor.cell, time.perf_counter()
         colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
-        if colours != self._colours_before:  # cycle `first` auctions
+        if colours != self._colours_before or self.window.due():  # cycle `first` auctions
             return 0
         last = min(
             self.workflow.first_release_cycle(first, self.cycles, h),

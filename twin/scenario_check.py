@@ -9,7 +9,7 @@ and the safety parameters are plain data. ``fatigue-auction scenario``, ``run`` 
 
 from __future__ import annotations
 
-from fatigue_auction.allocators.bids import BidConfig, BidWeights
+from fatigue_auction.allocators.bids import BidConfig
 from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_config import (
     AgentsConfig,
@@ -21,6 +21,7 @@ from fatigue_auction.twin.episode_config import (
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale
 from fatigue_auction.twin.layout import CellLayout
 from fatigue_auction.twin.pfl import PflParams
+from fatigue_auction.twin.round_window import auction_section
 from fatigue_auction.twin.safety import SafetyParams
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
 from fatigue_auction.twin.semaphore import SemaphoreConfig
@@ -34,7 +35,6 @@ SECTIONS = (
     ("human", HumanConfig),
     ("semaphore", SemaphoreConfig),
     ("oracle", OracleConfig),
-    ("auction", BidWeights),
     ("bids", BidConfig),
     ("breaks", BreaksConfig),
 )
@@ -46,6 +46,7 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     options = options or EpisodeOptions()
     for name, cls in SECTIONS:
         scenario.section(name, cls)
+    auction_section(scenario)  # the bid weights and the window
     humans, human = scenario.section("agents", AgentsConfig).humans, scenario.section("human", HumanConfig)
     for factors in ("load_factors", "time_factors"):
         human.factors(factors, humans, scenario.source)
