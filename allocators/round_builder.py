@@ -441,8 +441,8 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
             if kind is AgentKind.HUMAN:
                 out.humans.append((b, [_human(tasks, combo, bidder, pricing, terms) for combo in combos]))
             else:
-                stations = tuple(human_stations)
-                priced = (_robot(tasks, combo, bidder, stations, weights, config, pricing, terms) for combo in combos)
+                near = tuple(human_stations)  # (part of the kept terms' key)
+                priced = (_robot(tasks, combo, bidder, near, weights, config, pricing, terms) for combo in combos)
                 out.robots.append((b, [r for r in priced if r is not None]))  # None: a station out of reach
     joint = [p for p, t in enumerate(tasks) if t.joint_loads is not None]
     if joint:

@@ -10,7 +10,12 @@ arrivals, breaks) with the oracle on every auction and auctions on events, it me
 - ``shift_s``: wall seconds of one 8-hour shift-episode with the event engine;
 - ``cycles_mb_per_shift``: the Parquet size of that episode's ``cycles`` table, written as a campaign writes it;
 - the cost split per part for both engines (mean wall seconds per simulated hour): FMU, the cell's moving
-  steps and its still ones (a still span counts as still), bidding, allocators, oracle, logging.
+  steps and its still ones (a still span counts as still), bidding, allocators, oracle, logging;
+- ``pricing_ms``: the median and 99th percentile of a round's pricing (the ``bidding`` part of the cycles
+  that held a round: bids, human predictions, the shield's look-ahead, the round's structure) over the shift;
+- with ``--window N``: ``window_pricing_ms``, the same at ``workflow.demand = 1.5`` with ``paper+shield``,
+  the oracle off, over ``--hours``, without and with ``[auction] window = N`` (run alternately), and the
+  largest round of each.
 
 Every pair of runs writes the same episode tables (checked here too). Last line: one JSON object.
 """
@@ -26,6 +31,8 @@ import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
+
+import numpy as np
 
 from fatigue_auction.twin.cell.core import Cell
 from fatigue_auction.twin.master import Episode, EpisodeOptions
@@ -61,13 +68,15 @@ def cell_clock(into: dict[str, float]):
         Cell.advance, Cell.skip_still = advance, skip
 
 
-def episode(scenario, engine: str, cycles: int, seed: int) -> tuple[float, dict[str, float], Episode, object]:
+def episode(
+    scenario, engine: str, cycles: int, seed: int, method: str = "paper", oracle: str = "highs"
+) -> tuple[float, dict[str, float], Episode, object]:
     """(wall seconds, seconds per part, the episode, its output)."""
     parts = {"cell_moving": 0.0, "cell_still": 0.0}
     ep = Episode(
         scenario,
         EpisodeOptions(
-            method="paper", seed=seed, cycles=cycles, cadence="event", engine=engine, oracle="highs", oracle_every=1
+            method=method, seed=seed, cycles=cycles, cadence="event", engine=engine, oracle=oracle, oracle_every=1
         ),
     )
     with cell_clock(parts):
@@ -79,6 +88,24 @@ def episode(scenario, engine: str, cycles: int, seed: int) -> tuple[float, dict[
         if part != "cell":  # measured apart, split by kind of step
             parts[part] = float(us.sum()) / 1e6
     return wall, parts, ep, output
+
+
+def pricing_ms(ep: Episode) -> list[float]:
+    """The median and 99th percentile of the episode's per-round pricing, in ms: the ``bidding`` part of each
+    cycle that held a logged round."""
+    rounds = np.asarray(ep.log.round_timings["cycle"], dtype=np.int64)
+    per_round = np.asarray(ep.log.timings["bidding"])[rounds] / 1e3
+    return [round(float(np.median(per_round)), 2), round(float(np.percentile(per_round, 99)), 2)]
+
+
+def window_pricing(scenario, window: int, cycles: int, seed: int) -> dict:
+    """Per-round pricing at 1.5x demand (``paper+shield``, the oracle off) without and with the window."""
+    out = {}
+    for size in (0, window):
+        high = scenario.with_overrides({"workflow.demand": 1.5, "auction.window": size})
+        _, _, ep, _ = episode(high, "event", cycles, seed, "paper+shield", "off")
+        out["on" if size else "off"] = {"ms": pricing_ms(ep), "largest_round": max(ep.log.rounds["n_tasks"])}
+    return out
 
 
 def same_tables(a, b) -> bool:
@@ -136,6 +163,9 @@ def main() -> None:
     parser.add_argument("--hours", type=float, default=1.0, help="simulated hours of the compared episode")
     parser.add_argument("--shift-hours", type=float, default=8.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--window", type=int, default=0, help="also time rounds at 1.5x demand without and with this window"
+    )
     args = parser.parse_args()
     shift, study = load_scenario(args.scenario), load_scenario()
     cycles = round(args.hours * HOUR)
@@ -145,6 +175,8 @@ def main() -> None:
     shift_cmp = compare(shift, cycles, args.repeats, args.seed)
     study_cmp = compare(study, cycles, args.repeats, args.seed)
     shift_wall, shift_parts, ep, output = episode(shift, "event", round(args.shift_hours * HOUR), args.seed)
+    shift_pricing = pricing_ms(ep)
+    windowed = window_pricing(shift, args.window, cycles, args.seed) if args.window else None
     with tempfile.TemporaryDirectory() as tmp:
         sizes = {}
         for name, table in output.tables.items():
@@ -165,8 +197,14 @@ def main() -> None:
     print(
         f"\none {args.shift_hours:g}-hour episode of {args.scenario}, event engine: {shift_wall:.1f} s "
         f"({ep.log.n_rounds} rounds, {100 * ep.cycles_spanned / ep.cycles:.1f} % of cycles spanned); "
-        f"tables MB: {sizes}"
+        f"tables MB: {sizes}; pricing per round {shift_pricing[0]} ms median, {shift_pricing[1]} ms p99"
     )
+    if windowed is not None:
+        print(
+            f"1.5x demand, paper+shield, {args.hours:g} h, pricing per round (median, p99 ms): without the window "
+            f"{windowed['off']['ms']} (largest round {windowed['off']['largest_round']} tasks), with window = "
+            f"{args.window} {windowed['on']['ms']} (largest {windowed['on']['largest_round']})"
+        )
     print(
         json.dumps(
             {
@@ -178,6 +216,9 @@ def main() -> None:
                 "cycles_mb_per_shift": sizes["cycles"],
                 "tables_mb_per_shift": sizes,
                 "shift_parts_s": {k: round(v, 2) for k, v in shift_parts.items()},
+                "pricing_ms": shift_pricing,
+                "window": args.window,
+                "window_pricing_ms": windowed,
                 "parts_s_per_hour": {
                     "shift": shift_cmp["s_per_hour_by_part"],
                     "study": study_cmp["s_per_hour_by_part"],

@@ -12,9 +12,19 @@ from fatigue_auction.twin.scenario import ScenarioError, load_scenario
 from fatigue_auction.twin.scenario_check import check_scenario
 
 
-def workflow(ready: list[float]) -> SimpleNamespace:
-    """A stand-in for the workflow: what the window reads (the tasks' ready times, the revision)."""
-    return SimpleNamespace(tasks=[SimpleNamespace(ready_t=t) for t in ready], revision=0)
+def workflow(ready: list[float], types: str = "") -> SimpleNamespace:
+    """A stand-in for the workflow: what the window reads (the tasks' ready times and types, the revision, the
+    types' stations: type "a" at the human station "x", "b" at "y", "c" a robot's only, at "z")."""
+    stations = {"a": ("x", "p"), "b": ("y", "q"), "c": ("", "z")}
+    config = SimpleNamespace(
+        tasks={k: SimpleNamespace(human_station=h, robot_station=r) for k, (h, r) in stations.items()}
+    )
+    types = types or "a" * len(ready)
+    return SimpleNamespace(
+        tasks=[SimpleNamespace(ready_t=t, type=k) for t, k in zip(ready, types, strict=True)],
+        revision=0,
+        config=config,
+    )
 
 
 def test_off_by_default_and_every_task_enters():
@@ -34,6 +44,19 @@ def test_the_oldest_enter_in_their_given_order():
     assert w.tasks([0, 4]) == [0, 4]  # no more than the window: all of them
 
 
+def test_per_station_the_oldest_of_each_station_enter():
+    # Stations x, x, y, x, z, y ready at 1..6: two of each station enter, the third of x (ready at 4) waits.
+    flow = workflow([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], "aabacb")
+    w = RoundWindow(WindowConfig(2, "station"), flow)
+    assert w.tasks([0, 1, 2, 3, 4, 5]) == [0, 1, 2, 4, 5]
+    flow.revision += 1
+    assert w.due()
+    # Every station within its bound: all enter and nothing is held back, though more than 2 in all.
+    assert w.tasks([1, 2, 4]) == [1, 2, 4]
+    flow.revision += 1
+    assert not w.due()
+
+
 def test_a_round_is_due_when_a_task_changes_state_while_some_wait():
     flow = workflow([1.0, 2.0, 3.0])
     w = RoundWindow(WindowConfig(2), flow)
@@ -46,10 +69,17 @@ def test_a_round_is_due_when_a_task_changes_state_while_some_wait():
     assert not w.due()
 
 
-@pytest.mark.parametrize(("value", "needle"), [(-1, "must be an integer >= 0"), (2.5, "must be an integer")])
-def test_a_bad_window_is_named(value, needle):
-    scenario = load_scenario("shift").with_overrides({"auction.window": value})
-    with pytest.raises(ScenarioError, match=r"auction\.window: " + needle):
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [
+        ("window", -1, "must be an integer >= 0"),
+        ("window", 2.5, "must be an integer"),
+        ("window_scope", "product", "must be one of 'cell', 'station'"),
+    ],
+)
+def test_a_bad_window_is_named(key, value, needle):
+    scenario = load_scenario("shift").with_overrides({f"auction.{key}": value})
+    with pytest.raises(ScenarioError, match=rf"auction\.{key}: " + needle):
         check_scenario(scenario)
 
 
