@@ -9,13 +9,14 @@ from hypothesis import strategies as st
 
 from fatigue_auction.allocators.agents import AgentKind
 from fatigue_auction.allocators.baseline import baseline_assign
-from fatigue_auction.allocators.bids import BidConfig, BidWeights
+from fatigue_auction.allocators.bids import BidConfig
 from fatigue_auction.allocators.bundles import candidate_bundles
 from fatigue_auction.allocators.round_builder import BidderView, Pricing, RoundBuilder, TaskView
+from fatigue_auction.twin.round_window import auction_section
 from fatigue_auction.twin.scenario import ScenarioError, load_scenario
 
 SCENARIO = load_scenario()
-W = SCENARIO.section("auction", BidWeights)
+W = auction_section(SCENARIO)[0]  # (the [auction] section's weights; it holds the round window too)
 CFG = SCENARIO.section("bids", BidConfig)
 
 

@@ -15,7 +15,9 @@ class Weights:
     w2: float
     w3: float
     w4: float
-    window: int = 0  # the [auction] section's round window (twin/round_window.py), not a weight
+    # the [auction] section's round window (twin/round_window.py), not weights
+    window: int = 0
+    window_scope: str = "cell"
 
     def __post_init__(self) -> None:
         for name in ("w1", "w2", "w3", "w4"):
