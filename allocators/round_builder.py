@@ -203,12 +203,6 @@ class RoundBuilder:
         self._structure: _Structure | None = None
         # Per candidate_bundles input, its candidates: a new structure mostly regroups tasks seen before.
         self._candidates: dict[tuple, list[tuple[int, ...]]] = {}
-        # Per priced bundle, its geometric terms (walks; a robot's time and costs; a joint bundle's travel, power
-        # and walk), keyed by what they are computed from: the bidders' slots and start stations (never None:
-        # from the agent's current place nothing is kept), the tasks' views themselves (held by the key, so
-        # an id is never reused while it is here) and, for a robot, the humans' stations. A new structure
-        # mostly prices bundles of the last one again; these keep the answers (see _structure).
-        self._terms: dict[tuple, tuple] = {}
 
     def build(
         self,
@@ -227,10 +221,8 @@ class RoundBuilder:
         if structure is None or key != self._key:
             if len(self._candidates) >= 4096:  # the tasks of an episode come and go
                 self._candidates.clear()
-            if len(self._terms) >= 65536:
-                self._terms.clear()
             structure = self._structure = _structure(
-                tasks, bidders, human_stations, self.weights, self.config, pricing, self._candidates, self._terms
+                tasks, bidders, human_stations, self.weights, self.config, pricing, self._candidates
             )
             cacheable = all(b.start_station is not None for b in bidders)
             self._key = key if cacheable else None
@@ -408,7 +400,7 @@ def _charged(duration: float, capacity: float, idle: bool, lone: bool) -> float 
     return None
 
 
-def _structure(tasks, bidders, human_stations, weights, config, pricing, candidates, terms) -> _Structure:
+def _structure(tasks, bidders, human_stations, weights, config, pricing, candidates) -> _Structure:
     if sorted(b.index for b in bidders) != list(range(len(bidders))):
         raise ValueError(f"bidder indices must be 0..{len(bidders) - 1}, got {[b.index for b in bidders]}")
     out = _Structure(
@@ -439,10 +431,9 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
             if bidder.kind != kind:
                 continue
             if kind is AgentKind.HUMAN:
-                out.humans.append((b, [_human(tasks, combo, bidder, pricing, terms) for combo in combos]))
+                out.humans.append((b, [_human(tasks, combo, bidder, pricing) for combo in combos]))
             else:
-                near = tuple(human_stations)  # (part of the kept terms' key)
-                priced = (_robot(tasks, combo, bidder, near, weights, config, pricing, terms) for combo in combos)
+                priced = (_robot(tasks, combo, bidder, human_stations, weights, config, pricing) for combo in combos)
                 out.robots.append((b, [r for r in priced if r is not None]))  # None: a station out of reach
     joint = [p for p, t in enumerate(tasks) if t.joint_loads is not None]
     if joint:
@@ -456,26 +447,23 @@ def _structure(tasks, bidders, human_stations, weights, config, pricing, candida
                             j
                             for robot in robots
                             for p in joint
-                            if (j := _joint(tasks[p], p, bidder, robot, pricing, terms)) is not None
+                            if (j := _joint(tasks[p], p, bidder, robot, pricing)) is not None
                         ],
                     )
                 )
     return out
 
 
-def _joint(
-    task: TaskView, p: int, human: BidderView, robot: BidderView, pricing: Pricing, terms: dict[tuple, tuple]
-) -> _JointBundle | None:
-    keep = human.start_station is not None and robot.start_station is not None
-    key = ("joint", human.slot, human.start_station, robot.slot, robot.start_station, task)
-    known = terms.get(key) if keep else None
-    if known is None:
-        known = _joint_terms(task, human, robot, pricing)
-        if keep:
-            terms[key] = known
-    if not known:  # out of this robot's reach
+def _joint(task: TaskView, p: int, human: BidderView, robot: BidderView, pricing: Pricing) -> _JointBundle | None:
+    pose = task.joint_station or task.robot_station
+    travel = pricing.robot_plan(robot.slot, pose, 0.0, robot.start_station)
+    if travel is None:  # out of this robot's reach
         return None
-    walk, travel_s, travel_j, standby_w = known
+    # The robot's power at its pose: the energy of one more second there (the cell's plans are linear in it).
+    standby = pricing.robot_plan(robot.slot, pose, 1.0, robot.start_station)
+    assert standby is not None  # the same pose, reached just above
+    standby_w = standby[1] - travel[1]
+    walk = pricing.walk_time(human.slot, task.human_station, human.start_station)
     assert task.joint_loads is not None  # called for the joint tasks only
     return _JointBundle(
         human.index,
@@ -483,26 +471,12 @@ def _joint(
         (p,),
         (task.id,),
         walk,
-        travel_s,
-        travel_j,
+        travel[0],
+        travel[1],
         standby_w,
         (task.complexity,),
         task.joint_loads,
     )
-
-
-def _joint_terms(task: TaskView, human: BidderView, robot: BidderView, pricing: Pricing) -> tuple:
-    """A joint bundle's walk, the robot's travel seconds and joules and its power at the pose; () when the
-    robot cannot reach the pose."""
-    pose = task.joint_station or task.robot_station
-    travel = pricing.robot_plan(robot.slot, pose, 0.0, robot.start_station)
-    if travel is None:
-        return ()
-    # The robot's power at its pose: the energy of one more second there (the cell's plans are linear in it).
-    standby = pricing.robot_plan(robot.slot, pose, 1.0, robot.start_station)
-    assert standby is not None  # the same pose, reached just above
-    walk = pricing.walk_time(human.slot, task.human_station, human.start_station)
-    return walk, travel[0], travel[1], standby[1] - travel[1]
 
 
 def _value(values: list[float], positions: tuple[int, ...]) -> float:
@@ -514,29 +488,14 @@ def _station(task: TaskView, kind: AgentKind) -> str:
     return task.human_station if kind is AgentKind.HUMAN else task.robot_station
 
 
-def _robot(tasks, positions, bidder, human_stations, weights, config, pricing, terms) -> _RobotBundle | None:
-    bundle = tuple([tasks[p] for p in positions])
-    keep = bidder.start_station is not None
-    key = ("robot", bidder.slot, bidder.start_station, human_stations, bundle)
-    known = terms.get(key) if keep else None
-    if known is None:
-        known = _robot_terms(bundle, bidder, human_stations, weights, config, pricing)
-        if keep:
-            terms[key] = known
-    if not known:  # a station out of reach
-        return None
-    time_s, costs = known
-    return _RobotBundle(bidder.index, positions, tuple([t.id for t in bundle]), time_s, costs)
-
-
-def _robot_terms(bundle, bidder, human_stations, weights, config, pricing) -> tuple:
-    """A robot bundle's seconds and its costs (allocators.bids.robot_costs); () when a station is out of reach."""
+def _robot(tasks, positions, bidder, human_stations, weights, config, pricing) -> _RobotBundle | None:
+    bundle = [tasks[p] for p in positions]
     time_s = energy_j = 0.0
     at = bidder.start_station
     for t in bundle:
         plan = pricing.robot_plan(bidder.slot, t.robot_station, t.robot_work_s, at)
         if plan is None:
-            return ()
+            return None
         time_s += plan[0]
         energy_j += plan[1]
         at = t.robot_station
@@ -544,30 +503,29 @@ def _robot_terms(bundle, bidder, human_stations, weights, config, pricing) -> tu
     distances = [
         min((pricing.station_distance(t.robot_station, o) for o in human_stations), default=np.inf) for t in bundle
     ]
-    return time_s, robot_costs(time_s, energy_j, distances, weights, config)
+    return _RobotBundle(
+        bidder.index,
+        positions,
+        tuple(t.id for t in bundle),
+        time_s,
+        robot_costs(time_s, energy_j, distances, weights, config),
+    )
 
 
-def _human(tasks, positions, bidder, pricing, terms) -> _HumanBundle:
-    bundle = tuple([tasks[p] for p in positions])
-    keep = bidder.start_station is not None
-    key = ("human", bidder.slot, bidder.start_station, bundle)
-    walks = terms.get(key) if keep else None
-    if walks is None:
-        out = []
-        at = bidder.start_station
-        for t in bundle:
-            out.append(pricing.walk_time(bidder.slot, t.human_station, at))
-            at = t.human_station
-        walks = tuple(out)
-        if keep:
-            terms[key] = walks
+def _human(tasks, positions, bidder, pricing) -> _HumanBundle:
+    bundle = [tasks[p] for p in positions]
+    walks = []
+    at = bidder.start_station
+    for t in bundle:
+        walks.append(pricing.walk_time(bidder.slot, t.human_station, at))
+        at = t.human_station
     return _HumanBundle(
         bidder.index,
         positions,
-        tuple([t.id for t in bundle]),
-        walks,
-        tuple([t.complexity for t in bundle]),
-        tuple([t.loads for t in bundle]),
+        tuple(t.id for t in bundle),
+        tuple(walks),
+        tuple(t.complexity for t in bundle),
+        tuple(t.loads for t in bundle),
     )
 
 
