@@ -230,3 +230,28 @@ def test_planning_between_steps_leaves_the_measured_state_alone():
             return c.advance(H)
 
     assert step(True) == step(False)
+
+
+def test_speed_scales_are_computed_once_per_distance_speed_and_colour(cell, monkeypatch):
+    """The cell remembers speed_scale's answers (a pure function of the distance, the speed and the colour
+    under its [safety]): asked again, it computes nothing; the memo starts afresh when full."""
+    from fatigue_auction.twin.cell import core
+
+    computed: list[tuple] = []
+
+    def counted(distance, v_r, colour, p):
+        computed.append((distance, v_r, colour))
+        return speed_scale(distance, v_r, colour, p)
+
+    monkeypatch.setattr(core, "speed_scale", counted)
+    monkeypatch.setattr(core, "SCALE_MEMO", 3)
+    monkeypatch.setattr(cell, "_scales", {})
+    p = cell.safety
+    slow = slowdown_distance(stop_distance(0.8, p), "green", p)
+    asks = [(slow - 0.1, 0.8, "green"), (slow - 0.1, 0.8, "red"), (slow + 0.1, 0.8, "green"), (slow - 0.1, 0.8, "red")]
+    got = [cell._speed_scale(*a) for a in asks]
+    assert got == [speed_scale(*a, p) for a in asks]
+    assert 0.0 < got[1] < got[0] < got[2] == 1.0  # (a red semaphore slows the arm more)
+    assert computed == asks[:3]  # the fourth was the second's
+    cell._speed_scale(0.3, 0.8, "green")  # a fourth distinct key: the full memo starts afresh
+    assert len(cell._scales) == 1

@@ -64,6 +64,7 @@ from fatigue_auction.twin.safety import (
 from fatigue_auction.twin.scenario import Scenario, load_scenario
 from fatigue_auction.twin.sim import Simulator
 
+SCALE_MEMO = 1 << 16  # speed scales remembered (see Cell._speed_scale) before the memo starts afresh
 SEMAPHORE_RGBA = {"green": (0.1, 0.8, 0.1, 1), "orange": (1.0, 0.55, 0.0, 1), "red": (0.9, 0.1, 0.1, 1)}
 
 
@@ -161,6 +162,7 @@ class Cell:
             self.sim.add_marker(agent_name("semaphore", j), (0, 0, -5), 0.07, SEMAPHORE_RGBA["green"])
         self.scene = Scene(self.robots, self.avatars)
         self.separation = Separation(self.sim, self.scene, lay.human_body.forearm, fast_paths.still_pairs)
+        self._scales: dict[tuple[float, float, str], float] = {}  # see _speed_scale
         self.still_steps_taken = 0  # steps the still_steps shortcut answered, for tests and benchmarks
         self._walks: dict[tuple[str, str], float] = {}  # (start, station) -> walking seconds
         # Per (robot, human station): the body regions of a human working there within the robot's reach.
@@ -473,7 +475,7 @@ class Cell:
                     self._limits[i] = (
                         key,
                         [
-                            1.0 if pair is not None and j == pair.human else speed_scale(last[j], v_r, colours[j], p)
+                            1.0 if pair is not None and j == pair.human else self._speed_scale(last[j], v_r, colours[j])
                             for j in range(nh)
                         ],
                     )
@@ -594,6 +596,18 @@ class Cell:
         return self._observation(
             status, self._human_statuses([walk[1] for walk in walks]), (best, i, j, postures[j][k]), measured
         )
+
+    def _speed_scale(self, distance: float, v_r: float, colour: str) -> float:
+        """:func:`speed_scale` under this cell's ``[safety]``, remembered per (distance, speed, colour): a pure
+        function, and a robot's row of limits is asked again whenever any of its pairs moved, while most of its
+        other pairs (a human at work, an arm at rest) give the same distance as before."""
+        key = (distance, v_r, colour)
+        scale = self._scales.get(key)
+        if scale is None:
+            if len(self._scales) >= SCALE_MEMO:  # (bounded: a long episode asks ever new distances)
+                self._scales.clear()
+            scale = self._scales[key] = speed_scale(distance, v_r, colour, self.safety)
+        return scale
 
     def _zones_at(self, i: int, v_r: float, colour: str) -> tuple[float, float, float]:
         """Robot ``i``'s (stop, slow-down, protective) distances at scaled peak speed ``v_r`` and the binding
