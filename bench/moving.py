@@ -3,7 +3,10 @@
 Times every ``Cell.advance`` call of whole episodes that is not answered by the still-step shortcut (process
 CPU microseconds: the machine may be shared) on a 1-hour ``shift`` episode (``paper``, oracle off) and on the
 study cell (``paper``, 2500 cycles), and splits a moving cycle into its parts (the sweeps, the pose batches,
-the capsule bounds, PyBullet's poses and closest-point queries, the speed scales).
+the capsule bounds, PyBullet's poses and closest-point queries, the speed scales). It also counts how many
+robot-human pairs end a moving cycle closer than the widest slow-down distance (the robot's fastest planned
+move, a red semaphore): a pair farther away than that cannot change a speed scale or a verdict, so those are
+the pairs that a bound could spare an exact distance.
 
 With ``--old-python`` (an interpreter whose ``fatigue_auction`` is another checkout, e.g. main's), the same
 episodes run in child processes of that interpreter and of this one alternately (old, new, old, new, ...) so
@@ -70,6 +73,16 @@ def clocked(totals: dict[str, float], counts: dict[str, int]):
         restore.append((holder, attr, f))
         setattr(holder, attr, timed)
     advance = Cell.advance
+    widest: dict[int, list[float]] = {}  # per cell: each robot's widest slow-down distance
+
+    def close_pairs(cell) -> int:
+        from fatigue_auction.twin.safety import slowdown_distance, stop_distance
+
+        if id(cell) not in widest:
+            p = cell.safety
+            peaks = [max(m.peak_speed for m in arm.motions.values()) for arm in cell._arms]
+            widest[id(cell)] = [slowdown_distance(stop_distance(v, p), "red", p) for v in peaks]
+        return sum(d < t for row, t in zip(cell.separation.last, widest[id(cell)], strict=True) for d in row)
 
     def timed_advance(self, h, **kw):
         before, t0 = self.still_steps_taken, time.process_time()
@@ -82,6 +95,10 @@ def clocked(totals: dict[str, float], counts: dict[str, int]):
         else:
             totals["moving"] += dt
             counts["moving"] += 1
+            close = close_pairs(self)
+            counts["pairs"] += self.n_robots * self.n_humans
+            counts["close_pairs"] += close
+            counts["no_close_pair"] += close == 0
         return obs
 
     Cell.advance = timed_advance
@@ -109,13 +126,18 @@ def child() -> dict:
         with clocked(totals, counts) as parts:
             log = Episode(scenario, EpisodeOptions(**options)).run()
         digest = hashlib.sha256()
-        for column, values in sorted(log.columns.items()):
-            digest.update(column.encode() + np.ascontiguousarray(values).tobytes())
+        for column, column_values in sorted(log.columns.items()):
+            values = np.asarray(column_values)
+            # (an object column's bytes would be its pointers: its strings are digested instead)
+            data = "\0".join(map(str, values)).encode() if values.dtype == object else values.tobytes()
+            digest.update(column.encode() + data)
         n = counts["moving"]
         out[label] = {
             "us_per_moving_cycle": round(totals["moving"] / n * 1e6, 1),
             "moving_cycles": n,
             "parts_us": {k: round(v / n * 1e6, 1) for k, v in sorted(parts.items())},
+            "close_pairs_pct": round(100 * counts["close_pairs"] / counts["pairs"], 1),
+            "cycles_without_close_pair_pct": round(100 * counts["no_close_pair"] / n, 1),
             "cycles_digest": digest.hexdigest()[:16],
         }
     return out
@@ -161,6 +183,8 @@ def main() -> None:
             "same_cycles_table": len(same) == 1,
             "old_parts_us": runs["old"][0][label]["parts_us"],
             "new_parts_us": runs["new"][0][label]["parts_us"],
+            "close_pairs_pct": runs["new"][0][label].get("close_pairs_pct"),
+            "cycles_without_close_pair_pct": runs["new"][0][label].get("cycles_without_close_pair_pct"),
         }
         print(
             f"{label:9s} old {result[label]['old_us']:8.1f} us, new {result[label]['new_us']:8.1f} us per moving "
