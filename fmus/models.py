@@ -35,6 +35,7 @@ class ModelSpec:
     start_parameter: str
     rate_parameter: str
     parameters: Mapping[str, ParameterType]
+    spread: Mapping[str, str]  # parameter a per-person spread draws -> the variable its value in use is read from
 
     def unit_parameters(self, region: str, fatigue_start: float, rate_scale: float) -> dict[str, Any]:
         """The parameters of an instance for ``region`` that starts at ``fatigue_start`` with its fatigue rate
@@ -86,6 +87,10 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
         stray = [p for p in entry["custom_parameters"] if p not in params]
         if stray or (entry["custom_parameters"] and not region):
             raise ValueError(f"{where}: custom_parameters need a region_parameter and must be among its parameters")
+        spread = dict(entry.get("spread", {}))
+        odd = [p for p, var in spread.items() if p not in params or params[p] != "float" or not isinstance(var, str)]
+        if odd:
+            raise ValueError(f"{where}: spread: {', '.join(odd)} must be Float parameters, each naming a variable")
         models[name] = ModelSpec(
             name,
             HERE / entry["folder"],
@@ -97,6 +102,7 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
             entry["start_parameter"],
             entry["rate_parameter"],
             params,
+            spread,
         )
     return models
 

@@ -11,6 +11,7 @@ from typing import Any, Literal
 from fatigue_auction.allocators.agents import AgentKind
 from fatigue_auction.twin.methods import check_method
 from fatigue_auction.twin.scenario import ScenarioError, require
+from fatigue_auction.twin.spread import ParameterSpread
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ class HumanConfig:
     # time (a novice is slower), on top of skill.
     load_factors: list[float] = field(default_factory=list)
     time_factors: list[float] = field(default_factory=list)
+    # Per-person fatigue parameters drawn around the nominal ones (twin/spread.py); cv 0: the nominal ones.
+    parameter_spread: ParameterSpread = field(default_factory=ParameterSpread)
 
     def __post_init__(self) -> None:
         require(0 <= self.fatigue_start < 1, "fatigue_start", "must be in [0, 1)")

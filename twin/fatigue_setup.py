@@ -8,10 +8,17 @@ parameters start an instance at the scenario's f_h0 and scale its fatigue rate b
 a warning when it is not 1. Any FMU takes the user's parameters (``[fatigue.parameters]``, ``--fmu-param`` over
 them), checked before any episode runs: here against the model table (a parameter a preset would override), in
 the preflight against the FMU's model description; the preflight also reports the FMU's advisory findings.
+
+A per-person spread (``[human] parameter_spread``, :mod:`.spread`) multiplies the named parameters of each of a
+human's units by the human's draws: the nominal value in use is read from an instance opened with the
+scenario's parameters (the region's preset for 3CC-r, the variable the model table's ``spread`` names, at
+rate_scale 1), so the preset table in the model's C source stays the one source of the numbers; a drawn
+3CC-r parameter then runs under ``region = "custom"`` with the drawn value (rate_scale still applied on top).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import warnings
 from collections.abc import Mapping, Sequence
@@ -20,8 +27,12 @@ from pathlib import Path
 from typing import Any
 
 from fatigue_auction.fmus.models import MODELS, ModelSpec
+from fatigue_auction.twin.episode_config import HumanConfig
 from fatigue_auction.twin.human import ALL_REGIONS, HumanFatigue
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
+from fatigue_auction.twin.spread import ParameterSpread
+
+SPREAD_KEY = "human.parameter_spread.parameters"
 
 
 def fatigue_model(scenario: Scenario) -> tuple[ModelSpec, int]:
@@ -77,6 +88,39 @@ def fmu_parameters(
     return params
 
 
+def spread_names(scenario: Scenario, fatigue_fmu: str | None = None) -> list[str]:
+    """The parameters the scenario's ``[human] parameter_spread`` draws (none when its cv is 0), checked against
+    the model table for the project's model (a third-party FMU's are checked against the FMU when it opens)."""
+    spread = parameter_spread(scenario)
+    if not spread.active:
+        return []
+    if fatigue_fmu:
+        if not spread.parameters:
+            raise ScenarioError(
+                f"{scenario.source}: {SPREAD_KEY}: a third-party FMU's spread must name its parameters "
+                f'(e.g. parameters = ["k"]): the project knows none of {Path(fatigue_fmu).name}\'s'
+            )
+        return list(spread.parameters)
+    spec, _ = fatigue_model(scenario)
+    # Any Float parameter but the ones the scenario sets itself (the start, the rate scale).
+    known = [
+        p for p, t in spec.parameters.items() if t == "float" and p not in (spec.start_parameter, spec.rate_parameter)
+    ]
+    names = list(spread.parameters) or list(spec.spread)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ScenarioError(
+            f"{scenario.source}: {SPREAD_KEY}: {', '.join(map(repr, unknown))} not a parameter model "
+            f"{spec.name!r} can spread (known: {', '.join(known)})"
+        )
+    return names
+
+
+def parameter_spread(scenario: Scenario) -> ParameterSpread:
+    """The scenario's ``[human] parameter_spread``, checked."""
+    return scenario.section("human", HumanConfig).parameter_spread
+
+
 def fmu_files(scenario: Scenario, fatigue_fmu: str | None) -> list[Path]:
     """The FMU files an episode loads (building the project's on first use, into the hashed cache)."""
     if fatigue_fmu:
@@ -100,30 +144,55 @@ def human_fatigue(
     interface: str | None = None,
     strict: bool = False,
     load_factor: float = 1.0,
+    multipliers: Mapping[str, float] | None = None,
 ) -> HumanFatigue:
     """The human's fatigue units: ``interface`` ("cs", "me"; None: the FMU's Co-Simulation if it has one) and
-    ``strict`` (refuse advisory findings) as ``--fmi-interface`` and ``--strict`` say."""
+    ``strict`` (refuse advisory findings) as ``--fmi-interface`` and ``--strict`` say. ``multipliers`` (the
+    human's draws of a parameter spread, by parameter) multiply the nominal values of those parameters."""
     from fatigue_auction.fmus.runtime import open_fatigue_unit
 
     (path,) = fmu_files(scenario, fatigue_fmu)
     scale = rate_scale(scenario, fatigue_fmu)
     user = fmu_parameters(scenario, fatigue_fmu, fmu_params)
     if fatigue_fmu:
+        params = user
+        if multipliers:
+            params = {
+                **user,
+                **drawn_parameters(scenario, path, fmu_map, user, {n: n for n in multipliers}, multipliers),
+            }
         return HumanFatigue(
             [ALL_REGIONS],
             lambda r: open_fatigue_unit(
-                path, fmu_map, user, f"{name}:{path.name}", isolate=isolate, interface=interface, strict=strict
+                path, fmu_map, params, f"{name}:{path.name}", isolate=isolate, interface=interface, strict=strict
             ),
             load_factor,
         )
     spec, _ = fatigue_model(scenario)
     per_region = list(regions) if spec.per_region else [ALL_REGIONS]
+
+    def parameters(region: str) -> dict[str, Any]:
+        params = {**spec.unit_parameters(region, f0, scale), **user}
+        if not multipliers:
+            return params
+        nominal = {**params, spec.rate_parameter: 1.0}  # (the value in use before the scenario's rate scale)
+        factors = dict(multipliers)
+        custom = spec.region_parameter and any(n in spec.custom_parameters for n in factors)
+        if custom:  # a preset would override the drawn values: custom, with the preset's values of the others
+            factors = {**dict.fromkeys(spec.custom_parameters, 1.0), **factors}
+        drawn: dict[str, Any] = drawn_parameters(
+            scenario, path, None, nominal, {n: spec.spread.get(n, n) for n in factors}, factors
+        )
+        if custom:
+            drawn[str(spec.region_parameter)] = spec.presets[0]
+        return {**params, **drawn}
+
     return HumanFatigue(
         per_region,
         lambda r: open_fatigue_unit(
             path,
             None,
-            {**spec.unit_parameters(r, f0, scale), **user},
+            parameters(r),
             f"{name}:{spec.name}:{r}",
             isolate=isolate,
             interface=interface,
@@ -131,6 +200,35 @@ def human_fatigue(
         ),
         load_factor,
     )
+
+
+def drawn_parameters(
+    scenario: Scenario,
+    path: Path,
+    fmu_map: str | None,
+    parameters: Mapping[str, Any],
+    read: Mapping[str, str],
+    multipliers: Mapping[str, float],
+) -> dict[str, float]:
+    """Each parameter of ``read`` (parameter -> the variable its value in use is read from) at its nominal value
+    (an instance of ``path`` with ``parameters``) times its multiplier."""
+    names = tuple(read)
+    try:
+        values = _values_in_use(path, fmu_map, tuple(sorted(parameters.items())), tuple(read[n] for n in names))
+    except Exception as exc:  # an FMU without such a variable, or one that cannot be read
+        raise ScenarioError(f"{scenario.source}: {SPREAD_KEY}: {path.name}: {exc}") from None
+    return {n: multipliers[n] * v for n, v in zip(names, values, strict=True)}
+
+
+@functools.lru_cache(maxsize=256)
+def _values_in_use(path: Path, fmu_map: str | None, parameters: tuple, variables: tuple[str, ...]) -> tuple[float, ...]:
+    """The values of ``variables`` in an instance of ``path`` set up with ``parameters``, read once per process
+    (every episode of a campaign draws around the same nominal values)."""
+    from fatigue_auction.fmus.local import open_in_process
+
+    with open_in_process(path, fmu_map, dict(parameters), "nominal") as unit:
+        got = unit.values(variables)
+    return tuple(got[v] for v in variables)
 
 
 @dataclass(frozen=True)
@@ -164,6 +262,11 @@ def preflight(scenario: Scenario, options: Mapping[str, Any]) -> Preflight:
         strict=bool(options.get("strict_fmu")),
     ) as unit:
         advisories = [f.as_record() for f in unit.advisories]
+    names = spread_names(scenario, fatigue_fmu)
+    if fatigue_fmu and names:  # a third-party FMU's spread names its own variables (the project's: the table's)
+        drawn_parameters(
+            scenario, paths[0], options.get("fmu_map"), user, {n: n for n in names}, dict.fromkeys(names, 1.0)
+        )
     for record in advisories:
         warnings.warn(
             f"{paths[0].name}: advisory: {record['message']} [{record['code']}; {record['clause']}]", stacklevel=2

@@ -157,7 +157,7 @@ class Episode:
     def _open(self) -> None:
         seeds = np.random.SeedSequence(self.options.seed).spawn(1)
         self.workflow = Workflow(self.workflow_cfg, np.random.default_rng(seeds[0]))
-        from fatigue_auction.twin.fatigue_setup import human_fatigue
+        from fatigue_auction.twin.fatigue_setup import human_fatigue, spread_names
 
         warm_up()  # the allocators' compiled kernels load (or compile) here, not inside the first timed round
         if self.options.gui:
@@ -182,6 +182,9 @@ class Episode:
         admission = None if self.shield is None else Admission(self.shield, self.floor, self.humans, floor_f)
         inputs = RoundInputs(self.floor, cell, self.humans, admission)
         o = self.options
+        # Per human, the draws of the scenario's parameter spread (none without one: the nominal person).
+        names = spread_names(self.scenario, o.fatigue_fmu)
+        self.parameter_draws = self.human_cfg.parameter_spread.multipliers(o.seed, self.agents_cfg.humans, names)
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
                 self.humans[agent.index] = human_fatigue(
@@ -196,6 +199,7 @@ class Episode:
                     interface=o.fmi_interface,
                     strict=o.strict_fmu,
                     load_factor=self._load_factor[agent.slot],
+                    multipliers=self.parameter_draws[agent.slot] if names else None,
                 )
         if self.shield is not None:  # any FMU: its fatigue at the start is where it stays at rest
             start = max(op.fatigue for op in self.humans.values())

@@ -42,7 +42,7 @@ import sys
 import tempfile
 import threading
 import warnings
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -188,7 +188,9 @@ class Manifest:
     ``sys.argv``, ``fmu_findings`` maps an FMU to its advisory findings (code, severity, clause, message),
     ``pseudonym_key`` is the fingerprint of the key that pseudonymised the humans ("" when
     none did; never the key itself), ``results`` the results form (``campaign/compact.py``: ``full`` or
-    ``compact``; the manifest names it only when it is not ``full``, so full results keep their manifest)."""
+    ``compact``; the manifest names it only when it is not ``full``, so full results keep their manifest);
+    ``parameter_draws`` (a per-person parameter spread, ``twin/spread.py``) gives, for an episode's seed, what
+    the spread drew for it (the manifest records it per seed of its episodes; None: no spread, no record)."""
 
     scenario: Mapping[str, Any] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
@@ -199,6 +201,7 @@ class Manifest:
     # Per plugged allocator (by its method name): its import path, package, version and source hash.
     allocators: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
     results: str = "full"
+    parameter_draws: Callable[[int], Mapping[str, Any]] | None = None
 
 
 def results_form(manifest: Mapping[str, Any]) -> str:
@@ -563,6 +566,11 @@ class ResultsWriter:
                     )
         record["methods"] = sorted({m for m, _ in episodes})
         record["episodes"] = [{"method": m, "episode": e, "seed": episodes[m, e]} for m, e in sorted(episodes)]
+        if manifest.parameter_draws is not None:  # a pure function of the seed: every episode's, merged or new
+            draws = manifest.parameter_draws
+            record["parameter_draws"] = json.loads(
+                _dump_json({str(seed): draws(seed) for seed in sorted(set(episodes.values()))})
+            )
         _write_json_atomic(path, record, self.staging)
         return record
 

@@ -10,12 +10,12 @@ findings go into the manifest).
 from __future__ import annotations
 
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from fatigue_auction.twin.episode_config import EpisodeConfig, EpisodeOptions
-from fatigue_auction.twin.fatigue_setup import fmu_hashes, preflight
+from fatigue_auction.twin.episode_config import AgentsConfig, EpisodeConfig, EpisodeOptions
+from fatigue_auction.twin.fatigue_setup import fmu_hashes, parameter_spread, preflight, spread_names
 from fatigue_auction.twin.methods import plugged_methods
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.scenario_check import check_scenario, check_shield
@@ -105,6 +105,7 @@ def start_campaign(
         pseudonym_key=fingerprint(key) if key is not None else "",
         allocators={label: p.record() for label, p in plugged.items()},
         results=results,
+        parameter_draws=parameter_draws(scenario, options),
     )
     return run_campaign(
         run_episode,
@@ -116,6 +117,26 @@ def start_campaign(
         progress=progress,
         episode_s=episode_seconds(scenario, options),
     )
+
+
+def parameter_draws(scenario: Scenario, options: Mapping[str, Any]) -> Callable[[int], dict[str, Any]] | None:
+    """What the scenario's parameter spread draws for an episode's seed, for the manifest (None without a
+    spread): the distribution, its cv and, per human, each parameter's multiplier (as the episode draws them,
+    :meth:`~fatigue_auction.twin.spread.ParameterSpread.multipliers`)."""
+    names = spread_names(scenario, options.get("fatigue_fmu"))
+    if not names:
+        return None
+    spread = parameter_spread(scenario)
+    humans = scenario.section("agents", AgentsConfig).humans
+
+    def draws(seed: int) -> dict[str, Any]:
+        return {
+            "distribution": "log-normal multiplier, mean 1",
+            "cv": spread.cv,
+            "humans": spread.multipliers(seed, humans, names),
+        }
+
+    return draws
 
 
 def episode_seconds(scenario: Scenario, options: Mapping[str, Any]) -> float:
