@@ -36,6 +36,7 @@ class ModelSpec:
     rate_parameter: str
     parameters: Mapping[str, ParameterType]
     spread: Mapping[str, str]  # parameter a per-person spread draws -> the variable its value in use is read from
+    worse_when: Mapping[str, str]  # spread parameter -> "higher" or "lower": the side that tires a person faster
 
     def unit_parameters(self, region: str, fatigue_start: float, rate_scale: float) -> dict[str, Any]:
         """The parameters of an instance for ``region`` that starts at ``fatigue_start`` with its fatigue rate
@@ -91,6 +92,9 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
         odd = [p for p, var in spread.items() if p not in params or params[p] != "float" or not isinstance(var, str)]
         if odd:
             raise ValueError(f"{where}: spread: {', '.join(odd)} must be Float parameters, each naming a variable")
+        worse = dict(entry.get("worse_when", {}))
+        if set(worse) != set(spread) or not set(worse.values()) <= {"higher", "lower"}:
+            raise ValueError(f'{where}: worse_when: must give each spread parameter "higher" or "lower"')
         models[name] = ModelSpec(
             name,
             HERE / entry["folder"],
@@ -103,6 +107,7 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
             entry["rate_parameter"],
             params,
             spread,
+            worse,
         )
     return models
 

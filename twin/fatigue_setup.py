@@ -116,6 +116,21 @@ def spread_names(scenario: Scenario, fatigue_fmu: str | None = None) -> list[str
     return names
 
 
+def worse_when(scenario: Scenario, fatigue_fmu: str | None, names: Sequence[str]) -> dict[str, str]:
+    """Per spread parameter, the side ("higher" or "lower") on which a person tires faster: the model table's,
+    which the shield's conservative model needs (a third-party FMU's, or a parameter the table does not rank,
+    is not known: an error naming shield.model)."""
+    known = {} if fatigue_fmu else dict(fatigue_model(scenario)[0].worse_when)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ScenarioError(
+            f"{scenario.source}: shield.model: 'conservative' needs to know which way each spread parameter tires "
+            f"a person faster, known for the project's models' {', '.join(known) or 'table parameters'} only, not "
+            f"for {', '.join(map(repr, unknown))} (use shield.model = 'nominal', or spread those parameters)"
+        )
+    return {n: known[n] for n in names}
+
+
 def parameter_spread(scenario: Scenario) -> ParameterSpread:
     """The scenario's ``[human] parameter_spread``, checked."""
     return scenario.section("human", HumanConfig).parameter_spread

@@ -105,6 +105,7 @@ class _Observed:
     fatigue: dict[int, float]
     colours: list[int]
     pending: list[int]
+    judged: dict[int, float]  # each human's fatigue as the allocation sees it: its model's (the human's own)
     n_bids: int = 0
 
 
@@ -146,6 +147,9 @@ class Episode:
         self.agents = agents_of(self.agents_cfg.humans, self.agents_cfg.robots)
         self.cell: Cell | None = None
         self.humans: dict[int, HumanFatigue] = {}
+        # The model the allocation (bids, the shield) judges each human by: the human itself, or under a
+        # parameter spread a model with its own parameters (shield.model) and its own state (set up in _open).
+        self.models: dict[int, HumanFatigue] = self.humans
         self.log = EpisodeLog(self.cycles)
         self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
         self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
@@ -157,7 +161,7 @@ class Episode:
     def _open(self) -> None:
         seeds = np.random.SeedSequence(self.options.seed).spawn(1)
         self.workflow = Workflow(self.workflow_cfg, np.random.default_rng(seeds[0]))
-        from fatigue_auction.twin.fatigue_setup import human_fatigue, spread_names
+        from fatigue_auction.twin.fatigue_setup import human_fatigue, spread_names, worse_when
 
         warm_up()  # the allocators' compiled kernels load (or compile) here, not inside the first timed round
         if self.options.gui:
@@ -177,14 +181,21 @@ class Episode:
             cell,
             cell.reset(self.options.seed),
         )
-        # The least fatigue a human can have: the project's FMUs' offset (a third-party FMU's is not known).
-        floor_f = 0.0 if self.options.fatigue_fmu else self.human_cfg.fatigue_start
-        admission = None if self.shield is None else Admission(self.shield, self.floor, self.humans, floor_f)
-        inputs = RoundInputs(self.floor, cell, self.humans, admission)
         o = self.options
         # Per human, the draws of the scenario's parameter spread (none without one: the nominal person).
         names = spread_names(self.scenario, o.fatigue_fmu)
-        self.parameter_draws = self.human_cfg.parameter_spread.multipliers(o.seed, self.agents_cfg.humans, names)
+        spread = self.human_cfg.parameter_spread
+        self.parameter_draws = spread.multipliers(o.seed, self.agents_cfg.humans, names)
+        shield_cfg = self.scenario.section("shield", ShieldConfig)
+        model_factors = None  # the nominal model's: the table's parameters
+        if names:
+            self.models = {}
+            if shield_cfg.model == "conservative":
+                model_factors = shield_cfg.model_multipliers(spread, worse_when(self.scenario, o.fatigue_fmu, names))
+        # The least fatigue a human can have: the project's FMUs' offset (a third-party FMU's is not known).
+        floor_f = 0.0 if self.options.fatigue_fmu else self.human_cfg.fatigue_start
+        admission = None if self.shield is None else Admission(self.shield, self.floor, self.models, floor_f)
+        inputs = RoundInputs(self.floor, cell, self.models, admission)
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
                 self.humans[agent.index] = human_fatigue(
@@ -201,6 +212,21 @@ class Episode:
                     load_factor=self._load_factor[agent.slot],
                     multipliers=self.parameter_draws[agent.slot] if names else None,
                 )
+                if names:  # the model: the table's parameters (or the conservative ones), its own state
+                    self.models[agent.index] = human_fatigue(
+                        self.scenario,
+                        self.workflow_cfg.regions,
+                        self.human_cfg.fatigue_start,
+                        o.fatigue_fmu,
+                        o.fmu_map,
+                        o.isolate_fmu,
+                        name=f"{agent.id}:model",
+                        fmu_params=o.fmu_params,
+                        interface=o.fmi_interface,
+                        strict=o.strict_fmu,
+                        load_factor=self._load_factor[agent.slot],
+                        multipliers=model_factors,
+                    )
         if self.shield is not None:  # any FMU: its fatigue at the start is where it stays at rest
             start = max(op.fatigue for op in self.humans.values())
             self.shield.config.check_limit(
@@ -209,8 +235,9 @@ class Episode:
         if self.engine == "event":
             from fatigue_auction.fmus.span import SpanStepper
 
+            # The models (if any) after the humans: stepped with them, their colours only end a span early.
             self._stepper = SpanStepper(
-                [list(op.units.values()) for op in self.humans.values()],
+                [list(op.units.values()) for op in self._stepped()],
                 self.semaphore.green_max,
                 self.semaphore.red_min,
             )
@@ -231,10 +258,16 @@ class Episode:
             self.plugged,
         )
 
+    def _stepped(self) -> list[HumanFatigue]:
+        """The humans, then their models where those are their own."""
+        humans = list(self.humans.values())
+        return humans if self.models is self.humans else humans + list(self.models.values())
+
     def close(self, failed: bool = False) -> None:
-        for op in self.humans.values():
+        for op in self._stepped():
             op.close()
         self.humans = {}
+        self.models = self.humans
         if self.cell is not None:
             if failed or self.options.gui:
                 self.cell.close()
@@ -266,7 +299,7 @@ class Episode:
                     opened = self._observe(cycle)
                     if opened.pending:
                         step = self.allocation
-                        round_ = step.open_round(cycle, opened.t, opened.fatigue, opened.pending, opened.timer, False)
+                        round_ = step.open_round(cycle, opened.t, opened.judged, opened.pending, opened.timer, False)
                         if isinstance(round_, OpenRound):
                             round_ = step.close_round(round_, (yield round_))
                         assignment, opened.n_bids = round_
@@ -293,7 +326,7 @@ class Episode:
         opened = self._observe(cycle)
         if opened.pending:
             assignment, opened.n_bids = self.allocation.allocate(
-                cycle, opened.t, opened.fatigue, opened.pending, opened.timer
+                cycle, opened.t, opened.judged, opened.pending, opened.timer
             )
             self.floor.assign(assignment)
         return self._finish(cycle, opened)
@@ -317,7 +350,8 @@ class Episode:
             or colours != self._colours_before
             or breaks_changed
         )
-        return _Observed(t, timer, fatigue, colours, self.workflow.pending() if due else [])
+        judged = fatigue if self.models is self.humans else {i: m.fatigue for i, m in self.models.items()}
+        return _Observed(t, timer, fatigue, colours, self.workflow.pending() if due else [], judged)
 
     def _finish(self, cycle: int, opened: _Observed) -> bool:
         """Steps 3 to 6 of a cycle (act, step, complete, log), after its round; True when it was quiet."""
@@ -327,11 +361,14 @@ class Episode:
         # 3. act
         robots, humans = floor.dispatch(t, fatigue)
         loads = floor.load_changes()
+        separate = self.models is not self.humans
         for index, task_loads in loads.items():
             self.humans[index].set_loads(task_loads)
+            if separate:  # the model predicts from the loads the human is given
+                self.models[index].set_loads(task_loads)
         timer.lap("bidding")
         # 4. step
-        for op in self.humans.values():
+        for op in self._stepped() if separate else self.humans.values():
             op.step(self.h)
         timer.lap("fmu")
         still_before = cell.still_steps_taken
@@ -369,6 +406,8 @@ class Episode:
         colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
         if colours != self._colours_before:  # cycle `first` auctions
             return 0
+        if self.models is not self.humans:  # the models' colours, to the stepper only
+            colours = colours + [self.semaphore.colour(m.fatigue) for m in self.models.values()]
         last = min(
             self.workflow.first_release_cycle(first, self.cycles, h),
             *(self.breaks.first_change_cycle(k, first, self.cycles, h) for k in range(self.agents_cfg.humans)),
@@ -376,7 +415,9 @@ class Episode:
         limit = cell.still_steps_ahead(h, last - first)
         if limit <= 0:
             return 0
-        values = stepper.step(h, limit, colours)  # steps x units, human after human
+        values = stepper.step(h, limit, colours)  # steps x units, human after human (then the models)
+        if self.models is not self.humans:
+            values = values[:, : sum(len(op.units) for op in self.humans.values())]
         steps = len(values)
         fmu_done = time.perf_counter()
         obs = cell.skip_still(h, steps)

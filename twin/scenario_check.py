@@ -18,7 +18,7 @@ from fatigue_auction.twin.episode_config import (
     HumanConfig,
     OracleConfig,
 )
-from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale, spread_names
+from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale, spread_names, worse_when
 from fatigue_auction.twin.layout import CellLayout
 from fatigue_auction.twin.pfl import PflParams
 from fatigue_auction.twin.safety import SafetyParams
@@ -58,7 +58,9 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     rate_scale(scenario)  # (without the FMU: the campaign's preflight warns once that one ignores it)
     # Against the model table here; against the FMU's model description in the campaign's preflight.
     fmu_parameters(scenario, options.fatigue_fmu, options.fmu_params)
-    spread_names(scenario, options.fatigue_fmu)
+    names = spread_names(scenario, options.fatigue_fmu)
+    if names and scenario.section("shield", ShieldConfig).model == "conservative":
+        worse_when(scenario, options.fatigue_fmu, names)
     check_shield(scenario, split_method(options.method)[1], options.fatigue_fmu)
     for task, tt in workflow.tasks.items():
         # The cell raises on an unknown station only when a task is dispatched there, mid-episode.

@@ -18,11 +18,12 @@ shielded human starts a task at or below the limit).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 from fatigue_auction.twin.scenario import ScenarioError, require
+from fatigue_auction.twin.spread import ParameterSpread
 
 if TYPE_CHECKING:
     from fatigue_auction.allocators.round_builder import PlannedTask
@@ -30,6 +31,7 @@ if TYPE_CHECKING:
 
 SUFFIX = "+shield"
 MODES = ("lookahead", "certified")
+MODELS = ("nominal", "conservative")
 
 
 @dataclass(frozen=True)
@@ -39,12 +41,26 @@ class ShieldConfig:
     margin: float
     mode: Literal["lookahead", "certified"]
     tail_max_s: float  # the look-ahead's rest after a plan lasts while the fatigue rises, at most this long
+    # The model the shield and the bids judge a human by, under a parameter spread (see model_multipliers).
+    model: Literal["nominal", "conservative"] = "nominal"
+    quantile: float = 0.95  # "conservative": the spread's quantile each parameter takes, on its worse side
 
     def __post_init__(self) -> None:
         require(self.threshold == "red" or 0 < self.threshold <= 1, "threshold", 'must be in (0, 1] or "red"')
         require(self.margin >= 0, "margin", "must be >= 0")
         require(self.mode in MODES, "mode", f"must be one of {', '.join(MODES)}")
         require(0 < self.tail_max_s < math.inf, "tail_max_s", "must be a finite number of seconds > 0")
+        require(self.model in MODELS, "model", f"must be one of {', '.join(MODELS)}")
+        require(0.5 <= self.quantile < 1, "quantile", "must be in [0.5, 1): the worse side of the median")
+
+    def model_multipliers(self, spread: ParameterSpread, worse: Mapping[str, str]) -> dict[str, float]:
+        """The multiplier of each spread parameter in the model: 1 (nominal), or (conservative) the spread's
+        ``quantile`` where a higher value tires faster and its ``1 - quantile`` where a lower one does
+        (``worse``: parameter -> "higher" or "lower")."""
+        if self.model == "nominal":
+            return dict.fromkeys(worse, 1.0)
+        high, low = spread.quantile(self.quantile), spread.quantile(1.0 - self.quantile)
+        return {n: high if way == "higher" else low for n, way in worse.items()}
 
     def threshold_value(self, red_min: float) -> float:
         """The threshold every shielded episode must stay at or below."""
