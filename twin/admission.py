@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from fatigue_auction.allocators.round_builder import PlannedTask
+    from fatigue_auction.twin.estimator import ParticleFilter
     from fatigue_auction.twin.floor import Floor
     from fatigue_auction.twin.human import HumanFatigue
     from fatigue_auction.twin.shield import Shield
@@ -53,12 +54,20 @@ def loaded_steps(start: int, walk_end: float, work_end: float, h: float) -> tupl
 class Admission:
     """The shield's admission of one episode's humans: the plan a human's tasks would follow after its running
     task, on the master's step grid, pessimistic where it is not known, and the peak of that plan.
-    ``fatigue_floor`` is the least fatigue a human can have (a lower bound of its work time)."""
+    ``fatigue_floor`` is the least fatigue a human can have (a lower bound of its work time). With
+    ``estimators`` (the estimated shield: a particle filter per human) a plan's peak is the filter's quantile
+    ``shield.config.quantile`` of it over its particles instead of the model's look-ahead."""
 
     def __init__(
-        self, shield: Shield, floor: Floor, humans: Mapping[int, HumanFatigue], fatigue_floor: float = 0.0
+        self,
+        shield: Shield,
+        floor: Floor,
+        humans: Mapping[int, HumanFatigue],
+        fatigue_floor: float = 0.0,
+        estimators: Mapping[int, ParticleFilter] | None = None,
     ) -> None:
         self.shield, self._floor, self._humans, self.fatigue_floor = shield, floor, humans, fatigue_floor
+        self.estimators = estimators
 
     def admits(self, peak: float) -> bool:
         """Whether a bundle of this peak may be given (NaN, a robot's bid: yes)."""
@@ -67,7 +76,12 @@ class Admission:
     def peaks(self, index: int, now: float, plans: Sequence[Sequence[PlannedTask]]) -> list[float]:
         """The peak fatigue of human ``index`` over each plan of (walk s, loads, drawn work s) tasks that would
         follow its running task, at time ``now`` (a step of the master: the human's FMUs are at ``now``)."""
-        return self.shield.peaks(self._humans[index], self.plans(index, now, plans))
+        planned = self.plans(index, now, plans)
+        if self.estimators is not None:
+            human = self._humans[index]
+            projected = [[(rest, human.project(loads), work) for rest, loads, work in plan] for plan in planned]
+            return self.estimators[index].peaks(projected, self.shield.config.quantile)
+        return self.shield.peaks(self._humans[index], planned)
 
     def plans(self, index: int, now: float, plans: Sequence[Sequence[PlannedTask]]) -> list[list[PlannedTask]]:
         """Each plan as the master will execute it, after human ``index``'s running task: (rest s, loads, loaded

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -56,6 +56,7 @@ if TYPE_CHECKING:
     from fatigue_auction.fmus.span import SpanStepper
     from fatigue_auction.twin.cell import Cell
     from fatigue_auction.twin.episode_log import CycleTimer
+    from fatigue_auction.twin.estimator import ParticleFilter
     from fatigue_auction.twin.watch import Watch
 
 __all__ = ["Episode", "EpisodeOptions"]
@@ -150,6 +151,7 @@ class Episode:
         # The model the allocation (bids, the shield) judges each human by: the human itself, or under a
         # parameter spread a model with its own parameters (shield.model) and its own state (set up in _open).
         self.models: dict[int, HumanFatigue] = self.humans
+        self.estimators: dict[int, ParticleFilter] | None = None  # the estimated shield's, per human
         self.log = EpisodeLog(self.cycles)
         self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
         self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
@@ -194,7 +196,12 @@ class Episode:
                 model_factors = shield_cfg.model_multipliers(spread, worse_when(self.scenario, o.fatigue_fmu, names))
         # The least fatigue a human can have: the project's FMUs' offset (a third-party FMU's is not known).
         floor_f = 0.0 if self.options.fatigue_fmu else self.human_cfg.fatigue_start
-        admission = None if self.shield is None else Admission(self.shield, self.floor, self.models, floor_f)
+        estimated = self.shield is not None and self.shield.config.model == "estimated"
+        if estimated:
+            self.estimators = {}
+        admission = (
+            None if self.shield is None else Admission(self.shield, self.floor, self.models, floor_f, self.estimators)
+        )
         inputs = RoundInputs(self.floor, cell, self.models, admission)
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
@@ -227,6 +234,8 @@ class Episode:
                         load_factor=self._load_factor[agent.slot],
                         multipliers=model_factors,
                     )
+        if estimated:
+            self._open_estimators(spread.cv)
         if self.shield is not None:  # any FMU: its fatigue at the start is where it stays at rest
             start = max(op.fatigue for op in self.humans.values())
             self.shield.config.check_limit(
@@ -257,6 +266,34 @@ class Episode:
             self.log,
             self.plugged,
         )
+
+    def _open_estimators(self, cv: float) -> None:
+        """The estimated shield's particle filter per human, its prior the spread around the nominal model's
+        parameters (read from the model's units), its start each region's MF; and the wearable's noise."""
+        from fatigue_auction.fmus.bound_3ccr import parameters_of, state_of
+        from fatigue_auction.twin.estimator import Nominal, ObservationConfig, ParticleFilter
+        from fatigue_auction.twin.scenario_check import check_estimated
+
+        check_estimated(self.scenario, self.options.fatigue_fmu)
+
+        self.observation = self.scenario.section("observation", ObservationConfig)
+        # Its own stream of the episode's seed (the workflow's is the first, the spread's the second).
+        self._observe_rng = np.random.default_rng(np.random.SeedSequence(self.options.seed).spawn(3)[2])
+        self._observe_every = self.observation.every(self.h)
+        assert self.estimators is not None
+        for index, model in self.models.items():
+            nominal = {}
+            for region, unit in model.units.items():
+                p = parameters_of(unit)
+                nominal[region] = Nominal(p.F, p.R, p.r, p.fatigue_offset, p.rest_threshold)
+            mf0 = {region: state_of(unit).MF for region, unit in model.units.items()}
+            self.estimators[index] = ParticleFilter(nominal, mf0, cv, self.observation, self._observe_rng)
+
+    def _measure(self, index: int, fatigue: Mapping[str, float]) -> None:
+        """The wearable's measurement of human ``index``'s regions (``fatigue``, the truth), given to its filter."""
+        assert self.estimators is not None
+        noise = self._observe_rng.standard_normal(len(fatigue)) * self.observation.noise_sd
+        self.estimators[index].update({r: f + e for (r, f), e in zip(fatigue.items(), noise, strict=True)})
 
     def _stepped(self) -> list[HumanFatigue]:
         """The humans, then their models where those are their own."""
@@ -362,14 +399,23 @@ class Episode:
         robots, humans = floor.dispatch(t, fatigue)
         loads = floor.load_changes()
         separate = self.models is not self.humans
+        estimators = self.estimators
         for index, task_loads in loads.items():
             self.humans[index].set_loads(task_loads)
             if separate:  # the model predicts from the loads the human is given
                 self.models[index].set_loads(task_loads)
+            if estimators is not None:
+                estimators[index].set_loads(self.humans[index].project(task_loads))
         timer.lap("bidding")
         # 4. step
         for op in self._stepped() if separate else self.humans.values():
             op.step(self.h)
+        if estimators is not None:
+            measured = (cycle + 1) % self._observe_every == 0
+            for index, est in estimators.items():
+                est.advance(self.h)
+                if measured:
+                    self._measure(index, self.humans[index].region_fatigue())
         timer.lap("fmu")
         still_before = cell.still_steps_taken
         obs = cell.advance(
@@ -418,6 +464,8 @@ class Episode:
         values = stepper.step(h, limit, colours)  # steps x units, human after human (then the models)
         if self.models is not self.humans:
             values = values[:, : sum(len(op.units) for op in self.humans.values())]
+        if self.estimators is not None:  # the filters step by step too, measured where the wearable measures
+            self._span_estimators(first, values)
         steps = len(values)
         fmu_done = time.perf_counter()
         obs = cell.skip_still(h, steps)
@@ -436,6 +484,24 @@ class Episode:
             first, fmu=fmu_done - started, cell=cell_done - fmu_done, logging=time.perf_counter() - cell_done
         )
         return steps
+
+    def _span_estimators(self, first: int, values: np.ndarray) -> None:
+        """The filters over a span's steps (their loads unchanged), given the wearable's measurements of the
+        humans' fatigue in ``values`` (steps x units, human after human) at the cycles it measures: step after
+        step and human after human, as cycle by cycle, so that the noise and the resampling draw the same."""
+        assert self.estimators is not None
+        h, every, start = self.h, self._observe_every, 0
+        columns = []
+        for index in self.estimators:
+            regions = list(self.humans[index].units)
+            columns.append((index, regions, slice(start, start + len(regions))))
+            start += len(regions)
+        for k in range(len(values)):
+            measured = (first + k + 1) % every == 0
+            for index, regions, cols in columns:
+                self.estimators[index].advance(h)
+                if measured:
+                    self._measure(index, dict(zip(regions, values[k, cols].tolist(), strict=True)))
 
     def _logged_fatigue(self) -> tuple[dict[str, float], float, list[float] | None]:
         """Per region, overall and per human, the fatigue the cycle log records: with several humans, per

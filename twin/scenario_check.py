@@ -18,6 +18,7 @@ from fatigue_auction.twin.episode_config import (
     HumanConfig,
     OracleConfig,
 )
+from fatigue_auction.twin.estimator import ObservationConfig
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale, spread_names, worse_when
 from fatigue_auction.twin.layout import CellLayout
 from fatigue_auction.twin.pfl import PflParams
@@ -37,6 +38,7 @@ SECTIONS = (
     ("auction", BidWeights),
     ("bids", BidConfig),
     ("breaks", BreaksConfig),
+    ("observation", ObservationConfig),
 )
 
 
@@ -87,7 +89,26 @@ def check_shield(scenario: Scenario, suffix: bool, fatigue_fmu: str | None = Non
     project's fatigue model, its limit against ``human.fatigue_start``, the offset every project FMU's fatigue
     starts at and never falls below (a third-party FMU's own start value is checked when an episode opens it)."""
     shield = scenario.section("shield", ShieldConfig)
+    if suffix or shield.enabled:
+        check_estimated(scenario, fatigue_fmu)
     if (suffix or shield.enabled) and not fatigue_fmu:
         red_min = scenario.section("semaphore", SemaphoreConfig).red_min
         offset = scenario.section("human", HumanConfig).fatigue_start
         shield.check_limit(red_min, offset, "human.fatigue_start", scenario.source)
+
+
+def check_estimated(scenario: Scenario, fatigue_fmu: str | None = None) -> None:
+    """The estimated shield's needs (``shield.model = "estimated"``): a wearable that measures
+    (``observation.rate_hz`` > 0) and the project's 3CC-r model, whose parameters its particle filter estimates."""
+    observation = scenario.section("observation", ObservationConfig)
+    if scenario.section("shield", ShieldConfig).model != "estimated":
+        return
+    if fatigue_fmu or scenario.data["fatigue"]["model"] != "3ccr":
+        raise ScenarioError(
+            f"{scenario.source}: shield.model: 'estimated' estimates the 3CC-r model's F, R and r: it needs "
+            f"fatigue.model = '3ccr' and no third-party FMU"
+        )
+    if not observation.rate_hz > 0:
+        raise ScenarioError(
+            f"{scenario.source}: observation.rate_hz: the estimated shield needs a wearable that measures (rate_hz > 0)"
+        )

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 SUFFIX = "+shield"
 MODES = ("lookahead", "certified")
-MODELS = ("nominal", "conservative")
+MODELS = ("nominal", "conservative", "estimated")
 
 
 @dataclass(frozen=True)
@@ -42,8 +42,10 @@ class ShieldConfig:
     mode: Literal["lookahead", "certified"]
     tail_max_s: float  # the look-ahead's rest after a plan lasts while the fatigue rises, at most this long
     # The model the shield and the bids judge a human by, under a parameter spread (see model_multipliers).
-    model: Literal["nominal", "conservative"] = "nominal"
-    quantile: float = 0.95  # "conservative": the spread's quantile each parameter takes, on its worse side
+    model: Literal["nominal", "conservative", "estimated"] = "nominal"
+    # "conservative": the spread's quantile each parameter takes, on its worse side; "estimated": the quantile
+    # of a plan's peak over the particle filter's particles that must stay under the limit
+    quantile: float = 0.95
 
     def __post_init__(self) -> None:
         require(self.threshold == "red" or 0 < self.threshold <= 1, "threshold", 'must be in (0, 1] or "red"')
@@ -52,12 +54,17 @@ class ShieldConfig:
         require(0 < self.tail_max_s < math.inf, "tail_max_s", "must be a finite number of seconds > 0")
         require(self.model in MODELS, "model", f"must be one of {', '.join(MODELS)}")
         require(0.5 <= self.quantile < 1, "quantile", "must be in [0.5, 1): the worse side of the median")
+        require(
+            not (self.model == "estimated" and self.mode == "certified"),
+            "model",
+            "'estimated' checks a plan by its particles' look-ahead: use shield.mode = 'lookahead'",
+        )
 
     def model_multipliers(self, spread: ParameterSpread, worse: Mapping[str, str]) -> dict[str, float]:
         """The multiplier of each spread parameter in the model: 1 (nominal), or (conservative) the spread's
         ``quantile`` where a higher value tires faster and its ``1 - quantile`` where a lower one does
         (``worse``: parameter -> "higher" or "lower")."""
-        if self.model == "nominal":
+        if self.model != "conservative":  # (the estimated shield's bids: the nominal model)
             return dict.fromkeys(worse, 1.0)
         high, low = spread.quantile(self.quantile), spread.quantile(1.0 - self.quantile)
         return {n: high if way == "higher" else low for n, way in worse.items()}

@@ -147,3 +147,36 @@ def test_a_conservative_model_of_a_third_party_fmu_is_refused_naming_the_key():
         check_scenario(load_scenario().with_overrides({"shield.model": "oracle"}))
     with pytest.raises(ScenarioError, match=r"shield\.quantile: must be in \[0\.5, 1\)"):
         check_scenario(load_scenario().with_overrides({"shield.quantile": 1.0}))
+
+
+ESTIMATED = SHIFT.with_overrides(
+    {"human.parameter_spread.cv": 0.3, "shield.model": "estimated", "observation.rate_hz": 1.0}
+)
+
+
+def test_the_estimated_shield_gives_the_same_episode_in_both_engines():
+    """The filters step and measure in a still span as cycle by cycle (the same noise, the same resampling)."""
+    step, _ = _driven(_episode(ESTIMATED, "step"), lambda ep: None)
+    ep = _episode(ESTIMATED, "event")
+    event, _ = _driven(ep, lambda ep: None)
+    assert ep.cycles_spanned > 0.2 * ep.cycles
+    assert [name for name in step if not step[name].equals(event[name])] == []
+
+
+def test_at_30_percent_spread_the_nominal_shield_breaks_the_limit_and_the_estimated_one_holds_it():
+    """A seeded case (seed 2, 300 s of the shift cell, limit 0.26): the human's drawn parameters tire it faster
+    than the table's, which the nominal model does not see; the filter learns it from the wearable."""
+    peaks = {}
+    for model in ("nominal", "estimated"):
+        tables, _ = _driven(_episode(ESTIMATED.with_overrides({"shield.model": model})), lambda ep: None)
+        peaks[model] = max(tables["cycles"].column("fatigue").to_pylist())
+    assert peaks["nominal"] > 0.26 >= peaks["estimated"]
+
+
+def test_the_estimated_shield_needs_a_wearable_and_the_3ccr_model():
+    with pytest.raises(ScenarioError, match=r"observation\.rate_hz: the estimated shield needs a wearable"):
+        check_scenario(ESTIMATED.with_overrides({"observation.rate_hz": 0.0}), EpisodeOptions(method="paper+shield"))
+    with pytest.raises(ScenarioError, match=r"shield\.model: 'estimated' estimates the 3CC-r"):
+        check_scenario(ESTIMATED.with_overrides({"fatigue.model": "ma"}), EpisodeOptions(method="paper+shield"))
+    with pytest.raises(ScenarioError, match=r"shield\.model: 'estimated' checks a plan by its particles"):
+        check_scenario(ESTIMATED.with_overrides({"shield.mode": "certified"}))
