@@ -12,6 +12,12 @@ arrivals, breaks) with the oracle on every auction and auctions on events, it me
 - the cost split per part for both engines (mean wall seconds per simulated hour): FMU, the cell's moving
   steps and its still ones (a still span counts as still), bidding, allocators, oracle, logging.
 
+- ``shield_models``: the cost of the shield's model under a 30 % parameter spread (``paper+shield``, the
+  oracle off): per model (nominal, conservative, estimated: the particle filters), wall ms per auction round
+  and per part (the filters' process and measurements are in ``fmu``, their look-ahead in ``bidding``), and
+  the estimated shield's wall time over the nominal one's, the runs alternating (``--only shield-models``
+  runs this part alone).
+
 Every pair of runs writes the same episode tables (checked here too). Last line: one JSON object.
 """
 
@@ -113,6 +119,40 @@ def compare(scenario, cycles: int, repeats: int, seed: int) -> dict:
     }
 
 
+MODELS = ("nominal", "conservative", "estimated")
+
+
+def shield_models(scenario, cycles: int, repeats: int, seed: int) -> dict:
+    """paper+shield under a 30 % spread with each shield model, alternately: ms per round (whole episode and
+    per part) and the estimated over the nominal wall time."""
+    spread = scenario.with_overrides({"human.parameter_spread.cv": 0.3, "observation.rate_hz": 1.0})
+    walls: dict[str, list[float]] = {m: [] for m in MODELS}
+    per_round: dict[str, list[dict[str, float]]] = {m: [] for m in MODELS}
+    rounds: dict[str, int] = {}
+    for _ in range(repeats):
+        for model in MODELS:
+            ep = Episode(
+                spread.with_overrides({"shield.model": model}),
+                EpisodeOptions(method="paper+shield", seed=seed, cycles=cycles, cadence="event", oracle="off"),
+            )
+            t0 = time.perf_counter()
+            log = ep.run()
+            walls[model].append(time.perf_counter() - t0)
+            rounds[model] = max(1, log.n_rounds)
+            split = {part: float(us.sum()) / 1e3 / rounds[model] for part, us in log.timings.items()}
+            per_round[model].append({"total": 1e3 * walls[model][-1] / rounds[model], **split})
+    ratios = [e / n for e, n in zip(walls["estimated"], walls["nominal"], strict=True)]
+    return {
+        "rounds": rounds,
+        "ms_per_round": {
+            m: {part: round(statistics.median(r[part] for r in runs), 2) for part in runs[0]}
+            for m, runs in per_round.items()
+        },
+        "estimated_over_nominal": round(statistics.median(ratios), 2),
+        "estimated_over_nominal_range": [round(min(ratios), 2), round(max(ratios), 2)],
+    }
+
+
 def machine() -> str:
     cpu = (
         next(
@@ -136,9 +176,23 @@ def main() -> None:
     parser.add_argument("--hours", type=float, default=1.0, help="simulated hours of the compared episode")
     parser.add_argument("--shift-hours", type=float, default=8.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--only", choices=["all", "shield-models"], default="all")
+    parser.add_argument("--model-hours", type=float, default=0.25, help="simulated hours of the shield-model runs")
     args = parser.parse_args()
     shift, study = load_scenario(args.scenario), load_scenario()
     cycles = round(args.hours * HOUR)
+    models = shield_models(shift, round(args.model_hours * HOUR), args.repeats, args.seed)
+    print(f"machine: {machine()}")
+    print(
+        f"\nshield models under a 30 % spread ({args.scenario}, paper+shield, {args.model_hours:g} h, "
+        f"{args.repeats} runs each, alternating): estimated / nominal wall {models['estimated_over_nominal']} "
+        f"(range {models['estimated_over_nominal_range'][0]}-{models['estimated_over_nominal_range'][1]})"
+    )
+    for model, split in models["ms_per_round"].items():
+        print(f"  {model:13s} {models['rounds'][model]:5d} rounds, ms per round: {split}")
+    if args.only == "shield-models":
+        print(json.dumps({"shield_models": models, "scenario": args.scenario, "machine": machine()}))
+        return
     episode(shift, "event", 600, 0)  # warm-up: numba kernels, FMU build, the cell's IK and moves
     episode(study, "event", 600, 0)
 
@@ -151,7 +205,6 @@ def main() -> None:
             write_parquet(table, Path(tmp) / f"{name}.parquet")
             sizes[name] = round((Path(tmp) / f"{name}.parquet").stat().st_size / 1e6, 2)
 
-    print(f"machine: {machine()}")
     for label, c in ((f"{args.scenario}, {args.hours:g} h", shift_cmp), (f"study cell, {args.hours:g} h", study_cmp)):
         print(
             f"\n{label}: step {c['step_s']} s, event {c['event_s']} s, step/event {c['ratio']} "
@@ -182,6 +235,7 @@ def main() -> None:
                     "shift": shift_cmp["s_per_hour_by_part"],
                     "study": study_cmp["s_per_hour_by_part"],
                 },
+                "shield_models": models,
                 "scenario": args.scenario,
                 "hours": args.hours,
                 "shift_hours": args.shift_hours,
