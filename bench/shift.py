@@ -181,6 +181,8 @@ def main() -> None:
     args = parser.parse_args()
     shift, study = load_scenario(args.scenario), load_scenario()
     cycles = round(args.hours * HOUR)
+    episode(shift, "event", 600, 0)  # warm-up: numba kernels, FMU build, the cell's IK and moves
+    episode(study, "event", 600, 0)
     models = shield_models(shift, round(args.model_hours * HOUR), args.repeats, args.seed)
     print(f"machine: {machine()}")
     print(
@@ -193,8 +195,6 @@ def main() -> None:
     if args.only == "shield-models":
         print(json.dumps({"shield_models": models, "scenario": args.scenario, "machine": machine()}))
         return
-    episode(shift, "event", 600, 0)  # warm-up: numba kernels, FMU build, the cell's IK and moves
-    episode(study, "event", 600, 0)
 
     shift_cmp = compare(shift, cycles, args.repeats, args.seed)
     study_cmp = compare(study, cycles, args.repeats, args.seed)
