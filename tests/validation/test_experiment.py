@@ -394,10 +394,37 @@ def test_the_report_command_writes_an_experiment_s_comparison(tiny, cli):
     assert code == 2 and "always" in err
 
 
-@pytest.mark.parametrize("name", ["example.toml", "study.toml", "shift.toml", "shift-pilot.toml"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "example.toml",
+        "study.toml",
+        "shift.toml",
+        "shift-pilot.toml",
+        "shift-robustness.toml",
+        "shift-robustness-pilot.toml",
+    ],
+)
 def test_every_bundled_design_is_valid(name):
     """Each design of experiments/ loads and plans its cells (checked, not run)."""
     from fatigue_auction.validation.campaign.experiment import load_design
 
     design = load_design(bundled(name))
     assert design.cells
+
+
+def test_the_robustness_design_crosses_spread_model_and_demand():
+    from fatigue_auction.validation.campaign.experiment import load_design
+
+    design = load_design(bundled("shift-robustness.toml"))
+    levels = {
+        (c.overrides["human.parameter_spread.cv"], c.overrides["shield.model"], c.overrides["workflow.demand"])
+        for c in design.cells
+    }
+    assert levels == {
+        (cv, model, demand)
+        for cv in (0.0, 0.1, 0.2, 0.3)
+        for model in ("nominal", "conservative", "estimated")
+        for demand in (1.0, 1.5)
+    }
+    assert all(c.overrides["observation.rate_hz"] == 1.0 for c in design.cells)
