@@ -35,6 +35,8 @@ class ModelSpec:
     start_parameter: str
     rate_parameter: str
     parameters: Mapping[str, ParameterType]
+    spread: Mapping[str, str]  # parameter a per-person spread draws -> the variable its value in use is read from
+    worse_when: Mapping[str, str]  # spread parameter -> "higher" or "lower": the side that tires a person faster
 
     def unit_parameters(self, region: str, fatigue_start: float, rate_scale: float) -> dict[str, Any]:
         """The parameters of an instance for ``region`` that starts at ``fatigue_start`` with its fatigue rate
@@ -86,6 +88,13 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
         stray = [p for p in entry["custom_parameters"] if p not in params]
         if stray or (entry["custom_parameters"] and not region):
             raise ValueError(f"{where}: custom_parameters need a region_parameter and must be among its parameters")
+        spread = dict(entry.get("spread", {}))
+        odd = [p for p, var in spread.items() if p not in params or params[p] != "float" or not isinstance(var, str)]
+        if odd:
+            raise ValueError(f"{where}: spread: {', '.join(odd)} must be Float parameters, each naming a variable")
+        worse = dict(entry.get("worse_when", {}))
+        if set(worse) != set(spread) or not set(worse.values()) <= {"higher", "lower"}:
+            raise ValueError(f'{where}: worse_when: must give each spread parameter "higher" or "lower"')
         models[name] = ModelSpec(
             name,
             HERE / entry["folder"],
@@ -97,6 +106,8 @@ def load_models(path: str | Path = TABLE) -> dict[str, ModelSpec]:
             entry["start_parameter"],
             entry["rate_parameter"],
             params,
+            spread,
+            worse,
         )
     return models
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -57,6 +57,7 @@ if TYPE_CHECKING:
     from fatigue_auction.fmus.span import SpanStepper
     from fatigue_auction.twin.cell import Cell
     from fatigue_auction.twin.episode_log import CycleTimer
+    from fatigue_auction.twin.estimator import ParticleFilter
     from fatigue_auction.twin.watch import Watch
 
 __all__ = ["Episode", "EpisodeOptions"]
@@ -106,6 +107,7 @@ class _Observed:
     fatigue: dict[int, float]
     colours: list[int]
     pending: list[int]
+    judged: dict[int, float]  # each human's fatigue as the allocation sees it: its model's (the human's own)
     n_bids: int = 0
 
 
@@ -147,6 +149,10 @@ class Episode:
         self.agents = agents_of(self.agents_cfg.humans, self.agents_cfg.robots)
         self.cell: Cell | None = None
         self.humans: dict[int, HumanFatigue] = {}
+        # The model the allocation (bids, the shield) judges each human by: the human itself, or under a
+        # parameter spread a model with its own parameters (shield.model) and its own state (set up in _open).
+        self.models: dict[int, HumanFatigue] = self.humans
+        self.estimators: dict[int, ParticleFilter] | None = None  # the estimated shield's, per human
         self.log = EpisodeLog(self.cycles)
         self._colours_before: list[int] | None = None  # the humans' colours the last cycle observed
         self._freed = True  # an agent finished in the last cycle (the first cycle auctions)
@@ -159,7 +165,7 @@ class Episode:
         seeds = np.random.SeedSequence(self.options.seed).spawn(1)
         self.workflow = Workflow(self.workflow_cfg, np.random.default_rng(seeds[0]))
         self.window = RoundWindow(self.window_cfg, self.workflow)
-        from fatigue_auction.twin.fatigue_setup import human_fatigue
+        from fatigue_auction.twin.fatigue_setup import human_fatigue, spread_names, worse_when
 
         warm_up()  # the allocators' compiled kernels load (or compile) here, not inside the first timed round
         if self.options.gui:
@@ -179,11 +185,26 @@ class Episode:
             cell,
             cell.reset(self.options.seed),
         )
+        o = self.options
+        # Per human, the draws of the scenario's parameter spread (none without one: the nominal person).
+        names = spread_names(self.scenario, o.fatigue_fmu)
+        spread = self.human_cfg.parameter_spread
+        self.parameter_draws = spread.multipliers(o.seed, self.agents_cfg.humans, names)
+        shield_cfg = self.scenario.section("shield", ShieldConfig)
+        model_factors = None  # the nominal model's: the table's parameters
+        if names:
+            self.models = {}
+            if shield_cfg.model == "conservative":
+                model_factors = shield_cfg.model_multipliers(spread, worse_when(self.scenario, o.fatigue_fmu, names))
         # The least fatigue a human can have: the project's FMUs' offset (a third-party FMU's is not known).
         floor_f = 0.0 if self.options.fatigue_fmu else self.human_cfg.fatigue_start
-        admission = None if self.shield is None else Admission(self.shield, self.floor, self.humans, floor_f)
-        inputs = RoundInputs(self.floor, cell, self.humans, admission)
-        o = self.options
+        estimated = self.shield is not None and self.shield.config.model == "estimated"
+        if estimated:
+            self.estimators = {}
+        admission = (
+            None if self.shield is None else Admission(self.shield, self.floor, self.models, floor_f, self.estimators)
+        )
+        inputs = RoundInputs(self.floor, cell, self.models, admission)
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
                 self.humans[agent.index] = human_fatigue(
@@ -198,7 +219,25 @@ class Episode:
                     interface=o.fmi_interface,
                     strict=o.strict_fmu,
                     load_factor=self._load_factor[agent.slot],
+                    multipliers=self.parameter_draws[agent.slot] if names else None,
                 )
+                if names:  # the model: the table's parameters (or the conservative ones), its own state
+                    self.models[agent.index] = human_fatigue(
+                        self.scenario,
+                        self.workflow_cfg.regions,
+                        self.human_cfg.fatigue_start,
+                        o.fatigue_fmu,
+                        o.fmu_map,
+                        o.isolate_fmu,
+                        name=f"{agent.id}:model",
+                        fmu_params=o.fmu_params,
+                        interface=o.fmi_interface,
+                        strict=o.strict_fmu,
+                        load_factor=self._load_factor[agent.slot],
+                        multipliers=model_factors,
+                    )
+        if estimated:
+            self._open_estimators(spread.cv)
         if self.shield is not None:  # any FMU: its fatigue at the start is where it stays at rest
             start = max(op.fatigue for op in self.humans.values())
             self.shield.config.check_limit(
@@ -207,8 +246,9 @@ class Episode:
         if self.engine == "event":
             from fatigue_auction.fmus.span import SpanStepper
 
+            # The models (if any) after the humans: stepped with them, their colours only end a span early.
             self._stepper = SpanStepper(
-                [list(op.units.values()) for op in self.humans.values()],
+                [list(op.units.values()) for op in self._stepped()],
                 self.semaphore.green_max,
                 self.semaphore.red_min,
             )
@@ -229,10 +269,44 @@ class Episode:
             self.plugged,
         )
 
+    def _open_estimators(self, cv: float) -> None:
+        """The estimated shield's particle filter per human, its prior the spread around the nominal model's
+        parameters (read from the model's units), its start each region's MF; and the wearable's noise."""
+        from fatigue_auction.fmus.bound_3ccr import parameters_of, state_of
+        from fatigue_auction.twin.estimator import Nominal, ObservationConfig, ParticleFilter
+        from fatigue_auction.twin.scenario_check import check_estimated
+
+        check_estimated(self.scenario, self.options.fatigue_fmu)
+
+        self.observation = self.scenario.section("observation", ObservationConfig)
+        # Its own stream of the episode's seed (the workflow's is the first, the spread's the second).
+        self._observe_rng = np.random.default_rng(np.random.SeedSequence(self.options.seed).spawn(3)[2])
+        self._observe_every = self.observation.every(self.h)
+        assert self.estimators is not None
+        for index, model in self.models.items():
+            nominal = {}
+            for region, unit in model.units.items():
+                p = parameters_of(unit)
+                nominal[region] = Nominal(p.F, p.R, p.r, p.fatigue_offset, p.rest_threshold)
+            mf0 = {region: state_of(unit).MF for region, unit in model.units.items()}
+            self.estimators[index] = ParticleFilter(nominal, mf0, cv, self.observation, self._observe_rng)
+
+    def _measure(self, index: int, fatigue: Mapping[str, float]) -> None:
+        """The wearable's measurement of human ``index``'s regions (``fatigue``, the truth), given to its filter."""
+        assert self.estimators is not None
+        noise = self._observe_rng.standard_normal(len(fatigue)) * self.observation.noise_sd
+        self.estimators[index].update({r: f + e for (r, f), e in zip(fatigue.items(), noise, strict=True)})
+
+    def _stepped(self) -> list[HumanFatigue]:
+        """The humans, then their models where those are their own."""
+        humans = list(self.humans.values())
+        return humans if self.models is self.humans else humans + list(self.models.values())
+
     def close(self, failed: bool = False) -> None:
-        for op in self.humans.values():
+        for op in self._stepped():
             op.close()
         self.humans = {}
+        self.models = self.humans
         if self.cell is not None:
             if failed or self.options.gui:
                 self.cell.close()
@@ -264,7 +338,7 @@ class Episode:
                     opened = self._observe(cycle)
                     if opened.pending:
                         step = self.allocation
-                        round_ = step.open_round(cycle, opened.t, opened.fatigue, opened.pending, opened.timer, False)
+                        round_ = step.open_round(cycle, opened.t, opened.judged, opened.pending, opened.timer, False)
                         if isinstance(round_, OpenRound):
                             round_ = step.close_round(round_, (yield round_))
                         assignment, opened.n_bids = round_
@@ -291,7 +365,7 @@ class Episode:
         opened = self._observe(cycle)
         if opened.pending:
             assignment, opened.n_bids = self.allocation.allocate(
-                cycle, opened.t, opened.fatigue, opened.pending, opened.timer
+                cycle, opened.t, opened.judged, opened.pending, opened.timer
             )
             self.floor.assign(assignment)
         return self._finish(cycle, opened)
@@ -316,7 +390,9 @@ class Episode:
             or breaks_changed
             or self.window.due()
         )
-        return _Observed(t, timer, fatigue, colours, self.window.tasks(self.workflow.pending()) if due else [])
+        judged = fatigue if self.models is self.humans else {i: m.fatigue for i, m in self.models.items()}
+        pending = self.window.tasks(self.workflow.pending()) if due else []
+        return _Observed(t, timer, fatigue, colours, pending, judged)
 
     def _finish(self, cycle: int, opened: _Observed) -> bool:
         """Steps 3 to 6 of a cycle (act, step, complete, log), after its round; True when it was quiet."""
@@ -326,12 +402,24 @@ class Episode:
         # 3. act
         robots, humans = floor.dispatch(t, fatigue)
         loads = floor.load_changes()
+        separate = self.models is not self.humans
+        estimators = self.estimators
         for index, task_loads in loads.items():
             self.humans[index].set_loads(task_loads)
+            if separate:  # the model predicts from the loads the human is given
+                self.models[index].set_loads(task_loads)
+            if estimators is not None:
+                estimators[index].set_loads(self.humans[index].project(task_loads))
         timer.lap("bidding")
         # 4. step
-        for op in self.humans.values():
+        for op in self._stepped() if separate else self.humans.values():
             op.step(self.h)
+        if estimators is not None:
+            measured = (cycle + 1) % self._observe_every == 0
+            for index, est in estimators.items():
+                est.advance(self.h)
+                if measured:
+                    self._measure(index, self.humans[index].region_fatigue())
         timer.lap("fmu")
         still_before = cell.still_steps_taken
         obs = cell.advance(
@@ -368,6 +456,8 @@ class Episode:
         colours = [self.semaphore.colour(op.fatigue) for op in self.humans.values()]
         if colours != self._colours_before or self.window.due():  # cycle `first` auctions
             return 0
+        if self.models is not self.humans:  # the models' colours, to the stepper only
+            colours = colours + [self.semaphore.colour(m.fatigue) for m in self.models.values()]
         last = min(
             self.workflow.first_release_cycle(first, self.cycles, h),
             *(self.breaks.first_change_cycle(k, first, self.cycles, h) for k in range(self.agents_cfg.humans)),
@@ -375,7 +465,11 @@ class Episode:
         limit = cell.still_steps_ahead(h, last - first)
         if limit <= 0:
             return 0
-        values = stepper.step(h, limit, colours)  # steps x units, human after human
+        values = stepper.step(h, limit, colours)  # steps x units, human after human (then the models)
+        if self.models is not self.humans:
+            values = values[:, : sum(len(op.units) for op in self.humans.values())]
+        if self.estimators is not None:  # the filters step by step too, measured where the wearable measures
+            self._span_estimators(first, values)
         steps = len(values)
         fmu_done = time.perf_counter()
         obs = cell.skip_still(h, steps)
@@ -394,6 +488,24 @@ class Episode:
             first, fmu=fmu_done - started, cell=cell_done - fmu_done, logging=time.perf_counter() - cell_done
         )
         return steps
+
+    def _span_estimators(self, first: int, values: np.ndarray) -> None:
+        """The filters over a span's steps (their loads unchanged), given the wearable's measurements of the
+        humans' fatigue in ``values`` (steps x units, human after human) at the cycles it measures: step after
+        step and human after human, as cycle by cycle, so that the noise and the resampling draw the same."""
+        assert self.estimators is not None
+        h, every, start = self.h, self._observe_every, 0
+        columns = []
+        for index in self.estimators:
+            regions = list(self.humans[index].units)
+            columns.append((index, regions, slice(start, start + len(regions))))
+            start += len(regions)
+        for k in range(len(values)):
+            measured = (first + k + 1) % every == 0
+            for index, regions, cols in columns:
+                self.estimators[index].advance(h)
+                if measured:
+                    self._measure(index, dict(zip(regions, values[k, cols].tolist(), strict=True)))
 
     def _logged_fatigue(self) -> tuple[dict[str, float], float, list[float] | None]:
         """Per region, overall and per human, the fatigue the cycle log records: with several humans, per
