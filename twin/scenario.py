@@ -51,7 +51,8 @@ class Scenario:
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """The paper's scenario, or the file at ``path`` laid over it. A bare name (no folder, no ``.toml``)
-    names a scenario bundled in ``twin/scenarios/`` (``"cell_2x2"``)."""
+    names a scenario bundled in ``twin/scenarios/`` (``"cell_2x2"``). A file with a top-level ``extends``
+    (another scenario's bundled name or a .toml path relative to it) is laid over that scenario."""
     base = _read_toml(PAPER_SCENARIO)
     if path is None:
         return Scenario(base, "paper")
@@ -60,9 +61,39 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
             known = ", ".join(sorted(p.stem for p in BUNDLED.glob("*.toml")))
             raise ScenarioError(f"{path}: no such bundled scenario (bundled: {known}) and not a .toml file")
         path = BUNDLED / f"{path}.toml"
-    user = _read_toml(Path(path))
-    _overlay(base, user, str(path), ())
+    for layer, source in _chain(Path(path)):
+        _overlay(base, layer, source, ())
     return Scenario(base, str(path))
+
+
+# A scenario file's top-level key naming the scenario it is laid over (a bundled name, or a .toml path relative
+# to the file), so that a variant states only what differs from its parent (e.g. an older cell layout).
+EXTENDS = "extends"
+
+
+def _chain(path: Path) -> list[tuple[dict[str, Any], str]]:
+    """The files to lay over the paper's defaults, parent first: ``path`` and the scenarios it ``extends``."""
+    layers: list[tuple[dict[str, Any], str]] = []
+    seen: list[Path] = []
+    while True:
+        if path.resolve() in seen:
+            cycle = " -> ".join(str(p) for p in (*seen, path.resolve()))
+            raise ScenarioError(f"{path}: {EXTENDS}: the scenarios extend each other in a cycle ({cycle})")
+        seen.append(path.resolve())
+        data = _read_toml(path)
+        parent = data.pop(EXTENDS, None)
+        layers.append((data, str(path)))
+        if parent is None:
+            return layers[::-1]
+        if not isinstance(parent, str) or not parent:
+            raise ScenarioError(f"{path}: {EXTENDS}: must name a scenario (bundled, or a .toml file), got {parent!r}")
+        if parent.endswith(".toml"):
+            path = path.parent / parent
+        elif (BUNDLED / f"{parent}.toml").is_file():
+            path = BUNDLED / f"{parent}.toml"
+        else:
+            known = ", ".join(sorted(p.stem for p in BUNDLED.glob("*.toml")))
+            raise ScenarioError(f"{path}: {EXTENDS}: no bundled scenario '{parent}' (bundled: {known})")
 
 
 def _read_toml(path: Path) -> dict[str, Any]:

@@ -17,15 +17,16 @@ from fatigue_auction.twin.scenario import load_scenario
 from fatigue_auction.validation.analysis.metrics import contacts
 
 SHIFT = load_scenario("shift")
+FASTEN_ONLY = load_scenario("shift_fasten_only")  # the cell's first layout: robot 1 serves fasten only
 COLLISION = CYCLE_CLASSES.index("collision")
 INTENDED = CYCLE_CLASSES.index("intended_contact")
-# An episode in which, with the interlock trusting the commanded pose, threshold's robot 0 is sent home from
-# part_transfer and an operator reaches into its arm, still at the pose (from t = 985 s on).
+# An episode of the first layout in which, with the interlock trusting the commanded pose, threshold's robot 0 is
+# sent home from part_transfer and an operator reaches into its arm, still at the pose (from t = 985 s on).
 SEED, SHORT_S = 11, 1200.0
 
 
-def classes(method: str, seconds: float, seed: int = SEED) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    ep = Episode(SHIFT, EpisodeOptions(method=method, seed=seed, cycles=round(seconds * 10)))
+def classes(method: str, seconds: float, seed: int = SEED, scenario=SHIFT) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    ep = Episode(scenario, EpisodeOptions(method=method, seed=seed, cycles=round(seconds * 10)))
     cycles = ep.run().columns
     return np.asarray(cycles["cycle_class"]), cycles
 
@@ -47,11 +48,11 @@ def check_the_classes_against_the_distances(klass: np.ndarray, cycles: dict[str,
 
 
 def test_a_short_shift_of_threshold_has_no_collision_unless_the_interlock_trusts_commands(monkeypatch):
-    klass, cycles = classes("threshold", SHORT_S)
+    klass, cycles = classes("threshold", SHORT_S, scenario=FASTEN_ONLY)
     assert not np.any(klass == COLLISION)
     check_the_classes_against_the_distances(klass, cycles)
     trust_the_commanded_pose(monkeypatch)
-    klass, cycles = classes("threshold", SHORT_S)
+    klass, cycles = classes("threshold", SHORT_S, scenario=FASTEN_ONLY)
     assert np.count_nonzero(klass == COLLISION) > 0  # the park-then-dispatch contact of the issue
     check_the_classes_against_the_distances(klass, cycles)
 
@@ -77,8 +78,21 @@ def test_an_hour_of_every_method_has_no_collision(method, shield):
     check_the_classes_against_the_distances(klass, cycles)
 
 
+def test_a_short_shift_of_the_shared_layout_has_no_collision():
+    """The layout whose robots share the work: robot 1 does tasks at the stations it took over from robot 0
+    (part_transfer's, station_2, or pick's, station_4), not only fasten's, and nothing collides."""
+    ep = Episode(SHIFT, EpisodeOptions(method="threshold", seed=SEED, cycles=round(SHORT_S * 10)))
+    log = ep.run()
+    klass, cycles = np.asarray(log.columns["cycle_class"]), log.columns
+    assert not np.any(klass == COLLISION), np.asarray(cycles["t"])[klass == COLLISION][:5]
+    check_the_classes_against_the_distances(klass, cycles)
+    done = log.task_rows
+    by_robot1 = {t for t, a in zip(done["type"], done["agent_id"], strict=True) if a == "robot1"}
+    assert by_robot1 & {"station_2", "station_4"}, by_robot1
+
+
 @pytest.mark.slow
 def test_an_hour_of_threshold_collides_when_the_interlock_trusts_commands(monkeypatch):
     trust_the_commanded_pose(monkeypatch)
-    klass, _ = classes("threshold", 3600.0)
+    klass, _ = classes("threshold", 3600.0, scenario=FASTEN_ONLY)
     assert np.count_nonzero(klass == COLLISION) > 0
