@@ -11,10 +11,14 @@ look-ahead); this module only weighs them, so every decision can be explained te
 - ``paper_literal``: the study's formulas as printed and maximised, B_r = w1 tau + w2 e and
   B_h = w3 f_h + w4 c per task, summed over the bundle (tau and e normalised as above so the units meet).
   It gives a more fatigued human a higher bid, i.e. more work: kept to reproduce that finding.
+
+The ``paper_barrier`` method prices the design's human bids with a :class:`FatigueBarrier` as well: a cost of the
+bundle's predicted peak fatigue that rises without bound at the shield's limit, in the bid's fatigue term.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
@@ -79,6 +83,43 @@ class BidConfig:
         return [base + per_s * (w if (w := now - r) > 0.0 else 0.0) for r in ready_t]
 
 
+@dataclass(frozen=True)
+class BarrierConfig:
+    """The fatigue barrier of the ``paper_barrier`` method (the scenario's [barrier] section); its limit is the
+    shield's (``shield.threshold - shield.margin``), so that the priced and the enforced limit are one."""
+
+    weight: float  # the cost where the bundle's peak has gone 1 - 1/e (63 %) of the way from onset to limit
+    onset: float  # predicted peaks at or below it cost nothing
+
+    def __post_init__(self) -> None:
+        _check(math.isfinite(self.weight) and self.weight > 0, "weight", "must be finite and > 0")
+        _check(math.isfinite(self.onset) and 0 <= self.onset < 1, "onset", "must be in [0, 1)")
+
+    def at(self, limit: float) -> FatigueBarrier:
+        """The barrier up to the shield's ``limit``; a ValueError naming ``onset`` unless it lies below it."""
+        _check(self.onset < limit, "onset", f"must lie below the shield's limit {limit:g}, got {self.onset:g}")
+        return FatigueBarrier(self.weight, self.onset, limit)
+
+
+@dataclass(frozen=True)
+class FatigueBarrier:
+    """A cost on a human bundle's predicted peak fatigue p that rises without bound as p approaches ``limit``:
+    0 up to ``onset``, ``weight * ln((limit - onset) / (limit - p))`` between, infinite at and above the limit (a
+    bid that cannot win). A bundle's value (1.5 and more per task) then falls below zero, and below a robot's
+    bid, before its peak reaches the limit: the auction itself keeps the human under it."""
+
+    weight: float
+    onset: float
+    limit: float
+
+    def cost(self, peak: float) -> float:
+        if peak <= self.onset:
+            return 0.0
+        if not peak < self.limit:  # (NaN too: no peak known is no admissible bundle)
+            return math.inf
+        return self.weight * math.log((self.limit - self.onset) / (self.limit - peak))
+
+
 class PricedBid(NamedTuple):
     """One agent's bid on one bundle, with the terms that make it up (all >= 0)."""
 
@@ -119,14 +160,18 @@ def human_bid_valued(
     fatigue_after: Sequence[float],
     weights: BidWeights,
     config: BidConfig,
+    barrier: FatigueBarrier | None = None,
 ) -> PricedBid:
     """The human's bid on a bundle from the bundle's value (its tasks' summed values); ``fatigue_after[i]`` is the
-    predicted fatigue after its i-th task (one entry per task, unchecked)."""
+    predicted fatigue after its i-th task (one entry per task, unchecked). A ``barrier`` adds its cost of the
+    bundle's predicted peak (the largest ``fatigue_after``) to the fatigue term."""
     if config.model == "paper_literal":
         fatigue_term = weights.w3 * fatigue_now * len(complexity)
         complexity_term = weights.w4 * float(sum(complexity))
         return PricedBid(fatigue_term + complexity_term, (0.0, 0.0, 0.0, 0.0, fatigue_term, complexity_term))
     fatigue_term = weights.w3 * float(sum(fatigue_after))
+    if barrier is not None:
+        fatigue_term += barrier.cost(max(fatigue_after))
     complexity_term = weights.w4 * float(sum(complexity)) / 2.0
     return PricedBid(value - fatigue_term - complexity_term, (value, 0.0, 0.0, 0.0, fatigue_term, complexity_term))
 
@@ -139,13 +184,15 @@ def joint_bid_valued(
     fatigue_after: Sequence[float],
     weights: BidWeights,
     config: BidConfig,
+    barrier: FatigueBarrier | None = None,
 ) -> PricedBid:
     """A human and a robot's joint bid on one task: the task's value less the robot's costs (``robot``:
     :func:`robot_costs` of the whole joint time, its proximity term left out since the robot works beside its
     partner by design) and the human's (its fatigue after the joint work, at the joint mode's loads, and the
-    task's complexity). In the paper's literal model the two literal bids add up."""
+    task's complexity; with a ``barrier``, its cost too). In the paper's literal model the two literal bids add
+    up."""
     time_term, energy_term, _ = robot
-    human = human_bid_valued(value, complexity, fatigue_now, fatigue_after, weights, config)
+    human = human_bid_valued(value, complexity, fatigue_now, fatigue_after, weights, config, barrier)
     fatigue_term, complexity_term = human.terms[4], human.terms[5]
     if config.model == "paper_literal":
         return PricedBid(

@@ -26,6 +26,7 @@ from fatigue_auction.allocators.agents import AgentKind
 from fatigue_auction.allocators.bids import (
     BidConfig,
     BidWeights,
+    FatigueBarrier,
     PricedBid,
     human_bid_valued,
     joint_bid_valued,
@@ -197,8 +198,9 @@ class RoundBuilder:
     round where a bidder starts from its current place (``start_station`` None) is priced afresh.
     """
 
-    def __init__(self, weights: BidWeights, config: BidConfig) -> None:
+    def __init__(self, weights: BidWeights, config: BidConfig, barrier: FatigueBarrier | None = None) -> None:
         self.weights, self.config = weights, config
+        self.barrier = barrier  # a cost of each human bundle's predicted peak (the paper_barrier method's)
         self._key: tuple | None = None
         self._structure: _Structure | None = None
         # Per candidate_bundles input, its candidates: a new structure mostly regroups tasks seen before.
@@ -277,7 +279,7 @@ class RoundBuilder:
             won: list[_HumanBundle] = []  # this human's bundles that keep a bid
             for (bundle, duration), predicted in zip(fitting, after, strict=True):
                 bid = human_bid_valued(
-                    _value(values, bundle.positions), bundle.complexity, f_now, predicted, weights, config
+                    _value(values, bundle.positions), bundle.complexity, f_now, predicted, weights, config, self.barrier
                 )
                 if bid.bid > 0 and math.isfinite(bid.bid):
                     kept.append(bundle)
@@ -374,7 +376,14 @@ class RoundBuilder:
                 energy = bundle.travel_j + bundle.standby_w * (bundle.walk + work)
                 costs = robot_costs(duration, energy, (), weights, config)
                 bid = joint_bid_valued(
-                    values[bundle.positions[0]], costs, bundle.complexity, f_now, predicted, weights, config
+                    values[bundle.positions[0]],
+                    costs,
+                    bundle.complexity,
+                    f_now,
+                    predicted,
+                    weights,
+                    config,
+                    self.barrier,
                 )
                 if bid.bid > 0 and math.isfinite(bid.bid):
                     kept.append(bundle)

@@ -27,7 +27,7 @@ from fatigue_auction.allocators.bids import TERMS
 from fatigue_auction.allocators.round_builder import PlannedTask, RoundBuilder, RoundInstance
 from fatigue_auction.allocators.rules import fastest_assign, threshold_assign
 from fatigue_auction.twin.floor import Assignment
-from fatigue_auction.twin.methods import GREEDY, RULES
+from fatigue_auction.twin.methods import GREEDY, RULES, allocator_of
 
 if TYPE_CHECKING:
     from fatigue_auction.allocators.plugged import Plugged
@@ -153,7 +153,7 @@ class AllocationStep:
         the policy would choose without the shield is not known). Returns the queues and the number of bids."""
         cycle, t, rnd, unshielded, timer = opened.cycle, opened.t, opened.rnd, opened.unshielded, opened.timer
         inst = rnd.instance
-        method = self.method
+        method = allocator_of(self.method)  # (paper_barrier: paper's greedy, on its own bids)
         # The method's own allocator first (its latency is the one logged), then the other greedies.
         order = [method] + [g for g in GREEDY if g != method] if method in ALLOCATORS else list(GREEDY)
         greedy: dict[str, Allocation] = {}
@@ -222,7 +222,7 @@ class AllocationStep:
             incumbent = ALLOCATORS["local_search"](rnd.instance).winners
             checked, _ = self._oracle.check(rnd.instance, incumbent)
             return Allocation(np.asarray(checked.winners, dtype=np.int64), float(checked.objective))
-        return ALLOCATORS[self.method](rnd.instance)
+        return ALLOCATORS[allocator_of(self.method)](rnd.instance)
 
     def _log_proposals(
         self, cycle: int, full: RoundInstance, proposed: Allocation, shielded: RoundInstance, chosen: Allocation | None

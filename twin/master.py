@@ -44,7 +44,7 @@ from fatigue_auction.twin.episode_config import AgentsConfig, EpisodeConfig, Epi
 from fatigue_auction.twin.episode_log import EpisodeLog
 from fatigue_auction.twin.floor import Floor, agents_of
 from fatigue_auction.twin.human import HumanFatigue
-from fatigue_auction.twin.methods import plugged_allocator
+from fatigue_auction.twin.methods import barrier_of, plugged_allocator
 from fatigue_auction.twin.round_inputs import RoundInputs
 from fatigue_auction.twin.scenario import Scenario
 from fatigue_auction.twin.semaphore import COLOURS, SemaphoreConfig
@@ -131,6 +131,7 @@ class Episode:
         self.engine = options.engine or ("event" if self.cadence == "event" else "step")
         self.method, suffix = split_method(options.method)
         self.plugged = plugged_allocator(self.method, options.allocators)  # None: a built-in method
+        self.barrier = barrier_of(scenario, self.method)  # None: bids without the fatigue barrier
         shield = scenario.section("shield", ShieldConfig)
         # The shield, if the method's suffix or the scenario asks for it (twin/shield.py)
         self.shield = Shield(shield, self.semaphore.red_min, self.h) if suffix or shield.enabled else None
@@ -218,7 +219,7 @@ class Episode:
             o.method,
             self.floor,
             inputs,
-            RoundBuilder(self.weights, self.bids),
+            RoundBuilder(self.weights, self.bids, self.barrier),
             admission,
             make_oracle(o.oracle, self.method, self.oracle_cfg.time_limit_s),
             self.oracle_every,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+from fatigue_auction.allocators.bids import BarrierConfig, BidConfig, FatigueBarrier
 from fatigue_auction.allocators.plugged import (
     GROUP,
     Plugged,
@@ -15,12 +16,43 @@ from fatigue_auction.allocators.plugged import (
     plug,
     plug_target,
 )
+from fatigue_auction.twin.scenario import Scenario, ScenarioError
+from fatigue_auction.twin.semaphore import SemaphoreConfig
 from fatigue_auction.twin.shield import SUFFIX as SHIELD_SUFFIX
-from fatigue_auction.twin.shield import split_method
+from fatigue_auction.twin.shield import ShieldConfig, split_method
 
-METHODS = ("baseline", "fastest", "threshold", "paper", "los", "local_search", "lp_greedy", "exact")
+METHODS = ("baseline", "fastest", "threshold", "paper", "los", "local_search", "lp_greedy", "exact", "paper_barrier")
 RULES = ("baseline", "fastest", "threshold")  # the rule-based methods (allocators/baseline.py, rules.py)
 GREEDY = ("paper", "los", "local_search")  # run and logged on every round, whatever the method
+# Methods that run another method's allocator on rounds they price their own way: the method -> the allocator.
+# paper_barrier: paper's greedy on bids whose fatigue term adds the [barrier] cost (allocators/bids.py).
+PRICED = {"paper_barrier": "paper"}
+BARRIER = ("paper_barrier",)  # the methods whose human bids carry the fatigue barrier
+
+
+def allocator_of(method: str) -> str:
+    """The allocator a built-in auction method runs (its own name, or the one ``PRICED`` names)."""
+    return PRICED.get(method, method)
+
+
+def barrier_of(scenario: Scenario, method: str) -> FatigueBarrier | None:
+    """The fatigue barrier of ``method`` (without the shield's suffix) in ``scenario``: its [barrier] section up
+    to the shield's limit (shield.threshold - shield.margin, whether or not the shield is on), or None for a
+    method without one. A :class:`ScenarioError` naming the key for an onset at or above the limit, or bids of
+    the paper's literal model (which price no look-ahead)."""
+    if method not in BARRIER:
+        return None
+    config = scenario.section("barrier", BarrierConfig)
+    if scenario.section("bids", BidConfig).model != "fatigue_aware":
+        raise ScenarioError(
+            f"{scenario.source}: bids.model: the {method} method prices the fatigue_aware model's look-ahead, "
+            f"got '{scenario.data['bids']['model']}'"
+        )
+    limit = scenario.section("shield", ShieldConfig).limit(scenario.section("semaphore", SemaphoreConfig).red_min)
+    try:
+        return config.at(limit)
+    except ValueError as exc:
+        raise ScenarioError(f"{scenario.source}: barrier.{exc}") from None
 
 
 def check_method(name: str, plugged: Mapping[str, str] | None = None) -> None:

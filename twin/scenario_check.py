@@ -9,7 +9,7 @@ and the safety parameters are plain data. ``fatigue-auction scenario``, ``run`` 
 
 from __future__ import annotations
 
-from fatigue_auction.allocators.bids import BidConfig, BidWeights
+from fatigue_auction.allocators.bids import BarrierConfig, BidConfig, BidWeights
 from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_config import (
     AgentsConfig,
@@ -20,6 +20,7 @@ from fatigue_auction.twin.episode_config import (
 )
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale
 from fatigue_auction.twin.layout import CellLayout
+from fatigue_auction.twin.methods import barrier_of
 from fatigue_auction.twin.pfl import PflParams
 from fatigue_auction.twin.safety import SafetyParams
 from fatigue_auction.twin.scenario import Scenario, ScenarioError
@@ -36,6 +37,7 @@ SECTIONS = (
     ("oracle", OracleConfig),
     ("auction", BidWeights),
     ("bids", BidConfig),
+    ("barrier", BarrierConfig),
     ("breaks", BreaksConfig),
 )
 
@@ -59,6 +61,7 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     # Against the model table here; against the FMU's model description in the campaign's preflight.
     fmu_parameters(scenario, options.fatigue_fmu, options.fmu_params)
     check_shield(scenario, split_method(options.method)[1], options.fatigue_fmu)
+    barrier_of(scenario, split_method(options.method)[0])
     for task, tt in workflow.tasks.items():
         # The cell raises on an unknown station only when a task is dispatched there, mid-episode.
         if tt.human_station and tt.human_station not in layout.stations:
