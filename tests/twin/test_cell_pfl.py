@@ -96,8 +96,9 @@ def test_joint_work_needs_a_hand_over_point_clear_of_the_operator_and_near_its_w
     far = shift.with_overrides({"cell.handovers.part_transfer": "place"})
     with pytest.raises(ScenarioError, match=r"cell\.handovers\.part_transfer: 'place' is 0\.8\d\d m from"):
         check_scenario(far)
-    # The study's part-transfer pose (its tool 5 cm from the work point) puts the arm into the operator.
-    inside = shift.with_overrides({"cell.handovers.part_transfer": "part_transfer"})
+    # The study's part-transfer pose (its tool 5 cm from the work point; robot 0's in the cell's first layout)
+    # puts the arm into the operator.
+    inside = load_scenario("shift_fasten_only").with_overrides({"cell.handovers.part_transfer": "part_transfer"})
     check_scenario(inside)  # (plain data: the layout cannot tell; the cell measures it)
     with pytest.raises(ValueError, match=r"cell\.handovers\.part_transfer: robot 0 at 'part_transfer' comes within -"):
         Cell(inside)

@@ -19,15 +19,24 @@ H = 0.1
 STATIONS = ("station_1", "station_2", "station_3", "station_4", "station_5")
 
 
-def only(station: str, **overrides) -> Scenario:
-    """The shift scenario with tasks arriving at ``station`` only, every 5 s on average."""
+def only(station: str, scenario: str = "shift", **overrides) -> Scenario:
+    """The shift scenario (or its variant ``scenario``) with tasks arriving at ``station`` only, every 5 s on
+    average."""
     rates = {f"workflow.tasks.{s}.mean_interarrival_s": 5.0 if s == station else 0.0 for s in STATIONS}
-    return load_scenario("shift").with_overrides(rates | overrides)
+    return load_scenario(scenario).with_overrides(rates | overrides)
 
 
 @pytest.fixture(scope="module")
 def shift_cell():
     with Cell(load_scenario("shift")) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def fasten_only_cell():
+    """The cell's first layout, whose part-transfer pose is robot 0's, its tool 5 cm from the operator's work
+    point (the shared layout moved it behind robot 1)."""
+    with Cell(load_scenario("shift_fasten_only")) as c:
         yield c
 
 
@@ -49,11 +58,13 @@ def step(floor: Floor, cell: Cell, cycle: int, queues: dict[int, list[int]]) -> 
     return obs.cycle_class
 
 
-def test_a_robot_sent_home_holds_its_station_until_its_arm_is_home(shift_cell):
-    """Robot 0 does a part transfer task at its pose (its tool 5 cm from the operator's work point); then
-    operator 1 waits for the next one at that station: the robot is sent home, and the operator starts only
-    when the arm has arrived (counted home the moment it was sent, the operator was dispatched at once)."""
-    floor, workflow = floor_of(only("station_2"), shift_cell)
+def test_a_robot_sent_home_holds_its_station_until_its_arm_is_home(fasten_only_cell):
+    """In the first layout robot 0 does a part transfer task at its pose (its tool 5 cm from the operator's
+    work point); then operator 1 waits for the next one at that station: the robot is sent home, and the
+    operator starts only when the arm has arrived (counted home the moment it was sent, the operator was
+    dispatched at once)."""
+    shift_cell = fasten_only_cell
+    floor, workflow = floor_of(only("station_2", "shift_fasten_only"), shift_cell)
     human, robot = floor.agents[1], floor.agents[3]
     first = second = None
     started_with: tuple[str, ...] | None = None
