@@ -9,7 +9,7 @@ and the safety parameters are plain data. ``fatigue-auction scenario``, ``run`` 
 
 from __future__ import annotations
 
-from fatigue_auction.allocators.bids import BidConfig
+from fatigue_auction.allocators.bids import BarrierConfig, BidConfig
 from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_config import (
     AgentsConfig,
@@ -21,6 +21,7 @@ from fatigue_auction.twin.episode_config import (
 from fatigue_auction.twin.estimator import ObservationConfig
 from fatigue_auction.twin.fatigue_setup import fatigue_model, fmu_parameters, rate_scale, spread_names, worse_when
 from fatigue_auction.twin.layout import CellLayout
+from fatigue_auction.twin.methods import barrier_of
 from fatigue_auction.twin.pfl import PflParams
 from fatigue_auction.twin.round_window import auction_section
 from fatigue_auction.twin.safety import SafetyParams
@@ -37,6 +38,7 @@ SECTIONS = (
     ("semaphore", SemaphoreConfig),
     ("oracle", OracleConfig),
     ("bids", BidConfig),
+    ("barrier", BarrierConfig),
     ("breaks", BreaksConfig),
     ("observation", ObservationConfig),
 )
@@ -65,6 +67,7 @@ def check_scenario(scenario: Scenario, options: EpisodeOptions | None = None) ->
     if names and scenario.section("shield", ShieldConfig).model == "conservative":
         worse_when(scenario, options.fatigue_fmu, names)
     check_shield(scenario, split_method(options.method)[1], options.fatigue_fmu)
+    barrier_of(scenario, split_method(options.method)[0])
     for task, tt in workflow.tasks.items():
         # The cell raises on an unknown station only when a task is dispatched there, mid-episode.
         if tt.human_station and tt.human_station not in layout.stations:
