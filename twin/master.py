@@ -42,7 +42,7 @@ from fatigue_auction.twin.allocation import AllocationStep, OpenRound, make_orac
 from fatigue_auction.twin.breaks import BreaksConfig
 from fatigue_auction.twin.episode_config import AgentsConfig, EpisodeConfig, EpisodeOptions, HumanConfig, OracleConfig
 from fatigue_auction.twin.episode_log import EpisodeLog
-from fatigue_auction.twin.floor import Floor, agents_of
+from fatigue_auction.twin.floor import AgentState, Floor, agents_of
 from fatigue_auction.twin.human import HumanFatigue
 from fatigue_auction.twin.methods import barrier_of, plugged_allocator
 from fatigue_auction.twin.round_inputs import RoundInputs
@@ -206,37 +206,28 @@ class Episode:
             None if self.shield is None else Admission(self.shield, self.floor, self.models, floor_f, self.estimators)
         )
         inputs = RoundInputs(self.floor, cell, self.models, admission)
+
+        def unit(agent: AgentState, name: str, multipliers: Mapping[str, float] | None) -> HumanFatigue:
+            return human_fatigue(
+                self.scenario,
+                self.workflow_cfg.regions,
+                self.human_cfg.fatigue_start,
+                o.fatigue_fmu,
+                o.fmu_map,
+                o.isolate_fmu,
+                name=name,
+                fmu_params=o.fmu_params,
+                interface=o.fmi_interface,
+                strict=o.strict_fmu,
+                load_factor=self._load_factor[agent.slot],
+                multipliers=multipliers,
+            )
+
         for agent in self.agents:
             if agent.kind is AgentKind.HUMAN:
-                self.humans[agent.index] = human_fatigue(
-                    self.scenario,
-                    self.workflow_cfg.regions,
-                    self.human_cfg.fatigue_start,
-                    o.fatigue_fmu,
-                    o.fmu_map,
-                    o.isolate_fmu,
-                    name=agent.id,
-                    fmu_params=o.fmu_params,
-                    interface=o.fmi_interface,
-                    strict=o.strict_fmu,
-                    load_factor=self._load_factor[agent.slot],
-                    multipliers=self.parameter_draws[agent.slot] if names else None,
-                )
+                self.humans[agent.index] = unit(agent, agent.id, self.parameter_draws[agent.slot] if names else None)
                 if names:  # the model: the table's parameters (or the conservative ones), its own state
-                    self.models[agent.index] = human_fatigue(
-                        self.scenario,
-                        self.workflow_cfg.regions,
-                        self.human_cfg.fatigue_start,
-                        o.fatigue_fmu,
-                        o.fmu_map,
-                        o.isolate_fmu,
-                        name=f"{agent.id}:model",
-                        fmu_params=o.fmu_params,
-                        interface=o.fmi_interface,
-                        strict=o.strict_fmu,
-                        load_factor=self._load_factor[agent.slot],
-                        multipliers=model_factors,
-                    )
+                    self.models[agent.index] = unit(agent, f"{agent.id}:model", model_factors)
         if estimated:
             self._open_estimators(spread.cv)
         if self.shield is not None:  # any FMU: its fatigue at the start is where it stays at rest
